@@ -1,0 +1,62 @@
+"""Windows per second of the detection core (judge + decide), incremental path, k = 9, 15, 21.
+
+Run: python benchmarks/core.py [--seconds S]
+Prints a table, then, as its last line, one JSON object with the figures. The baseline in the same run
+is the cost of taking the keyframes in alone (flattening them into the detector's ring), so the ratio
+says what judging and deciding cost on top of receiving the data, whatever the machine's speed today.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from vospoof_companion.detection import Detector
+from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.window import RingArrays
+from vospoof_companion.sim import trajectories as tr
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
+
+
+def rate(fn, seconds: float) -> float:
+    """Calls per second of fn(), best of 3 runs of about `seconds` / 3 each."""
+    best = 0.0
+    for _ in range(3):
+        n = 0
+        t0 = time.perf_counter()
+        while (elapsed := time.perf_counter() - t0) < seconds / 3:
+            n += fn()
+        best = max(best, n / elapsed)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
+    args = ap.parse_args()
+    kfs = keyframes_from_scenario(tr.bends(n=400), NoiseModel(), seed=1)
+    figures: dict[str, float] = {}
+    print(f"{'k':>3s} {'windows/s':>12s} {'intake-only/s':>14s} {'judge share':>12s}")
+    for k in (9, 15, 21):
+
+        def run(k: int = k) -> int:
+            det = Detector(DetectorParams(window=k))
+            return sum(det.update(kf).window is not None for kf in kfs)
+
+        def flatten(k: int = k) -> int:
+            ring = RingArrays(k)
+            for kf in kfs:
+                ring.push(kf)
+            return len(kfs) - k + 1
+
+        w = rate(run, args.seconds)
+        f = rate(flatten, args.seconds / 2)
+        figures[f"windows_per_s_k{k}"] = round(w, 1)
+        figures[f"intake_only_per_s_k{k}"] = round(f, 1)
+        print(f"{k:3d} {w:12.0f} {f:14.0f} {1 - w / f:12.0%}")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()

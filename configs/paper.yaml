@@ -1,0 +1,14 @@
+# The paper's method exactly as published: endpoint fit, first-step units, the thresholds tuned on
+# its data (24-32 m between images, GPS +-1.5 m), k = 9, declared on SEDCP at ceil(k/2) of k windows.
+detector:
+  window: 9
+  bins: 8
+  fit: endpoints
+  units: first_step
+  thresholds:
+    sedcp: 0.31
+    hod_ad: 0.002
+    hod_td: 0.13
+  declare:
+    measures: [sedcp]
+    combine: any

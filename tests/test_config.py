@@ -1,0 +1,72 @@
+"""Configuration files are real YAML files; errors name the file, the key and the value."""
+
+import pytest
+from vospoof_companion.cli import detector_params, main
+from vospoof_companion.config import ConfigError, load_config
+
+
+def write(tmp_path, text, name="config.yaml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_defaults_are_the_papers_method():
+    cfg = load_config()
+    p = detector_params(cfg, "defaults")
+    assert p.window == 9 and p.bins == 8 and p.fit == "endpoints"
+    assert dict(p.thresholds) == {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
+    assert p.declare_measures == ("sedcp",) and p.votes == 5
+
+
+def test_file_overrides_defaults_and_flags_override_the_file(tmp_path):
+    f = write(tmp_path, "detector:\n  window: 15\n  thresholds:\n    hod_ad: null\n")
+    cfg = load_config(f, {"detector.window": 21})
+    p = detector_params(cfg, str(f))
+    assert p.window == 21
+    assert "hod_ad" not in p.thresholds and p.thresholds["sedcp"] == 0.31
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("detector:\n  windw: 9\n", "unknown key 'detector.windw'"),
+        ("detecter:\n  window: 9\n", "unknown key 'detecter'"),
+        ("detector:\n  window: nine\n", "'detector.window' must be a number, got 'nine'"),
+        ("detector:\n  window: 9.5\n", "'detector.window' must be a whole number, got 9.5"),
+        ("detector:\n  declare: [sedcp]\n", "'detector.declare' must be a section"),
+        ("detector:\n  declare:\n    measures: sedcp\n", "'detector.declare.measures' must be a list"),
+        ("- a\n- b\n", "expected a mapping"),
+        ("detector: {window: [\n", "not valid YAML"),
+    ],
+)
+def test_bad_files_name_the_file_key_and_value(tmp_path, text, needle):
+    f = write(tmp_path, text)
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert str(f) in str(e.value) and needle in str(e.value)
+
+
+def test_out_of_range_values_name_the_file_key_and_value(tmp_path):
+    f = write(tmp_path, "detector:\n  window: 8\n")
+    with pytest.raises(ConfigError, match=r"config\.yaml: detector\.window: got 8, expected an odd integer"):
+        detector_params(load_config(f), str(f))
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_cli_reports_config_errors_and_exits_2(tmp_path, capsys):
+    f = write(tmp_path, "detector:\n  bogus: 1\n")
+    assert main(["scenarios", "straight", "--config", str(f), "--windows", "9"]) == 2
+
+
+def test_shipped_example_configs_load(tmp_path):
+    from pathlib import Path
+
+    configs = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
+    assert configs
+    for c in configs:
+        detector_params(load_config(c), str(c))

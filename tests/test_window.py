@@ -1,0 +1,149 @@
+"""Camera trajectory chaining (Eq. 4), unjudgeable windows, and units."""
+
+import cmath
+import math
+
+import numpy as np
+import pytest
+from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
+from vospoof_companion.detection.window import camera_trajectory, judge_window, to_arrays
+from vospoof_companion.sim import trajectories as tr
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
+
+
+def test_chaining_follows_eq4_rotations_and_scales():
+    # three steps: 1 forward; then the camera turned 90 deg left (ccw) and climbed to 2x height
+    # and moves 1 (its own units) forward; then 1 forward again at the same height.
+    t = np.array([0, 1j, 1j, 1j])
+    rot = np.array([0, 0, math.pi / 2, 0])
+    scale = np.array([1, 1, 2, 1.0])
+    ct = camera_trajectory(t, scale * np.exp(1j * rot))
+    # step 2 is in keyframe 1's frame (not yet rotated) and units (height 1): +1j
+    # step 3 is in keyframe 2's frame, rotated 90 deg ccw (forward = -x) and at height 2: -2
+    assert ct == pytest.approx(np.array([0, 1j, 2j, -2 + 2j]))
+
+
+def flight(**kw):
+    return keyframes_from_scenario(tr.straight(n=9), NoiseModel.none(), **kw)
+
+
+def test_clean_window_is_judged_with_zero_measures_and_metric_units():
+    w = judge_window(to_arrays(flight()), DetectorParams())
+    assert w.judged and w.reason == ""
+    assert all(v == pytest.approx(0, abs=1e-6) for v in w.measures.values())
+    assert not w.flagged
+    assert w.unit_source == "altitude" and w.unit_m == pytest.approx(25.0)
+    assert w.center_index == 4
+    assert w.fit_scale == pytest.approx(1 / 25.0)
+
+
+def replace(kfs, j, **changes):
+    kf = kfs[j]
+    kfs[j] = Keyframe(**{**kf.__dict__, **changes})
+    return kfs
+
+
+@pytest.mark.parametrize(
+    "change,reason",
+    [
+        (lambda k: replace(k, 3, step=None), "no_vo"),
+        (
+            lambda k: replace(k, 3, step=VoStep(1j, quality=StepQuality(degraded=True, reason="dark"))),
+            "vo_degraded",
+        ),
+        (lambda k: replace(k, 5, gps=None), "no_gps"),
+        (lambda k: replace(k, 5, gps=GpsFix(k[5].gps.lat_deg, k[5].gps.lon_deg, 0, 2)), "no_3d_fix"),
+    ],
+)
+def test_unjudgeable_windows_say_why_and_are_never_flagged(change, reason):
+    w = judge_window(to_arrays(change(flight())), DetectorParams())
+    assert not w.judged and w.reason == reason and not w.flagged and w.measures == {}
+
+
+def test_the_step_into_the_first_keyframe_is_not_needed():
+    w = judge_window(to_arrays(replace(flight(), 0, step=None)), DetectorParams())
+    assert w.judged
+
+
+def test_hover_and_closed_loop_are_not_judgeable_never_nan():
+    kfs = flight()
+    hover = [
+        Keyframe(k.index, k.time_s, VoStep(0.001j * (j > 0)), kfs[0].gps, 60.0) for j, k in enumerate(kfs)
+    ]
+    w = judge_window(to_arrays(hover), DetectorParams())
+    assert not w.judged and w.reason == "first_step_too_short"
+    # a square loop: the camera moves, but the window's ends coincide
+    sq = tr.PointScenario(
+        "loop",
+        9,
+        np.array([0, 0, 0, 90, 90, 180, 180, 270, 270.0]),
+        np.full(9, 25.0),
+        np.array([0, 0, 0, 90, 90, 180, 180, 270, 270.0]),
+        np.full(9, 25.0),
+    )
+    w = judge_window(to_arrays(keyframes_from_scenario(sq, NoiseModel.none())), DetectorParams())
+    assert not w.judged and w.reason == "vo_span_too_short"
+    assert all(math.isfinite(v) for v in w.measures.values())
+
+
+def test_measures_do_not_depend_on_heading_scale_or_where_on_earth():
+    base = None
+    for heading in (0.0, 33.0, 250.0):
+        for agl in (40.0, 120.0):
+            kfs = keyframes_from_scenario(
+                tr.redirection(10.0, n=9, onset=4, heading_deg=heading), NoiseModel.none(), agl_m=agl
+            )
+            m = judge_window(to_arrays(kfs), DetectorParams()).measures
+            base = base or m
+            assert m["sedcp"] == pytest.approx(base["sedcp"], rel=1e-6)
+
+
+def test_first_step_units_match_the_paper_and_mean_step_is_an_option():
+    sc = tr.velocity(2.0, n=9, onset=4)
+    kfs = keyframes_from_scenario(sc, NoiseModel.none())
+    first = judge_window(to_arrays(kfs), DetectorParams())
+    mean = judge_window(to_arrays(kfs), DetectorParams(units="mean_step"))
+    # same shapes, same metric SEDCP; only the unit differs
+    assert first.sedcp_m == pytest.approx(mean.sedcp_m)
+    assert first.measures["sedcp"] == pytest.approx(mean.measures["sedcp"] * mean.unit_m / first.unit_m)
+
+
+def test_least_squares_fit_is_available():
+    kfs = keyframes_from_scenario(tr.redirection(10.0, n=9, onset=4), NoiseModel.none())
+    ends = judge_window(to_arrays(kfs), DetectorParams())
+    ls = judge_window(to_arrays(kfs), DetectorParams(fit="least_squares"))
+    assert ls.judged and 0 < ls.measures["sedcp"] < ends.measures["sedcp"]
+
+
+def test_rotation_of_the_fit_is_the_angle_between_gps_and_camera_frames():
+    kfs = keyframes_from_scenario(tr.straight(n=9, heading_deg=40.0), NoiseModel.none())
+    w = judge_window(to_arrays(kfs), DetectorParams())
+    # the camera's nose is the flight direction: north-referenced GPS is rotated by +40 deg into it
+    assert w.fit_rotation_deg == pytest.approx(40.0)
+    assert cmath.isclose(1, 1)
+
+
+@pytest.mark.parametrize("fit", ["endpoints", "least_squares"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fast_path_equals_the_textbook_measures(fit, seed):
+    """judge_window works on displacements; recompute everything from points with the plain functions
+    (Eq. 5 fit, Eq. 7 SEDCP, Eq. 8-14 HOD) and compare."""
+    from vospoof_companion.detection.measures import hod, hod_ad, hod_td, sedcp
+    from vospoof_companion.geometry.conformal import fit_endpoints, fit_least_squares
+    from vospoof_companion.geometry.geodesy import LocalTangentPlane
+
+    kfs = keyframes_from_scenario(tr.bends(n=97), NoiseModel(), seed=seed)[50:65]
+    w = to_arrays(kfs)
+    got = judge_window(w, DetectorParams(window=15, fit=fit))
+    ct = camera_trajectory(w.step_t, w.step_frame)
+    ct = ct / abs(ct[1])
+    en = LocalTangentPlane(w.lat[0], w.lon[0]).to_en(w.lat, w.lon)
+    gt = en[:, 0] + 1j * en[:, 1]
+    sim = (fit_endpoints if fit == "endpoints" else fit_least_squares)(gt, ct, 5.0)
+    tgt = sim.apply(gt)
+    assert got.measures["sedcp"] == pytest.approx(sedcp(ct, tgt), rel=1e-9)
+    assert got.measures["hod_ad"] == pytest.approx(hod_ad(hod(ct), hod(tgt)), rel=1e-6, abs=1e-12)
+    assert got.measures["hod_td"] == pytest.approx(hod_td(hod(ct), hod(tgt)), rel=1e-9)
+    assert got.fit_scale == pytest.approx(sim.scale, rel=1e-9)
+    assert got.measures["sedcp"] > 0.1

@@ -1,0 +1,68 @@
+"""From flagged windows to a declaration (paper Step 7), and back to clear.
+
+Default reading of the paper's "threshold of spoofing declaration k/2": spoofing is declared when at
+least ceil(k/2) of the last k judged windows vote, a window voting when any (or all, configurable) of the
+declaration measures flag it. Unjudged windows do not vote either way: blindness neither raises nor
+clears an alarm. Once declared, it clears after `clear_run` consecutive clean judged windows.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.types import StateChange, WindowResult
+
+
+class Declarer:
+    """Plain state machine fed window results in order; returns a StateChange when the state flips."""
+
+    def __init__(self, params: DetectorParams) -> None:
+        self._p = params
+        self._votes: deque[tuple[bool, WindowResult]] = deque(maxlen=params.history)
+        self._declared = False
+        self._clean_run = 0
+
+    @property
+    def declared(self) -> bool:
+        return self._declared
+
+    def vote(self, w: WindowResult) -> bool:
+        flags = [w.flags.get(m, False) for m in self._p.declare_measures]
+        return any(flags) if self._p.declare_combine == "any" else all(flags)
+
+    def update(self, w: WindowResult) -> StateChange | None:
+        if not w.judged:
+            return None
+        v = self.vote(w)
+        self._votes.append((v, w))
+        if not self._declared:
+            count = sum(1 for flag, _ in self._votes if flag)
+            if count >= self._p.votes:
+                self._declared = True
+                self._clean_run = 0
+                onset = next(win for flag, win in self._votes if flag)
+                return self._change("spoofing_declared", w, onset, count)
+            return None
+        self._clean_run = 0 if v else self._clean_run + 1
+        if self._clean_run >= self._p.clear_run:
+            self._declared = False
+            self._votes.clear()
+            return self._change("spoofing_cleared", w, None, 0)
+        return None
+
+    def _change(self, kind: str, w: WindowResult, onset: WindowResult | None, count: int) -> StateChange:
+        return StateChange(
+            kind=kind,
+            time_s=w.center_time_s,
+            lat_deg=w.lat_deg,
+            lon_deg=w.lon_deg,
+            center_index=w.center_index,
+            onset_time_s=onset.center_time_s if onset else None,
+            onset_lat_deg=onset.lat_deg if onset else None,
+            onset_lon_deg=onset.lon_deg if onset else None,
+            onset_index=onset.center_index if onset else None,
+            votes=count,
+            of=len(self._votes),
+            measures=tuple(m for m in self._p.declare_measures if w.flags.get(m, False)),
+        )

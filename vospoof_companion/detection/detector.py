@@ -1,0 +1,60 @@
+"""The incremental detector (`Detector.update`) and its batch twin (`detect_flight`).
+
+A window centred on keyframe i needs (k-1)/2 keyframes after i, so the window for keyframe i comes
+out when keyframe i + (k-1)/2 is fed: that delay is inherent to the method (paper Section 4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+from vospoof_companion.detection.decision import Declarer
+from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.types import DetectorOutput, Keyframe
+from vospoof_companion.detection.window import RingArrays, judge_window, to_arrays
+
+
+class Detector:
+    """Fed keyframes one at a time, in time order; holds only the last k of them."""
+
+    def __init__(self, params: DetectorParams | None = None) -> None:
+        self.params = params or DetectorParams()
+        self._ring = RingArrays(self.params.window)
+        self._declarer = Declarer(self.params)
+        self._last_time: float | None = None
+
+    @property
+    def declared(self) -> bool:
+        return self._declarer.declared
+
+    def update(self, kf: Keyframe) -> DetectorOutput:
+        if self._last_time is not None and not kf.time_s > self._last_time:
+            raise ValueError(
+                f"keyframe {kf.index} at {kf.time_s} is not after the previous one "
+                f"({self._last_time}); keyframes must arrive in time order"
+            )
+        self._last_time = kf.time_s
+        self._ring.push(kf)
+        if not self._ring.full():
+            return DetectorOutput()
+        window = judge_window(self._ring.window(), self.params)
+        return DetectorOutput(window=window, change=self._declarer.update(window))
+
+
+def detect_flight(
+    keyframes: Iterable[Keyframe], params: DetectorParams | None = None
+) -> list[DetectorOutput]:
+    """Judge a whole recorded flight at once: flatten once, slice every window, then decide in order.
+
+    Gives exactly what feeding `Detector.update` one keyframe at a time gives (a test holds this);
+    it returns only the outputs that carry a window.
+    """
+    p = params or DetectorParams()
+    kfs: Sequence[Keyframe] = list(keyframes)
+    arrays = to_arrays(kfs)
+    declarer = Declarer(p)
+    out = []
+    for start in range(len(kfs) - p.window + 1):
+        w = judge_window(arrays.window(start, start + p.window), p)
+        out.append(DetectorOutput(window=w, change=declarer.update(w)))
+    return out

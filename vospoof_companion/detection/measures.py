@@ -1,0 +1,84 @@
+"""Dissimilarity measures between two 2D trajectories (paper Eq. 7-14).
+
+Trajectories are complex arrays (x + iy). The HOD azimuth is measured from +Y clockwise (Eq. 9,
+`atan2(dx, dy)`), and each displacement is split between its two nearest bins by angular distance:
+the paper's Eq. 10 prints `(BN - 1) x BI` where the angle of the bin being filled is meant (see
+`../shared/paper/NOTES.md`); the last bin's neighbour wraps to the first.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from typing import cast
+
+import numpy as np
+from numpy.typing import NDArray
+
+ComplexArray = NDArray[np.complex128]
+FloatArray = NDArray[np.float64]
+
+
+def sedcp(ct: ComplexArray, tgt: ComplexArray) -> float:
+    """Sum of Euclidean distances between corresponding points (Eq. 7)."""
+    return float(np.abs(tgt - ct).sum())
+
+
+def hod(points: ComplexArray, bins: int = 8) -> FloatArray:
+    """The paper's modified Histogram of Oriented Displacements (Eq. 8-12) of a trajectory.
+
+    `points` may be (n,) for one trajectory or (m, n) for m trajectories (one histogram per row).
+    """
+    pts = np.atleast_2d(points)
+    out = hod_of_displacements(pts[:, 1:] - pts[:, :-1], bins)
+    return out if np.ndim(points) == 2 else out[0]
+
+
+def hod_of_displacements(d: ComplexArray, bins: int = 8) -> FloatArray:
+    """HOD rows from displacement rows (m, n-1): the window's hot path, so written with few numpy calls
+    (on arrays this small each call's overhead is most of its cost)."""
+    rows = d.shape[0]
+    pos = np.arctan2(d.real, d.imag)
+    pos *= bins / (2.0 * math.pi)
+    lower, frac = np.divmod(pos, 1.0)
+    index = np.concatenate((lower, lower + 1.0)).astype(np.intp)
+    index %= bins  # negative azimuths wrap, and the last bin's neighbour is the first (Eq. 12)
+    index += _row_offsets(rows, bins)
+    length = np.abs(d)
+    upper_w = length * frac
+    weights = np.concatenate((length - upper_w, upper_w))
+    out = np.bincount(index.reshape(-1), weights=weights.reshape(-1), minlength=rows * bins)
+    return cast(FloatArray, out.reshape(rows, bins))
+
+
+@functools.cache
+def _row_offsets(rows: int, bins: int) -> NDArray[np.intp]:
+    return (np.arange(2 * rows, dtype=np.intp) % rows * bins)[:, None]
+
+
+def hod_ad(a: Sequence[float], b: Sequence[float]) -> float:
+    """Angle distance between histograms (Eq. 13), in [0, 1].
+
+    Computed as 2 atan2(|u - v|, |u + v|) of the unit vectors, which equals acos(<u, v>) but keeps its
+    precision for the tiny angles the 0.002 threshold is about. Two empty histograms are identical (0);
+    an empty one against a non-empty one is as far apart as two non-negative histograms can be (0.5).
+    Plain floats: for a few bins that beats numpy's per-call overhead.
+    """
+    na = math.sqrt(sum(x * x for x in a))
+    nb = math.sqrt(sum(y * y for y in b))
+    if na == 0.0 and nb == 0.0:
+        return 0.0
+    if na == 0.0 or nb == 0.0:
+        return 0.5
+    diff = tot = 0.0
+    for x, y in zip(a, b, strict=True):
+        u, v = x / na, y / nb
+        diff += (u - v) * (u - v)
+        tot += (u + v) * (u + v)
+    return 2.0 * math.atan2(math.sqrt(diff), math.sqrt(tot)) / math.pi
+
+
+def hod_td(a: Sequence[float], b: Sequence[float]) -> float:
+    """Taxicab distance between histograms (Eq. 14)."""
+    return sum(abs(x - y) for x, y in zip(a, b, strict=True))

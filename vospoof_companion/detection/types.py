@@ -1,0 +1,110 @@
+"""Data that flows through the core. Frozen dataclasses: a keyframe is a fact, not a mutable object."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class StepQuality:
+    """How much a VO step can be trusted. `degraded` steps are never judged (blindness is not an alarm)."""
+
+    inliers: int = 0
+    inlier_ratio: float = 1.0
+    residual_px: float = 0.0
+    degraded: bool = False
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class VoStep:
+    """Camera motion from the previous keyframe to this one, as a downward camera sees it.
+
+    `translation` is the camera displacement (x right, y towards the nose, i.e. image up) expressed in
+    the previous keyframe's camera frame, in units of the previous keyframe's height above ground
+    (normalised image coordinates: pixels / focal length). `rotation_rad` is the rotation of this
+    keyframe's camera frame relative to the previous one, counter-clockwise positive (a turn of the
+    nose to the right is negative). `scale` is the height ratio h_this / h_previous: the paper's
+    lambda between consecutive stereo models (Eq. 4).
+    """
+
+    translation: complex
+    rotation_rad: float = 0.0
+    scale: float = 1.0
+    quality: StepQuality = field(default_factory=StepQuality)
+
+
+@dataclass(frozen=True)
+class GpsFix:
+    """A GPS position as the receiver reported it (GPS_RAW_INT), at the keyframe's time."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float = 0.0
+    fix_type: int = 3
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """One keyframe: its time (Unix seconds, from the data), the VO step into it and the GPS fix."""
+
+    index: int
+    time_s: float
+    step: VoStep | None
+    gps: GpsFix | None
+    agl_m: float | None = None  # height above ground, when known: gives VO a metric scale
+
+
+@dataclass(frozen=True)
+class WindowResult:
+    """The comparison of one window, centred on keyframe `center_index`.
+
+    Unjudged windows (`judged` False) carry the reason and no measures; they are never flagged.
+    Distances (SEDCP, HOD_TD) are in units of the window's first VO step, as in the paper.
+    """
+
+    center_index: int
+    center_time_s: float
+    start_time_s: float
+    end_time_s: float
+    lat_deg: float | None
+    lon_deg: float | None
+    judged: bool
+    reason: str = ""
+    measures: dict[str, float] = field(default_factory=dict)
+    flags: dict[str, bool] = field(default_factory=dict)
+    sedcp_m: float | None = None
+    unit_m: float | None = None
+    unit_source: str = ""
+    fit_scale: float | None = None
+    fit_rotation_deg: float | None = None
+
+    @property
+    def flagged(self) -> bool:
+        return any(self.flags.values())
+
+
+@dataclass(frozen=True)
+class StateChange:
+    """Spoofing declared or cleared: the paper's "time and location of spoofing"."""
+
+    kind: str  # "spoofing_declared" | "spoofing_cleared"
+    time_s: float
+    lat_deg: float | None
+    lon_deg: float | None
+    center_index: int
+    onset_time_s: float | None = None
+    onset_lat_deg: float | None = None
+    onset_lon_deg: float | None = None
+    onset_index: int | None = None
+    votes: int = 0
+    of: int = 0
+    measures: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class DetectorOutput:
+    """What one keyframe produced: at most one window (the one it completed) and one state change."""
+
+    window: WindowResult | None = None
+    change: StateChange | None = None

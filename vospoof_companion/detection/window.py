@@ -1,0 +1,249 @@
+"""One window: build CT (Eq. 4) and GT, map GT onto CT (Eq. 5), and compute the measures.
+
+Each keyframe is flattened once into a row of numbers (`keyframe_row`); a window is then k rows of
+parallel arrays (`FlightArrays`). The live detector keeps them in a ring (`RingArrays`), the batch path
+slices one array of the whole flight, and both judge through `judge_window`, so they cannot differ.
+The window runs tens of thousands of times a second, so it is written with few numpy calls: on arrays
+this small the per-call overhead is most of the cost.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vospoof_companion.detection.measures import hod_ad, hod_of_displacements, hod_td
+from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.types import Keyframe, WindowResult
+from vospoof_companion.geometry.conformal import fit_least_squares, similarity_from_pairs
+from vospoof_companion.geometry.geodesy import WGS84_A, WGS84_E2
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+STEP_OK, STEP_DEGRADED, STEP_ABSENT = 0, 1, 2
+GPS_OK, GPS_NO_3D, GPS_ABSENT = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class FlightArrays:
+    """Keyframes as parallel arrays; row j describes keyframe j and the VO step into it."""
+
+    index: NDArray[np.int64]
+    time_s: FloatArray
+    lat: FloatArray  # NaN where there is no fix at all
+    lon: FloatArray
+    ecef: FloatArray  # (n, 3) metres, on the ellipsoid
+    en_row: ComplexArray  # (n, 3): east + i*north row of the ECEF -> ENU rotation at this fix
+    step_t: ComplexArray  # normalised translation into keyframe j (0 where absent)
+    step_frame: ComplexArray  # scale * exp(i rotation) of the step into keyframe j
+    step_state: NDArray[np.int8]  # STEP_OK, STEP_DEGRADED, STEP_ABSENT
+    gps_state: NDArray[np.int8]  # GPS_OK, GPS_NO_3D, GPS_ABSENT
+    agl: FloatArray  # NaN where unknown
+
+    def __len__(self) -> int:
+        return len(self.time_s)
+
+    def window(self, start: int, stop: int) -> FlightArrays:
+        return FlightArrays(*(getattr(self, f)[start:stop] for f in _FIELDS))
+
+
+_FIELDS = tuple(FlightArrays.__dataclass_fields__)
+_DTYPES = (
+    np.int64,
+    np.float64,
+    np.float64,
+    np.float64,
+    np.float64,
+    np.complex128,
+    np.complex128,
+    np.complex128,
+    np.int8,
+    np.int8,
+    np.float64,
+)
+_SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), ())
+_NO_FIX_ROW: tuple[tuple[float, float, float], tuple[complex, complex, complex]] = (
+    (0.0, 0.0, 0.0),
+    (0j, 0j, 0j),
+)
+
+
+def keyframe_row(kf: Keyframe) -> tuple[Any, ...]:
+    """One keyframe's fields in `FlightArrays` order, computed once with scalar math (one keyframe at a
+    time is the live case; the batch path uses this same function so both agree to the last bit)."""
+    if kf.gps is None:
+        lat = lon = math.nan
+        ecef, en_row = _NO_FIX_ROW
+        gps_state = GPS_ABSENT
+    else:
+        lat, lon = kf.gps.lat_deg, kf.gps.lon_deg
+        ok = kf.gps.fix_type >= 3 and math.isfinite(lat + lon)
+        ecef, en_row = _ecef_and_en_row(lat, lon) if ok else _NO_FIX_ROW
+        gps_state = GPS_OK if ok else GPS_NO_3D
+    if kf.step is None:
+        t, frame, state = 0j, 1 + 0j, STEP_ABSENT
+    else:
+        t = kf.step.translation
+        frame = kf.step.scale * cmath.exp(1j * kf.step.rotation_rad)
+        state = STEP_DEGRADED if kf.step.quality.degraded else STEP_OK
+        if not (cmath.isfinite(t) and cmath.isfinite(frame)):
+            t, frame, state = 0j, 1 + 0j, STEP_DEGRADED
+    agl = math.nan if kf.agl_m is None else kf.agl_m
+    return (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl)
+
+
+def to_arrays(keyframes: Sequence[Keyframe]) -> FlightArrays:
+    """Flatten keyframes once, so each window costs only slicing and arithmetic."""
+    rows = [keyframe_row(kf) for kf in keyframes]
+    cols = list(zip(*rows, strict=True)) if rows else [()] * len(_FIELDS)
+    arrays: list[Any] = [
+        np.array(c, dtype=d).reshape(-1, *s) for c, d, s in zip(cols, _DTYPES, _SHAPES, strict=True)
+    ]
+    return FlightArrays(*arrays)
+
+
+class RingArrays:
+    """The last `k` keyframes as contiguous `FlightArrays` views, without copying per window: each row is
+    written twice, at `pos` and `pos + k`, so the newest k rows are always one slice."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self.count = 0
+        self._a = FlightArrays(
+            *(np.zeros((2 * k, *s), dtype=d) for s, d in zip(_SHAPES, _DTYPES, strict=True))
+        )
+        self._cols = [getattr(self._a, f) for f in _FIELDS]
+        self._views = [self._a.window(start, start + k) for start in range(k)]  # views: see new rows
+
+    def push(self, kf: Keyframe) -> None:
+        pos = self.count % self.k
+        for arr, value in zip(self._cols, keyframe_row(kf), strict=True):
+            arr[pos] = arr[pos + self.k] = value
+        self.count += 1
+
+    def full(self) -> bool:
+        return self.count >= self.k
+
+    def window(self) -> FlightArrays:
+        return self._views[self.count % self.k]
+
+
+def _ecef_and_en_row(
+    lat_deg: float, lon_deg: float
+) -> tuple[tuple[float, float, float], tuple[complex, complex, complex]]:
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * sl * sl)
+    ecef = (n * cl * co, n * cl * so, n * (1.0 - WGS84_E2) * sl)
+    # east row (-so, co, 0) + i * north row (-sl co, -sl so, cl)
+    return ecef, (complex(-so, -sl * co), complex(co, -sl * so), complex(0.0, cl))
+
+
+def camera_trajectory(step_t: ComplexArray, step_frame: ComplexArray) -> ComplexArray:
+    """Chain the window's VO steps into CT in the first keyframe's camera frame (Eq. 4).
+
+    Element 0 (the step into the window's first keyframe) is ignored. Step j is in keyframe j-1's frame
+    and units (its height); it is carried into the first frame by the product of the frame changes
+    before it: M_{p,j-1} (rotations) times S_{p,j-1} (height ratios), one complex factor per step. The
+    result is in units of the first keyframe's height.
+    """
+    out = np.zeros(len(step_t), dtype=np.complex128)
+    np.cumsum(camera_increments(step_t, step_frame), out=out[1:])
+    return out
+
+
+def camera_increments(step_t: ComplexArray, step_frame: ComplexArray) -> ComplexArray:
+    """The displacements of `camera_trajectory` (k-1 of them), which is what the measures need."""
+    carry = np.empty(len(step_t) - 1, dtype=np.complex128)
+    carry[0] = 1.0
+    np.cumprod(step_frame[1:-1], out=carry[1:])
+    return step_t[1:] * carry
+
+
+def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
+    """Compare the window's camera and GPS trajectories; never raises on degenerate input.
+
+    Works on displacements: CT and GT both start at 0 (GT in the plane tangent at the window's first
+    fix), so the endpoint fit has no translation, TGT - CT is a cumulative sum of displacement
+    differences, and HOD needs only the displacements.
+    """
+    c = len(w) // 2
+    lat_c, lon_c = float(w.lat[c]), float(w.lon[c])
+    base = dict(
+        center_index=int(w.index[c]),
+        center_time_s=float(w.time_s[c]),
+        start_time_s=float(w.time_s[0]),
+        end_time_s=float(w.time_s[-1]),
+        lat_deg=None if math.isnan(lat_c) else lat_c,
+        lon_deg=None if math.isnan(lon_c) else lon_c,
+    )
+    reason = _unjudgeable(w)
+    if reason:
+        return WindowResult(judged=False, reason=reason, **base)  # type: ignore[arg-type]
+
+    inc = camera_increments(w.step_t, w.step_frame)  # units: the first keyframe's height
+    first = abs(complex(inc[0]))
+    if first < params.min_first_step:
+        return WindowResult(judged=False, reason="first_step_too_short", **base)  # type: ignore[arg-type]
+    unit = first if params.units == "first_step" else float(np.abs(inc).mean())
+    d_ct = inc / unit
+    ct_end = complex(d_ct.sum())
+    if abs(ct_end) < params.min_vo_span:
+        return WindowResult(judged=False, reason="vo_span_too_short", **base)  # type: ignore[arg-type]
+
+    d_gt = (w.ecef[1:] - w.ecef[:-1]) @ w.en_row[0]  # exact east + i*north, tangent at the first fix
+    if params.fit == "endpoints":
+        fit = similarity_from_pairs(0j, complex(d_gt.sum()), 0j, ct_end, params.min_gps_span_m)
+    else:
+        fit = fit_least_squares(_points(d_gt), _points(d_ct), params.min_gps_span_m)
+    if fit is None:
+        return WindowResult(judged=False, reason="gps_span_too_short", **base)  # type: ignore[arg-type]
+
+    d = np.empty((2, len(d_gt)), dtype=np.complex128)
+    d[0] = d_ct
+    np.multiply(d_gt, fit.a, out=d[1])
+    residual = np.cumsum(d[1] - d_ct)
+    residual += fit.translation
+    sedcp = abs(fit.translation) + float(np.abs(residual).sum())
+    h_ct, h_tg = hod_of_displacements(d, params.bins).tolist()
+    values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg)}
+    flags = {m: values[m] > thr for m, thr in params.thresholds.items()}
+    agl0 = float(w.agl[0])
+    unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
+    return WindowResult(
+        judged=True,
+        measures=values,
+        flags=flags,
+        sedcp_m=sedcp * unit_m,
+        unit_m=unit_m,
+        unit_source=unit_source,
+        fit_scale=fit.scale,
+        fit_rotation_deg=math.degrees(fit.rotation_rad),
+        **base,  # type: ignore[arg-type]
+    )
+
+
+def _points(d: ComplexArray) -> ComplexArray:
+    out = np.zeros(len(d) + 1, dtype=np.complex128)
+    np.cumsum(d, out=out[1:])
+    return out
+
+
+def _unjudgeable(w: FlightArrays) -> str:
+    """Why a window cannot be judged, or "" when it can. VO blindness is never a reason to flag."""
+    step = int(w.step_state[1:].max())
+    gps = int(w.gps_state.max())
+    if step == gps == 0:
+        return ""
+    if step == STEP_ABSENT:
+        return "no_vo"
+    if step == STEP_DEGRADED:
+        return "vo_degraded"
+    return "no_gps" if gps == GPS_ABSENT else "no_3d_fix"

@@ -1,0 +1,1 @@
+"""Simulation: paper scenarios as trajectories, GPS noise, and (later) synthetic camera flights."""
