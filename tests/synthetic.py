@@ -1,0 +1,76 @@
+"""Helpers shared by tests: rendered synthetic flights run through VO, cached per session."""
+
+from __future__ import annotations
+
+import cmath
+import itertools
+import math
+from dataclasses import dataclass
+from functools import cache
+
+import numpy as np
+from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.sim.ground import make_ground
+from vospoof_companion.sim.motion import Leg, Motion, simulate_motion
+from vospoof_companion.sim.render import SyntheticCamera
+from vospoof_companion.sim.synthetic_source import SyntheticSource, true_step
+from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdometry
+
+INTR = Intrinsics.nominal(640, 480)
+
+
+@dataclass(frozen=True)
+class VoRun:
+    motion: Motion
+    results: tuple[TrackResult, ...]
+
+    @property
+    def keyframes(self) -> list[KeyframeStep]:
+        return [r.keyframe for r in self.results if r.keyframe is not None]
+
+    def step_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Heading error (deg) and step-length error (%) of every judged (non-degraded) keyframe step."""
+        heading, length = [], []
+        kfs = self.keyframes
+        for prev, kf in itertools.pairwise(kfs):
+            if kf.step is None or kf.step.quality.degraded:
+                continue
+            truth = true_step(self.motion, prev.time_s, kf.time_s)
+            if abs(truth) < 0.05:
+                continue  # turning on the spot: no direction to speak of
+            heading.append(math.degrees(cmath.phase(kf.step.translation / truth)))
+            length.append((abs(kf.step.translation) / abs(truth) - 1) * 100)
+        return np.array(heading), np.array(length)
+
+
+def run_vo(
+    motion: Motion, stabilized: bool, compensate: bool = True, water=(), duration_s=None, seed: int = 3
+) -> VoRun:
+    e0, e1 = motion.east.min() - 80, motion.east.max() + 80
+    n0, n1 = motion.north.min() - 80, motion.north.max() + 80
+    ground = make_ground((e0, e1), (n0, n1), seed=seed, water=water)
+    cam = SyntheticCamera(ground, INTR, stabilized=stabilized, noise_sigma=2.0, seed=seed)
+    src = SyntheticSource(cam, motion, fps=10.0, duration_s=duration_s)
+    vo = VisualOdometry(INTR, stabilized=stabilized or not compensate)
+    results = tuple(vo.track(f.image, f.time_s, src.attitude(f.time_s)) for f in src.frames())
+    return VoRun(motion, results)
+
+
+T0 = 1.8e9
+
+
+@cache
+def straight_flight(stabilized: bool, sway_deg: float, compensate: bool = True) -> VoRun:
+    """60 m above ground, 10 m/s, 45 s: an east-north-east line."""
+    m = simulate_motion([Leg(400, 200, 10.0)], agl=60.0, t0=T0, sway_deg=sway_deg, seed=4)
+    return run_vo(m, stabilized, compensate, duration_s=45)
+
+
+WATER = ((120.0, -200.0), (220.0, -200.0), (220.0, 300.0), (120.0, 300.0))
+
+
+@cache
+def water_flight() -> VoRun:
+    """Due east over a 100 m wide lake."""
+    m = simulate_motion([Leg(420, 0, 10.0)], agl=60.0, t0=T0, seed=5)
+    return run_vo(m, stabilized=True, water=(WATER,))

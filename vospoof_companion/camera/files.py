@@ -1,0 +1,153 @@
+"""Frame sources that read files: a video with its frame-times CSV, or a directory of images.
+
+Frame times are Unix seconds in a CSV with the header `frame,time_unix_s` (one row per frame, frame
+numbers from 0), by default `<video stem>.times.csv` beside the video. The simulator writes the same
+format (`VideoWriter`), so a recorded or simulated flight replays with its true timing.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.cvcompat import cv2
+
+log = logging.getLogger(__name__)
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+def default_times_path(video: Path) -> Path:
+    return video.with_name(video.stem + ".times.csv")
+
+
+def read_times_csv(path: Path) -> list[float]:
+    """Frame times from `frame,time_unix_s`; errors name the file and the line."""
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise FrameSourceError(f"{path}: cannot read frame times: {e.strerror or e}") from e
+    rows = list(csv.reader(text.splitlines()))
+    if not rows or [c.strip() for c in rows[0][:2]] != ["frame", "time_unix_s"]:
+        raise FrameSourceError(
+            f"{path}: expected the header 'frame,time_unix_s', got {rows[0] if rows else 'nothing'}"
+        )
+    times: list[float] = []
+    for line_no, row in enumerate(rows[1:], start=2):
+        if not row or not "".join(row).strip():
+            continue
+        try:
+            frame, t = int(row[0]), float(row[1])
+        except (ValueError, IndexError) as e:
+            raise FrameSourceError(f"{path}:{line_no}: expected 'frame,time_unix_s', got {row!r}") from e
+        if frame != len(times):
+            raise FrameSourceError(f"{path}:{line_no}: frame {frame} out of sequence (expected {len(times)})")
+        if not math.isfinite(t) or (times and t <= times[-1]):
+            raise FrameSourceError(f"{path}:{line_no}: time {t} is not after the previous frame's")
+        times.append(t)
+    if not times:
+        raise FrameSourceError(f"{path}: no frame times")
+    return times
+
+
+def write_times_csv(path: Path, times: list[float]) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["frame", "time_unix_s"])
+        for i, t in enumerate(times):
+            w.writerow([i, f"{t:.6f}"])
+
+
+class VideoFileSource:
+    """A video file (anything OpenCV's FFmpeg backend reads) with its frame times."""
+
+    def __init__(self, video: str | Path, times_csv: str | Path | None = None) -> None:
+        self.path = Path(video)
+        if not self.path.is_file():
+            raise FrameSourceError(f"{self.path}: no such video file")
+        self.times_path = Path(times_csv) if times_csv else default_times_path(self.path)
+        self.times = read_times_csv(self.times_path)
+        cv = cv2()
+        self._cap = cv.VideoCapture(str(self.path))
+        if not self._cap.isOpened():
+            raise FrameSourceError(f"{self.path}: OpenCV cannot open this video")
+        self.decode_errors = 0
+
+    def frames(self) -> Iterator[Frame]:
+        for i, t in enumerate(self.times):
+            ok, img = self._cap.read()
+            if not ok:
+                if i < len(self.times):
+                    log.warning(
+                        "%s: video ends after %d frames; %s lists %d",
+                        self.path,
+                        i,
+                        self.times_path,
+                        len(self.times),
+                    )
+                return
+            yield Frame(i, t, img)
+        ok, _ = self._cap.read()
+        if ok:
+            log.warning(
+                "%s: more frames than times in %s; the extra frames are ignored", self.path, self.times_path
+            )
+
+    def close(self) -> None:
+        self._cap.release()
+
+
+class ImageDirSource:
+    """A directory of images, in name order, with `times.csv` in it (or the one given)."""
+
+    def __init__(self, directory: str | Path, times_csv: str | Path | None = None) -> None:
+        self.path = Path(directory)
+        if not self.path.is_dir():
+            raise FrameSourceError(f"{self.path}: no such directory")
+        self.files = sorted(p for p in self.path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise FrameSourceError(f"{self.path}: no images ({', '.join(IMAGE_SUFFIXES)})")
+        self.times = read_times_csv(Path(times_csv) if times_csv else self.path / "times.csv")
+        if len(self.times) < len(self.files):
+            raise FrameSourceError(
+                f"{self.path}: {len(self.files)} images but only {len(self.times)} frame times"
+            )
+
+    def frames(self) -> Iterator[Frame]:
+        cv = cv2()
+        for i, (p, t) in enumerate(zip(self.files, self.times, strict=False)):
+            img = cv.imread(str(p), cv.IMREAD_COLOR)
+            if img is None:
+                raise FrameSourceError(f"{p}: cannot decode this image")
+            yield Frame(i, t, img)
+
+    def close(self) -> None:
+        pass
+
+
+class VideoWriter:
+    """Writes frames to an AVI (MJPG) and their times to `<stem>.times.csv`."""
+
+    def __init__(self, path: str | Path, width: int, height: int, fps: float, quality: int = 95) -> None:
+        cv = cv2()
+        self.path = Path(path)
+        self._w = cv.VideoWriter(str(self.path), cv.VideoWriter_fourcc(*"MJPG"), fps, (width, height))
+        if not self._w.isOpened():
+            raise FrameSourceError(f"{self.path}: OpenCV cannot write this video")
+        self._w.set(cv.VIDEOWRITER_PROP_QUALITY, quality)
+        self.times: list[float] = []
+
+    def write(self, image: NDArray[np.uint8], time_s: float) -> None:
+        self._w.write(image)
+        self.times.append(time_s)
+
+    def close(self) -> None:
+        self._w.release()
+        write_times_csv(default_times_path(self.path), self.times)

@@ -1,0 +1,255 @@
+"""Frame-to-frame tracking, keyframes by image overlap, robust keyframe-to-keyframe motion.
+
+- Corners (Shi-Tomasi) are detected at each keyframe on a reduced image (`work_width`, default 320 px)
+  and tracked frame to frame with pyramidal Lucas-Kanade, so motion between keyframes is never large.
+- With a strapdown camera (`stabilized=False`), each frame's points are mapped into a virtual nadir
+  camera using the roll and pitch at the frame's time (`attitude.to_nadir`).
+- Keyframe to current frame motion is a similarity (4 dof) fitted by RANSAC in normalised nadir
+  coordinates: for near-planar ground seen from above it is the exact model up to perspective, and it
+  does not degenerate on planar scenes as the essential matrix does.
+- A new keyframe is taken when the overlap with the last one falls below `keyframe_overlap` (default
+  0.8, as the paper's images overlapped), never by GPS distance, which a spoofer controls.
+- Any bad frame (dark, saturated, textureless, frozen) or a tracking failure between two keyframes
+  makes that step degraded; the detector never judges a window that contains one.
+
+Pure: frames come in with their time (and attitude); nothing reads a clock or a device.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.cvcompat import cv2
+from vospoof_companion.detection.types import StepQuality, VoStep
+from vospoof_companion.vo.attitude import from_nadir, to_nadir
+from vospoof_companion.vo.motion_model import similarity_y_up, step_from_similarity
+from vospoof_companion.vo.quality import QualityLimits, frame_problem
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class VoParams:
+    work_width: int = 320
+    max_corners: int = 160
+    min_corners: int = 40  # fewer corners than this at a keyframe: the view is too poor to track
+    corner_quality: float = 0.01
+    min_distance_px: int = 10
+    lk_window_px: int = 13
+    lk_levels: int = 2
+    keyframe_overlap: float = 0.8
+    min_tracked: int = 30  # fewer tracked points than this: take a keyframe now (or declare loss)
+    min_inliers: int = 20
+    min_inlier_ratio: float = 0.5
+    ransac_px: float = 1.0  # RANSAC threshold in work-image pixels
+    limits: QualityLimits = field(default_factory=QualityLimits)
+
+
+@dataclass(frozen=True)
+class KeyframeStep:
+    """A new keyframe and the VO step into it from the previous one (None for the very first)."""
+
+    frame_index: int
+    time_s: float
+    step: VoStep | None
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """What one frame produced. `keyframe` is set when this frame became a keyframe."""
+
+    frame_index: int
+    time_s: float
+    tracked: int
+    overlap: float
+    problem: str  # "" when the frame was fine
+    keyframe: KeyframeStep | None = None
+
+
+class VisualOdometry:
+    """Feed frames in time order with `track`; it returns a `TrackResult` per frame."""
+
+    def __init__(
+        self, intrinsics: Intrinsics, params: VoParams | None = None, stabilized: bool = True
+    ) -> None:
+        self._cv = cv2()
+        self.p = params or VoParams()
+        self.stabilized = stabilized
+        self.full = intrinsics
+        self.work = intrinsics.scaled(self.p.work_width / intrinsics.width)
+        self._k_inv = np.linalg.inv(self.work.matrix())
+        self._lk = dict(
+            winSize=(self.p.lk_window_px, self.p.lk_window_px),
+            maxLevel=self.p.lk_levels,
+            criteria=(self._cv.TERM_CRITERIA_EPS | self._cv.TERM_CRITERIA_COUNT, 20, 0.03),
+        )
+        self._undistort = bool(intrinsics.dist)
+        self._frame = -1
+        self._prev: NDArray[np.uint8] | None = None
+        self._identical = 0
+        self._kf_norm: FloatArray | None = None  # keyframe points, normalised nadir coordinates
+        self._pts: NDArray[np.float32] | None = None  # the same points tracked into the last frame
+        self._has_keyframe = False  # a keyframe ever (the first step is None, later restarts degraded)
+        self._interval_problem = ""  # first problem since the last keyframe
+        self._prev_att: tuple[float, float] | None = None
+
+    # -- public -------------------------------------------------------------------------------------
+
+    def track(
+        self, image: NDArray[np.uint8], time_s: float, attitude_deg: tuple[float, float] | None = None
+    ) -> TrackResult:
+        """`attitude_deg` is (roll, pitch) at the frame's time; needed unless the camera is stabilized."""
+        self._frame += 1
+        gray = self._prepare(image)
+        problem, self._identical = frame_problem(gray, self._prev, self._identical, self.p.limits)
+        if not problem and not self.stabilized and attitude_deg is None:
+            problem = "no_attitude"
+        tracked, overlap, kf = 0, 0.0, None
+        if problem:
+            self._interval_problem = self._interval_problem or problem
+            self._kf_norm = self._pts = None  # tracks cannot survive a blind frame
+        elif self._kf_norm is None or self._pts is None:
+            kf = self._start_keyframe(gray, time_s, attitude_deg, step=None)
+        else:
+            tracked, overlap, kf = self._follow(gray, time_s, attitude_deg)
+        self._prev = gray
+        self._prev_att = attitude_deg
+        return TrackResult(self._frame, time_s, tracked, overlap, problem, kf)
+
+    # -- internals ----------------------------------------------------------------------------------
+
+    def _prepare(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        cv = self._cv
+        gray = cv.cvtColor(image, cv.COLOR_BGR2GRAY) if image.ndim == 3 else image
+        if gray.shape[1] != self.work.width or gray.shape[0] != self.work.height:
+            gray = cv.resize(gray, (self.work.width, self.work.height), interpolation=cv.INTER_AREA)
+        return np.asarray(gray, dtype=np.uint8)
+
+    def _normalise(self, pts: NDArray[np.float32], attitude_deg: tuple[float, float] | None) -> FloatArray:
+        """Work-image pixels -> normalised coordinates of the virtual nadir camera (y still down)."""
+        if self._undistort:
+            und = self._cv.undistortPoints(
+                pts.reshape(-1, 1, 2), self.work.matrix(), np.array(self.full.dist)
+            )
+            norm = und.reshape(-1, 2).astype(np.float64)
+        else:
+            norm = pts.reshape(-1, 2).astype(np.float64) @ self._k_inv[:2, :2].T + self._k_inv[:2, 2]
+        if not self.stabilized and attitude_deg is not None:
+            norm = to_nadir(norm, attitude_deg[0], attitude_deg[1])
+        return norm
+
+    def _start_keyframe(
+        self,
+        gray: NDArray[np.uint8],
+        time_s: float,
+        attitude_deg: tuple[float, float] | None,
+        step: VoStep | None,
+    ) -> KeyframeStep | None:
+        cv = self._cv
+        corners = cv.goodFeaturesToTrack(
+            gray, self.p.max_corners, self.p.corner_quality, self.p.min_distance_px, blockSize=5
+        )
+        if corners is None or len(corners) < self.p.min_corners:
+            self._interval_problem = self._interval_problem or "too_few_features"
+            self._kf_norm = self._pts = None
+            return None
+        pts = corners.astype(np.float32).reshape(-1, 1, 2)
+        self._pts = pts
+        self._kf_norm = self._normalise(pts, attitude_deg)
+        if step is None and self._has_keyframe:
+            # VO restarts after a blind stretch: the motion across the gap is unknown
+            step = VoStep(0j, 0.0, 1.0, StepQuality(0, 0.0, 0.0, True, self._interval_problem or "restart"))
+        elif step is not None and self._interval_problem:
+            q = step.quality
+            step = VoStep(
+                step.translation,
+                step.rotation_rad,
+                step.scale,
+                StepQuality(q.inliers, q.inlier_ratio, q.residual_px, True, self._interval_problem),
+            )
+        self._has_keyframe = True
+        self._interval_problem = ""
+        return KeyframeStep(self._frame, time_s, step)
+
+    def _follow(
+        self, gray: NDArray[np.uint8], time_s: float, attitude_deg: tuple[float, float] | None
+    ) -> tuple[int, float, KeyframeStep | None]:
+        cv = self._cv
+        assert self._prev is not None and self._pts is not None and self._kf_norm is not None
+        guess = self._predict(self._pts, attitude_deg)
+        if guess is None:
+            nxt, status, _err = cv.calcOpticalFlowPyrLK(self._prev, gray, self._pts, None, **self._lk)
+        else:
+            nxt, status, _err = cv.calcOpticalFlowPyrLK(
+                self._prev, gray, self._pts, guess, flags=cv.OPTFLOW_USE_INITIAL_FLOW, **self._lk
+            )
+        ok = status.reshape(-1).astype(bool)
+        if nxt is None or ok.sum() < self.p.min_inliers:
+            self._interval_problem = self._interval_problem or "tracking_lost"
+            return 0, 0.0, self._start_keyframe(gray, time_s, attitude_deg, step=None)
+        self._pts = nxt[ok]
+        self._kf_norm = self._kf_norm[ok]
+        cur_norm = self._normalise(self._pts, attitude_deg)
+        m, inl = cv.estimateAffinePartial2D(
+            self._kf_norm,
+            cur_norm,
+            method=cv.RANSAC,
+            ransacReprojThreshold=self.p.ransac_px / self.work.fx,
+            maxIters=200,
+            confidence=0.995,
+            refineIters=10,
+        )
+        if m is None:
+            self._interval_problem = self._interval_problem or "no_motion_model"
+            return int(ok.sum()), 0.0, self._start_keyframe(gray, time_s, attitude_deg, step=None)
+        inliers = inl.reshape(-1).astype(bool)
+        n_in = int(inliers.sum())
+        overlap = self._overlap(m)
+        if overlap >= self.p.keyframe_overlap and n_in >= self.p.min_tracked:
+            # keep only the tracks that agree with the motion: a bad track never recovers
+            self._pts, self._kf_norm = self._pts[inliers], self._kf_norm[inliers]
+            return n_in, overlap, None
+        resid = cur_norm[inliers] - (self._kf_norm[inliers] @ m[:, :2].T + m[:, 2])
+        quality = StepQuality(
+            inliers=n_in,
+            inlier_ratio=n_in / max(1, len(inliers)),
+            residual_px=float(np.sqrt(np.mean(np.sum(resid * resid, axis=1)))) * self.full.fx
+            if n_in
+            else math.inf,
+        )
+        if n_in < self.p.min_inliers or quality.inlier_ratio < self.p.min_inlier_ratio:
+            quality = StepQuality(
+                quality.inliers, quality.inlier_ratio, quality.residual_px, True, "few_inliers"
+            )
+        a, b = similarity_y_up((float(m[0, 0]), float(m[1, 0]), float(m[0, 2]), float(m[1, 2])))
+        step = step_from_similarity(a, b, quality)
+        return len(self._pts), overlap, self._start_keyframe(gray, time_s, attitude_deg, step=step)
+
+    def _predict(
+        self, pts: NDArray[np.float32], attitude_deg: tuple[float, float] | None
+    ) -> NDArray[np.float32] | None:
+        """Where the attitude change alone moves the points (gyro-aided tracking): a strapdown camera's
+        image jumps by tens of pixels when the airframe pitches to brake, more than LK should search."""
+        if self.stabilized or attitude_deg is None or self._prev_att is None or self._undistort:
+            return None
+        if max(abs(attitude_deg[0] - self._prev_att[0]), abs(attitude_deg[1] - self._prev_att[1])) < 0.5:
+            return None
+        k_inv, k = self._k_inv, self.work.matrix()
+        norm = pts.reshape(-1, 2).astype(np.float64) @ k_inv[:2, :2].T + k_inv[:2, 2]
+        moved = from_nadir(to_nadir(norm, *self._prev_att), *attitude_deg)
+        return (moved @ k[:2, :2].T + k[:2, 2]).astype(np.float32).reshape(-1, 1, 2)
+
+    def _overlap(self, m: NDArray[np.float64]) -> float:
+        """Share of the keyframe's view still in the current view, from the fitted similarity."""
+        cv = self._cv
+        w, h = self.work.width, self.work.height
+        corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        norm = corners @ self._k_inv[:2, :2].T + self._k_inv[:2, 2]
+        mapped = norm @ m[:, :2].T + m[:, 2]  # keyframe's view in the current frame's coordinates
+        area, _ = cv.intersectConvexConvex(norm.astype(np.float32), mapped.astype(np.float32))
+        return float(area) / float(cv.contourArea(norm.astype(np.float32)))
