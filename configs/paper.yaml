@@ -9,6 +9,7 @@ detector:
     sedcp: 0.31
     hod_ad: 0.002
     hod_td: 0.13
+  distance_floor_m: 0.0  # no metric floor: thresholds in first-step units only, as published
   declare:
     measures: [sedcp]
     combine: any

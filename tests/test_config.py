@@ -1,8 +1,9 @@
 """Configuration files are real YAML files; errors name the file, the key and the value."""
 
 import pytest
-from vospoof_companion.cli import detector_params, main
+from vospoof_companion.cli import main
 from vospoof_companion.config import ConfigError, load_config
+from vospoof_companion.config.build import detector_params
 
 
 def write(tmp_path, text, name="config.yaml"):

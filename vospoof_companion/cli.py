@@ -6,9 +6,12 @@ import argparse
 import logging
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from vospoof_companion import __version__
+from vospoof_companion.camera.frames import FrameSourceError
 from vospoof_companion.config import ConfigError, load_config
+from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection.params import DetectorParams, ParamError
 
 log = logging.getLogger("vospoof_companion")
@@ -24,13 +27,6 @@ def setup_logging(verbose: bool) -> None:
         else "%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format=fmt, stream=sys.stderr)
-
-
-def detector_params(cfg: dict, source: str) -> DetectorParams:
-    try:
-        return DetectorParams.from_mapping(cfg["detector"])
-    except (ParamError, TypeError, ValueError) as e:
-        raise ConfigError(f"{source}: {e}") from e
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -63,11 +59,140 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.progress import Progress
+    from vospoof_companion.sim.scenario import load_scenario
+    from vospoof_companion.sim.simulate import simulate
+
+    overrides = parse_set(args.set or [])
+    for flag, key in (
+        ("angle", "spoof.rotation_deg"),
+        ("speed_ratio", "spoof.speed_ratio"),
+        ("onset", "spoof.onset_s"),
+        ("speed", "flight.speed_mps"),
+        ("altitude", "flight.agl_m"),
+        ("gps_noise", "gps.sigma_m"),
+        ("seed", "seed"),
+    ):
+        value = getattr(args, flag)
+        if value is not None:
+            overrides[key] = value
+    sc = load_scenario(args.scenario, overrides)
+    progress = Progress(f"simulate {sc['name']}")
+    flight = simulate(sc, args.out, progress.update)
+    progress.done()
+    onset = "clean flight" if flight.onset_unix_s is None else f"spoofing from {flight.onset_unix_s:.1f}"
+    print(
+        f"simulated {sc['name']}: {flight.duration_s:.0f} s, {flight.frames} frames, {onset}\n"
+        f"  {flight.tlog}\n  {flight.video} (+ {flight.video.stem}.times.csv)\n  {flight.truth}\n"
+        f"replay it: vospoof-companion replay {flight.tlog} --video {flight.video} "
+        f"--config {Path(args.out) / 'replay.yaml'} --out {Path(args.out) / 'replay'}"
+    )
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.replay import replay, summary
+
+    if args.video is None and not args.synthetic_camera:
+        raise ConfigError("replay needs --video FILE or --synthetic-camera")
+    source = args.config or "defaults"
+    cfg = load_config(args.config, parse_set(args.set or []))
+    check_all(cfg, source)
+    out = Path(args.out) if args.out else Path(f"replay-{Path(args.tlog).stem}")
+    try:
+        result = replay(
+            args.tlog,
+            cfg,
+            out,
+            video=args.video,
+            frame_times=args.frame_times,
+            synthetic_camera=args.synthetic_camera,
+            truth_csv=args.truth,
+            source=source,
+            plots=not args.no_plots,
+        )
+    except (FileNotFoundError, FrameSourceError) as e:
+        log.error("%s", e)
+        return 2
+    print(summary(result))
+    if result.status == "ok":
+        print(
+            f"wrote {out / 'windows.csv'}, {out / 'events.jsonl'}"
+            + ("" if args.no_plots or not result.windows else f", {out / 'report.png'}, {out / 'track.png'}")
+        )
+    return 0
+
+
+SYSTEM_CONFIG = Path("/etc/vospoof-companion/config.yaml")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import asyncio
+    import signal
+
+    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.daemon.app import Daemon
+    from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
+
+    path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
+    overrides = parse_set(args.set or [])
+    if args.connect:
+        overrides["mavlink.connect"] = args.connect
+    if args.baud:
+        overrides["mavlink.baud"] = args.baud
+    source = str(path) if path else "defaults"
+    cfg = load_config(path, overrides)
+    check_all(cfg, source)
+    try:
+        FailsafeConfig.from_mapping(cfg["failsafe"])
+    except FailsafeConfigError as e:
+        raise ConfigError(f"{source}: {e}") from e
+    try:
+        daemon = Daemon(cfg, source)
+    except (ValueError, FrameSourceError, ConnectionError) as e:
+        raise ConfigError(f"{source}: {e}") from e
+
+    async def main_loop() -> None:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, daemon.stop)
+        await daemon.run()
+
+    try:
+        asyncio.run(main_loop())
+    except ConnectionError as e:
+        log.error("%s", e)
+        return 1
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from vospoof_companion.daemon.demo import run_demo
+
+    stats = run_demo(args.workdir)
+    return 0 if stats.declared else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="vospoof-companion", description=__doc__)
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    _run_options(p)
+    p.set_defaults(func=cmd_run)
     sub = p.add_subparsers(dest="command")
+
+    run = sub.add_parser("run", help="the daemon (the default when no subcommand is given)")
+    _run_options(run)
+    run.set_defaults(func=cmd_run)
+
+    demo = sub.add_parser("demo", help="the daemon, live, against a built-in simulated autopilot (a minute)")
+    demo.add_argument("--workdir", help="keep the simulated flight and the daemon's tlog here")
+    demo.set_defaults(func=cmd_demo)
 
     sc = sub.add_parser("scenarios", help="run the paper's scenarios on point trajectories through the core")
     sc.add_argument("names", nargs="*", help="scenarios to run (default: all)")
@@ -81,16 +206,61 @@ def build_parser() -> argparse.ArgumentParser:
         help="print thresholds calibrated on clean flights with this noise, as a config fragment",
     )
     sc.set_defaults(func=cmd_scenarios)
+
+    sim = sub.add_parser("simulate", help="write a simulated flight: flight.tlog, camera.avi, truth.csv")
+    sim.add_argument("scenario", help="a shipped scenario (see docs/simulate.md) or a scenario YAML file")
+    sim.add_argument("--out", required=True, help="output directory")
+    sim.add_argument("--angle", type=float, help="spoof.rotation_deg: GPS course turned clockwise by this")
+    sim.add_argument("--speed-ratio", type=float, help="spoof.speed_ratio: GPS speed / true speed")
+    sim.add_argument("--onset", type=float, help="spoof.onset_s: seconds after the start")
+    sim.add_argument("--speed", type=float, help="flight.speed_mps")
+    sim.add_argument("--altitude", type=float, help="flight.agl_m")
+    sim.add_argument("--gps-noise", type=float, help="gps.sigma_m (Gauss-Markov)")
+    sim.add_argument("--seed", type=int)
+    sim.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="any scenario key, e.g. camera.fps=15"
+    )
+    sim.set_defaults(func=cmd_simulate)
+
+    rp = sub.add_parser("replay", help="replay a tlog and a video through the daemon's pipeline")
+    rp.add_argument("tlog")
+    rp.add_argument(
+        "--video", help="the camera's video; frame times from <stem>.times.csv unless --frame-times"
+    )
+    rp.add_argument("--frame-times", help="frame,time_unix_s CSV")
+    rp.add_argument(
+        "--synthetic-camera",
+        action="store_true",
+        help="render frames from the true track: SIMSTATE, else --truth, else the tlog's GPS",
+    )
+    rp.add_argument("--truth", help="truth.csv for --synthetic-camera")
+    rp.add_argument("--config", help="YAML config (the daemon's schema)")
+    rp.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. detector.window=15"
+    )
+    rp.add_argument("--out", help="output directory (default: replay-<tlog stem>)")
+    rp.add_argument("--no-plots", action="store_true", help="skip report.png and track.png")
+    rp.set_defaults(func=cmd_replay)
     return p
+
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--connect",
+        help="MAVLink connection (pymavlink string), e.g. udp:0.0.0.0:14550, "
+        "tcp:127.0.0.1:5760, /dev/ttyAMA0,921600",
+    )
+    p.add_argument("--baud", type=int, help="serial baud rate when --connect has none")
+    p.add_argument("--config", help=f"YAML config (default: {SYSTEM_CONFIG} when it exists)")
+    p.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. failsafe.action=none"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     setup_logging(args.verbose)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
     try:
         return int(args.func(args))
     except ConfigError as e:

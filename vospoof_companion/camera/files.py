@@ -135,7 +135,7 @@ class ImageDirSource:
 class VideoWriter:
     """Writes frames to an AVI (MJPG) and their times to `<stem>.times.csv`."""
 
-    def __init__(self, path: str | Path, width: int, height: int, fps: float, quality: int = 95) -> None:
+    def __init__(self, path: str | Path, width: int, height: int, fps: float, quality: int = 90) -> None:
         cv = cv2()
         self.path = Path(path)
         self._w = cv.VideoWriter(str(self.path), cv.VideoWriter_fourcc(*"MJPG"), fps, (width, height))

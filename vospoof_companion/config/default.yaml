@@ -36,3 +36,66 @@ detector:
   min_vo_span: 0.5
   # ... or when the window's first VO step is shorter than this fraction of the height above ground.
   min_first_step: 0.01
+  # SEDCP and HOD_TD flag a window only when, besides their threshold (in first-step units), the mean
+  # deviation per point in metres exceeds this floor. The paper's 0.31 was about 1 m per point at its
+  # 24-32 m steps and +-1.5 m GPS; in units alone it means centimetres at low altitude or slow speed,
+  # where GPS noise alone exceeds it. 0 is the paper exactly (configs/paper.yaml).
+  distance_floor_m: 1.5
+
+camera:
+  # Where frames come from (the daemon): v4l2:/dev/video0 | gst:PIPELINE | picamera2 | file:PATH | synthetic
+  source: v4l2:/dev/video0
+  width: 640
+  height: 480
+  fps: 10.0
+  # Pinhole intrinsics in pixels at width x height; 0 means a nominal 65 degree lens, centred.
+  fx: 0.0
+  fy: 0.0
+  cx: 0.0
+  cy: 0.0
+  distortion: []  # OpenCV order k1, k2, p1, p2[, k3]; empty: none
+  # true: gimballed nadir camera; false: fixed to the airframe (roll/pitch compensated from ATTITUDE)
+  stabilized: true
+
+vo:
+  work_width: 320  # frames are reduced to this width for tracking
+  max_corners: 160
+  min_corners: 40
+  keyframe_overlap: 0.8  # a new keyframe when the overlap with the last falls below this
+
+gps:
+  # GPS_RAW_INT.time_usec is this long after the moment the fix describes (receiver latency)
+  latency_s: 0.1
+  max_gap_s: 1.5  # fixes further apart than this are not interpolated between
+  lost_after_s: 2.0  # no 3D fix for this long: GPS lost
+
+pipeline:
+  attitude_wait_s: 0.5  # a strapdown camera's frame waits at most this long for its attitude
+  gps_wait_s: 2.0  # a keyframe waits at most this long for the GPS fix after it
+
+mavlink:
+  # pymavlink connection string: udp:0.0.0.0:14550 / udpin: listen (replies go to the last sender),
+  # udpout:HOST:PORT sends, tcp:HOST:PORT connects, tcpin: listens, serial /dev/ttyAMA0,921600
+  connect: udp:0.0.0.0:14550
+  baud: 921600  # for a serial device given without ",BAUD"
+  system_id: 0  # 0: the vehicle's, from its first HEARTBEAT (a companion shares its vehicle's id)
+  component_id: 191  # MAV_COMP_ID_ONBOARD_COMPUTER; never 255 (a GCS)
+  stream_rates_hz:  # requested with MAV_CMD_SET_MESSAGE_INTERVAL and re-asserted every 10 s
+    GPS_RAW_INT: 5.0
+    GLOBAL_POSITION_INT: 10.0
+    ATTITUDE: 10.0
+    SYSTEM_TIME: 1.0
+  link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
+
+failsafe:
+  # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon
+  # only reports (STATUSTEXT, NAMED_VALUE_FLOAT). LAND, RTL, BRAKE and LOITER still steer by the
+  # spoofed position: prefer ALT_HOLD or GUIDED_NOGPS (copter) unless you have a non-GPS source.
+  action: none
+  mode: ALT_HOLD
+  source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*)
+  require_armed: true  # never command a disarmed vehicle
+
+log:
+  tlog_dir: /var/lib/vospoof-companion  # a tlog of everything received and sent, per run ("" : none)
+  statustext_rate_hz: 1.0  # at most this many STATUSTEXTs a second after a burst of 5

@@ -31,7 +31,17 @@ def defaults() -> Config:
 
 def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Config:
     """Defaults <- the YAML file at `path` <- `overrides` (dotted keys, e.g. {"detector.window": 15})."""
-    cfg = defaults()
+    return load_layers(defaults(), path, overrides)
+
+
+def load_layers(
+    schema: Config,
+    path: str | Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    override_source: str = "command line",
+) -> Config:
+    """`schema` (defaults, modified in place and returned) <- a YAML file <- dotted-key overrides."""
+    cfg = schema
     if path is not None:
         source = str(path)
         try:
@@ -47,8 +57,22 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
                 )
             _merge(cfg, loaded, source, "")
     for dotted, value in (overrides or {}).items():
-        _merge(cfg, _nest(dotted, value), "command line", "")
+        _merge(cfg, _nest(dotted, value), override_source, "")
     return cfg
+
+
+def parse_set(items: list[str]) -> dict[str, Any]:
+    """`--set key.sub=value` flags: the value is read as YAML (numbers, lists, true/false, null)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"command line: --set expects key=value, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError as e:
+            raise ConfigError(f"command line: --set {key}: not a valid value: {raw!r}") from e
+    return out
 
 
 def _nest(dotted: str, value: Any) -> dict[str, Any]:
@@ -64,7 +88,7 @@ def _nest(dotted: str, value: Any) -> dict[str, Any]:
 def _merge(base: dict[str, Any], new: Mapping[str, Any], source: str, prefix: str) -> None:
     for key, value in new.items():
         dotted = f"{prefix}{key}"
-        if key not in base:
+        if not isinstance(key, str) or key not in base:
             known = ", ".join(sorted(base)) or "none"
             raise ConfigError(f"{source}: unknown key '{dotted}' (known here: {known})")
         default = base[key]

@@ -34,6 +34,7 @@ class DetectorParams:
     min_gps_span_m: float = 5.0
     min_vo_span: float = 0.5  # in first-step units
     min_first_step: float = 0.01  # normalised (pixels / focal length), i.e. 1 % of the height
+    distance_floor_m: float = 0.0  # SEDCP/HOD_TD flag only above this mean deviation per point (0: the paper)
 
     def __post_init__(self) -> None:
         _check(
@@ -80,6 +81,12 @@ class DetectorParams:
         )
         _check(self.declare_history >= 0, "detector.declare.history", self.declare_history, "an integer >= 0")
         _check(self.clear_after >= 0, "detector.declare.clear_after", self.clear_after, "an integer >= 0")
+        _check(
+            math.isfinite(self.distance_floor_m) and self.distance_floor_m >= 0,
+            "detector.distance_floor_m",
+            self.distance_floor_m,
+            "a number >= 0",
+        )
         for key in ("min_gps_span_m", "min_vo_span", "min_first_step"):
             v = getattr(self, key)
             _check(math.isfinite(v) and v > 0, f"detector.{key}", v, "a number > 0")
@@ -121,6 +128,7 @@ class DetectorParams:
             min_gps_span_m=float(section.get("min_gps_span_m", 5.0)),
             min_vo_span=float(section.get("min_vo_span", 0.5)),
             min_first_step=float(section.get("min_first_step", 0.01)),
+            distance_floor_m=float(section.get("distance_floor_m", 0.0)),
         )
 
 

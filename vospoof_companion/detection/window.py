@@ -214,9 +214,14 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     sedcp = abs(fit.translation) + float(np.abs(residual).sum())
     h_ct, h_tg = hod_of_displacements(d, params.bins).tolist()
     values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg)}
-    flags = {m: values[m] > thr for m, thr in params.thresholds.items()}
     agl0 = float(w.agl[0])
     unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
+    # distance measures flag only when the mean deviation per point is also physically significant
+    floor_units = params.distance_floor_m * len(w) / unit_m
+    flags = {
+        m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
+        for m, thr in params.thresholds.items()
+    }
     return WindowResult(
         judged=True,
         measures=values,

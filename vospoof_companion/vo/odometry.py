@@ -245,11 +245,13 @@ class VisualOdometry:
         return (moved @ k[:2, :2].T + k[:2, 2]).astype(np.float32).reshape(-1, 1, 2)
 
     def _overlap(self, m: NDArray[np.float64]) -> float:
-        """Share of the keyframe's view still in the current view, from the fitted similarity."""
+        """Share of the keyframe's view still in the current view, from the fitted similarity. Computed in
+        work-image pixels: OpenCV's polygon intersection has pixel-sized tolerances."""
         cv = self._cv
         w, h = self.work.width, self.work.height
         corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
         norm = corners @ self._k_inv[:2, :2].T + self._k_inv[:2, 2]
-        mapped = norm @ m[:, :2].T + m[:, 2]  # keyframe's view in the current frame's coordinates
-        area, _ = cv.intersectConvexConvex(norm.astype(np.float32), mapped.astype(np.float32))
-        return float(area) / float(cv.contourArea(norm.astype(np.float32)))
+        k = self.work.matrix()
+        mapped = (norm @ m[:, :2].T + m[:, 2]) @ k[:2, :2].T + k[:2, 2]  # keyframe's view, current pixels
+        area, _ = cv.intersectConvexConvex(corners.astype(np.float32), mapped.astype(np.float32))
+        return max(0.0, min(1.0, float(area) / float(w * h)))

@@ -1,0 +1,272 @@
+"""simulate -> replay end to end over real files (tlog, AVI, CSV, YAML), and replays of recorded logs."""
+
+import csv
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vospoof_companion.cli import main
+from vospoof_companion.config import load_config
+from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
+from vospoof_companion.replay.outputs import WINDOW_COLUMNS
+from vospoof_companion.replay.replay import replay
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+SMALL = {"camera.width": 320, "camera.height": 240}
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
+needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/tlogs is not here")
+
+
+def sim(tmp_path_factory, name, **overrides):
+    out = tmp_path_factory.mktemp(name)
+    flight = simulate(load_scenario(name, {**SMALL, **overrides}), out)
+    return flight
+
+
+def run(flight, out, **kw):
+    cfg = load_config(flight.out_dir / "replay.yaml")
+    return replay(flight.tlog, cfg, out, video=flight.video, show_progress=False, **kw)
+
+
+@pytest.fixture(scope="module")
+def attack(tmp_path_factory):
+    return sim(tmp_path_factory, "redirection", **{"flight.legs": [[0.0, 420.0]], "spoof.onset_s": 20.0})
+
+
+@pytest.fixture(scope="module")
+def attack_replay(attack, tmp_path_factory):
+    return run(attack, tmp_path_factory.mktemp("attack_replay"))
+
+
+def test_simulate_writes_what_a_real_flight_leaves_behind(attack):
+    out = attack.out_dir
+    for name in (
+        "flight.tlog",
+        "camera.avi",
+        "camera.times.csv",
+        "truth.csv",
+        "scenario.yaml",
+        "replay.yaml",
+    ):
+        assert (out / name).stat().st_size > 0
+    stats = TlogStats()
+    msgs = list(read_tlog(attack.tlog, stats))
+    assert stats.bad_data == 0
+    hb = [m for _, m in msgs if m.get_type() == "HEARTBEAT"]
+    assert hb and all(
+        m.type == 2 and m.autopilot == 3 and m.base_mode & 128 and m.custom_mode == 3 for m in hb
+    )
+    assert all(m.get_srcSystem() == 1 for _, m in msgs)
+    duration = attack.duration_s
+    assert stats.by_type["GPS_RAW_INT"] == pytest.approx(5 * duration, rel=0.05)
+    assert stats.by_type["ATTITUDE"] == pytest.approx(10 * duration, rel=0.05)
+    assert stats.by_type["GLOBAL_POSITION_INT"] == pytest.approx(10 * duration, rel=0.05)
+    # the raw packets are MAVLink 2
+    assert attack.tlog.read_bytes()[8] == 0xFD
+    # GPS follows the spoofed track: far from the truth at the end, close to it before the onset
+    truth = list(csv.DictReader((out / "truth.csv").open()))
+    gps = [m for _, m in msgs if m.get_type() == "GPS_RAW_INT"]
+    lat_err_end = abs(gps[-1].lon / 1e7 - float(truth[-1]["lon"]))
+    lat_err_start = abs(gps[50].lon / 1e7 - float(truth[100]["lon"]))
+    assert lat_err_end > 5e-4 > lat_err_start  # ~ 50 m east against < 1 m
+    frames = list(csv.DictReader((out / "camera.times.csv").open()))
+    assert len(frames) == attack.frames and float(frames[0]["time_unix_s"]) == pytest.approx(
+        float(truth[0]["time_unix_s"]), abs=0.05
+    )
+
+
+def test_attack_is_declared_near_its_onset(attack, attack_replay):
+    r = attack_replay
+    assert r.status == "ok" and len(r.declarations) >= 1
+    d = r.declarations[0]
+    kf_dt = np.median(np.diff([k.time_s for k in r.keyframes]))
+    # the window centred on the first fake position is judged (k-1)/2 = 4 keyframes later
+    assert attack.onset_unix_s <= d.time_s <= attack.onset_unix_s + (4 + 3) * kf_dt
+    assert d.details["center_time_unix_s"] == pytest.approx(attack.onset_unix_s, abs=3 * kf_dt)
+    assert d.lat_deg is not None and d.details["measures"] == ["sedcp"]
+
+
+def test_outputs_are_readable(attack_replay):
+    out = attack_replay.out_dir
+    rows = list(csv.DictReader((out / "windows.csv").open()))
+    assert list(rows[0]) == WINDOW_COLUMNS and len(rows) == len(attack_replay.windows)
+    for row in rows:
+        assert row["flag_sedcp"] in ("0", "1") and row["vo_ok"] in ("0", "1")
+        if row["judged"] == "0":
+            assert row["sedcp"] == "" and row["flag_sedcp"] == "0"
+    events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
+    assert any(e["type"] == "spoofing_declared" for e in events)
+    assert all({"type", "time_unix_s", "lat", "lon"} <= set(e) for e in events)
+    for png in ("report.png", "track.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_replay_is_exact(attack, attack_replay, tmp_path):
+    again = run(attack, tmp_path, plots=False)
+    assert (tmp_path / "windows.csv").read_text() == (attack_replay.out_dir / "windows.csv").read_text()
+    assert again.events == attack_replay.events
+
+
+@pytest.mark.parametrize(
+    "name,overrides",
+    [
+        ("survey", {"flight.legs": [[0.0, 250.0], [120.0, 250.0], [120.0, 0.0]], "flight.hover_s": 5.0}),
+        ("strapdown", {"flight.legs": [[0.0, 300.0], [200.0, 300.0]]}),
+        ("water", {"flight.legs": [[0.0, 700.0]]}),
+        ("clean", {"flight.legs": [[0.0, 500.0]], "gps.latency_s": 0.2}),
+    ],
+)
+def test_clean_flights_raise_no_alarm(tmp_path_factory, name, overrides):
+    """Stops, hovers, turns on the spot, a swaying strapdown camera, blind water, 100 ms more GPS lag."""
+    flight = sim(tmp_path_factory, name, **overrides)
+    r = run(flight, tmp_path_factory.mktemp(name + "_replay"), plots=False)
+    assert r.status == "ok" and sum(w.judged for w in r.windows) >= 10
+    assert r.declarations == []
+    if name == "water":
+        assert any(e.type == "vo_degraded" for e in r.events)
+        assert any(w.reason == "vo_degraded" for w in r.windows)
+
+
+def test_corrupt_and_truncated_logs_replay_with_the_bad_bytes_counted(attack, tmp_path):
+    raw = bytearray(attack.tlog.read_bytes())
+    rng = np.random.default_rng(0)
+    for pos in sorted(rng.integers(100, len(raw) - 100, 40), reverse=True):
+        raw[pos:pos] = rng.integers(0, 256, 17, dtype=np.uint8).tobytes()
+    bad = tmp_path / "corrupt.tlog"
+    bad.write_bytes(bytes(raw[: len(raw) - 7]))  # and cut mid-packet
+    shutil.copy(attack.video, tmp_path / "camera.avi")
+    shutil.copy(attack.video.with_name("camera.times.csv"), tmp_path / "camera.times.csv")
+    cfg = load_config(attack.out_dir / "replay.yaml")
+    r = replay(bad, cfg, tmp_path / "out", video=tmp_path / "camera.avi", show_progress=False, plots=False)
+    assert r.data.stats.bad_data > 0
+    assert r.status == "ok" and r.declarations
+
+
+def test_cli_replay_and_its_errors(attack, tmp_path, capsys):
+    assert (
+        main(
+            [
+                "replay",
+                str(attack.tlog),
+                "--video",
+                str(attack.video),
+                "--config",
+                str(attack.out_dir / "replay.yaml"),
+                "--out",
+                str(tmp_path / "o"),
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
+    assert "SPOOFING DECLARED" in capsys.readouterr().out
+    assert (
+        main(["replay", str(attack.tlog), "--video", str(tmp_path / "none.avi"), "--out", str(tmp_path)]) == 2
+    )
+    assert main(["replay", str(attack.tlog), "--out", str(tmp_path)]) == 2  # no video, no synthetic camera
+    assert main(["replay", str(attack.tlog), "--video", str(attack.video), "--set", "detector.nope=1"]) == 2
+    # the default config is for 640x480: a 320x240 video without its replay.yaml is refused, clearly
+    assert main(["replay", str(attack.tlog), "--video", str(attack.video), "--out", str(tmp_path / "p")]) == 2
+
+
+def test_cli_simulate_flags(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "simulate",
+                "velocity_1_2",
+                "--out",
+                str(tmp_path),
+                "--set",
+                "flight.legs=[[0, 60]]",
+                "--set",
+                "camera.width=160",
+                "--set",
+                "camera.height=120",
+                "--onset",
+                "2",
+                "--seed",
+                "3",
+            ]
+        )
+        == 0
+    )
+    sc = (tmp_path / "scenario.yaml").read_text()
+    assert "speed_ratio: 1.2" in sc and "onset_s: 2" in sc and "seed: 3" in sc
+    assert "replay it:" in capsys.readouterr().out
+    assert main(["simulate", "nope", "--out", str(tmp_path)]) == 2
+    assert main(["simulate", "clean", "--out", str(tmp_path), "--set", "flight.bogus=1"]) == 2
+
+
+# -- recorded logs, replayed in place with the synthetic camera -----------------------------------------
+
+
+def replay_shared(name, tmp_path, **overrides):
+    cfg = load_config(None, {**SMALL, **overrides})
+    return replay(SHARED / name, cfg, tmp_path, synthetic_camera=True, show_progress=False, plots=False)
+
+
+@needs_shared
+@pytest.mark.parametrize(
+    "name,overrides",
+    [
+        ("sitl/copter_square_clean.tlog", {}),
+        ("uavlogviewer_vtol.tlog", {}),
+        ("dronekit_flight_replay_flight.tlog", {"camera.fps": 5.0}),
+    ],
+)
+def test_clean_recorded_logs_raise_no_alarm(tmp_path, name, overrides):
+    r = replay_shared(name, tmp_path, **overrides)
+    assert r.status == "ok" and r.windows
+    assert r.declarations == []
+    if name.startswith("dronekit"):
+        assert r.data.stats.bad_data > 1000  # the corrupt bytes on its radio link, skipped and counted
+
+
+@needs_shared
+def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
+    events = json.loads((SHARED / "sitl/copter_square_gps_jump50m_east.tlog.events.json").read_text())[
+        "events"
+    ]
+    jump = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")
+    r = replay_shared("sitl/copter_square_gps_jump50m_east.tlog", tmp_path)
+    assert r.declarations
+    d = r.declarations[0]
+    kf_dt = float(np.median(np.diff([k.time_s for k in r.keyframes])))
+    assert jump <= d.time_s <= jump + 5 * kf_dt
+    assert abs(d.details["center_time_unix_s"] - jump) <= 3 * kf_dt
+
+
+@needs_shared
+@pytest.mark.parametrize(
+    "name,status",
+    [
+        ("dronekit_log_upload_test.tlog", "no_gps_fix"),
+        ("ardusub_log_tools_2023-04-18_11-03-34.tlog", "no_gps_fix"),
+        ("ardusub_log_tools_small.tlog", "no_flight"),
+        ("uavlogviewer_pr_ArduCopter-DynamicNotches-autotest.tlog", "no_flight"),
+    ],
+)
+def test_logs_without_a_fix_or_a_flight_say_so(tmp_path, name, status, capsys):
+    r = replay_shared(name, tmp_path)
+    assert r.status == status and r.declarations == []
+    assert (
+        main(
+            [
+                "replay",
+                str(SHARED / name),
+                "--synthetic-camera",
+                "--out",
+                str(tmp_path / "cli"),
+                "--set",
+                "camera.width=320",
+                "--set",
+                "camera.height=240",
+            ]
+        )
+        == 0
+    )
+    assert ("no usable GPS fix" if status == "no_gps_fix" else "no flight") in capsys.readouterr().out

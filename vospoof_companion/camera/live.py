@@ -1,0 +1,306 @@
+"""Live camera sources for the daemon. Each runs its blocking device on a worker thread that hands
+frames to asyncio (`deliver(frame)` on the loop), stamped with the wall clock at capture; only the latest
+frame is kept, so nothing reaching the pipeline is stale. A source that stops delivering is reopened
+with backoff by its thread, and says so.
+
+Sources (`camera.source`): `v4l2:/dev/video0` (OpenCV V4L2: MJPG, size, fps and BUFFERSIZE=1 set and read
+back), `gst:PIPELINE` (OpenCV with GStreamer, checked at start-up), `picamera2` (Raspberry Pi CSI
+cameras, when the library is importable), `file:PATH` (a video paced at its frame times, from the moment
+the source opens) and `synthetic` (rendered along a truth feed: SIMSTATE from a SITL, see the daemon).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vospoof_companion.camera.files import VideoFileSource
+from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.cvcompat import cv2
+
+log = logging.getLogger(__name__)
+
+Deliver = Callable[[Frame], None]
+
+
+class ThreadedCamera:
+    """Base: `grab()` (blocking, on the worker thread) returns an image or None; `open()`/`release()`."""
+
+    name = "camera"
+
+    def __init__(self, clock: Callable[[], float] = time.time) -> None:
+        self.clock = clock
+        self.frames = 0
+        self.failures = 0
+        self.last_frame_wall: float | None = None
+        self.error = ""
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # to implement
+    def open(self) -> None: ...
+
+    def grab(self) -> Any: ...
+
+    def release(self) -> None: ...
+
+    # the thread
+    def start(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
+        self._thread = threading.Thread(
+            target=self._run, args=(loop, deliver), name=f"camera-{self.name}", daemon=True
+        )
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=3.0)
+
+    @property
+    def finished(self) -> bool:
+        """A file source that has played to its end."""
+        return False
+
+    def _run(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
+        backoff = 0.5
+        while not self._stop.is_set() and not self.finished:
+            try:
+                self.open()
+                self.error = ""
+                backoff = 0.5
+                while not self._stop.is_set():
+                    img = self.grab()
+                    if img is None:
+                        if self.finished:
+                            return
+                        raise FrameSourceError(f"{self.name}: no frame")
+                    t = self.clock()
+                    frame = Frame(self.frames, t, img)
+                    self.frames += 1
+                    self.last_frame_wall = t
+                    try:
+                        loop.call_soon_threadsafe(deliver, frame)
+                    except RuntimeError:
+                        return
+            except (FrameSourceError, OSError) as e:
+                self.failures += 1
+                self.error = str(e)
+                log.warning("camera %s: %s; reopening in %.1f s", self.name, e, backoff)
+            finally:
+                try:
+                    self.release()
+                except Exception:
+                    pass
+            self._stop.wait(backoff)
+            backoff = min(backoff * 2, 10.0)
+
+
+class OpenCvCamera(ThreadedCamera):
+    """V4L2 or a GStreamer pipeline through OpenCV."""
+
+    def __init__(self, spec: str, width: int, height: int, fps: float, **kw: Any) -> None:
+        super().__init__(**kw)
+        self.spec, self.width, self.height, self.fps = spec, width, height, fps
+        self.name = spec
+        self._cap: Any = None
+        cv = cv2()
+        if spec.startswith("gst:") and "GStreamer:                   YES" not in cv.getBuildInformation():
+            raise FrameSourceError(
+                f"{spec}: this OpenCV build has no GStreamer (use the system OpenCV, e.g. "
+                "a venv with --system-site-packages on a Jetson)"
+            )
+
+    def open(self) -> None:
+        cv = cv2()
+        if self.spec.startswith("gst:"):
+            cap = cv.VideoCapture(self.spec[4:], cv.CAP_GSTREAMER)
+        else:
+            device = self.spec.split(":", 1)[1]
+            cap = cv.VideoCapture(int(device) if device.isdigit() else device, cv.CAP_V4L2)
+            cap.set(cv.CAP_PROP_FOURCC, cv.VideoWriter_fourcc(*"MJPG"))
+            cap.set(cv.CAP_PROP_FRAME_WIDTH, self.width)
+            cap.set(cv.CAP_PROP_FRAME_HEIGHT, self.height)
+            cap.set(cv.CAP_PROP_FPS, self.fps)
+            cap.set(cv.CAP_PROP_BUFFERSIZE, 1)
+        if not cap.isOpened():
+            raise FrameSourceError(f"{self.spec}: cannot open")
+        got = (
+            int(cap.get(cv.CAP_PROP_FRAME_WIDTH)),
+            int(cap.get(cv.CAP_PROP_FRAME_HEIGHT)),
+            cap.get(cv.CAP_PROP_FPS),
+        )
+        log.info(
+            "camera %s opened: %dx%d at %.1f fps (asked %dx%d at %.1f)",
+            self.spec,
+            *got,
+            self.width,
+            self.height,
+            self.fps,
+        )
+        self._cap = cap
+
+    def grab(self) -> Any:
+        ok, img = self._cap.read()
+        return img if ok else None
+
+    def release(self) -> None:
+        if self._cap is not None:
+            self._cap.release()
+            self._cap = None
+
+
+class Picamera2Camera(ThreadedCamera):
+    """Raspberry Pi CSI cameras through picamera2 (only when it is importable)."""
+
+    name = "picamera2"
+
+    def __init__(self, width: int, height: int, fps: float, **kw: Any) -> None:
+        super().__init__(**kw)
+        try:
+            import picamera2  # noqa: F401
+        except ImportError as e:
+            raise FrameSourceError(
+                "picamera2: not importable (apt install python3-picamera2, and a venv with "
+                "--system-site-packages)"
+            ) from e
+        self.width, self.height, self.fps = width, height, fps
+        self._cam: Any = None
+
+    def open(self) -> None:
+        from picamera2 import Picamera2
+
+        cam = Picamera2()
+        cam.configure(
+            cam.create_video_configuration(
+                main={"size": (self.width, self.height), "format": "RGB888"},
+                controls={"FrameRate": self.fps},
+                buffer_count=2,
+            )
+        )
+        cam.start()
+        self._cam = cam
+
+    def grab(self) -> Any:
+        return self._cam.capture_array("main")
+
+    def release(self) -> None:
+        if self._cam is not None:
+            self._cam.stop()
+            self._cam.close()
+            self._cam = None
+
+
+class PacedFileCamera(ThreadedCamera):
+    """A video file played as if live: frame i is delivered at open + (t_i - t_0) / speed."""
+
+    def __init__(self, path: str | Path, speed: float = 1.0, **kw: Any) -> None:
+        super().__init__(**kw)
+        self.path = Path(path)
+        self.name = f"file:{self.path}"
+        self.speed = speed
+        self._src: VideoFileSource | None = None
+        self._it: Any = None
+        self._t0: float | None = None
+        self._start = 0.0
+        self._done = False
+        VideoFileSource(self.path).close()  # fail now, at start-up, on a missing file or times CSV
+
+    @property
+    def finished(self) -> bool:
+        return self._done
+
+    def open(self) -> None:
+        if self._src is None:
+            self._src = VideoFileSource(self.path)
+            self._it = self._src.frames()
+            self._start = self.clock()
+
+    def grab(self) -> Any:
+        try:
+            f = next(self._it)
+        except StopIteration:
+            self._done = True
+            return None
+        if self._t0 is None:
+            self._t0 = f.time_s
+        due = self._start + (f.time_s - self._t0) / self.speed
+        wait = due - self.clock()
+        if wait > 0:
+            self._stop.wait(wait)
+        return f.image
+
+    def release(self) -> None:
+        if self._done and self._src is not None:
+            self._src.close()
+
+
+class SyntheticLiveCamera(ThreadedCamera):
+    """Renders the synthetic camera at `fps` along a truth feed set by `update_truth(...)` (SIMSTATE from
+    a SITL), so the daemon can be benched against a SITL whose GPS is glitched while its "camera" sees
+    where the vehicle really is."""
+
+    name = "synthetic"
+
+    def __init__(self, intrinsics: Any, fps: float, stabilized: bool, **kw: Any) -> None:
+        super().__init__(**kw)
+        self.intrinsics, self.fps, self.stabilized = intrinsics, fps, stabilized
+        self._truth: tuple[float, float, float, float, float, float] | None = None
+        self._camera: Any = None
+        self._plane: Any = None
+        self._next = 0.0
+
+    def update_truth(self, lat: float, lon: float, agl: float, yaw: float, roll: float, pitch: float) -> None:
+        self._truth = (lat, lon, agl, yaw, roll, pitch)
+
+    def open(self) -> None:
+        self._next = self.clock()
+
+    def grab(self) -> Any:
+        from vospoof_companion.geometry.geodesy import LocalTangentPlane
+        from vospoof_companion.sim.ground import make_ground
+        from vospoof_companion.sim.render import CameraPose, SyntheticCamera
+
+        self._next += 1.0 / self.fps
+        self._stop.wait(max(0.0, self._next - self.clock()))
+        truth = self._truth
+        if truth is None:
+            return np.zeros((self.intrinsics.height, self.intrinsics.width, 3), np.uint8)  # VO: "dark"
+        lat, lon, agl, yaw, roll, pitch = truth
+        if self._plane is None:
+            self._plane = LocalTangentPlane(lat, lon)
+            self._camera = SyntheticCamera(
+                make_ground((-600, 600), (-600, 600), seed=1),
+                self.intrinsics,
+                stabilized=self.stabilized,
+                noise_sigma=2.0,
+            )
+        e, n = self._plane.to_en(lat, lon)
+        return self._camera.render(
+            CameraPose(float(e), float(n), max(agl, 2.0), yaw, roll, pitch), self.clock(), self.frames
+        )
+
+
+def open_camera(
+    cfg: dict[str, Any], intrinsics: Any, clock: Callable[[], float] = time.time, file_speed: float = 1.0
+) -> ThreadedCamera:
+    c = cfg["camera"]
+    source = str(c["source"])
+    if source.startswith(("v4l2:", "gst:")):
+        return OpenCvCamera(source, int(c["width"]), int(c["height"]), float(c["fps"]), clock=clock)
+    if source == "picamera2":
+        return Picamera2Camera(int(c["width"]), int(c["height"]), float(c["fps"]), clock=clock)
+    if source.startswith("file:"):
+        return PacedFileCamera(source[5:], speed=file_speed, clock=clock)
+    if source == "synthetic":
+        return SyntheticLiveCamera(intrinsics, float(c["fps"]), bool(c["stabilized"]), clock=clock)
+    raise FrameSourceError(
+        f"camera.source: got {source!r}, expected v4l2:DEVICE, gst:PIPELINE, picamera2, "
+        "file:PATH or synthetic"
+    )

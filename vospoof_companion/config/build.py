@@ -1,0 +1,96 @@
+"""Typed parameters for each part, built from a loaded config; errors name the source and the key."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.config.loader import Config, ConfigError
+from vospoof_companion.detection.params import DetectorParams, ParamError
+from vospoof_companion.pipeline.pipeline import PipelineParams
+from vospoof_companion.vo.odometry import VoParams
+
+T = TypeVar("T")
+
+
+def _build(source: str, section: str, fn: Callable[[], T]) -> T:
+    try:
+        return fn()
+    except ParamError as e:
+        raise ConfigError(f"{source}: {e}") from e
+    except (TypeError, ValueError, KeyError) as e:
+        raise ConfigError(f"{source}: section '{section}': {e}") from e
+
+
+def detector_params(cfg: Config, source: str = "config") -> DetectorParams:
+    return _build(source, "detector", lambda: DetectorParams.from_mapping(cfg["detector"]))
+
+
+def intrinsics(cfg: Config, source: str = "config") -> Intrinsics:
+    c = cfg["camera"]
+
+    def make() -> Intrinsics:
+        for key in ("width", "height"):
+            if c[key] <= 0:
+                raise ConfigError(f"{source}: 'camera.{key}' must be > 0, got {c[key]!r}")
+        if len(c["distortion"]) not in (0, 4, 5, 8):
+            raise ConfigError(
+                f"{source}: 'camera.distortion' must have 0, 4, 5 or 8 numbers, got {c['distortion']!r}"
+            )
+        return Intrinsics.from_mapping(c)
+
+    return _build(source, "camera", make)
+
+
+def vo_params(cfg: Config, source: str = "config") -> VoParams:
+    v: dict[str, Any] = cfg["vo"]
+
+    def make() -> VoParams:
+        if not 0.3 <= v["keyframe_overlap"] < 1.0:
+            raise ConfigError(
+                f"{source}: 'vo.keyframe_overlap' must be in [0.3, 1), got {v['keyframe_overlap']!r}"
+            )
+        if v["work_width"] < 80:
+            raise ConfigError(f"{source}: 'vo.work_width' must be >= 80, got {v['work_width']!r}")
+        return VoParams(
+            work_width=int(v["work_width"]),
+            max_corners=int(v["max_corners"]),
+            min_corners=int(v["min_corners"]),
+            keyframe_overlap=float(v["keyframe_overlap"]),
+        )
+
+    return _build(source, "vo", make)
+
+
+def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
+    g, p = cfg["gps"], cfg["pipeline"]
+
+    def make() -> PipelineParams:
+        for key, value in (
+            ("gps.latency_s", g["latency_s"]),
+            ("gps.max_gap_s", g["max_gap_s"]),
+            ("gps.lost_after_s", g["lost_after_s"]),
+            ("pipeline.attitude_wait_s", p["attitude_wait_s"]),
+            ("pipeline.gps_wait_s", p["gps_wait_s"]),
+        ):
+            if not 0 <= value < 60:
+                raise ConfigError(f"{source}: '{key}' must be in [0, 60) seconds, got {value!r}")
+        return PipelineParams(
+            stabilized=bool(cfg["camera"]["stabilized"]),
+            gps_latency_s=float(g["latency_s"]),
+            gps_max_gap_s=float(g["max_gap_s"]),
+            gps_lost_after_s=float(g["lost_after_s"]),
+            attitude_wait_s=float(p["attitude_wait_s"]),
+            gps_wait_s=float(p["gps_wait_s"]),
+        )
+
+    return _build(source, "pipeline", make)
+
+
+def check_all(cfg: Config, source: str) -> None:
+    """Build every part once so that a bad value fails at start-up, not half-way through a flight."""
+    detector_params(cfg, source)
+    intrinsics(cfg, source)
+    vo_params(cfg, source)
+    pipeline_params(cfg, source)

@@ -1,0 +1,1 @@
+"""The companion daemon: the live driver of the pipeline, on a MAVLink link and a camera."""

@@ -1,0 +1,87 @@
+"""`vospoof-companion demo`: the daemon, live, against a built-in simulated autopilot on loopback.
+
+A redirection attack is simulated (tlog + camera video), a `SimAutopilot` replays it over UDP on
+127.0.0.1 at twice real time, the daemon reads the video as a live camera at the same pace, and every
+line the simulated autopilot's ground station would see from the companion is printed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import tempfile
+from pathlib import Path
+
+from vospoof_companion.camera.live import PacedFileCamera
+from vospoof_companion.config.loader import load_config
+from vospoof_companion.daemon.app import Daemon, DaemonStats
+from vospoof_companion.sim.autopilot import SimAutopilot
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+SPEED = 2.0
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ignore[no-untyped-def]
+    tmp = tempfile.TemporaryDirectory() if workdir is None else None
+    root = Path(workdir or tmp.name)  # type: ignore[union-attr]
+    say("1/3 simulating a flight with a GPS spoofing attack (a 20 deg redirection after 35 s) ...")
+    flight = simulate(
+        load_scenario("redirection", {"flight.legs": [[0.0, 700.0]], "spoof.onset_s": 35.0}), root / "flight"
+    )
+    port = free_udp_port()
+    cfg = load_config(
+        flight.out_dir / "replay.yaml",
+        {
+            "mavlink.connect": f"udpin:127.0.0.1:{port}",
+            "camera.source": f"file:{flight.video}",
+            "gps.latency_s": 0.1 / SPEED,
+            "failsafe.action": "mode",
+            "failsafe.mode": "ALT_HOLD",
+            "log.tlog_dir": str(root / "tlogs"),
+        },
+    )
+    say(
+        f"2/3 the simulated autopilot replays it on udp 127.0.0.1:{port} at {SPEED:g}x; "
+        "the daemon listens there "
+        "with failsafe 'mode ALT_HOLD'"
+    )
+    autopilot = SimAutopilot(flight.tlog, f"udpout:127.0.0.1:{port}", speed=SPEED, say=say)
+    daemon = Daemon(
+        cfg,
+        "demo",
+        camera=PacedFileCamera(flight.video, speed=SPEED),
+        stop_when_camera_done=True,
+        run_for_s=flight.duration_s / SPEED + 30,
+    )
+    autopilot.start()
+    try:
+        stats = asyncio.run(daemon.run())
+    finally:
+        autopilot.stop()
+    say("3/3 summary")
+    say("  the attack began 35 s into the flight")
+    say(
+        f"  frames {daemon._frame_count}, keyframes {daemon.pipeline.counts['keyframes']}, windows "
+        f"{stats.windows} ({daemon.pipeline.counts['judged']} judged)"
+    )
+    say(
+        f"  declarations {stats.declared}; STATUSTEXT sent {len(stats.statustexts)}; "
+        f"NAMED_VALUE_FLOAT sent {stats.sent['NAMED_VALUE_FLOAT']}"
+    )
+    for c in stats.commands:
+        say(f"  command {c.command}: {c.result} after {c.attempts} attempt(s)")
+    say(
+        f"  the autopilot saw {len(autopilot.seen.heartbeats)} companion heartbeats, "
+        f"{len(autopilot.seen.message_intervals)} SET_MESSAGE_INTERVAL requests, "
+        f"mode now {autopilot.custom_mode if autopilot.custom_mode is not None else 'unchanged'}"
+    )
+    if tmp is not None:
+        tmp.cleanup()
+    return stats

@@ -1,0 +1,240 @@
+"""The pipeline: frames and telemetry in, keyframes judged, events out.
+
+Inputs arrive in the order they would reach a companion computer: telemetry a little after the moment
+it describes, frames at their exposure time. Frames from a strapdown camera wait (briefly) for the
+attitude that covers their time; keyframes wait for the GPS fix after them, so the GPS position at the
+keyframe is interpolated, never extrapolated. Waiting is measured in data time (the newest input's
+time), never by a clock, so a replay reproduces a live run exactly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+from vospoof_companion.camera.frames import Frame
+from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.detection.detector import Detector
+from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.types import DetectorOutput, GpsFix, Keyframe, WindowResult
+from vospoof_companion.pipeline.events import Event
+from vospoof_companion.pipeline.telemetry import (
+    AltitudeSample,
+    AttitudeSample,
+    GpsSample,
+    Series,
+    interpolate_altitude,
+    interpolate_attitude,
+    interpolate_gps,
+)
+from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdometry, VoParams
+
+
+@dataclass(frozen=True)
+class PipelineParams:
+    stabilized: bool = True
+    gps_latency_s: float = 0.1  # GPS_RAW_INT describes a moment this long before its time stamp
+    gps_max_gap_s: float = 1.5  # fixes further apart than this do not interpolate
+    gps_lost_after_s: float = 2.0  # no 3D fix for this long: GPS lost
+    attitude_wait_s: float = 0.5  # a strapdown frame waits at most this long for its attitude
+    attitude_max_gap_s: float = 0.5
+    gps_wait_s: float = 2.0  # a keyframe waits at most this long for the GPS fix after it
+    vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
+
+
+@dataclass
+class PipelineOutput:
+    windows: list[WindowResult] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
+    keyframes: list[Keyframe] = field(default_factory=list)
+    tracks: list[TrackResult] = field(default_factory=list)
+
+    def extend(self, other: PipelineOutput) -> None:
+        self.windows += other.windows
+        self.events += other.events
+        self.keyframes += other.keyframes
+        self.tracks += other.tracks
+
+
+class Pipeline:
+    """Drive with `gps`, `attitude`, `altitude` and `frame` in arrival order; `finish` at the end."""
+
+    def __init__(
+        self,
+        intrinsics: Intrinsics,
+        detector: DetectorParams | None = None,
+        vo: VoParams | None = None,
+        params: PipelineParams | None = None,
+    ) -> None:
+        self.p = params or PipelineParams()
+        self.vo = VisualOdometry(intrinsics, vo, stabilized=self.p.stabilized)
+        self.detector = Detector(detector)
+        self._gps: Series[GpsSample] = Series(60.0)
+        self._att: Series[AttitudeSample] = Series(10.0)
+        self._alt: Series[AltitudeSample] = Series(30.0)
+        self._frames: deque[Frame] = deque()
+        self._keyframes: deque[KeyframeStep] = deque()
+        self._kf_index = 0
+        self.now = float("-inf")  # the newest input's time
+        self._last_3d: float | None = None
+        self._gps_ok = False
+        self._seen_loss = False
+        self._vo_problem = ""
+        self._good_run = 0
+        self.counts = {"frames": 0, "keyframes": 0, "windows": 0, "judged": 0, "gps": 0}
+
+    # -- inputs -------------------------------------------------------------------------------------
+
+    # Each input may carry its arrival time (when it reached the companion, on the data's time base);
+    # waiting and timeouts are measured in arrival time. Without it, the sample's own time is used.
+
+    def gps(self, s: GpsSample, arrival_s: float | None = None) -> PipelineOutput:
+        stamp = s.time_s
+        s = GpsSample(s.time_s - self.p.gps_latency_s, s.lat_deg, s.lon_deg, s.alt_m, s.fix_type, s.eph_m)
+        self._gps.add(s)
+        self.counts["gps"] += 1
+        out = PipelineOutput()
+        self._advance(stamp if arrival_s is None else arrival_s, out)
+        if s.fix_type >= 3:
+            self._last_3d = s.time_s
+            if not self._gps_ok:
+                self._gps_ok = True
+                if self._seen_loss:
+                    out.events.append(
+                        Event("gps_recovered", s.time_s, s.lat_deg, s.lon_deg, {"fix_type": s.fix_type})
+                    )
+        # a fix below 3D is not yet a loss: GPS is lost after `gps_lost_after_s` without a 3D fix (_advance),
+        # so a receiver flickering between 2D and 3D does not flood the ground station
+        self._drain_keyframes(out)
+        return out
+
+    def attitude(self, s: AttitudeSample, arrival_s: float | None = None) -> PipelineOutput:
+        self._att.add(s)
+        out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        self._drain_frames(out)
+        return out
+
+    def altitude(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
+        self._alt.add(s)
+        out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        return out
+
+    def frame(self, f: Frame, arrival_s: float | None = None) -> PipelineOutput:
+        self._frames.append(f)
+        self.counts["frames"] += 1
+        out = PipelineOutput()
+        self._advance(f.time_s if arrival_s is None else arrival_s, out)
+        self._drain_frames(out)
+        return out
+
+    def finish(self) -> PipelineOutput:
+        """End of data: process what is still waiting, with whatever telemetry there is."""
+        out = PipelineOutput()
+        self._drain_frames(out, force=True)
+        self._drain_keyframes(out, force=True)
+        return out
+
+    # -- internals ----------------------------------------------------------------------------------
+
+    def _advance(self, t: float, out: PipelineOutput) -> None:
+        if t > self.now:
+            self.now = t
+        silent = self.now - (self._last_3d or 0.0) - self.p.gps_latency_s
+        if self._gps_ok and silent > self.p.gps_lost_after_s:
+            self._lose_gps(self.now, f"no 3D fix for {silent:.1f} s", out)
+        self._drain_frames(out)
+        self._drain_keyframes(out)
+
+    def _lose_gps(self, t: float, why: str, out: PipelineOutput) -> None:
+        self._gps_ok = False
+        self._seen_loss = True
+        latest = self._gps.latest
+        out.events.append(
+            Event(
+                "gps_lost",
+                t,
+                latest.lat_deg if latest else None,
+                latest.lon_deg if latest else None,
+                {"reason": why},
+            )
+        )
+
+    def _drain_frames(self, out: PipelineOutput, force: bool = False) -> None:
+        while self._frames:
+            f = self._frames[0]
+            attitude = None
+            if not self.p.stabilized:
+                covered = self._att.latest is not None and self._att.latest.time_s >= f.time_s
+                if not (covered or force or self.now - f.time_s > self.p.attitude_wait_s):
+                    return
+                a = interpolate_attitude(self._att, f.time_s, self.p.attitude_max_gap_s)
+                attitude = None if a is None else (a.roll_deg, a.pitch_deg)
+            self._frames.popleft()
+            r = self.vo.track(f.image, f.time_s, attitude)
+            out.tracks.append(r)
+            self._vo_state(r, out)
+            if r.keyframe is not None:
+                self._keyframes.append(r.keyframe)
+        self._drain_keyframes(out, force)
+
+    def _vo_state(self, r: TrackResult, out: PipelineOutput) -> None:
+        if r.problem:
+            self._good_run = 0
+            if not self._vo_problem:
+                self._vo_problem = r.problem
+                out.events.append(self._event("vo_degraded", r.time_s, {"reason": r.problem}))
+        elif self._vo_problem:
+            self._good_run += 1
+            if self._good_run >= self.p.vo_recovered_after:
+                out.events.append(self._event("vo_recovered", r.time_s, {"after": self._vo_problem}))
+                self._vo_problem = ""
+
+    def _event(self, kind: str, t: float, details: dict) -> Event:
+        g = interpolate_gps(self._gps, t, self.p.gps_max_gap_s) or self._gps.latest
+        return Event(kind, t, g.lat_deg if g else None, g.lon_deg if g else None, details)
+
+    def _drain_keyframes(self, out: PipelineOutput, force: bool = False) -> None:
+        while self._keyframes:
+            k = self._keyframes[0]
+            latest = self._gps.latest
+            covered = latest is not None and latest.time_s >= k.time_s
+            if not (covered or force or self.now - k.time_s > self.p.gps_wait_s):
+                return
+            self._keyframes.popleft()
+            g = interpolate_gps(self._gps, k.time_s, self.p.gps_max_gap_s)
+            fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
+            agl = interpolate_altitude(self._alt, k.time_s, 1.0)
+            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl)
+            self._kf_index += 1
+            self.counts["keyframes"] += 1
+            out.keyframes.append(kf)
+            self._judge(self.detector.update(kf), out)
+
+    def _judge(self, d: DetectorOutput, out: PipelineOutput) -> None:
+        if d.window is None:
+            return
+        self.counts["windows"] += 1
+        self.counts["judged"] += d.window.judged
+        out.windows.append(d.window)
+        if d.change is not None:
+            c = d.change
+            # the event's time is when it became known (the window's last keyframe); the window's centre is
+            # the paper's "time and location of spoofing"
+            details = {
+                "center_index": c.center_index,
+                "center_time_unix_s": round(c.time_s, 3),
+                "votes": c.votes,
+                "of": c.of,
+                "measures": list(c.measures),
+            }
+            if c.kind == "spoofing_declared":
+                details.update(
+                    onset_time_unix_s=c.onset_time_s,
+                    onset_lat=c.onset_lat_deg,
+                    onset_lon=c.onset_lon_deg,
+                    onset_index=c.onset_index,
+                    values={m: round(v, 6) for m, v in d.window.measures.items()},
+                )
+            out.events.append(Event(c.kind, d.window.end_time_s, c.lat_deg, c.lon_deg, details))

@@ -1,0 +1,123 @@
+"""Telemetry samples on the Unix time base of the data, and short time series to interpolate them."""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Generic, TypeVar
+
+
+@dataclass(frozen=True)
+class GpsSample:
+    """A GPS fix (GPS_RAW_INT): `time_s` is the moment the fix was reported for (before latency)."""
+
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    fix_type: int
+    eph_m: float | None = None
+
+
+@dataclass(frozen=True)
+class AttitudeSample:
+    time_s: float
+    roll_deg: float
+    pitch_deg: float
+    yaw_deg: float
+
+
+@dataclass(frozen=True)
+class AltitudeSample:
+    """Height above the ground (or home) from a source the spoofer does not control (baro, rangefinder)."""
+
+    time_s: float
+    agl_m: float
+
+
+S = TypeVar("S", GpsSample, AttitudeSample, AltitudeSample)
+
+
+class Series(Generic[S]):
+    """The last `span_s` seconds of samples, kept in time order (late arrivals are inserted in place)."""
+
+    def __init__(self, span_s: float = 30.0) -> None:
+        self.span_s = span_s
+        self._times: deque[float] = deque()
+        self._items: deque[S] = deque()
+
+    def add(self, s: S) -> None:
+        if self._times and s.time_s <= self._times[-1]:
+            if s.time_s == self._times[-1]:
+                self._items[-1] = s
+                return
+            i = bisect.bisect_left(list(self._times), s.time_s)
+            if i < len(self._times) and self._times[i] == s.time_s:
+                return
+            self._times.insert(i, s.time_s)
+            self._items.insert(i, s)
+        else:
+            self._times.append(s.time_s)
+            self._items.append(s)
+        while self._times and self._times[0] < self._times[-1] - self.span_s:
+            self._times.popleft()
+            self._items.popleft()
+
+    @property
+    def latest(self) -> S | None:
+        return self._items[-1] if self._items else None
+
+    def bracket(self, t: float, max_gap_s: float) -> tuple[S, S, float] | None:
+        """The samples either side of `t` (no further apart than `max_gap_s`) and the fraction of the way
+        from the first to the second; None when `t` is not covered."""
+        times = self._times
+        if not times or t < times[0] or t > times[-1]:
+            return None
+        i = bisect.bisect_left(times, t)
+        if times[i] == t:
+            return self._items[i], self._items[i], 0.0
+        t0, t1 = times[i - 1], times[i]
+        if t1 - t0 > max_gap_s:
+            return None
+        return self._items[i - 1], self._items[i], (t - t0) / (t1 - t0)
+
+
+def interpolate_gps(series: Series[GpsSample], t: float, max_gap_s: float) -> GpsSample | None:
+    b = series.bracket(t, max_gap_s)
+    if b is None:
+        return None
+    a, c, f = b
+    return GpsSample(
+        t,
+        a.lat_deg + f * (c.lat_deg - a.lat_deg),
+        a.lon_deg + f * (c.lon_deg - a.lon_deg),
+        a.alt_m + f * (c.alt_m - a.alt_m),
+        min(a.fix_type, c.fix_type),
+    )
+
+
+def interpolate_attitude(series: Series[AttitudeSample], t: float, max_gap_s: float) -> AttitudeSample | None:
+    b = series.bracket(t, max_gap_s)
+    if b is None:
+        return None
+    a, c, f = b
+    dyaw = (c.yaw_deg - a.yaw_deg + 180.0) % 360.0 - 180.0
+    return AttitudeSample(
+        t,
+        a.roll_deg + f * (c.roll_deg - a.roll_deg),
+        a.pitch_deg + f * (c.pitch_deg - a.pitch_deg),
+        (a.yaw_deg + f * dyaw) % 360.0,
+    )
+
+
+def interpolate_altitude(series: Series[AltitudeSample], t: float, max_gap_s: float) -> float | None:
+    b = series.bracket(t, max_gap_s)
+    if b is None:
+        latest = series.latest
+        # late or sparse altitude: the newest value, if recent, is better than none
+        return latest.agl_m if latest is not None and abs(latest.time_s - t) <= max_gap_s else None
+    a, c, f = b
+    v = a.agl_m + f * (c.agl_m - a.agl_m)
+    return v if math.isfinite(v) else None

@@ -1,0 +1,1 @@
+"""Offline: a recorded (or simulated) tlog plus a video, through the daemon's own pipeline."""

@@ -1,0 +1,43 @@
+# Scenario defaults: the schema of every scenario file (an unknown key is an error). Distances in
+# metres in the local east/north plane from home, times in seconds from the start of the flight.
+name: clean
+description: ""
+seed: 1
+start_unix_s: 1780308000.0  # 2026-06-01 10:00 UTC: simulated flights have a fixed, reproducible date
+home: [-35.363262, 149.165237]  # ArduPilot SITL's default home
+home_alt_m: 584.0
+flight:
+  agl_m: 100.0
+  speed_mps: 10.0
+  start: [0.0, 0.0]
+  legs: [[0.0, 1400.0]]  # waypoints flown in order; each is a stop (copter waypoints without splines)
+  hover_s: 0.0  # hover at each waypoint
+  sway_deg: 0.0  # attitude sway amplitude (a strapdown camera sees it)
+  yaw_rate_dps: 45.0
+camera:
+  width: 640
+  height: 480
+  hfov_deg: 65.0
+  fps: 10.0
+  stabilized: true  # gimballed nadir camera; false: fixed to the airframe
+  noise_sigma: 2.0
+  blur_sigma_px: 0.0
+  brightness_drift: 0.05
+gps:
+  rate_hz: 5.0
+  sigma_m: 0.75  # Gauss-Markov error, per axis
+  tau_s: 60.0
+  white_m: 0.2
+  latency_s: 0.1  # GPS_RAW_INT.time_usec is this long after the moment the fix describes
+spoof:
+  # GPS after the onset: each displacement is the true one turned clockwise by `rotation_deg`
+  # (plus `bends` and `rate_deg_per_step`) and scaled by `speed_ratio`. onset_s: null is a clean flight.
+  onset_s: null
+  rotation_deg: 0.0
+  speed_ratio: 1.0
+  bends: []  # [[seconds after onset, extra degrees], ...]
+  rate_deg_per_step: 0.0  # incremental: this many degrees more every `step_m` flown
+  step_m: 21.0
+ground:
+  seed: 1
+  water: []  # polygons [[e, n], ...] of calm, textureless water

@@ -1,0 +1,5 @@
+name: velocity_1_3
+description: "Paper scenario 4 (Table 6): the GPS shows 1.3 times the true speed along the same line."
+spoof:
+  onset_s: 66.0
+  speed_ratio: 1.3
