@@ -166,7 +166,10 @@ class Daemon:
             self.camera.stop()
             self._reader.stop()
             self._flush(self.pipeline.finish())
-            self._link.close()
+            try:
+                self._link.close()
+            except (OSError, AttributeError):  # pymavlink's TCP close after a failed reconnect
+                pass
             if self._tlog:
                 self._tlog.close()
         return self.stats

@@ -18,6 +18,7 @@ class SystemdNotifier:
         self._sock: socket.socket | None = None
         if addr:
             self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+            self._sock.setblocking(False)  # never stall the main loop on systemd: drop a ping instead
 
     @property
     def enabled(self) -> bool:

@@ -1,0 +1,127 @@
+"""Run the real daemon against a SimAutopilot peer over loopback sockets, with a paced video camera."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from vospoof_companion.camera.live import PacedFileCamera
+from vospoof_companion.config import load_config
+from vospoof_companion.daemon.app import Daemon, DaemonStats
+from vospoof_companion.daemon.sdnotify import SystemdNotifier
+from vospoof_companion.sim.autopilot import SimAutopilot
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import SimulatedFlight, simulate
+
+SPEED = 4.0
+
+
+def free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def small_flight(out: Path, name: str, **overrides) -> SimulatedFlight:  # type: ignore[no-untyped-def]
+    return simulate(load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides}), out)
+
+
+@dataclass
+class Run:
+    daemon: Daemon
+    stats: DaemonStats
+    peers: list[SimAutopilot]
+    wall_start: float
+
+    @property
+    def seen_statustexts(self) -> list[tuple[int, str]]:
+        return [s for p in self.peers for s in p.seen.statustexts]
+
+    @property
+    def seen_commands(self):  # type: ignore[no-untyped-def]
+        return [c for p in self.peers for c in p.seen.commands]
+
+
+def run_daemon(
+    flight: SimulatedFlight,
+    tmp: Path,
+    *,
+    transport: str = "udp",
+    peer_kw: dict | None = None,
+    cfg: dict | None = None,
+    restart_at_s: float | None = None,
+    gap_s: float = 4.0,
+    notifier: SystemdNotifier | None = None,
+    garbage: bool = False,
+) -> Run:
+    """Fly `flight` at SPEED x real time; optionally stop the autopilot at `restart_at_s` of flight time
+    and start a new one `gap_s` (wall) later, from where the flight then is."""
+    if transport == "udp":
+        port = free_port()
+        daemon_conn, peer_conn = f"udpin:127.0.0.1:{port}", f"udpout:127.0.0.1:{port}"
+    else:
+        port = free_port(socket.SOCK_STREAM)
+        daemon_conn, peer_conn = f"tcp:127.0.0.1:{port}", f"tcpin:127.0.0.1:{port}"
+    config = load_config(
+        flight.out_dir / "replay.yaml",
+        {
+            "mavlink.connect": daemon_conn,
+            "camera.source": f"file:{flight.video}",
+            "gps.latency_s": 0.1 / SPEED,
+            "log.tlog_dir": str(tmp / "tlogs"),
+            "log.statustext_rate_hz": 20.0,
+            **(cfg or {}),
+        },
+    )
+    peer_kw = peer_kw or {}
+    peers = [SimAutopilot(flight.tlog, peer_conn, speed=SPEED, **peer_kw)]
+    if transport == "tcp":
+        peers[0].start()  # the listener must be up before the daemon connects
+        time.sleep(0.3)
+    daemon = Daemon(
+        config,
+        "test",
+        camera=PacedFileCamera(flight.video, speed=SPEED),
+        notifier=notifier,
+        stop_when_camera_done=True,
+        run_for_s=flight.duration_s / SPEED + 20,
+    )
+    stop_garbage = threading.Event()
+    if transport == "udp":
+        peers[0].start()
+    if garbage:
+        threading.Thread(target=_spray, args=(port, stop_garbage), daemon=True).start()
+    if restart_at_s is not None:
+
+        def restart() -> None:
+            time.sleep(restart_at_s / SPEED)
+            peers[0].stop()
+            time.sleep(gap_s)
+            peers.append(
+                SimAutopilot(
+                    flight.tlog, peer_conn, speed=SPEED, start_at_s=restart_at_s + gap_s * SPEED, **peer_kw
+                ).start()
+            )
+
+        threading.Thread(target=restart, daemon=True).start()
+    wall_start = time.time()
+    try:
+        stats = asyncio.run(daemon.run())
+    finally:
+        stop_garbage.set()
+        for p in peers:
+            p.stop()
+    return Run(daemon, stats, peers, wall_start)
+
+
+def _spray(port: int, stop: threading.Event) -> None:
+    """Random bytes at the daemon's UDP port, between the autopilot's packets (a noisy radio)."""
+    import os
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        while not stop.wait(0.05):
+            s.sendto(os.urandom(40), ("127.0.0.1", port))

@@ -1,0 +1,197 @@
+"""The daemon end to end over real sockets on 127.0.0.1: a pymavlink peer plays the autopilot by
+replaying a simulated flight's tlog (4x faster) and answering commands; the daemon reads the same
+flight's video as a live camera."""
+
+import os
+import shutil
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from vospoof_companion.cli import main
+from vospoof_companion.daemon.sdnotify import SystemdNotifier
+from vospoof_companion.mavlink.tlog import read_tlog
+
+from daemon_harness import SPEED, run_daemon, small_flight
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def attack(tmp_path_factory):
+    return small_flight(
+        tmp_path_factory.mktemp("attack"),
+        "redirection",
+        **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0},
+    )
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory):
+    return small_flight(tmp_path_factory.mktemp("clean"), "clean", **{"flight.legs": [[0.0, 380.0]]})
+
+
+@pytest.fixture(scope="module")
+def failsafe_run(attack, tmp_path_factory):
+    return run_daemon(
+        attack, tmp_path_factory.mktemp("run"), cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"}
+    )
+
+
+def test_identity_and_stream_requests(failsafe_run):
+    seen = failsafe_run.peers[0].seen
+    hb = seen.heartbeats
+    assert len(hb) >= 5
+    assert all(h.type == 18 and h.autopilot == 8 for h in hb)  # ONBOARD_CONTROLLER, AUTOPILOT_INVALID
+    assert all(h.get_srcSystem() == 1 and h.get_srcComponent() == 191 for h in hb)
+    assert {h.system_status for h in hb} >= {4, 5}  # ACTIVE, then CRITICAL after the declaration
+    assert all(h.get_srcSystem() != 255 for h in hb)
+    intervals = dict(seen.message_intervals)
+    assert intervals[24] == pytest.approx(2e5) and intervals[33] == pytest.approx(1e5)
+    assert intervals[30] == pytest.approx(1e5) and intervals[2] == pytest.approx(1e6)
+
+
+def test_declaration_reaches_the_ground_station_in_time(attack, failsafe_run):
+    critical = [t for s, t in failsafe_run.seen_statustexts if s == 2 and "GPS SPOOFING" in t]
+    assert len(critical) == 1
+    assert all(len(t) <= 50 and t.isascii() for _, t in failsafe_run.seen_statustexts)
+    decl = [e for e in failsafe_run.stats.events if e.type == "spoofing_declared"]
+    assert len(decl) == 1
+    kfs = [k.time_s for k in failsafe_run.daemon.pipeline._keyframes] or None
+    # in flight time: the daemon's clock runs SPEED x faster than the flight's
+    onset_wall = failsafe_run.wall_start + 18.0 / SPEED
+    kf_dt_wall = 2.0 / SPEED  # ~20 m keyframe steps at 10 m/s
+    assert onset_wall <= decl[0].time_s <= onset_wall + (4 + 4) * kf_dt_wall, kfs
+    names = {n for n, _ in failsafe_run.peers[0].seen.named_values}
+    assert names == {"SEDCP", "HOD_AD", "HOD_TD"}
+
+
+def test_exactly_one_mode_command_confirmed(failsafe_run):
+    modes = [c for c in failsafe_run.seen_commands if c.command == 176]
+    assert len(modes) == 1 and modes[0].param1 == 1 and modes[0].param2 == 2  # ALT_HOLD
+    assert modes[0].target_system == 1 and modes[0].target_component == 1
+    assert [c.result for c in failsafe_run.stats.commands] == ["ACCEPTED"]
+    assert any("confirmed by heartbeat" in t for _, t in failsafe_run.seen_statustexts)
+    assert failsafe_run.peers[0].custom_mode == 2
+
+
+def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
+    tlogs = list((Path(failsafe_run.daemon.cfg["log"]["tlog_dir"])).glob("vospoof-*.tlog"))
+    assert len(tlogs) == 1
+    kinds = {m.get_type() for _, m in read_tlog(tlogs[0])}
+    assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
+
+
+def test_a_withheld_ack_is_retried_with_confirmation_incremented(attack, tmp_path):
+    run = run_daemon(
+        attack,
+        tmp_path,
+        cfg={"failsafe.action": "mode", "failsafe.mode": "GUIDED_NOGPS"},
+        peer_kw={"withhold_acks": 1},
+    )
+    modes = [c for c in run.seen_commands if c.command == 176]
+    assert [c.confirmation for c in modes] == [0, 1]
+    assert all(c.param2 == 20 for c in modes)
+    assert run.stats.commands[0].result == "ACCEPTED" and run.stats.commands[0].attempts == 2
+
+
+def test_no_command_while_disarmed(attack, tmp_path):
+    run = run_daemon(attack, tmp_path, cfg={"failsafe.action": "mode"}, peer_kw={"armed": False})
+    assert [c for c in run.seen_commands if c.command != 511] == []
+    assert any("disarmed" in t for _, t in run.seen_statustexts)
+    assert any("GPS SPOOFING" in t for _, t in run.seen_statustexts)
+
+
+def test_ekf_source_set_command(attack, tmp_path):
+    run = run_daemon(attack, tmp_path, cfg={"failsafe.action": "ekf_source_set", "failsafe.source_set": 2})
+    cmds = [c for c in run.seen_commands if c.command != 511]
+    assert len(cmds) == 1 and cmds[0].command == 42007 and cmds[0].param1 == 2
+
+
+def test_nothing_at_all_on_a_clean_flight(clean, tmp_path):
+    run = run_daemon(clean, tmp_path, cfg={"failsafe.action": "mode"}, garbage=True)
+    assert [c for c in run.seen_commands if c.command != 511] == []
+    assert [t for s, t in run.seen_statustexts if s <= 3] == []
+    assert run.stats.declared == 0 and run.stats.windows > 5
+    assert run.daemon._reader.bad_data > 0
+
+
+def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
+    # the autopilot goes away for 1.2 s (5 s of flight) early on, longer than the link timeout
+    run = run_daemon(attack, tmp_path, restart_at_s=1.0, gap_s=1.2, cfg={"mavlink.link_timeout_s": 1.0})
+    assert len(run.peers) == 2
+    assert any("recovered" in t for _, t in run.peers[1].seen.statustexts)
+    assert run.peers[1].seen.heartbeats  # the daemon kept beating to the new autopilot
+    assert run.stats.declared >= 1  # and kept judging after the gap
+
+
+def test_tcp_link(clean, tmp_path):
+    run = run_daemon(clean, tmp_path, transport="tcp")
+    assert run.peers[0].seen.heartbeats and run.stats.windows > 5
+
+
+def test_sd_notify_ready_and_watchdog(clean, tmp_path):
+    path = str(tmp_path / "notify.sock")
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    sock.bind(path)
+    sock.settimeout(0.2)
+    got: list[str] = []
+    done = threading.Event()
+
+    def listen() -> None:  # systemd's side: read as the daemon writes
+        while not done.is_set():
+            try:
+                got.append(sock.recv(4096).decode())
+            except TimeoutError:
+                continue
+
+    t = threading.Thread(target=listen, daemon=True)
+    t.start()
+    run_daemon(clean, tmp_path, notifier=SystemdNotifier(path))
+    time.sleep(0.3)
+    done.set()
+    t.join()
+    assert got[0].startswith("READY=1")
+    assert "WATCHDOG=1" in got and any(g.startswith("STATUS=") for g in got) and got[-1] == "STOPPING=1"
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("mavlink:\n  conect: udp:1\n", "unknown key 'mavlink.conect'"),
+        ("failsafe:\n  action: land_now\n", "failsafe.action: got 'land_now'"),
+        ("failsafe:\n  action: mode\n  mode: NOPE\n", "'NOPE' is not an ArduPilot mode"),
+        ("mavlink:\n  component_id: 255\n", "never 255"),
+        ("camera:\n  source: webcam\n", "camera.source: got 'webcam'"),
+        ("failsafe:\n  require_armed: maybe\n", "'failsafe.require_armed' must be true or false"),
+    ],
+)
+def test_the_daemon_does_not_start_half_configured(tmp_path, caplog, text, needle):
+    f = tmp_path / "config.yaml"
+    f.write_text(text)
+    assert main(["run", "--config", str(f)]) == 2
+    assert needle in caplog.text and str(f) in caplog.text
+
+
+def test_systemd_unit_parses():
+    unit = ROOT / "systemd" / "vospoof-companion.service"
+    text = unit.read_text()
+    assert "Type=notify" in text and "WatchdogSec=" in text and "Restart=on-failure" in text
+    if shutil.which("systemd-analyze") is None:
+        pytest.skip("systemd-analyze is not installed")
+    r = subprocess.run(
+        ["systemd-analyze", "verify", str(unit)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "SYSTEMD_LOG_LEVEL": "err"},
+    )
+    # verify complains about the binary being absent on a build machine; anything else is an error
+    errors = [
+        ln
+        for ln in (r.stderr + r.stdout).splitlines()
+        if ln.strip() and "Command" not in ln and "not executable" not in ln and "No such file" not in ln
+    ]
+    assert not errors, errors
