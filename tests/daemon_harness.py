@@ -78,14 +78,15 @@ def run_daemon(
         },
     )
     peer_kw = peer_kw or {}
-    peers = [SimAutopilot(flight.tlog, peer_conn, speed=SPEED, **peer_kw)]
+    start_wall = time.time() + 1.0  # the autopilot and the camera start their timelines together
+    peers = [SimAutopilot(flight.tlog, peer_conn, speed=SPEED, start_wall=start_wall, **peer_kw)]
     if transport == "tcp":
         peers[0].start()  # the listener must be up before the daemon connects
         time.sleep(0.3)
     daemon = Daemon(
         config,
         "test",
-        camera=PacedFileCamera(flight.video, speed=SPEED),
+        camera=PacedFileCamera(flight.video, speed=SPEED, start_wall=start_wall),
         notifier=notifier,
         stop_when_camera_done=True,
         run_for_s=flight.duration_s / SPEED + 20,
@@ -98,7 +99,7 @@ def run_daemon(
     if restart_at_s is not None:
 
         def restart() -> None:
-            time.sleep(restart_at_s / SPEED)
+            time.sleep(max(0.0, start_wall + restart_at_s / SPEED - time.time()))
             peers[0].stop()
             time.sleep(gap_s)
             peers.append(
@@ -108,7 +109,7 @@ def run_daemon(
             )
 
         threading.Thread(target=restart, daemon=True).start()
-    wall_start = time.time()
+    wall_start = start_wall
     try:
         stats = asyncio.run(daemon.run())
     finally:

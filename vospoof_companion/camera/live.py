@@ -200,8 +200,11 @@ class Picamera2Camera(ThreadedCamera):
 class PacedFileCamera(ThreadedCamera):
     """A video file played as if live: frame i is delivered at open + (t_i - t_0) / speed."""
 
-    def __init__(self, path: str | Path, speed: float = 1.0, **kw: Any) -> None:
+    def __init__(
+        self, path: str | Path, speed: float = 1.0, start_wall: float | None = None, **kw: Any
+    ) -> None:
         super().__init__(**kw)
+        self.start_wall = start_wall  # when the first frame is due (default: when the source opens)
         self.path = Path(path)
         self.name = f"file:{self.path}"
         self.speed = speed
@@ -220,7 +223,7 @@ class PacedFileCamera(ThreadedCamera):
         if self._src is None:
             self._src = VideoFileSource(self.path)
             self._it = self._src.frames()
-            self._start = self.clock()
+            self._start = self.start_wall if self.start_wall is not None else self.clock()
 
     def grab(self) -> Any:
         try:

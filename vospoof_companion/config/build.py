@@ -73,6 +73,7 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
             ("gps.lost_after_s", g["lost_after_s"]),
             ("pipeline.attitude_wait_s", p["attitude_wait_s"]),
             ("pipeline.gps_wait_s", p["gps_wait_s"]),
+            ("pipeline.gps_extrapolate_s", p["gps_extrapolate_s"]),
         ):
             if not 0 <= value < 60:
                 raise ConfigError(f"{source}: '{key}' must be in [0, 60) seconds, got {value!r}")
@@ -83,6 +84,7 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
             gps_lost_after_s=float(g["lost_after_s"]),
             attitude_wait_s=float(p["attitude_wait_s"]),
             gps_wait_s=float(p["gps_wait_s"]),
+            gps_extrapolate_s=float(p["gps_extrapolate_s"]),
         )
 
     return _build(source, "pipeline", make)

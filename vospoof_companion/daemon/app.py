@@ -75,6 +75,7 @@ class DaemonStats:
     events: list[Event] = field(default_factory=list)
     windows: int = 0
     declared: int = 0
+    verdict_latency_s: list[float] = field(default_factory=list)  # window's last keyframe capture -> verdict
 
 
 class Daemon:
@@ -388,8 +389,10 @@ class Daemon:
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _flush(self, out: PipelineOutput) -> None:
+        now = self.clock()
         for w in out.windows:
             self.stats.windows += 1
+            self.stats.verdict_latency_s.append(now - w.end_time_s)
             if w.judged and self._link is not None and self.vehicle.seen:
                 boot_ms = int(self.clock() * 1000) & 0xFFFFFFFF
                 for name, key in (("SEDCP", "sedcp"), ("HOD_AD", "hod_ad"), ("HOD_TD", "hod_td")):

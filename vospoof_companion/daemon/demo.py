@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import socket
 import tempfile
+import time
 from pathlib import Path
 
 from vospoof_companion.camera.live import PacedFileCamera
@@ -52,11 +53,14 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
         "the daemon listens there "
         "with failsafe 'mode ALT_HOLD'"
     )
-    autopilot = SimAutopilot(flight.tlog, f"udpout:127.0.0.1:{port}", speed=SPEED, say=say)
+    start_wall = time.time() + 1.0  # the autopilot and the camera start their timelines together
+    autopilot = SimAutopilot(
+        flight.tlog, f"udpout:127.0.0.1:{port}", speed=SPEED, say=say, start_wall=start_wall
+    )
     daemon = Daemon(
         cfg,
         "demo",
-        camera=PacedFileCamera(flight.video, speed=SPEED),
+        camera=PacedFileCamera(flight.video, speed=SPEED, start_wall=start_wall),
         stop_when_camera_done=True,
         run_for_s=flight.duration_s / SPEED + 30,
     )

@@ -23,6 +23,7 @@ from vospoof_companion.pipeline.telemetry import (
     AttitudeSample,
     GpsSample,
     Series,
+    extrapolate_gps,
     interpolate_altitude,
     interpolate_attitude,
     interpolate_gps,
@@ -39,6 +40,7 @@ class PipelineParams:
     attitude_wait_s: float = 0.5  # a strapdown frame waits at most this long for its attitude
     attitude_max_gap_s: float = 0.5
     gps_wait_s: float = 2.0  # a keyframe waits at most this long for the GPS fix after it
+    gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
     vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
 
 
@@ -200,10 +202,15 @@ class Pipeline:
             k = self._keyframes[0]
             latest = self._gps.latest
             covered = latest is not None and latest.time_s >= k.time_s
-            if not (covered or force or self.now - k.time_s > self.p.gps_wait_s):
+            ahead = latest is not None and 0 < k.time_s - latest.time_s <= self.p.gps_extrapolate_s
+            if not (covered or ahead or force or self.now - k.time_s > self.p.gps_wait_s):
                 return
             self._keyframes.popleft()
-            g = interpolate_gps(self._gps, k.time_s, self.p.gps_max_gap_s)
+            g = (
+                extrapolate_gps(self._gps, k.time_s, self.p.gps_max_gap_s)
+                if ahead and not covered
+                else interpolate_gps(self._gps, k.time_s, self.p.gps_max_gap_s)
+            )
             fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
             agl = interpolate_altitude(self._alt, k.time_s, 1.0)
             kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl)

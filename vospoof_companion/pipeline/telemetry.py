@@ -8,6 +8,8 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class GpsSample:
@@ -96,6 +98,25 @@ def interpolate_gps(series: Series[GpsSample], t: float, max_gap_s: float) -> Gp
         a.alt_m + f * (c.alt_m - a.alt_m),
         min(a.fix_type, c.fix_type),
     )
+
+
+def extrapolate_gps(
+    series: Series[GpsSample], t: float, max_gap_s: float, fit_s: float = 1.0
+) -> GpsSample | None:
+    """The track carried forward to `t` (just after the newest fix) by a straight line fitted to the
+    fixes of the last `fit_s` seconds: a fitted velocity, not the difference of two noisy fixes."""
+    latest = series.latest
+    if latest is None or latest.fix_type < 3 or not 0 <= t - latest.time_s <= max_gap_s:
+        return None
+    recent = [s for s in series._items if s.time_s >= latest.time_s - fit_s and s.fix_type >= 3]
+    if len(recent) < 3:
+        return None
+    ts = np.array([s.time_s for s in recent]) - latest.time_s
+    out = []
+    for values in ([s.lat_deg for s in recent], [s.lon_deg for s in recent], [s.alt_m for s in recent]):
+        slope, intercept = np.polyfit(ts, np.array(values), 1)
+        out.append(float(intercept + slope * (t - latest.time_s)))
+    return GpsSample(t, out[0], out[1], out[2], latest.fix_type)
 
 
 def interpolate_attitude(series: Series[AttitudeSample], t: float, max_gap_s: float) -> AttitudeSample | None:

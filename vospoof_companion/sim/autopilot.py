@@ -45,12 +45,14 @@ class SimAutopilot:
         withhold_acks: int = 0,
         armed: bool | None = None,
         start_at_s: float = 0.0,
+        start_wall: float | None = None,
         say: Callable[[str], None] | None = None,
         clock: Callable[[], float] = time.time,
     ) -> None:
         self.records = [(t, m) for t, m in read_tlog(tlog) if m.get_type() in TELEMETRY]
         self.connect, self.speed, self.withhold, self.armed = connect, speed, withhold_acks, armed
         self.start_at_s = start_at_s
+        self.start_wall = start_wall
         self.say = say or (lambda s: None)
         self.clock = clock
         self.seen = Seen()
@@ -85,7 +87,9 @@ class SimAutopilot:
             return
         t0 = self.records[0][0]
         boot0 = next((m.time_boot_ms for _, m in self.records if hasattr(m, "time_boot_ms")), 0) / 1e3
-        start = self.clock() - self.start_at_s / self.speed
+        if self.start_wall is not None:  # a shared start with a paced camera keeps both on one timeline
+            time.sleep(max(0.0, self.start_wall - self.clock()))
+        start = (self.start_wall or self.clock()) - self.start_at_s / self.speed
         for i, (t, msg) in enumerate(self.records):
             if (t - t0) < self.start_at_s:
                 continue
