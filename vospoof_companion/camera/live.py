@@ -41,6 +41,9 @@ class ThreadedCamera:
         self.failures = 0
         self.last_frame_wall: float | None = None
         self.error = ""
+        self.dropped = 0  # frames replaced before the loop took them (the loop was busy)
+        self._slot: Frame | None = None
+        self._slot_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
@@ -68,6 +71,29 @@ class ThreadedCamera:
         """A file source that has played to its end."""
         return False
 
+    def _offer(self, loop: asyncio.AbstractEventLoop, deliver: Deliver, frame: Frame) -> bool:
+        """Put `frame` in the one-frame slot; a frame the loop has not taken yet is replaced (and counted
+        as dropped), so the pipeline only ever gets the newest frame. False when the loop has closed."""
+        with self._slot_lock:
+            pending = self._slot is not None
+            if pending:
+                self.dropped += 1
+            self._slot = frame
+        if pending:
+            return True  # a callback is already scheduled: it will take the newest frame
+
+        def take() -> None:
+            with self._slot_lock:
+                f, self._slot = self._slot, None
+            if f is not None:
+                deliver(f)
+
+        try:
+            loop.call_soon_threadsafe(take)
+        except RuntimeError:
+            return False
+        return True
+
     def _run(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
         backoff = 0.5
         while not self._stop.is_set() and not self.finished:
@@ -85,9 +111,7 @@ class ThreadedCamera:
                     frame = Frame(self.frames, t, img)
                     self.frames += 1
                     self.last_frame_wall = t
-                    try:
-                        loop.call_soon_threadsafe(deliver, frame)
-                    except RuntimeError:
+                    if not self._offer(loop, deliver, frame):
                         return
             except (FrameSourceError, OSError) as e:
                 self.failures += 1

@@ -1,0 +1,56 @@
+"""Live camera plumbing: a worker thread, the newest frame only, reopening a failed device."""
+
+import asyncio
+import time
+
+import numpy as np
+
+from vospoof_companion.camera.frames import FrameSourceError
+from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
+
+
+class Counting(ThreadedCamera):
+    """A device that makes a frame every millisecond and fails once after 50."""
+
+    name = "counting"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.n = 0
+        self.opened = 0
+
+    def open(self) -> None:
+        self.opened += 1
+
+    def grab(self):  # type: ignore[no-untyped-def]
+        time.sleep(0.001)
+        self.n += 1
+        if self.n == 50:
+            raise FrameSourceError("unplugged")
+        return np.full((4, 4), self.n % 256, np.uint8)
+
+
+def test_a_busy_loop_gets_the_newest_frame_and_a_failed_device_is_reopened():
+    got = []
+
+    async def main() -> None:
+        cam = Counting()
+        cam.start(asyncio.get_running_loop(), got.append)
+        time.sleep(0.3)  # the loop is busy: frames pile up in the thread, not in the loop
+        await asyncio.sleep(1.2)
+        cam.stop()
+        assert cam.dropped > 10 and cam.failures == 1 and cam.opened >= 2
+        assert "unplugged" in cam.error or cam.error == ""
+
+    asyncio.run(main())
+    assert got and all(b.index > a.index for a, b in zip(got, got[1:], strict=False))
+    assert got[0].index >= 40  # the loop was blocked while frames 0-48 were made: it got only the newest
+
+
+def test_paced_file_camera_refuses_a_missing_file_at_start_up(tmp_path):
+    try:
+        PacedFileCamera(tmp_path / "none.avi")
+    except FrameSourceError as e:
+        assert "no such video" in str(e)
+    else:
+        raise AssertionError("a missing video must fail at start-up")
