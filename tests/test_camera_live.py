@@ -1,10 +1,10 @@
 """Live camera plumbing: a worker thread, the newest frame only, reopening a failed device."""
 
 import asyncio
+import itertools
 import time
 
 import numpy as np
-
 from vospoof_companion.camera.frames import FrameSourceError
 from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
 
@@ -43,7 +43,7 @@ def test_a_busy_loop_gets_the_newest_frame_and_a_failed_device_is_reopened():
         assert "unplugged" in cam.error or cam.error == ""
 
     asyncio.run(main())
-    assert got and all(b.index > a.index for a, b in zip(got, got[1:], strict=False))
+    assert got and all(b.index > a.index for a, b in itertools.pairwise(got))
     assert got[0].index >= 40  # the loop was blocked while frames 0-48 were made: it got only the newest
 
 
