@@ -92,10 +92,3 @@ def spoofed_track(
     turned = d * np.exp(-1j * np.radians(angle)) * float(spoof["speed_ratio"])
     track = east[0] + 1j * north[0] + np.cumsum(np.where(after, turned, d))
     return track.real, track.imag
-
-
-def fake_mask(times: FloatArray, spoof: Mapping[str, Any], t_start: float) -> NDArray[np.bool_]:
-    """Times at which the GPS position is fake (on or after the onset)."""
-    if spoof["onset_s"] is None:
-        return np.zeros(len(times), dtype=bool)
-    return np.asarray(times) >= t_start + float(spoof["onset_s"])
