@@ -25,9 +25,10 @@ from vospoof_companion.vo.odometry import VisualOdometry
 
 
 def decode_and_vo(video: Path, vo: VisualOdometry | None) -> float:
-    """Seconds to decode the video (and run VO on each frame, when given)."""
+    """Seconds to decode the video as replay does (grey, at VO's working size straight from the JPEG
+    data) and run VO on each frame, when given."""
     t0 = time.perf_counter()
-    src = VideoFileSource(video)
+    src = VideoFileSource(video, reduce=2)
     for f in src.frames():
         if vo is not None:
             vo.track(f.image, f.time_s)

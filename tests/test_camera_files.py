@@ -103,3 +103,21 @@ def test_renderer_is_deterministic_and_follows_the_pose():
     b = synthetic_frames(3)
     assert all((x.image == y.image).all() for x, y in zip(a, b, strict=True))
     assert not (a[0].image == a[2].image).all()
+
+
+def test_reduced_decode_gives_grey_frames_at_the_working_size(tmp_path):
+    frames = synthetic_frames(6)
+    w = VideoWriter(tmp_path / "camera.avi", 320, 240, 10.0)
+    for f in frames:
+        w.write(f.image, f.time_s)
+    w.close()
+    full = list(VideoFileSource(tmp_path / "camera.avi").frames())
+    half = list(VideoFileSource(tmp_path / "camera.avi", reduce=2).frames())
+    assert [f.time_s for f in half] == [f.time_s for f in full]
+    cv = cv2()
+    for a, b in zip(full, half, strict=True):
+        assert b.image.shape == (120, 160)
+        ref = cv.resize(cv.cvtColor(a.image, cv.COLOR_BGR2GRAY), (160, 120), interpolation=cv.INTER_AREA)
+        assert np.abs(ref.astype(int) - b.image.astype(int)).mean() < 3.0
+    with pytest.raises(ValueError, match="reduce"):
+        VideoFileSource(tmp_path / "camera.avi", reduce=3)

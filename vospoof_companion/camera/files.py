@@ -65,10 +65,22 @@ def write_times_csv(path: Path, times: list[float]) -> None:
             w.writerow([i, f"{t:.6f}"])
 
 
-class VideoFileSource:
-    """A video file (anything OpenCV's FFmpeg backend reads) with its frame times."""
+REDUCED_GRAY = {
+    2: "IMREAD_REDUCED_GRAYSCALE_2",
+    4: "IMREAD_REDUCED_GRAYSCALE_4",
+    8: "IMREAD_REDUCED_GRAYSCALE_8",
+}
 
-    def __init__(self, video: str | Path, times_csv: str | Path | None = None) -> None:
+
+class VideoFileSource:
+    """A video file (anything OpenCV's FFmpeg backend reads) with its frame times.
+
+    `reduce` = 2, 4 or 8 asks for grey frames at that fraction of the size, decoded straight from the JPEG
+    data at the reduced size (libjpeg's DCT scaling, about twice as fast as a full decode, grey conversion
+    and resize) when the video is MJPG; other codecs are decoded in full and reduced afterwards.
+    """
+
+    def __init__(self, video: str | Path, times_csv: str | Path | None = None, reduce: int = 1) -> None:
         self.path = Path(video)
         if not self.path.is_file():
             raise FrameSourceError(f"{self.path}: no such video file")
@@ -79,11 +91,33 @@ class VideoFileSource:
         if not self._cap.isOpened():
             raise FrameSourceError(f"{self.path}: OpenCV cannot open this video")
         self.decode_errors = 0
+        if reduce not in (1, *REDUCED_GRAY):
+            raise ValueError(f"reduce must be 1, 2, 4 or 8, got {reduce}")
+        self.reduce = reduce
+        fourcc = int(self._cap.get(cv.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("ascii", "replace")
+        self._raw_jpeg = (
+            reduce > 1 and fourcc.upper() == "MJPG" and bool(self._cap.set(cv.CAP_PROP_FORMAT, -1))
+        )
+
+    def _read(self) -> tuple[bool, NDArray[np.uint8] | None]:
+        cv = cv2()
+        ok, img = self._cap.read()
+        if not ok or self.reduce == 1:
+            return ok, img
+        if self._raw_jpeg:
+            out = cv.imdecode(img.reshape(-1), getattr(cv, REDUCED_GRAY[self.reduce]))
+            if out is None:
+                self.decode_errors += 1
+                return False, None
+            return True, out
+        gray = cv.cvtColor(img, cv.COLOR_BGR2GRAY)
+        h, w = gray.shape
+        return True, cv.resize(gray, (w // self.reduce, h // self.reduce), interpolation=cv.INTER_AREA)
 
     def frames(self) -> Iterator[Frame]:
         for i, t in enumerate(self.times):
-            ok, img = self._cap.read()
-            if not ok:
+            ok, img = self._read()
+            if not ok or img is None:
                 if i < len(self.times):
                     log.warning(
                         "%s: video ends after %d frames; %s lists %d",
@@ -94,7 +128,7 @@ class VideoFileSource:
                     )
                 return
             yield Frame(i, t, img)
-        ok, _ = self._cap.read()
+        ok, _ = self._read()
         if ok:
             log.warning(
                 "%s: more frames than times in %s; the extra frames are ignored", self.path, self.times_path

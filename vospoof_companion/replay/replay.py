@@ -87,14 +87,15 @@ def replay(
             frames_src: FrameSource = _synthetic_source(motion, cfg, intr)
             result.camera = f"synthetic, along {truth_source}"
         elif video is not None:
-            frames_src = VideoFileSource(video, frame_times)
+            frames_src = VideoFileSource(video, frame_times, reduce=_reduction(intr.width, vop.work_width))
             result.camera = f"video {video}"
         else:
             raise ValueError("replay needs a video or synthetic_camera=True")
         pipeline = Pipeline(intr, det, vop, pip)
         span = _span(data)
         progress = Progress("replay") if show_progress else None
-        for arrival, kind, item in _merged(data, _checked_size(frames_src.frames(), intr)):
+        reduce = getattr(frames_src, "reduce", 1)
+        for arrival, kind, item in _merged(data, _checked_size(frames_src.frames(), intr, reduce)):
             o = _feed(pipeline, kind, item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
             if progress and kind == "frame":
@@ -169,10 +170,18 @@ class AirborneSource(SyntheticSource):
                 i += 1
 
 
-def _checked_size(frames: Iterator[Frame], intr: Any) -> Iterator[Frame]:
+def _reduction(width: int, work_width: int) -> int:
+    """Decode at 1/2, 1/4 or 1/8 size when that is exactly VO's working width (it would resize anyway)."""
+    for r in (8, 4, 2):
+        if width % r == 0 and width // r == work_width:
+            return r
+    return 1
+
+
+def _checked_size(frames: Iterator[Frame], intr: Any, reduce: int = 1) -> Iterator[Frame]:
     """The config's intrinsics must be for the video's size: VO's geometry depends on them."""
     for f in frames:
-        h, w = f.image.shape[:2]
+        h, w = (v * reduce for v in f.image.shape[:2])
         if (w, h) != (intr.width, intr.height):
             raise FrameSourceError(
                 f"the video is {w}x{h} but camera.width/height in the config say "
