@@ -174,7 +174,7 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     if args.markdown:
-        Path(args.markdown).write_text(HEADER + text + "\n")
+        Path(args.markdown).write_text(HEADER + text + "\n\n" + READING)
     print(json.dumps(fig))
 
 
@@ -199,6 +199,23 @@ came from different flight lines; on a clean simulation the measures fall back t
 the bend has left the window.
 
 """
+
+
+READING = (
+    """## Reading
+
+(Written for the figures of 2026-12-13; re-read them against a new run.)
+"""
+    + """
+- With the published thresholds (tuned at k = 9 on other data), k = 15 and 21 declare on almost every
+  clean flight (SEDCP is a sum over the window, so its noise floor grows with k): negative delays are those
+  false declarations, before the attack.
+- With thresholds calibrated on clean flights of another seed there should be no false declaration on the
+  held-out clean flights.
+- As NOTES.md predicts, a redirection or a speed change is seen only while it is inside the window; an
+  incremental turn, whose shape keeps changing, is caught all along.
+"""
+)
 
 
 if __name__ == "__main__":
