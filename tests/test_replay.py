@@ -270,3 +270,15 @@ def test_logs_without_a_fix_or_a_flight_say_so(tmp_path, name, status, capsys):
         == 0
     )
     assert ("no usable GPS fix" if status == "no_gps_fix" else "no flight") in capsys.readouterr().out
+
+
+def test_course_offset_shows_the_redirection_for_as_long_as_it_lasts(attack, attack_replay):
+    """ATTITUDE yaw (the compass) references the camera trajectory to north: the fit's rotation then
+    measures how far GPS's course is turned from the camera's, long after the bend left the window."""
+    judged = [w for w in attack_replay.windows if w.judged and w.course_offset_deg is not None]
+    before = [w.course_offset_deg for w in judged if w.end_time_s < attack.onset_unix_s]
+    after = [w.course_offset_deg for w in judged if w.start_time_s > attack.onset_unix_s + 1.0]
+    assert before and after
+    assert max(abs(v) for v in before) < 1.0
+    assert np.median(after) == pytest.approx(20.0, abs=1.0)  # the spoof's 20 deg, clockwise
+    assert not any(w.flags["sedcp"] for w in judged if w.start_time_s > attack.onset_unix_s + 1.0)

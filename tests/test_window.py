@@ -147,3 +147,19 @@ def test_fast_path_equals_the_textbook_measures(fit, seed):
     assert got.measures["hod_td"] == pytest.approx(hod_td(hod(ct), hod(tgt)), rel=1e-9)
     assert got.fit_scale == pytest.approx(sim.scale, rel=1e-9)
     assert got.measures["sedcp"] > 0.1
+
+
+@pytest.mark.parametrize("heading", [0.0, 40.0, 200.0, 355.0])
+def test_course_offset_is_zero_while_gps_is_genuine_and_the_spoof_angle_after(heading):
+    """The fit's rotation less the compass yaw: the angle between GPS and camera courses, which the
+    endpoint fit absorbs from SEDCP/HOD but which stays visible here for as long as the spoof lasts."""
+    clean = keyframes_from_scenario(tr.straight(n=9, heading_deg=heading), NoiseModel.none())
+    assert judge_window(to_arrays(clean), DetectorParams()).course_offset_deg == pytest.approx(0.0, abs=1e-6)
+    sc = tr.redirection(5.0, n=40, onset=5, heading_deg=heading)
+    kfs = keyframes_from_scenario(sc, NoiseModel.none())
+    w = judge_window(to_arrays(kfs[20:29]), DetectorParams())  # long after the bend
+    assert w.measures["sedcp"] < 1e-6  # invisible to the paper's measures
+    # (0.01 deg: the scenario was drawn in a plane tangent 500 m away; meridians converge)
+    assert w.course_offset_deg == pytest.approx(-5.0, abs=0.01)  # the true course is 5 deg clockwise of GPS
+    no_yaw = [Keyframe(**{**k.__dict__, "yaw_deg": None}) for k in kfs[20:29]]
+    assert judge_window(to_arrays(no_yaw), DetectorParams()).course_offset_deg is None

@@ -53,6 +53,7 @@ class Keyframe:
     step: VoStep | None
     gps: GpsFix | None
     agl_m: float | None = None  # height above ground, when known: gives VO a metric scale
+    yaw_deg: float | None = None  # compass heading of the camera's top edge (ATTITUDE yaw), when known
 
 
 @dataclass(frozen=True)
@@ -78,6 +79,9 @@ class WindowResult:
     unit_source: str = ""
     fit_scale: float | None = None
     fit_rotation_deg: float | None = None
+    # the fit's rotation less the first keyframe's compass yaw: how far the GPS course is turned from the
+    # camera's (constant while GPS is genuine: mounting, declination); None without ATTITUDE yaw
+    course_offset_deg: float | None = None
 
     @property
     def flagged(self) -> bool:

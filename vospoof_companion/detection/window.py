@@ -46,6 +46,7 @@ class FlightArrays:
     step_state: NDArray[np.int8]  # STEP_OK, STEP_DEGRADED, STEP_ABSENT
     gps_state: NDArray[np.int8]  # GPS_OK, GPS_NO_3D, GPS_ABSENT
     agl: FloatArray  # NaN where unknown
+    yaw: FloatArray  # degrees clockwise from north; NaN where unknown
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -67,8 +68,9 @@ _DTYPES = (
     np.int8,
     np.int8,
     np.float64,
+    np.float64,
 )
-_SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), ())
+_SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), (), ())
 _NO_FIX_ROW: tuple[tuple[float, float, float], tuple[complex, complex, complex]] = (
     (0.0, 0.0, 0.0),
     (0j, 0j, 0j),
@@ -96,7 +98,8 @@ def keyframe_row(kf: Keyframe) -> tuple[Any, ...]:
         if not (cmath.isfinite(t) and cmath.isfinite(frame)):
             t, frame, state = 0j, 1 + 0j, STEP_DEGRADED
     agl = math.nan if kf.agl_m is None else kf.agl_m
-    return (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl)
+    yaw = math.nan if kf.yaw_deg is None else kf.yaw_deg
+    return (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl, yaw)
 
 
 def to_arrays(keyframes: Sequence[Keyframe]) -> FlightArrays:
@@ -231,8 +234,17 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         unit_source=unit_source,
         fit_scale=fit.scale,
         fit_rotation_deg=math.degrees(fit.rotation_rad),
+        course_offset_deg=_course_offset(math.degrees(fit.rotation_rad), float(w.yaw[0])),
         **base,  # type: ignore[arg-type]
     )
+
+
+def _course_offset(rotation_deg: float, yaw0_deg: float) -> float | None:
+    """The fit turns GPS (north-up) into the first camera's frame, whose top edge points at `yaw0`: with
+    genuine GPS the rotation is that yaw; what is left is the angle between the GPS and camera courses."""
+    if math.isnan(yaw0_deg):
+        return None
+    return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
 
 
 def _points(d: ComplexArray) -> ComplexArray:

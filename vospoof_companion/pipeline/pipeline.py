@@ -213,7 +213,8 @@ class Pipeline:
             )
             fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
             agl = interpolate_altitude(self._alt, k.time_s, 1.0)
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl)
+            att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
+            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, None if att is None else att.yaw_deg)
             self._kf_index += 1
             self.counts["keyframes"] += 1
             out.keyframes.append(kf)

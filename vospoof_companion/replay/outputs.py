@@ -33,6 +33,7 @@ WINDOW_COLUMNS = [
     "unit_source",
     "fit_scale",
     "fit_rotation_deg",
+    "course_offset_deg",
 ]
 
 
@@ -59,6 +60,7 @@ def window_row(w: WindowResult) -> list[str]:
         w.unit_source,
         _num(w.fit_scale),
         _num(w.fit_rotation_deg),
+        _num(w.course_offset_deg),
     ]
 
 

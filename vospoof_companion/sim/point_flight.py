@@ -75,6 +75,7 @@ def keyframes_from_scenario(
                 step=step,
                 gps=GpsFix(float(lat[j]), float(lon[j]), 584.0, 3),
                 agl_m=agl_m,
+                yaw_deg=math.degrees(heading[j]) % 360.0,  # the compass: true, whatever the GPS says
             )
         )
     return kfs
