@@ -221,7 +221,7 @@ class Daemon:
     def _status(self) -> int:
         if self._declared:
             return MAV_STATE_CRITICAL
-        if self._first_frame and self.pipeline._gps_ok:
+        if self._first_frame and self.pipeline.gps_ok:
             return MAV_STATE_ACTIVE
         return MAV_STATE_STANDBY
 

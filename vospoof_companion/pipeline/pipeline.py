@@ -90,6 +90,11 @@ class Pipeline:
     # Each input may carry its arrival time (when it reached the companion, on the data's time base);
     # waiting and timeouts are measured in arrival time. Without it, the sample's own time is used.
 
+    @property
+    def gps_ok(self) -> bool:
+        """A 3D fix within the last `gps_lost_after_s`."""
+        return self._gps_ok
+
     def gps(self, s: GpsSample, arrival_s: float | None = None) -> PipelineOutput:
         stamp = s.time_s
         s = GpsSample(s.time_s - self.p.gps_latency_s, s.lat_deg, s.lon_deg, s.alt_m, s.fix_type, s.eph_m)
@@ -107,14 +112,12 @@ class Pipeline:
                     )
         # a fix below 3D is not yet a loss: GPS is lost after `gps_lost_after_s` without a 3D fix (_advance),
         # so a receiver flickering between 2D and 3D does not flood the ground station
-        self._drain_keyframes(out)
         return out
 
     def attitude(self, s: AttitudeSample, arrival_s: float | None = None) -> PipelineOutput:
         self._att.add(s)
         out = PipelineOutput()
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
-        self._drain_frames(out)
         return out
 
     def altitude(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
@@ -128,14 +131,12 @@ class Pipeline:
         self.counts["frames"] += 1
         out = PipelineOutput()
         self._advance(f.time_s if arrival_s is None else arrival_s, out)
-        self._drain_frames(out)
         return out
 
     def finish(self) -> PipelineOutput:
         """End of data: process what is still waiting, with whatever telemetry there is."""
         out = PipelineOutput()
-        self._drain_frames(out, force=True)
-        self._drain_keyframes(out, force=True)
+        self._drain_frames(out, force=True)  # drains the waiting keyframes too
         return out
 
     # -- internals ----------------------------------------------------------------------------------
@@ -146,8 +147,7 @@ class Pipeline:
         silent = self.now - (self._last_3d or 0.0) - self.p.gps_latency_s
         if self._gps_ok and silent > self.p.gps_lost_after_s:
             self._lose_gps(self.now, f"no 3D fix for {silent:.1f} s", out)
-        self._drain_frames(out)
-        self._drain_keyframes(out)
+        self._drain_frames(out)  # and, at its end, the keyframes
 
     def _lose_gps(self, t: float, why: str, out: PipelineOutput) -> None:
         self._gps_ok = False
@@ -170,7 +170,7 @@ class Pipeline:
             if not self.p.stabilized:
                 covered = self._att.latest is not None and self._att.latest.time_s >= f.time_s
                 if not (covered or force or self.now - f.time_s > self.p.attitude_wait_s):
-                    return
+                    break  # this frame waits for its attitude; keyframes already made need not
                 a = interpolate_attitude(self._att, f.time_s, self.p.attitude_max_gap_s)
                 attitude = None if a is None else (a.roll_deg, a.pitch_deg)
             self._frames.popleft()

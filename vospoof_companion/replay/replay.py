@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
 from vospoof_companion.config.build import detector_params, intrinsics, pipeline_params, vo_params
@@ -155,8 +157,6 @@ class AirborneSource(SyntheticSource):
         self._airborne_t = motion.time_s[airborne]
 
     def frames(self) -> Iterator[Frame]:
-        import numpy as np
-
         t = self._airborne_t
         if len(t) == 0:
             return

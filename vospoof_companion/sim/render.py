@@ -16,9 +16,8 @@ from numpy.typing import NDArray
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.cvcompat import cv2
 from vospoof_companion.sim.ground import GroundMap
+from vospoof_companion.vo.attitude import R_BODY_CAMERA  # the one camera mounting, shared with VO
 
-# camera axes in body axes (NED body: x forward, y right, z down): camera x = right, y = back, z = down
-R_BODY_CAMERA = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 # (east, north, 1) -> (north, east, 1)
 _SWAP = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
