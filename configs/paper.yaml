@@ -9,7 +9,15 @@ detector:
     sedcp: 0.31
     hod_ad: 0.002
     hod_td: 0.13
+    course: null  # beyond the paper: off
+    course_cusum: null
+    speed: null
+    speed_cusum: null
   distance_floor_m: 0.0  # no metric floor: thresholds in first-step units only, as published
   declare:
     measures: [sedcp]
+    immediate: []
     combine: any
+gps:
+  estimate_latency:
+    enabled: false

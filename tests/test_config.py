@@ -1,9 +1,12 @@
 """Configuration files are real YAML files; errors name the file, the key and the value."""
 
+import re
+
 import pytest
 from vospoof_companion.cli import main
 from vospoof_companion.config import ConfigError, load_config
-from vospoof_companion.config.build import detector_params
+from vospoof_companion.config.build import check_all, detector_params, pipeline_params
+from vospoof_companion.detection.params import PAPER_MEASURES
 
 
 def write(tmp_path, text, name="config.yaml"):
@@ -12,12 +15,37 @@ def write(tmp_path, text, name="config.yaml"):
     return p
 
 
-def test_defaults_are_the_papers_method():
+def test_defaults_are_the_papers_method_plus_course_and_speed():
     cfg = load_config()
     p = detector_params(cfg, "defaults")
-    assert p.window == 9 and p.bins == 8 and p.fit == "endpoints"
+    assert p.window == 9 and p.bins == 8 and p.fit == "endpoints" and p.votes == 5
+    assert {m: p.thresholds[m] for m in PAPER_MEASURES} == {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
+    assert p.declare_measures == ("sedcp", "course", "speed")
+    assert p.declare_immediate == ("course_cusum", "speed_cusum")
+    assert p.course_offset_deg is None and p.speed_log_scale is None  # learned in flight
+
+
+def test_paper_config_is_the_paper_exactly():
+    p = detector_params(load_config("configs/paper.yaml"), "configs/paper.yaml")
     assert dict(p.thresholds) == {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
-    assert p.declare_measures == ("sedcp",) and p.votes == 5
+    assert p.declare_measures == ("sedcp",) and p.declare_immediate == ()
+    assert not pipeline_params(load_config("configs/paper.yaml")).lag.enabled
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("detector:\n  course:\n    offset_deg: east\n", "detector.course.offset_deg: got 'east'"),
+        ("detector:\n  speed:\n    allowance: -1\n", "detector.speed.allowance: got -1"),
+        ("detector:\n  learn:\n    min_windows: 0\n", "detector.learn.min_windows: got 0"),
+        ("detector:\n  declare:\n    immediate: [bogus]\n", "detector.declare.immediate: got ['bogus']"),
+        ("gps:\n  estimate_latency:\n    max_s: -1\n", "gps.estimate_latency"),
+    ],
+)
+def test_beyond_the_paper_keys_are_checked(tmp_path, text, message):
+    f = write(tmp_path, text)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        check_all(load_config(f), str(f))
 
 
 def test_file_overrides_defaults_and_flags_override_the_file(tmp_path):

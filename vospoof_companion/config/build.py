@@ -8,6 +8,7 @@ from typing import Any, TypeVar
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.loader import Config, ConfigError
 from vospoof_companion.detection.params import DetectorParams, ParamError
+from vospoof_companion.pipeline.lag import LagParams
 from vospoof_companion.pipeline.pipeline import PipelineParams
 from vospoof_companion.vo.odometry import VoParams
 
@@ -67,6 +68,17 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
     g, p = cfg["gps"], cfg["pipeline"]
 
     def make() -> PipelineParams:
+        e = g["estimate_latency"]
+        if not 0 < e["trusted_s"] <= 600:
+            raise ConfigError(
+                f"{source}: 'gps.estimate_latency.trusted_s' must be in (0, 600] seconds, "
+                f"got {e['trusted_s']!r}"
+            )
+        if not (e["min_s"] < e["max_s"] and 0 < e["step_s"] <= e["max_s"] - e["min_s"]):
+            raise ConfigError(
+                f"{source}: 'gps.estimate_latency' needs min_s < max_s and 0 < step_s <= max_s - min_s, "
+                f"got min_s={e['min_s']!r}, max_s={e['max_s']!r}, step_s={e['step_s']!r}"
+            )
         for key, value in (
             ("gps.latency_s", g["latency_s"]),
             ("gps.max_gap_s", g["max_gap_s"]),
@@ -74,6 +86,8 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
             ("pipeline.attitude_wait_s", p["attitude_wait_s"]),
             ("pipeline.gps_wait_s", p["gps_wait_s"]),
             ("pipeline.gps_extrapolate_s", p["gps_extrapolate_s"]),
+            ("gps.estimate_latency.min_s", e["min_s"]),
+            ("gps.estimate_latency.max_s", e["max_s"]),
         ):
             if not 0 <= value < 60:
                 raise ConfigError(f"{source}: '{key}' must be in [0, 60) seconds, got {value!r}")
@@ -85,6 +99,13 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
             attitude_wait_s=float(p["attitude_wait_s"]),
             gps_wait_s=float(p["gps_wait_s"]),
             gps_extrapolate_s=float(p["gps_extrapolate_s"]),
+            lag=LagParams(
+                enabled=bool(e["enabled"]),
+                min_s=float(e["min_s"]),
+                max_s=float(e["max_s"]),
+                step_s=float(e["step_s"]),
+                trusted_s=float(e["trusted_s"]),
+            ),
         )
 
     return _build(source, "pipeline", make)

@@ -20,9 +20,20 @@ detector:
     sedcp: 0.31
     hod_ad: 0.002
     hod_td: 0.13
+    # Beyond the paper (docs/beyond.md): the GPS course less the camera's, north-referenced by the
+    # compass, departing from its reference (degrees), and the same accumulated by a CUSUM;
+    course: 1.2
+    course_cusum: 1.5
+    # log(GPS distance / VO distance in metres, scaled by the height above ground) departing from its
+    # reference (0.05 is 5 %), and its CUSUM.
+    speed: 0.04
+    speed_cusum: 0.15
   declare:
     # Measures whose flags vote for a declaration, and whether a window votes when any or all flag.
-    measures: [sedcp]
+    measures: [sedcp, course, speed]
+    # Sequential tests: any of these over its threshold declares at once (it has already accumulated
+    # its evidence over many windows).
+    immediate: [course_cusum, speed_cusum]
     combine: any
     # Declared when `votes` of the last `history` judged windows vote (0: ceil(k/2) of k, the paper).
     votes: 0
@@ -41,6 +52,30 @@ detector:
   # 24-32 m steps and +-1.5 m GPS; in units alone it means centimetres at low altitude or slow speed,
   # where GPS noise alone exceeds it. 0 is the paper exactly (configs/paper.yaml).
   distance_floor_m: 1.5
+  course:
+    # The GPS-to-camera course offset while GPS is genuine (camera mounting, compass declination
+    # error), degrees clockwise; null: learned over the trusted period.
+    offset_deg: null
+    allowance_deg: 0.5  # CUSUM drift allowance: departures smaller than this do not accumulate
+    # Course is judged only where the camera's track turns less than this along the window: in a turn,
+    # a GPS-to-camera time offset of dt turns the GPS course by the turn rate times dt.
+    max_turn_deg: 30.0
+  speed:
+    # log(GPS distance / VO distance) while GPS is genuine (altitude bias, lens focal error); null:
+    # learned over the trusted period.
+    log_scale: null
+    allowance: 0.03
+    # Speed is judged only where VO's height change across the window matches the altitude's within
+    # this (log): over a slope, a ridge or a valley the altitude is not the camera's height above ground.
+    max_level_mismatch: 0.03
+  # Windows spanning less GPS distance than this weigh proportionally less in course and speed: their
+  # angle and scale are noisier (stops, turns on the spot).
+  reference_span_m: 100.0
+  learn:
+    # The trusted period: references not configured are learned as the median over the windows of
+    # this many seconds after the first judged one (at least min_windows); GPS must be genuine then.
+    trusted_s: 30.0
+    min_windows: 8
 
 camera:
   # Where frames come from (the daemon): v4l2:/dev/video0 | gst:PIPELINE | picamera2 | file:PATH | synthetic
@@ -68,6 +103,15 @@ gps:
   latency_s: 0.1
   max_gap_s: 1.5  # fixes further apart than this are not interpolated between
   lost_after_s: 2.0  # no 3D fix for this long: GPS lost
+  estimate_latency:
+    # Re-judge the first trusted_s seconds of keyframes with the GPS taken at each latency from min_s to
+    # max_s, and keep the one that makes GPS and camera agree best (smallest SEDCP per point), if it
+    # clearly beats latency_s; on a straight constant-speed line it cannot tell, and latency_s stays.
+    enabled: true
+    min_s: 0.0
+    max_s: 0.4
+    step_s: 0.02
+    trusted_s: 45.0
 
 pipeline:
   attitude_wait_s: 0.5  # a strapdown camera's frame waits at most this long for its attitude

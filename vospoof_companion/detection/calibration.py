@@ -10,6 +10,10 @@ import numpy as np
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import WindowResult
 
+# Calibrated thresholds never go below these: a CUSUM that stayed at 0 on the clean flights would
+# otherwise get a threshold of 0, and fire on its first positive step.
+FLOORS = {"course": 0.5, "course_cusum": 1.0, "speed": 0.015, "speed_cusum": 0.05}
+
 
 def thresholds_from_clean(
     windows: Iterable[WindowResult],
@@ -20,14 +24,20 @@ def thresholds_from_clean(
     """`margin` x the `quantile` (1.0: the maximum) of each measure over judged clean windows.
 
     A quantile below 1 accepts that a few clean windows flag (at stops and turns, say): a declaration
-    needs ceil(k/2) of k, so isolated flags do not declare. Raises if no window was judged.
+    needs ceil(k/2) of k, so isolated flags do not declare. A measure no window carried (course and
+    speed without ATTITUDE or altitude) is left out. Raises if no window was judged.
     """
     names = tuple(measures)
     values: dict[str, list[float]] = {m: [] for m in names}
+    judged = 0
     for w in windows:
         if w.judged:
+            judged += 1
             for m in names:
-                values[m].append(w.measures[m])
-    if not values[names[0]]:
+                if m in w.measures:
+                    values[m].append(w.measures[m])
+    if not judged:
         raise ValueError("no judged window in the clean flights: cannot calibrate thresholds")
-    return {m: float(np.quantile(v, quantile)) * margin for m, v in values.items()}
+    return {
+        m: max(FLOORS.get(m, 0.0), float(np.quantile(v, quantile)) * margin) for m, v in values.items() if v
+    }

@@ -4,10 +4,14 @@ Default reading of the paper's "threshold of spoofing declaration k/2": spoofing
 least ceil(k/2) of the last k judged windows vote, a window voting when any (or all, configurable) of the
 declaration measures flag it. Unjudged windows do not vote either way: blindness neither raises nor
 clears an alarm. Once declared, it clears after `clear_run` consecutive clean judged windows.
+
+The sequential tests (`declare_immediate`, the course and speed CUSUMs) have already accumulated their
+evidence over many windows: any of them over its threshold declares at once, and counts as a vote.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 from vospoof_companion.detection.params import DetectorParams
@@ -29,7 +33,10 @@ class Declarer:
 
     def vote(self, w: WindowResult) -> bool:
         flags = [w.flags.get(m, False) for m in self._p.declare_measures]
-        return any(flags) if self._p.declare_combine == "any" else all(flags)
+        return self.immediate(w) or (any(flags) if self._p.declare_combine == "any" else all(flags))
+
+    def immediate(self, w: WindowResult) -> bool:
+        return any(w.flags.get(m, False) for m in self._p.declare_immediate)
 
     def update(self, w: WindowResult) -> StateChange | None:
         if not w.judged:
@@ -38,7 +45,7 @@ class Declarer:
         self._votes.append((v, w))
         if not self._declared:
             count = sum(1 for flag, _ in self._votes if flag)
-            if count >= self._p.votes:
+            if count >= self._p.votes or self.immediate(w):
                 self._declared = True
                 self._clean_run = 0
                 onset = next(win for flag, win in self._votes if flag)
@@ -64,5 +71,17 @@ class Declarer:
             onset_index=onset.center_index if onset else None,
             votes=count,
             of=len(self._votes),
-            measures=tuple(m for m in self._p.declare_measures if w.flags.get(m, False)),
+            measures=tuple(m for m in self._declaring if w.flags.get(m, False)),
+            fired={
+                m: (w.measures.get(m, math.nan), self._p.thresholds[m])
+                for m in self._declaring
+                if w.flags.get(m, False)
+            },
+            immediate=kind == "spoofing_declared" and self.immediate(w) and count < self._p.votes,
+        )
+
+    @property
+    def _declaring(self) -> tuple[str, ...]:
+        return self._p.declare_measures + tuple(
+            m for m in self._p.declare_immediate if m not in self._p.declare_measures
         )

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
+from vospoof_companion.detection.course_speed import CourseSpeed
 from vospoof_companion.detection.decision import Declarer
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import DetectorOutput, Keyframe
+from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
 from vospoof_companion.detection.window import RingArrays, judge_window, to_arrays
 
 
@@ -21,6 +22,7 @@ class Detector:
         self.params = params or DetectorParams()
         self._ring = RingArrays(self.params.window)
         self._declarer = Declarer(self.params)
+        self._course_speed = CourseSpeed(self.params)
         self._last_time: float | None = None
 
     @property
@@ -37,8 +39,7 @@ class Detector:
         self._ring.push(kf)
         if not self._ring.full():
             return DetectorOutput()
-        window = judge_window(self._ring.window(), self.params)
-        return DetectorOutput(window=window, change=self._declarer.update(window))
+        return _decide(judge_window(self._ring.window(), self.params), self._course_speed, self._declarer)
 
 
 def detect_flight(
@@ -52,9 +53,15 @@ def detect_flight(
     p = params or DetectorParams()
     kfs: Sequence[Keyframe] = list(keyframes)
     arrays = to_arrays(kfs)
-    declarer = Declarer(p)
-    out = []
-    for start in range(len(kfs) - p.window + 1):
-        w = judge_window(arrays.window(start, start + p.window), p)
-        out.append(DetectorOutput(window=w, change=declarer.update(w)))
-    return out
+    declarer, course_speed = Declarer(p), CourseSpeed(p)
+    return [
+        _decide(judge_window(arrays.window(start, start + p.window), p), course_speed, declarer)
+        for start in range(len(kfs) - p.window + 1)
+    ]
+
+
+def _decide(w: WindowResult, course_speed: CourseSpeed, declarer: Declarer) -> DetectorOutput:
+    """The sequential part shared by both paths: course and speed against their references, then the
+    declaration."""
+    w = course_speed.update(w)
+    return DetectorOutput(window=w, change=declarer.update(w), learned=course_speed.just_learned or None)

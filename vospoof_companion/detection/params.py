@@ -11,7 +11,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-MEASURES = ("sedcp", "hod_ad", "hod_td")
+PAPER_MEASURES = ("sedcp", "hod_ad", "hod_td")
+# course and speed against references GPS does not control (compass, altitude), per window and
+# accumulated by a CUSUM: see detection/course_speed.py
+ABSOLUTE_MEASURES = ("course", "course_cusum", "speed", "speed_cusum")
+MEASURES = PAPER_MEASURES + ABSOLUTE_MEASURES
 PAPER_THRESHOLDS = {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
 
 
@@ -35,6 +39,16 @@ class DetectorParams:
     min_vo_span: float = 0.5  # in first-step units
     min_first_step: float = 0.01  # normalised (pixels / focal length), i.e. 1 % of the height
     distance_floor_m: float = 0.0  # SEDCP/HOD_TD flag only above this mean deviation per point (0: the paper)
+    declare_immediate: tuple[str, ...] = ()  # any of these flags declares at once (the sequential tests)
+    course_offset_deg: float | None = None  # the genuine GPS-to-camera course offset; None: learned
+    course_allowance_deg: float = 0.5  # CUSUM drift allowance
+    max_turn_deg: float = 30.0  # course is judged only where the camera's track turns less than this
+    speed_log_scale: float | None = None  # the genuine log(GPS distance / VO distance); None: learned
+    speed_allowance: float = 0.03
+    max_level_mismatch: float = 0.03  # speed is judged only over level ground (see WindowResult)
+    reference_span_m: float = 100.0  # windows spanning less weigh proportionally less
+    learn_s: float = 30.0  # the trusted period after the first judged window, for learned references
+    learn_min_windows: int = 8
 
     def __post_init__(self) -> None:
         _check(
@@ -68,6 +82,28 @@ class DetectorParams:
             f"a non-empty list of measures that have thresholds ({', '.join(self.thresholds)})",
         )
         _check(
+            all(m in self.thresholds for m in self.declare_immediate),
+            "detector.declare.immediate",
+            list(self.declare_immediate),
+            f"a list of measures that have thresholds ({', '.join(self.thresholds)})",
+        )
+        for key in ("course_offset_deg", "speed_log_scale"):
+            v = getattr(self, key)
+            _check(
+                v is None or (isinstance(v, (int, float)) and math.isfinite(v)),
+                _KEYS[key],
+                v,
+                "null (learned in flight) or a number",
+            )
+        for key in ("course_allowance_deg", "max_turn_deg", "speed_allowance", "max_level_mismatch"):
+            v = getattr(self, key)
+            _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
+        learn = self.learn_s
+        _check(math.isfinite(learn) and learn >= 0, _KEYS["learn_s"], learn, "a number >= 0")
+        _check(
+            self.learn_min_windows >= 1, _KEYS["learn_min_windows"], self.learn_min_windows, "an integer >= 1"
+        )
+        _check(
             self.declare_combine in ("any", "all"),
             "detector.declare.combine",
             self.declare_combine,
@@ -87,7 +123,7 @@ class DetectorParams:
             self.distance_floor_m,
             "a number >= 0",
         )
-        for key in ("min_gps_span_m", "min_vo_span", "min_first_step"):
+        for key in ("min_gps_span_m", "min_vo_span", "min_first_step", "reference_span_m"):
             v = getattr(self, key)
             _check(math.isfinite(v) and v > 0, f"detector.{key}", v, "a number > 0")
 
@@ -111,6 +147,7 @@ class DetectorParams:
     def from_mapping(cls, section: Mapping[str, Any]) -> DetectorParams:
         """Build from the config's `detector` section (already checked for unknown keys)."""
         declare = dict(section.get("declare", {}))
+        course, speed, learn = (dict(section.get(k, {})) for k in ("course", "speed", "learn"))
         thresholds = {
             k: float(v) for k, v in dict(section.get("thresholds", PAPER_THRESHOLDS)).items() if v is not None
         }
@@ -129,7 +166,35 @@ class DetectorParams:
             min_vo_span=float(section.get("min_vo_span", 0.5)),
             min_first_step=float(section.get("min_first_step", 0.01)),
             distance_floor_m=float(section.get("distance_floor_m", 0.0)),
+            declare_immediate=tuple(declare.get("immediate", [])),
+            course_offset_deg=_opt_float(course.get("offset_deg"), _KEYS["course_offset_deg"]),
+            course_allowance_deg=float(course.get("allowance_deg", 0.5)),
+            max_turn_deg=float(course.get("max_turn_deg", 30.0)),
+            speed_log_scale=_opt_float(speed.get("log_scale"), _KEYS["speed_log_scale"]),
+            speed_allowance=float(speed.get("allowance", 0.03)),
+            max_level_mismatch=float(speed.get("max_level_mismatch", 0.03)),
+            reference_span_m=float(section.get("reference_span_m", 100.0)),
+            learn_s=float(learn.get("trusted_s", 30.0)),
+            learn_min_windows=int(learn.get("min_windows", 8)),
         )
+
+
+_KEYS = {
+    "course_offset_deg": "detector.course.offset_deg",
+    "course_allowance_deg": "detector.course.allowance_deg",
+    "max_turn_deg": "detector.course.max_turn_deg",
+    "speed_log_scale": "detector.speed.log_scale",
+    "speed_allowance": "detector.speed.allowance",
+    "max_level_mismatch": "detector.speed.max_level_mismatch",
+    "learn_s": "detector.learn.trusted_s",
+    "learn_min_windows": "detector.learn.min_windows",
+}
+
+
+def _opt_float(v: Any, key: str) -> float | None:
+    if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+        raise ParamError(f"{key}: got {v!r}, expected null (learned in flight) or a number")
+    return None if v is None else float(v)
 
 
 def _check(ok: bool, key: str, value: object, expected: str) -> None:

@@ -82,6 +82,16 @@ class WindowResult:
     # the fit's rotation less the first keyframe's compass yaw: how far the GPS course is turned from the
     # camera's (constant while GPS is genuine: mounting, declination); None without ATTITUDE yaw
     course_offset_deg: float | None = None
+    gps_span_m: float | None = None  # GPS distance between the window's first and last fixes
+    # how much the camera's track turns along the window (sum of the angles between consecutive VO
+    # displacements): where it turns, a small GPS-to-camera time offset looks like a course offset
+    track_turn_deg: float | None = None
+    # log(GPS distance / VO distance in metres) over the window: about 0 while GPS is genuine; None
+    # without a height above ground to give VO its scale
+    log_scale: float | None = None
+    # log of VO's height ratio across the window less the altitude source's: the ground is not level
+    # (or the altitude is not the height above it) where this is far from 0
+    level_mismatch: float | None = None
 
     @property
     def flagged(self) -> bool:
@@ -104,6 +114,9 @@ class StateChange:
     votes: int = 0
     of: int = 0
     measures: tuple[str, ...] = ()
+    # what fired, by how much: measure -> (value, threshold), for each flagging declaration measure
+    fired: dict[str, tuple[float, float]] = field(default_factory=dict)
+    immediate: bool = False  # declared by a sequential test at once, not by ceil(k/2) votes
 
 
 @dataclass(frozen=True)
@@ -112,3 +125,4 @@ class DetectorOutput:
 
     window: WindowResult | None = None
     change: StateChange | None = None
+    learned: dict[str, float] | None = None  # references just learned over the trusted period

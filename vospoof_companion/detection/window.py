@@ -219,11 +219,13 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg)}
     agl0 = float(w.agl[0])
     unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
+    metric = unit_source == "altitude" and agl0 > 0
     # distance measures flag only when the mean deviation per point is also physically significant
     floor_units = params.distance_floor_m * len(w) / unit_m
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.thresholds.items()
+        if m in values
     }
     return WindowResult(
         judged=True,
@@ -234,17 +236,49 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         unit_source=unit_source,
         fit_scale=fit.scale,
         fit_rotation_deg=math.degrees(fit.rotation_rad),
-        course_offset_deg=_course_offset(math.degrees(fit.rotation_rad), float(w.yaw[0])),
+        course_offset_deg=_course_offset(d_gt, d_ct, _first_yaw(w)),
+        gps_span_m=abs(complex(d_gt.sum())),
+        track_turn_deg=math.degrees(float(np.abs(np.angle(d_ct[1:] * d_ct[:-1].conj())).sum())),
+        log_scale=-math.log(fit.scale * unit_m) if metric else None,
+        level_mismatch=_level_mismatch(w) if metric else None,
         **base,  # type: ignore[arg-type]
     )
 
 
-def _course_offset(rotation_deg: float, yaw0_deg: float) -> float | None:
-    """The fit turns GPS (north-up) into the first camera's frame, whose top edge points at `yaw0`: with
-    genuine GPS the rotation is that yaw; what is left is the angle between the GPS and camera courses."""
+def _course_offset(d_gt: ComplexArray, d_ct: ComplexArray, yaw0_deg: float) -> float | None:
+    """The angle from the GPS course to the camera's, degrees clockwise: the least-squares rotation of
+    GT's displacements onto CT's (the endpoint fit's rotation in straight flight; across a turn it
+    compares each leg's direction, so VO's small scale drift through the turn does not tilt a chord)
+    less the first camera's compass yaw, since CT is in that camera's frame, whose top edge points at
+    `yaw0`. Constant while GPS is genuine (mounting, declination); None without ATTITUDE yaw."""
     if math.isnan(yaw0_deg):
         return None
+    rotation_deg = math.degrees(cmath.phase(complex(np.vdot(d_gt, d_ct))))
     return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
+
+
+def _first_yaw(w: FlightArrays) -> float:
+    """The first camera's compass heading, from every keyframe's yaw carried back to the first through
+    VO's rotations (VO is good to hundredths of a degree between keyframes; one yaw sample interpolated
+    in a turn may be degrees off, or missing). NaN when fewer than half the keyframes have a yaw."""
+    ok = np.isfinite(w.yaw)
+    if 2 * int(ok.sum()) < len(w):
+        return math.nan
+    back = np.zeros(len(w))
+    np.cumsum(np.angle(w.step_frame[1:]), out=back[1:])  # counter-clockwise turn since the first
+    est = np.radians(w.yaw[ok]) + back[ok]  # heading is clockwise: carrying back adds the turn
+    return math.degrees(cmath.phase(complex(np.exp(1j * est).sum())))
+
+
+def _level_mismatch(w: FlightArrays) -> float | None:
+    """log(h_last / h_first) as VO saw it (the product of the steps' height ratios) less the same from the
+    altitude source. Near 0 over level ground; a slope or a ridge under the drone shows here, and there
+    the altitude is not the height above the ground the camera sees."""
+    h0, h1 = float(w.agl[0]), float(w.agl[-1])
+    vo = abs(complex(np.prod(w.step_frame[1:])))
+    if not (h0 > 0 and h1 > 0 and vo > 0):
+        return None
+    return math.log(vo) - math.log(h1 / h0)
 
 
 def _points(d: ComplexArray) -> ComplexArray:

@@ -9,6 +9,7 @@ time), never by a clock, so a replay reproduces a live run exactly.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -18,6 +19,7 @@ from vospoof_companion.detection.detector import Detector
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, GpsFix, Keyframe, WindowResult
 from vospoof_companion.pipeline.events import Event
+from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
     AttitudeSample,
@@ -42,6 +44,7 @@ class PipelineParams:
     gps_wait_s: float = 2.0  # a keyframe waits at most this long for the GPS fix after it
     gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
     vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
+    lag: LagParams = field(default_factory=LagParams)  # the GPS latency, estimated over the trusted period
 
 
 @dataclass
@@ -71,6 +74,9 @@ class Pipeline:
         self.p = params or PipelineParams()
         self.vo = VisualOdometry(intrinsics, vo, stabilized=self.p.stabilized)
         self.detector = Detector(detector)
+        self.lag = LagEstimator(self.p.lag, self.detector.params, self.p.gps_latency_s, self.p.gps_max_gap_s)
+        # the estimated latency less the configured one: fixes are stamped this much later than assumed
+        self._lag_extra = 0.0
         self._gps: Series[GpsSample] = Series(60.0)
         self._att: Series[AttitudeSample] = Series(10.0)
         self._alt: Series[AltitudeSample] = Series(30.0)
@@ -99,6 +105,7 @@ class Pipeline:
         stamp = s.time_s
         s = GpsSample(s.time_s - self.p.gps_latency_s, s.lat_deg, s.lon_deg, s.alt_m, s.fix_type, s.eph_m)
         self._gps.add(s)
+        self.lag.add_gps(s)
         self.counts["gps"] += 1
         out = PipelineOutput()
         self._advance(stamp if arrival_s is None else arrival_s, out)
@@ -201,15 +208,16 @@ class Pipeline:
         while self._keyframes:
             k = self._keyframes[0]
             latest = self._gps.latest
-            covered = latest is not None and latest.time_s >= k.time_s
-            ahead = latest is not None and 0 < k.time_s - latest.time_s <= self.p.gps_extrapolate_s
+            t_gps = k.time_s + self._lag_extra  # the keyframe's moment on the fixes' time base
+            covered = latest is not None and latest.time_s >= t_gps
+            ahead = latest is not None and 0 < t_gps - latest.time_s <= self.p.gps_extrapolate_s
             if not (covered or ahead or force or self.now - k.time_s > self.p.gps_wait_s):
                 return
             self._keyframes.popleft()
             g = (
-                extrapolate_gps(self._gps, k.time_s, self.p.gps_max_gap_s)
+                extrapolate_gps(self._gps, t_gps, self.p.gps_max_gap_s)
                 if ahead and not covered
-                else interpolate_gps(self._gps, k.time_s, self.p.gps_max_gap_s)
+                else interpolate_gps(self._gps, t_gps, self.p.gps_max_gap_s)
             )
             fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
             agl = interpolate_altitude(self._alt, k.time_s, 1.0)
@@ -219,10 +227,42 @@ class Pipeline:
             self.counts["keyframes"] += 1
             out.keyframes.append(kf)
             self._judge(self.detector.update(kf), out)
+            estimate = self.lag.add_keyframe(dataclasses.replace(kf, gps=None))
+            if estimate is not None:
+                self._apply_lag(estimate, kf.time_s, out)
+
+    def _apply_lag(self, e: LagEstimate, t: float, out: PipelineOutput) -> None:
+        self._lag_extra = e.latency_s - self.p.gps_latency_s
+        out.events.append(
+            self._event(
+                "gps_latency_estimated",
+                t,
+                {
+                    "latency_s": round(e.latency_s, 3),
+                    "configured_s": self.p.gps_latency_s,
+                    "observable": e.observable,
+                    "sedcp_per_point_m": round(e.cost_m, 3),
+                    "at_configured_m": round(e.configured_cost_m, 3),
+                    "windows": e.windows,
+                },
+            )
+        )
+
+    @property
+    def gps_latency_s(self) -> float:
+        """The GPS latency in use: configured, then estimated."""
+        return self.p.gps_latency_s + self._lag_extra
 
     def _judge(self, d: DetectorOutput, out: PipelineOutput) -> None:
         if d.window is None:
             return
+        if d.learned:
+            # the trusted period's references, reported once: what "genuine" means for this airframe
+            out.events.append(
+                self._event(
+                    "references_learned", d.window.end_time_s, {k: round(v, 6) for k, v in d.learned.items()}
+                )
+            )
         self.counts["windows"] += 1
         self.counts["judged"] += d.window.judged
         out.windows.append(d.window)
@@ -236,6 +276,11 @@ class Pipeline:
                 "votes": c.votes,
                 "of": c.of,
                 "measures": list(c.measures),
+                # which measure fired and by how much: value, threshold, and their ratio
+                "fired": {
+                    m: {"value": round(v, 6), "threshold": thr, "ratio": round(v / thr, 3) if thr else None}
+                    for m, (v, thr) in c.fired.items()
+                },
             }
             if c.kind == "spoofing_declared":
                 details.update(
@@ -243,6 +288,7 @@ class Pipeline:
                     onset_lat=c.onset_lat_deg,
                     onset_lon=c.onset_lon_deg,
                     onset_index=c.onset_index,
+                    immediate=c.immediate,
                     values={m: round(v, 6) for m, v in d.window.measures.items()},
                 )
             out.events.append(Event(c.kind, d.window.end_time_s, c.lat_deg, c.lon_deg, details))

@@ -19,12 +19,8 @@ WINDOW_COLUMNS = [
     "end_time_unix_s",
     "lat",
     "lon",
-    "sedcp",
-    "hod_ad",
-    "hod_td",
-    "flag_sedcp",
-    "flag_hod_ad",
-    "flag_hod_td",
+    *MEASURES,
+    *(f"flag_{m}" for m in MEASURES),
     "vo_ok",
     "judged",
     "reason",
@@ -34,6 +30,9 @@ WINDOW_COLUMNS = [
     "fit_scale",
     "fit_rotation_deg",
     "course_offset_deg",
+    "gps_span_m",
+    "log_scale",
+    "level_mismatch",
 ]
 
 
@@ -61,6 +60,9 @@ def window_row(w: WindowResult) -> list[str]:
         _num(w.fit_scale),
         _num(w.fit_rotation_deg),
         _num(w.course_offset_deg),
+        _num(w.gps_span_m),
+        _num(w.log_scale),
+        _num(w.level_mismatch),
     ]
 
 

@@ -8,12 +8,19 @@ from pathlib import Path
 
 import numpy as np
 
+from vospoof_companion.detection.params import PAPER_MEASURES
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.geometry.conformal import fit_least_squares
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.pipeline.events import Event
 
-LABELS = {"sedcp": "SEDCP", "hod_ad": "HOD_AD", "hod_td": "HOD_TD"}
+LABELS = {
+    "sedcp": "SEDCP",
+    "hod_ad": "HOD_AD",
+    "hod_td": "HOD_TD",
+    "course_cusum": "course CUSUM (deg)",
+    "speed_cusum": "speed CUSUM (log)",
+}
 
 
 def _pyplot():  # type: ignore[no-untyped-def]
@@ -33,9 +40,10 @@ def report_png(
     title: str,
 ) -> None:
     plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    shown = [m for m in LABELS if m in PAPER_MEASURES or any(m in w.measures for w in windows)]
+    fig, axes = plt.subplots(len(shown), 1, figsize=(10, 2.7 * len(shown)), sharex=True)
     idx = np.array([w.center_index for w in windows])
-    for ax, m in zip(axes, LABELS, strict=True):
+    for ax, m in zip(axes, shown, strict=True):
         vals = np.array([w.measures.get(m, np.nan) for w in windows], dtype=float)
         flagged = np.array([w.flags.get(m, False) for w in windows])
         ax.plot(idx, vals, "-", color="tab:blue", lw=1, label=LABELS[m])

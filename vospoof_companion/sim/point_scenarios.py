@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.calibration import thresholds_from_clean
-from vospoof_companion.detection.params import MEASURES, DetectorParams
+from vospoof_companion.detection.params import PAPER_MEASURES as MEASURES
+from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
 
