@@ -86,7 +86,9 @@ def test_attack_is_declared_near_its_onset(attack, attack_replay):
     # the window centred on the first fake position is judged (k-1)/2 = 4 keyframes later
     assert attack.onset_unix_s <= d.time_s <= attack.onset_unix_s + (4 + 3) * kf_dt
     assert d.details["center_time_unix_s"] == pytest.approx(attack.onset_unix_s, abs=3 * kf_dt)
-    assert d.lat_deg is not None and d.details["measures"] == ["sedcp"]
+    assert d.lat_deg is not None and d.details["measures"]
+    for m, f in d.details["fired"].items():  # which measure fired, and by how much
+        assert m in d.details["measures"] and f["value"] > f["threshold"] and f["ratio"] > 1
 
 
 def test_outputs_are_readable(attack_replay):
@@ -236,8 +238,10 @@ def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
     assert r.declarations
     d = r.declarations[0]
     kf_dt = float(np.median(np.diff([k.time_s for k in r.keyframes])))
-    assert jump <= d.time_s <= jump + 5 * kf_dt
-    assert abs(d.details["center_time_unix_s"] - jump) <= 3 * kf_dt
+    assert jump <= d.time_s <= jump + min(3.0, 5 * kf_dt)  # known within 3 s of the jump
+    # declared at once by a sequential test (speed, course), on the first windows the jump entered: the
+    # window's centre is then (k-1)/2 keyframes before it; by votes, the centre is at the jump
+    assert d.details["immediate"] or abs(d.details["center_time_unix_s"] - jump) <= 3 * kf_dt
 
 
 @needs_shared

@@ -127,6 +127,42 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.calibrate import calibrate, write_fragment
+
+    videos = args.video or []
+    if not args.synthetic_camera and len(videos) != len(args.tlogs):
+        raise ConfigError(
+            f"calibrate needs one --video per tlog ({len(args.tlogs)} tlogs, {len(videos)} videos), "
+            "or --synthetic-camera"
+        )
+    source = args.config or "defaults"
+    cfg = load_config(args.config, parse_set(args.set or []))
+    check_all(cfg, source)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            c = calibrate(
+                args.tlogs,
+                videos if videos else [None] * len(args.tlogs),
+                cfg,
+                Path(tmp),
+                args.false_alarm_rate,
+                args.margin,
+                synthetic_camera=args.synthetic_camera,
+            )
+    except (FileNotFoundError, FrameSourceError, ValueError) as e:
+        log.error("%s", e)
+        return 2
+    write_fragment(c, Path(args.out), args.false_alarm_rate, args.margin)
+    print(Path(args.out).read_text(), end="")
+    print(f"wrote {args.out}")
+    return 0
+
+
 SYSTEM_CONFIG = Path("/etc/vospoof-companion/config.yaml")
 
 
@@ -241,6 +277,24 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output directory (default: replay-<tlog stem>)")
     rp.add_argument("--no-plots", action="store_true", help="skip report.png and track.png")
     rp.set_defaults(func=cmd_replay)
+
+    cal = sub.add_parser(
+        "calibrate", help="fit thresholds and references to an airframe from its clean flights"
+    )
+    cal.add_argument("tlogs", nargs="+", metavar="TLOG", help="clean flights (GPS genuine throughout)")
+    cal.add_argument("--video", action="append", help="the camera's video, one per tlog, in order")
+    cal.add_argument("--synthetic-camera", action="store_true", help="as in replay, for benches")
+    cal.add_argument("--config", help="YAML config (the daemon's schema)")
+    cal.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    cal.add_argument(
+        "--false-alarm-rate",
+        type=float,
+        default=0.0,
+        help="accepted fraction of clean windows over a threshold (default 0: the largest clean value)",
+    )
+    cal.add_argument("--margin", type=float, default=1.25, help="threshold = margin x the quantile")
+    cal.add_argument("--out", required=True, metavar="FRAGMENT.yaml", help="the config fragment to write")
+    cal.set_defaults(func=cmd_calibrate)
     return p
 
 

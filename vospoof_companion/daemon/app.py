@@ -66,6 +66,18 @@ SEVERITY = {
 GCS_TYPES = {6}  # MAV_TYPE_GCS
 
 
+# NAMED_VALUE_FLOAT names (10 characters at most) of the window measures sent after each judged window
+NAMED_VALUES = (
+    ("SEDCP", "sedcp"),
+    ("HOD_AD", "hod_ad"),
+    ("HOD_TD", "hod_td"),
+    ("COURSE", "course"),
+    ("CRS_CUSUM", "course_cusum"),
+    ("SPEED", "speed"),
+    ("SPD_CUSUM", "speed_cusum"),
+)
+
+
 @dataclass
 class DaemonStats:
     received: Counter[str] = field(default_factory=Counter)
@@ -395,10 +407,14 @@ class Daemon:
             self.stats.verdict_latency_s.append(now - w.end_time_s)
             if w.judged and self._link is not None and self.vehicle.seen:
                 boot_ms = int(self.clock() * 1000) & 0xFFFFFFFF
-                for name, key in (("SEDCP", "sedcp"), ("HOD_AD", "hod_ad"), ("HOD_TD", "hod_td")):
-                    self.send(
-                        self._link.mav.named_value_float_encode(boot_ms, name.encode(), w.measures[key])
-                    )
+                for name, key in NAMED_VALUES:
+                    if key in w.measures:
+                        self.send(
+                            self._link.mav.named_value_float_encode(boot_ms, name.encode(), w.measures[key])
+                        )
+                if w.course_offset_deg is not None:
+                    offset = w.course_offset_deg
+                    self.send(self._link.mav.named_value_float_encode(boot_ms, b"CRS_OFS", offset))
         for e in out.events:
             self.stats.events.append(e)
             self._on_event(e)
@@ -411,10 +427,12 @@ class Daemon:
             self.stats.declared += 1
             onset = e.details.get("onset_lat")
             began = "" if onset is None else f" from {onset:.5f},{e.details.get('onset_lon'):.5f}"
+            fired = ", ".join(
+                f"{m} {f['value']:.3g}>{f['threshold']:g}" for m, f in e.details.get("fired", {}).items()
+            )
             self.statustext(
                 SEVERITY[e.type],
-                f"VOSPOOF GPS SPOOFING declared{where} since {hhmmss}Z{began} "
-                f"({'/'.join(e.details.get('measures', []))})",
+                f"VOSPOOF GPS SPOOFING declared{where} since {hhmmss}Z{began} ({fired})",
             )
             decision = self.failsafe.decide(self.vehicle)
             log.warning("failsafe: %s", decision.reason)
@@ -430,6 +448,15 @@ class Daemon:
             self.statustext(
                 SEVERITY[e.type], f"VOSPOOF {e.type.replace('_', ' ')}: {e.details.get('reason', '')}"
             )
+        elif e.type == "gps_latency_estimated":
+            d = e.details
+            self.statustext(
+                6,
+                f"VOSPOOF GPS latency {d['latency_s']:.2f} s"
+                + ("" if d["observable"] else " (configured; not observable yet)"),
+            )
+        elif e.type == "references_learned":
+            self.statustext(6, "VOSPOOF learned " + ", ".join(f"{k} {v:.3g}" for k, v in e.details.items()))
         elif e.type in ("vo_recovered", "gps_recovered"):
             self.statustext(SEVERITY[e.type], f"VOSPOOF {e.type.replace('_', ' ')}")
 

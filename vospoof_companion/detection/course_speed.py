@@ -64,10 +64,7 @@ class Reference:
         return dev, False
 
     def _median(self) -> float:
-        if not self._angle:
-            return statistics.median(self._samples)
-        first = self._samples[0]
-        return _wrap(first + statistics.median(_wrap(v - first) for v in self._samples))
+        return median(self._samples, self._angle)
 
     def _less(self, x: float, ref: float) -> float:
         return _wrap(x - ref) if self._angle else x - ref
@@ -122,6 +119,14 @@ class CourseSpeed:
         if final:
             self.just_learned[name] = float(ref.value)  # type: ignore[arg-type]
         return dev
+
+
+def median(values: list[float], angle: bool = False) -> float:
+    """The median; of angles (degrees), taken relative to the first so that +-180 does not split them."""
+    if not angle:
+        return statistics.median(values)
+    first = values[0]
+    return _wrap(first + statistics.median(_wrap(v - first) for v in values))
 
 
 def _straight(w: WindowResult, max_turn_deg: float) -> bool:

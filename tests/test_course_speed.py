@@ -1,0 +1,89 @@
+"""Course and speed against the compass and the altitude: references, CUSUMs and the declaration."""
+
+import dataclasses
+
+import pytest
+from vospoof_companion.config import load_config
+from vospoof_companion.config.build import detector_params
+from vospoof_companion.detection.course_speed import CourseSpeed, Reference, median
+from vospoof_companion.detection.decision import Declarer
+from vospoof_companion.detection.sequential import Cusum
+from vospoof_companion.detection.types import WindowResult
+
+P = detector_params(load_config(None))
+
+
+def window(i, course=0.0, log_scale=0.0, span=160.0, turn=2.0, level=0.0):
+    return WindowResult(
+        center_index=i,
+        center_time_s=1000.0 + 2 * i,
+        start_time_s=992.0 + 2 * i,
+        end_time_s=1008.0 + 2 * i,
+        lat_deg=0.0,
+        lon_deg=0.0,
+        judged=True,
+        measures={"sedcp": 0.0, "hod_ad": 0.0, "hod_td": 0.0},
+        flags={"sedcp": False, "hod_ad": False, "hod_td": False},
+        course_offset_deg=course,
+        gps_span_m=span,
+        track_turn_deg=turn,
+        log_scale=log_scale,
+        level_mismatch=level,
+    )
+
+
+def test_cusum_accumulates_a_persistent_departure_and_forgets_noise():
+    c = Cusum(0.5, clip=1.5)
+    assert max(c.update(x) for x in [0.4, -0.4, 0.3, -0.45] * 20) == 0.0
+    values = [c.update(1.0) for _ in range(10)]
+    assert values == pytest.approx([0.5 * (i + 1) for i in range(10)])  # grows as long as it lasts
+    c2 = Cusum(0.5, clip=1.5)
+    assert c2.update(100.0) == pytest.approx(1.0)  # one outlier adds at most clip - allowance
+
+
+def test_reference_is_learned_over_the_trusted_period_and_outliers_are_not_learned():
+    r = Reference(None, learn_s=10.0, min_windows=4, accept=1.0, angle=True)
+    devs = [r.departure(0.0, t, x) for t, x in [(0, 179.0), (2, -179.0), (4, 179.5), (6, 30.0), (8, -179.5)]]
+    assert [d for d, _ in devs[:3]] == [None, None, None]  # too early to tell
+    assert devs[3][0] == pytest.approx(-149.5)  # judged against the provisional median, not learned
+    dev, final = r.departure(0.0, 12.0, 179.8)
+    assert final and r.value == pytest.approx(179.8)  # across +-180: the camera mounted backwards
+    assert dev is not None and abs(dev) < 1.0
+    assert r.departure(0.0, 14.0, -178.2) == (pytest.approx(2.0), False)
+    assert median([350.0, 10.0, 0.0], angle=True) == pytest.approx(0.0)
+
+
+def test_sustained_redirection_is_flagged_for_as_long_as_it_lasts():
+    cs = CourseSpeed(P)
+    out = [cs.update(window(i, course=0.3 * (-1) ** i)) for i in range(20)]  # trusted: +-0.3 deg
+    assert not any(w.flags.get("course_cusum") for w in out)
+    assert abs(cs.course.value) <= 0.31
+    spoofed = [cs.update(window(20 + i, course=1.0)) for i in range(40)]  # a 1 deg redirection
+    assert not any(w.flags["course"] for w in spoofed)  # below the per-window threshold...
+    first = next(i for i, w in enumerate(spoofed) if w.flags["course_cusum"])
+    assert first <= 8 and all(w.flags["course_cusum"] for w in spoofed[first:])  # ...but it adds up
+
+
+def test_speed_is_judged_only_over_level_ground_and_long_enough_windows():
+    cs = CourseSpeed(P)
+    for i in range(20):
+        cs.update(window(i, log_scale=0.002 * (-1) ** i))
+    spoof = cs.update(window(20, log_scale=0.095))
+    assert spoof.flags["speed"] and spoof.measures["speed"] == pytest.approx(0.095, abs=0.003)
+    hill = cs.update(window(21, log_scale=0.095, level=0.08))
+    assert "speed" not in hill.measures  # VO saw the ground rise: the altitude is not the height
+    hover = cs.update(window(22, log_scale=0.5, course=20.0, span=10.0))
+    assert "speed" not in hover.measures and "course" not in hover.measures
+    turn = cs.update(window(23, course=5.0, turn=90.0))
+    assert "course" not in turn.measures  # a GPS time offset turns the course in turns
+
+
+def test_a_cusum_declares_at_once_and_says_what_fired():
+    p = dataclasses.replace(P, declare_measures=("sedcp",))
+    dec, cs = Declarer(p), CourseSpeed(p)
+    changes = [dec.update(cs.update(window(i))) for i in range(20)]
+    changes += [dec.update(cs.update(window(20 + i, course=3.0))) for i in range(3)]
+    declared = [c for c in changes if c is not None]
+    assert len(declared) == 1 and declared[0].kind == "spoofing_declared" and declared[0].immediate
+    value, threshold = declared[0].fired["course_cusum"]
+    assert value > threshold == P.thresholds["course_cusum"]
