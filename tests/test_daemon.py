@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from vospoof_companion.cli import main
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
+from vospoof_companion.daemon.app import NAMED_VALUES
 from vospoof_companion.mavlink.tlog import read_tlog
 
 from daemon_harness import SPEED, run_daemon, small_flight
@@ -66,7 +67,8 @@ def test_declaration_reaches_the_ground_station_in_time(attack, failsafe_run):
     kf_dt_wall = 2.0 / SPEED  # ~20 m keyframe steps at 10 m/s
     assert onset_wall <= decl[0].time_s <= onset_wall + (4 + 4) * kf_dt_wall, kfs
     names = {n for n, _ in failsafe_run.peers[0].seen.named_values}
-    assert names == {"SEDCP", "HOD_AD", "HOD_TD"}
+    assert {"SEDCP", "HOD_AD", "HOD_TD"} <= names <= {n for n, _ in NAMED_VALUES} | {"CRS_OFS"}
+    assert {"COURSE", "CRS_CUSUM", "SPEED", "SPD_CUSUM"} <= names  # beyond the paper, once learned
 
 
 def test_exactly_one_mode_command_confirmed(failsafe_run):

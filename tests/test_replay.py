@@ -286,3 +286,37 @@ def test_course_offset_shows_the_redirection_for_as_long_as_it_lasts(attack, att
     assert max(abs(v) for v in before) < 1.0
     assert np.median(after) == pytest.approx(20.0, abs=1.0)  # the spoof's 20 deg, clockwise
     assert not any(w.flags["sedcp"] for w in judged if w.start_time_s > attack.onset_unix_s + 1.0)
+
+
+def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
+    """The GPS reports 0.3 s late; the config says 0.1 s. Over the trusted period's turns and stops the
+    pipeline finds the latency that makes GPS and camera agree, applies it, and says so."""
+    legs = [[0.0, 150.0], [80.0, 150.0], [80.0, 0.0], [160.0, 0.0]]
+    flight = sim(
+        tmp_path_factory, "survey", **{"gps.latency_s": 0.3, "flight.legs": legs, "flight.hover_s": 0.0}
+    )
+    cfg = load_config(flight.out_dir / "replay.yaml", {"gps.latency_s": 0.1})
+    r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("lag"), video=flight.video, show_progress=False)
+    est = [e.details for e in r.events if e.type == "gps_latency_estimated"]
+    assert len(est) == 1 and est[0]["observable"]
+    assert est[0]["latency_s"] == pytest.approx(0.3, abs=0.04)
+    assert est[0]["sedcp_per_point_m"] < 0.5 * est[0]["at_configured_m"]
+    assert r.declarations == []
+
+
+def test_calibrate_writes_a_fragment_the_daemon_loads(tmp_path_factory, caplog):
+    """Calibrated on a clean flight: a YAML fragment with thresholds, references and the margin found,
+    that loads over the defaults and raises no alarm on the flight it came from."""
+    clean = sim(tmp_path_factory, "clean", **{"flight.legs": [[0.0, 500.0]]})
+    out = tmp_path_factory.mktemp("cal") / "airframe.yaml"
+    args = ["calibrate", str(clean.tlog), "--video", str(clean.video), "--out", str(out)]
+    assert main([*args, "--config", str(clean.out_dir / "replay.yaml")]) == 0
+    text = out.read_text()
+    assert "margin found" in text and "declarations on these flights with it: 0" in text
+    cfg = load_config(out)
+    for m in ("sedcp", "course", "course_cusum", "speed", "speed_cusum"):
+        assert cfg["detector"]["thresholds"][m] > 0
+    assert abs(cfg["detector"]["course"]["offset_deg"]) < 1.0
+    assert abs(cfg["detector"]["speed"]["log_scale"]) < 0.02
+    assert main(["calibrate", str(clean.tlog), "--out", str(out)]) == 2  # no video, no synthetic camera
+    assert "one --video per tlog" in caplog.text
