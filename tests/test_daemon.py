@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 from vospoof_companion.cli import main
-from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.app import NAMED_VALUES
+from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.mavlink.tlog import read_tlog
 
 from daemon_harness import SPEED, run_daemon, small_flight
