@@ -220,6 +220,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     agl0 = float(w.agl[0])
     unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
     metric = unit_source == "altitude" and agl0 > 0
+    # keyframe j's frame (rotation and height) relative to the first: course and level both need it
+    chain = np.cumprod(w.step_frame[1:]).astype(np.complex128, copy=False)
     # distance measures flag only when the mean deviation per point is also physically significant
     floor_units = params.distance_floor_m * len(w) / unit_m
     flags = {
@@ -236,11 +238,11 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         unit_source=unit_source,
         fit_scale=fit.scale,
         fit_rotation_deg=math.degrees(fit.rotation_rad),
-        course_offset_deg=_course_offset(d_gt, d_ct, _first_yaw(w)),
+        course_offset_deg=_course_offset(d_gt, d_ct, _first_yaw(w, chain)),
         gps_span_m=abs(complex(d_gt.sum())),
         track_turn_deg=math.degrees(float(np.abs(np.angle(d_ct[1:] * d_ct[:-1].conj())).sum())),
         log_scale=-math.log(fit.scale * unit_m) if metric else None,
-        level_mismatch=_level_mismatch(w) if metric else None,
+        level_mismatch=_level_mismatch(w, chain) if metric else None,
         **base,  # type: ignore[arg-type]
     )
 
@@ -257,7 +259,7 @@ def _course_offset(d_gt: ComplexArray, d_ct: ComplexArray, yaw0_deg: float) -> f
     return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
 
 
-def _first_yaw(w: FlightArrays) -> float:
+def _first_yaw(w: FlightArrays, chain: ComplexArray) -> float:
     """The first camera's compass heading, from every keyframe's yaw carried back to the first through
     VO's rotations (VO is good to hundredths of a degree between keyframes; one yaw sample interpolated
     in a turn may be degrees off, or missing). NaN when fewer than half the keyframes have a yaw."""
@@ -265,17 +267,17 @@ def _first_yaw(w: FlightArrays) -> float:
     if 2 * int(ok.sum()) < len(w):
         return math.nan
     back = np.zeros(len(w))
-    np.cumsum(np.angle(w.step_frame[1:]), out=back[1:])  # counter-clockwise turn since the first
+    back[1:] = np.angle(chain)  # counter-clockwise turn since the first
     est = np.radians(w.yaw[ok]) + back[ok]  # heading is clockwise: carrying back adds the turn
     return math.degrees(cmath.phase(complex(np.exp(1j * est).sum())))
 
 
-def _level_mismatch(w: FlightArrays) -> float | None:
+def _level_mismatch(w: FlightArrays, chain: ComplexArray) -> float | None:
     """log(h_last / h_first) as VO saw it (the product of the steps' height ratios) less the same from the
     altitude source. Near 0 over level ground; a slope or a ridge under the drone shows here, and there
     the altitude is not the height above the ground the camera sees."""
     h0, h1 = float(w.agl[0]), float(w.agl[-1])
-    vo = abs(complex(np.prod(w.step_frame[1:])))
+    vo = abs(complex(chain[-1]))
     if not (h0 > 0 and h1 > 0 and vo > 0):
         return None
     return math.log(vo) - math.log(h1 / h0)
