@@ -5,14 +5,18 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vospoof_companion import __version__
 from vospoof_companion.camera.frames import FrameSourceError
 from vospoof_companion.config import ConfigError, load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection.params import DetectorParams, ParamError
+
+if TYPE_CHECKING:
+    from vospoof_companion.install.steps import Step
 
 log = logging.getLogger("vospoof_companion")
 
@@ -207,6 +211,38 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_install(args: argparse.Namespace) -> int:
+    from vospoof_companion.install.installer import InstallOptions, install_steps
+
+    root = Path(args.root).resolve()
+    config = Path(args.config) if args.config else None
+    opts = InstallOptions(root=root, user=args.user, config=config, start=not args.no_start)
+    return _apply_steps("install", root, args.dry_run, lambda: install_steps(opts))
+
+
+def cmd_uninstall(args: argparse.Namespace) -> int:
+    from vospoof_companion.install.installer import uninstall_steps
+
+    root = Path(args.root).resolve()
+    return _apply_steps("uninstall", root, args.dry_run, lambda: uninstall_steps(root, args.user, args.purge))
+
+
+def _apply_steps(what: str, root: Path, dry_run: bool, plan: Callable[[], Sequence[Step]]) -> int:
+    """Plan (a bad config is a ConfigError before anything is touched), then print and do each step."""
+    import os
+
+    from vospoof_companion.install.steps import InstallError, apply_steps
+
+    if not dry_run and root == Path("/") and os.geteuid() != 0:
+        raise ConfigError(f"{what} writes to /etc and manages a system user: run it with sudo (or --dry-run)")
+    try:
+        apply_steps(plan(), root, dry_run, sys.stdout)
+    except InstallError as e:
+        log.error("%s: %s", what, e)
+        return 1
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from vospoof_companion.daemon.demo import run_demo
 
@@ -295,7 +331,27 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--margin", type=float, default=1.25, help="threshold = margin x the quantile")
     cal.add_argument("--out", required=True, metavar="FRAGMENT.yaml", help="the config fragment to write")
     cal.set_defaults(func=cmd_calibrate)
+
+    ins = sub.add_parser(
+        "install",
+        help="install the daemon as a systemd service: user, config, state directory, unit; start it",
+    )
+    ins.add_argument("--config", help="the config to install (default: keep the installed one, or a starter)")
+    _install_options(ins)
+    ins.add_argument("--no-start", action="store_true", help="write everything, do not enable or start")
+    ins.set_defaults(func=cmd_install)
+
+    uni = sub.add_parser("uninstall", help="remove what install made; the recordings are kept")
+    _install_options(uni)
+    uni.add_argument("--purge", action="store_true", help="also remove the config and the system user")
+    uni.set_defaults(func=cmd_uninstall)
     return p
+
+
+def _install_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--user", default="vospoof", help="the system user the service runs as (default vospoof)")
+    p.add_argument("--root", default="/", help="work under this directory instead of / (an image, a test)")
+    p.add_argument("--dry-run", action="store_true", help="print every file and command, change nothing")
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:

@@ -1,0 +1,225 @@
+"""`vospoof-companion install` and `uninstall`: the service on a companion computer in one command.
+
+Install makes the system user (in the camera and serial groups), the state directory the recordings
+go to, the config (an operator's existing one is kept; the new one goes beside it as `.new`), the unit
+from the template shipped in this package with ExecStart set to the interpreter install runs from (a
+venv or pipx), and the Jetson drop-in when the root is a Jetson; then reloads systemd and enables and
+starts the service. Uninstall removes all of it but the recordings (and, without --purge, the config
+and the user). Both only plan steps here (`steps.py` does them), so `--dry-run` prints exactly what a
+real run does and `--root DIR` does it under a directory.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path, PurePosixPath
+
+from vospoof_companion.install.accounts import device_groups, groups, lookup_user
+from vospoof_companion.install.steps import InstallError, MakeDir, Note, Remove, Run, Step, WriteFile
+
+SERVICE = "vospoof-companion.service"
+# Paths as the running system sees them (the unit holds these); under --root they are prefixed.
+UNIT_PATH = PurePosixPath("/etc/systemd/system") / SERVICE
+CONFIG_PATH = PurePosixPath("/etc/vospoof-companion/config.yaml")
+STATE_DIR = PurePosixPath("/var/lib/vospoof-companion")
+JETSON_MARKER = PurePosixPath("/etc/nv_tegra_release")
+JETSON_DROPIN = "jetson-argus.conf"
+DROPINS = (JETSON_DROPIN,)
+
+STARTER_CONFIG = """\
+# vospoof-companion configuration, written by `vospoof-companion install`. Every key, its default and
+# what it means: {defaults}
+mavlink:
+  # the flight controller's serial port for the companion (ArduPilot: SERIAL2_PROTOCOL = 2, MAVLink2)
+  connect: /dev/ttyAMA0,921600
+camera:
+  source: v4l2:/dev/video0
+failsafe:
+  action: none  # report only; read docs/daemon.md before choosing mode or ekf_source_set
+"""
+
+
+@dataclass(frozen=True)
+class InstallOptions:
+    root: Path = Path("/")
+    user: str = "vospoof"
+    config: Path | None = None  # None: keep the installed one, or write the starter
+    start: bool = True  # daemon-reload and enable --now (or enable for the next boot under --root)
+    program: tuple[str, ...] = ()  # the daemon's argv prefix; () = the interpreter this runs from
+
+
+def under(root: Path, path: PurePosixPath) -> Path:
+    return root / path.relative_to("/")
+
+
+def daemon_program() -> tuple[str, ...]:
+    """The `vospoof-companion` script beside this interpreter (a venv's or pipx's bin/), else `python -m`.
+
+    sys.executable is not resolved: a venv's python is a symlink whose target has no venv.
+    """
+    script = Path(sys.executable).parent / "vospoof-companion"
+    if script.is_file() and os.access(script, os.X_OK):
+        return (str(script),)
+    return (sys.executable, "-m", "vospoof_companion")
+
+
+def systemd_running(root: Path) -> bool:
+    """Only a real / with systemd as init gets daemon-reload and --now; otherwise enable works offline."""
+    return root == Path("/") and Path("/run/systemd/system").is_dir()
+
+
+def _quote(arg: str) -> str:
+    return f'"{arg}"' if any(c.isspace() for c in arg) else arg
+
+
+def render_unit(template: str, values: dict[str, str]) -> str:
+    """The template with the given `Key=` lines' values replaced; every key must be in the template."""
+    seen = set()
+    lines = []
+    for line in template.splitlines():
+        key = line.split("=", 1)[0]
+        if "=" in line and key in values:
+            line = f"{key}={values[key]}"
+            seen.add(key)
+        lines.append(line)
+    if missing := set(values) - seen:
+        raise InstallError(f"the unit template has no {', '.join(sorted(missing))}")
+    return "\n".join(lines) + "\n"
+
+
+def package_text(name: str) -> str:
+    return resources.files("vospoof_companion.install").joinpath(name).read_text()
+
+
+def unit_text(opts: InstallOptions, supplementary: list[str]) -> tuple[str, list[str]]:
+    """The unit for this interpreter, user and groups, and notes for the operator."""
+    program = opts.program or daemon_program()
+    values = {
+        "ExecStart": " ".join(_quote(a) for a in (*program, "run", "--config", str(CONFIG_PATH))),
+        "User": opts.user,
+        "Group": opts.user,
+        "SupplementaryGroups": " ".join(supplementary),
+    }
+    notes = []
+    if program[0].startswith(("/home/", "/root/")):
+        # ProtectHome=yes would hide the interpreter from the service
+        values["ProtectHome"] = "read-only"
+        notes.append(
+            f"the interpreter {program[0]} is in a home directory: the unit gets ProtectHome=read-only and "
+            f"user {opts.user} must be able to read it (a venv under /opt avoids both)"
+        )
+    return render_unit(package_text(SERVICE), values), notes
+
+
+def _config_steps(opts: InstallOptions) -> list[Step]:
+    from vospoof_companion.config import load_config
+
+    if opts.config is not None:
+        text = opts.config.read_text()
+        load_config(opts.config)  # a bad config stops the install, not the service at its start
+        source = str(opts.config)
+    else:
+        defaults = resources.files("vospoof_companion.config").joinpath("default.yaml")
+        text = STARTER_CONFIG.format(defaults=defaults)
+        source = "the starter config"
+    installed = under(opts.root, CONFIG_PATH)
+    if not installed.exists() or installed.read_text() == text:
+        return [WriteFile(installed, text, 0o644, "root", show=opts.config is None)]
+    if opts.config is None:
+        return [Note(f"kept {installed}")]
+    new = installed.with_name(installed.name + ".new")
+    return [
+        WriteFile(new, text, 0o644, "root", show=False),
+        Note(f"kept {installed} (it differs from {source}, which is now {new.name} beside it)"),
+    ]
+
+
+def _user_steps(opts: InstallOptions, wanted: list[str]) -> list[Step]:
+    prefix = () if opts.root == Path("/") else ("--root", str(opts.root))
+    if not (opts.root / "etc" / "passwd").is_file():
+        return [Note(f"no {opts.root / 'etc/passwd'}: user {opts.user} not created")]
+    if os.geteuid() != 0 and opts.root != Path("/"):
+        return [Note(f"not root: user {opts.user} not created under {opts.root}")]
+    if lookup_user(opts.root, opts.user) is None:
+        shell = "/usr/sbin/nologin"
+        argv = ["useradd", *prefix, "--system", "--user-group", "--no-create-home"]
+        argv += ["--home-dir", str(STATE_DIR), "--comment", "vospoof-companion"]
+        if (opts.root / shell.lstrip("/")).exists():
+            argv += ["--shell", shell]
+        if wanted:
+            argv += ["--groups", ",".join(wanted)]
+        return [Run((*argv, opts.user))]
+    present = groups(opts.root)
+    lacking = [g for g in wanted if opts.user not in present.get(g, set())]
+    if not lacking:
+        return [Note(f"user {opts.user} exists, in {', '.join(wanted) or 'no device groups'}")]
+    return [Run(("usermod", *prefix, "--append", "--groups", ",".join(lacking), opts.user))]
+
+
+def install_steps(opts: InstallOptions) -> list[Step]:
+    root = opts.root
+    wanted, missing = device_groups(root)
+    steps: list[Step] = [
+        Note(f"no {m} group under {root}: the service will not reach those devices") for m in missing
+    ]
+    steps += _user_steps(opts, wanted)
+    steps.append(MakeDir(under(root, CONFIG_PATH.parent), 0o755, "root"))
+    steps += _config_steps(opts)
+    steps.append(MakeDir(under(root, STATE_DIR), 0o750, opts.user))
+    unit, notes = unit_text(opts, wanted)
+    steps += [Note(n) for n in notes]
+    steps.append(WriteFile(under(root, UNIT_PATH), unit, 0o644, "root"))
+    if under(root, JETSON_MARKER).exists():
+        dropins = under(root, UNIT_PATH).with_name(SERVICE + ".d")
+        steps.append(MakeDir(dropins, 0o755, "root"))
+        steps.append(WriteFile(dropins / JETSON_DROPIN, package_text(JETSON_DROPIN), 0o644, "root"))
+    steps += _systemctl_install(opts)
+    return steps
+
+
+def _systemctl_install(opts: InstallOptions) -> list[Step]:
+    if systemd_running(opts.root):
+        steps: list[Step] = [Run(("systemctl", "daemon-reload"))]
+        if opts.start:
+            steps.append(Run(("systemctl", "enable", "--now", SERVICE)))
+        else:
+            steps.append(Note(f"not started (--no-start): systemctl enable --now {SERVICE}"))
+        return steps
+    if not opts.start:
+        return [Note(f"not enabled (--no-start): systemctl --root={opts.root} enable {SERVICE}")]
+    if shutil.which("systemctl") is None:
+        return [Note("no systemctl: enable the service yourself")]
+    return [
+        Note(f"systemd is not running on {opts.root}: the service is enabled for its next boot"),
+        Run(("systemctl", f"--root={opts.root}", "enable", SERVICE)),
+    ]
+
+
+def uninstall_steps(root: Path = Path("/"), user: str = "vospoof", purge: bool = False) -> list[Step]:
+    unit = under(root, UNIT_PATH)
+    dropins = unit.with_name(SERVICE + ".d")
+    steps: list[Step] = []
+    live = systemd_running(root)
+    if live:
+        steps.append(Run(("systemctl", "disable", "--now", SERVICE), check=False))
+    elif unit.exists() and shutil.which("systemctl") is not None:
+        steps.append(Run(("systemctl", f"--root={root}", "disable", SERVICE), check=False))
+    steps += [Remove(dropins / name) for name in DROPINS]
+    steps += [Remove(dropins), Remove(unit)]
+    if live:
+        steps.append(Run(("systemctl", "daemon-reload")))
+    config = under(root, CONFIG_PATH)
+    steps.append(Remove(config.with_name(config.name + ".new")))
+    if purge:
+        steps += [Remove(config), Remove(config.parent)]
+        if lookup_user(root, user) is not None:
+            prefix = () if root == Path("/") else ("--root", str(root))
+            steps.append(Run(("userdel", *prefix, user)))
+    else:
+        steps.append(Note(f"kept {config} and user {user} (--purge removes them)"))
+    steps.append(Note(f"kept the recordings in {under(root, STATE_DIR)}"))
+    return steps
