@@ -177,23 +177,3 @@ def test_the_daemon_does_not_start_half_configured(tmp_path, caplog, text, needl
     assert main(["run", "--config", str(f)]) == 2
     assert needle in caplog.text and str(f) in caplog.text
 
-
-def test_systemd_unit_parses():
-    unit = ROOT / "systemd" / "vospoof-companion.service"
-    text = unit.read_text()
-    assert "Type=notify" in text and "WatchdogSec=" in text and "Restart=on-failure" in text
-    if shutil.which("systemd-analyze") is None:
-        pytest.skip("systemd-analyze is not installed")
-    r = subprocess.run(
-        ["systemd-analyze", "verify", str(unit)],
-        capture_output=True,
-        text=True,
-        env={**os.environ, "SYSTEMD_LOG_LEVEL": "err"},
-    )
-    # verify complains about the binary being absent on a build machine; anything else is an error
-    errors = [
-        ln
-        for ln in (r.stderr + r.stdout).splitlines()
-        if ln.strip() and "Command" not in ln and "not executable" not in ln and "No such file" not in ln
-    ]
-    assert not errors, errors

@@ -62,6 +62,7 @@ def test_install_writes_the_unit_config_state_dir_and_user(root, capsys):
     assert f"ExecStart={script} run --config /etc/vospoof-companion/config.yaml\n" in unit
     assert "User=vospoof\nGroup=vospoof\nSupplementaryGroups=video dialout\n" in unit
     assert "ProtectSystem=strict" in unit  # the template's hardening is kept
+    assert "Type=notify" in unit and "WatchdogSec=" in unit and "Restart=on-failure" in unit
     assert mode(root / UNIT) == 0o644
     assert mode(root / CONFIG) == 0o644 and "connect: /dev/ttyAMA0,921600" in (root / CONFIG).read_text()
     assert mode(root / STATE) == 0o750
