@@ -2,10 +2,7 @@
 replaying a simulated flight's tlog (4x faster) and answering commands; the daemon reads the same
 flight's video as a live camera."""
 
-import os
-import shutil
 import socket
-import subprocess
 import threading
 import time
 from pathlib import Path
