@@ -1,8 +1,9 @@
-# Bench against ArduPilot SITL (see sitl/README.md): SITL pushes MAVLink to this UDP port
-# (--serial0 udpclient:127.0.0.1:14550 or a MAVProxy --out), the synthetic camera renders the view
-# from SIMSTATE (where the simulated vehicle really is) while SIM_GPS1_GLTCH_X/Y shifts its GPS.
+# Bench against ArduPilot SITL (see sitl/README.md): the daemon on SITL's SERIAL1 (TCP 5762), its own
+# autopilot port, from which ArduPilot forwards its messages to the ground station on SERIAL0; the
+# synthetic camera renders the view from SIMSTATE (where the simulated vehicle really is) while
+# SIM_GPS1_GLTCH_X/Y shifts its GPS.
 mavlink:
-  connect: udpin:127.0.0.1:14550
+  connect: tcp:127.0.0.1:5762
 camera:
   source: synthetic
   width: 640
