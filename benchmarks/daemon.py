@@ -105,8 +105,8 @@ def main() -> None:
         "rss_mb_before_start": round(rss_before, 1),
         "verdict_latency_ms_p50": round(float(np.percentile(lat, 50)), 1) if len(lat) else None,
         "verdict_latency_ms_p99": round(float(np.percentile(lat, 99)), 1) if len(lat) else None,
-        "frames": daemon._frame_count,
-        "fps": round(daemon._frame_count / wall, 1),
+        "frames": daemon.stats.frames,
+        "fps": round(daemon.stats.frames / wall, 1),
         "windows": daemon.stats.windows,
         "gps_extrapolate_s": args.gps_extrapolate,
     }

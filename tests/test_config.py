@@ -5,7 +5,7 @@ import re
 import pytest
 from vospoof_companion.cli import main
 from vospoof_companion.config import ConfigError, load_config
-from vospoof_companion.config.build import check_all, detector_params, pipeline_params
+from vospoof_companion.config.build import detector_params, pipeline_params, settings
 from vospoof_companion.detection.params import PAPER_MEASURES
 
 
@@ -45,7 +45,7 @@ def test_paper_config_is_the_paper_exactly():
 def test_beyond_the_paper_keys_are_checked(tmp_path, text, message):
     f = write(tmp_path, text)
     with pytest.raises(ConfigError, match=re.escape(message)):
-        check_all(load_config(f), str(f))
+        settings(load_config(f), str(f))
 
 
 def test_file_overrides_defaults_and_flags_override_the_file(tmp_path):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 from vospoof_companion.cli import main
-from vospoof_companion.daemon.app import NAMED_VALUES
+from vospoof_companion.daemon.ground_station import NAMED_VALUES
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.mavlink.tlog import read_tlog
 
@@ -81,7 +81,7 @@ def test_exactly_one_mode_command_confirmed(failsafe_run):
 
 
 def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
-    tlogs = list((Path(failsafe_run.daemon.cfg["log"]["tlog_dir"])).glob("vospoof-*.tlog"))
+    tlogs = list((Path(failsafe_run.daemon.settings.mavlink.tlog_dir)).glob("vospoof-*.tlog"))
     assert len(tlogs) == 1
     kinds = {m.get_type() for _, m in read_tlog(tlogs[0])}
     assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds

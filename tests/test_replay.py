@@ -10,6 +10,7 @@ import pytest
 from vospoof_companion.cli import main
 from vospoof_companion.config import load_config
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
+from vospoof_companion.pipeline.events import LatencyEstimated
 from vospoof_companion.replay.outputs import WINDOW_COLUMNS
 from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
@@ -85,10 +86,11 @@ def test_attack_is_declared_near_its_onset(attack, attack_replay):
     kf_dt = np.median(np.diff([k.time_s for k in r.keyframes]))
     # the window centred on the first fake position is judged (k-1)/2 = 4 keyframes later
     assert attack.onset_unix_s <= d.time_s <= attack.onset_unix_s + (4 + 3) * kf_dt
-    assert d.details["center_time_unix_s"] == pytest.approx(attack.onset_unix_s, abs=3 * kf_dt)
-    assert d.lat_deg is not None and d.details["measures"]
-    for m, f in d.details["fired"].items():  # which measure fired, and by how much
-        assert m in d.details["measures"] and f["value"] > f["threshold"] and f["ratio"] > 1
+    c = d.payload.change
+    assert c.time_s == pytest.approx(attack.onset_unix_s, abs=3 * kf_dt)
+    assert d.lat_deg is not None and c.measures and c.fired
+    for m, (value, threshold) in c.fired.items():  # which measure fired, and by how much
+        assert m in c.measures and value > threshold
 
 
 def test_outputs_are_readable(attack_replay):
@@ -100,8 +102,12 @@ def test_outputs_are_readable(attack_replay):
         if row["judged"] == "0":
             assert row["sedcp"] == "" and row["flag_sedcp"] == "0"
     events = [json.loads(line) for line in (out / "events.jsonl").read_text().splitlines()]
-    assert any(e["type"] == "spoofing_declared" for e in events)
     assert all({"type", "time_unix_s", "lat", "lon"} <= set(e) for e in events)
+    declared = [e for e in events if e["type"] == "spoofing_declared"]
+    first = attack_replay.declarations[0].payload.change
+    assert declared and declared[0]["center_index"] == first.center_index
+    for f in declared[0]["fired"].values():  # which measure fired, and by how much
+        assert f["value"] > f["threshold"] and f["ratio"] > 1
     for png in ("report.png", "track.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -241,7 +247,8 @@ def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
     assert jump <= d.time_s <= jump + min(3.0, 5 * kf_dt)  # known within 3 s of the jump
     # declared at once by a sequential test (speed, course), on the first windows the jump entered: the
     # window's centre is then (k-1)/2 keyframes before it; by votes, the centre is at the jump
-    assert d.details["immediate"] or abs(d.details["center_time_unix_s"] - jump) <= 3 * kf_dt
+    c = d.payload.change
+    assert c.immediate or abs(c.time_s - jump) <= 3 * kf_dt
 
 
 @needs_shared
@@ -297,10 +304,10 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
     )
     cfg = load_config(flight.out_dir / "replay.yaml", {"gps.latency_s": 0.1})
     r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("lag"), video=flight.video, show_progress=False)
-    est = [e.details for e in r.events if e.type == "gps_latency_estimated"]
-    assert len(est) == 1 and est[0]["observable"]
-    assert est[0]["latency_s"] == pytest.approx(0.3, abs=0.04)
-    assert est[0]["sedcp_per_point_m"] < 0.5 * est[0]["at_configured_m"]
+    est = [e.payload for e in r.events if isinstance(e.payload, LatencyEstimated)]
+    assert len(est) == 1 and est[0].observable
+    assert est[0].latency_s == pytest.approx(0.3, abs=0.04)
+    assert est[0].sedcp_per_point_m < 0.5 * est[0].at_configured_m
     assert r.declarations == []
 
 

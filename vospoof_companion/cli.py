@@ -93,7 +93,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.build import settings
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.replay import replay, summary
 
@@ -101,7 +101,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise ConfigError("replay needs --video FILE or --synthetic-camera")
     source = args.config or "defaults"
     cfg = load_config(args.config, parse_set(args.set or []))
-    check_all(cfg, source)
+    settings(cfg, source)  # every part checked before anything runs
     out = Path(args.out) if args.out else Path(f"replay-{Path(args.tlog).stem}")
     try:
         result = replay(
@@ -130,7 +130,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_calibrate(args: argparse.Namespace) -> int:
     import tempfile
 
-    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.build import settings
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.calibrate import calibrate, write_fragment
 
@@ -142,7 +142,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         )
     source = args.config or "defaults"
     cfg = load_config(args.config, parse_set(args.set or []))
-    check_all(cfg, source)
+    settings(cfg, source)  # every part checked before anything runs
     try:
         with tempfile.TemporaryDirectory() as tmp:
             c = calibrate(
@@ -170,10 +170,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     import asyncio
     import signal
 
-    from vospoof_companion.config.build import check_all
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.daemon.app import Daemon
-    from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
     overrides = parse_set(args.set or [])
@@ -183,14 +181,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["mavlink.baud"] = args.baud
     source = str(path) if path else "defaults"
     cfg = load_config(path, overrides)
-    check_all(cfg, source)
     try:
-        FailsafeConfig.from_mapping(cfg["failsafe"])
-    except FailsafeConfigError as e:
-        raise ConfigError(f"{source}: {e}") from e
-    try:
-        daemon = Daemon(cfg, source)
-    except (ValueError, FrameSourceError, ConnectionError) as e:
+        daemon = Daemon(cfg, source)  # builds and checks every setting first
+    except (FrameSourceError, ConnectionError) as e:
         raise ConfigError(f"{source}: {e}") from e
 
     async def main_loop() -> None:

@@ -5,8 +5,9 @@ with backoff by its thread, and says so.
 
 Sources (`camera.source`): `v4l2:/dev/video0` (OpenCV V4L2: MJPG, size, fps and BUFFERSIZE=1 set and read
 back), `gst:PIPELINE` (OpenCV with GStreamer, checked at start-up), `picamera2` (Raspberry Pi CSI
-cameras, when the library is importable), `file:PATH` (a video paced at its frame times, from the moment
-the source opens) and `synthetic` (rendered along a truth feed: SIMSTATE from a SITL, see the daemon).
+cameras, when the library is importable) and `file:PATH` (a video paced at its frame times, from the
+moment the source opens). The synthetic camera of SITL benches (`sim/live_camera.py`) is one too; the
+daemon picks the source (`daemon/cameras.py`).
 """
 
 from __future__ import annotations
@@ -15,11 +16,9 @@ import asyncio
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSourceError
@@ -31,9 +30,14 @@ Deliver = Callable[[Frame], None]
 
 
 class ThreadedCamera:
-    """Base: `grab()` (blocking, on the worker thread) returns an image or None; `open()`/`release()`."""
+    """Base: `grab()` (blocking, on the worker thread) returns an image or None; `open()`/`release()`.
+
+    A camera that needs telemetry (the synthetic one renders along SIMSTATE) names it in
+    `wanted_messages` (message name -> rate to request, Hz) and is handed those messages on the loop by
+    `on_message`."""
 
     name = "camera"
+    wanted_messages: Mapping[str, float] = {}
 
     def __init__(self, clock: Callable[[], float] = time.time) -> None:
         self.clock = clock
@@ -48,6 +52,9 @@ class ThreadedCamera:
         self._thread: threading.Thread | None = None
 
     # to implement
+    def on_message(self, msg: Any) -> None:
+        """One of `wanted_messages`, from the vehicle (called on the loop, not the camera's thread)."""
+
     def open(self) -> None: ...
 
     def grab(self) -> Any: ...
@@ -266,68 +273,3 @@ class PacedFileCamera(ThreadedCamera):
     def release(self) -> None:
         if self._done and self._src is not None:
             self._src.close()
-
-
-class SyntheticLiveCamera(ThreadedCamera):
-    """Renders the synthetic camera at `fps` along a truth feed set by `update_truth(...)` (SIMSTATE from
-    a SITL), so the daemon can be benched against a SITL whose GPS is glitched while its "camera" sees
-    where the vehicle really is."""
-
-    name = "synthetic"
-
-    def __init__(self, intrinsics: Any, fps: float, stabilized: bool, **kw: Any) -> None:
-        super().__init__(**kw)
-        self.intrinsics, self.fps, self.stabilized = intrinsics, fps, stabilized
-        self._truth: tuple[float, float, float, float, float, float] | None = None
-        self._camera: Any = None
-        self._plane: Any = None
-        self._next = 0.0
-
-    def update_truth(self, lat: float, lon: float, agl: float, yaw: float, roll: float, pitch: float) -> None:
-        self._truth = (lat, lon, agl, yaw, roll, pitch)
-
-    def open(self) -> None:
-        self._next = self.clock()
-
-    def grab(self) -> Any:
-        from vospoof_companion.geometry.geodesy import LocalTangentPlane
-        from vospoof_companion.sim.ground import make_ground
-        from vospoof_companion.sim.render import CameraPose, SyntheticCamera
-
-        self._next += 1.0 / self.fps
-        self._stop.wait(max(0.0, self._next - self.clock()))
-        truth = self._truth
-        if truth is None:
-            return np.zeros((self.intrinsics.height, self.intrinsics.width, 3), np.uint8)  # VO: "dark"
-        lat, lon, agl, yaw, roll, pitch = truth
-        if self._plane is None:
-            self._plane = LocalTangentPlane(lat, lon)
-            self._camera = SyntheticCamera(
-                make_ground((-600, 600), (-600, 600), seed=1),
-                self.intrinsics,
-                stabilized=self.stabilized,
-                noise_sigma=2.0,
-            )
-        e, n = self._plane.to_en(lat, lon)
-        return self._camera.render(
-            CameraPose(float(e), float(n), max(agl, 2.0), yaw, roll, pitch), self.clock(), self.frames
-        )
-
-
-def open_camera(
-    cfg: dict[str, Any], intrinsics: Any, clock: Callable[[], float] = time.time, file_speed: float = 1.0
-) -> ThreadedCamera:
-    c = cfg["camera"]
-    source = str(c["source"])
-    if source.startswith(("v4l2:", "gst:")):
-        return OpenCvCamera(source, int(c["width"]), int(c["height"]), float(c["fps"]), clock=clock)
-    if source == "picamera2":
-        return Picamera2Camera(int(c["width"]), int(c["height"]), float(c["fps"]), clock=clock)
-    if source.startswith("file:"):
-        return PacedFileCamera(source[5:], speed=file_speed, clock=clock)
-    if source == "synthetic":
-        return SyntheticLiveCamera(intrinsics, float(c["fps"]), bool(c["stabilized"]), clock=clock)
-    raise FrameSourceError(
-        f"camera.source: got {source!r}, expected v4l2:DEVICE, gst:PIPELINE, picamera2, "
-        "file:PATH or synthetic"
-    )

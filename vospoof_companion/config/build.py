@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.loader import Config, ConfigError
+from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
 from vospoof_companion.detection.params import DetectorParams, ParamError
 from vospoof_companion.pipeline.lag import LagParams
 from vospoof_companion.pipeline.pipeline import PipelineParams
@@ -18,7 +20,7 @@ T = TypeVar("T")
 def _build(source: str, section: str, fn: Callable[[], T]) -> T:
     try:
         return fn()
-    except ParamError as e:
+    except (ParamError, FailsafeConfigError) as e:
         raise ConfigError(f"{source}: {e}") from e
     except (TypeError, ValueError, KeyError) as e:
         raise ConfigError(f"{source}: section '{section}': {e}") from e
@@ -111,9 +113,92 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
     return _build(source, "pipeline", make)
 
 
-def check_all(cfg: Config, source: str) -> None:
-    """Build every part once so that a bad value fails at start-up, not half-way through a flight."""
-    detector_params(cfg, source)
-    intrinsics(cfg, source)
-    vo_params(cfg, source)
-    pipeline_params(cfg, source)
+@dataclass(frozen=True)
+class CameraSettings:
+    source: str  # v4l2:DEVICE | gst:PIPELINE | picamera2 | file:PATH | synthetic
+    fps: float
+    stabilized: bool
+
+
+@dataclass(frozen=True)
+class MavlinkSettings:
+    connect: str
+    baud: int
+    system_id: int  # 0: the vehicle's, from its first autopilot HEARTBEAT
+    component_id: int
+    stream_rates_hz: dict[str, float]
+    link_timeout_s: float
+    tlog_dir: str  # "": no tlog
+    statustext_rate_hz: float
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every part's parameters, built and checked once from a loaded config."""
+
+    detector: DetectorParams
+    intrinsics: Intrinsics
+    vo: VoParams
+    pipeline: PipelineParams
+    camera: CameraSettings
+    mavlink: MavlinkSettings
+    failsafe: FailsafeConfig
+
+
+def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
+    c = cfg["camera"]
+    return _build(
+        source, "camera", lambda: CameraSettings(str(c["source"]), float(c["fps"]), bool(c["stabilized"]))
+    )
+
+
+def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
+    m = cfg["mavlink"]
+
+    def make() -> MavlinkSettings:
+        from vospoof_companion.mavlink.messages import message_id
+
+        component = int(m["component_id"])
+        if not 1 <= component <= 254:
+            raise ConfigError(
+                f"{source}: 'mavlink.component_id': got {component}, expected 1..254 (never 255, a GCS)"
+            )
+        system = int(m["system_id"])
+        if not 0 <= system <= 255:
+            raise ConfigError(
+                f"{source}: 'mavlink.system_id': got {system}, expected 0 (the vehicle's) .. 255"
+            )
+        for name in m["stream_rates_hz"]:
+            try:
+                message_id(name)
+            except KeyError as e:
+                raise ConfigError(f"{source}: 'mavlink.stream_rates_hz.{name}': {e.args[0]}") from e
+        return MavlinkSettings(
+            str(m["connect"]),
+            int(m["baud"]),
+            system,
+            component,
+            {str(n): float(hz) for n, hz in m["stream_rates_hz"].items()},
+            float(m["link_timeout_s"]),
+            str(cfg["log"]["tlog_dir"]),
+            float(cfg["log"]["statustext_rate_hz"]),
+        )
+
+    return _build(source, "mavlink", make)
+
+
+def failsafe_config(cfg: Config, source: str = "config") -> FailsafeConfig:
+    return _build(source, "failsafe", lambda: FailsafeConfig.from_mapping(cfg["failsafe"]))
+
+
+def settings(cfg: Config, source: str = "config") -> Settings:
+    """Build every part once, so that a bad value fails at start-up, not half-way through a flight."""
+    return Settings(
+        detector_params(cfg, source),
+        intrinsics(cfg, source),
+        vo_params(cfg, source),
+        pipeline_params(cfg, source),
+        camera_settings(cfg, source),
+        mavlink_settings(cfg, source),
+        failsafe_config(cfg, source),
+    )

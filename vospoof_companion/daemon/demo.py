@@ -72,8 +72,8 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
     say("3/3 summary")
     say("  the attack began 35 s into the flight")
     say(
-        f"  frames {daemon._frame_count}, keyframes {daemon.pipeline.counts['keyframes']}, windows "
-        f"{stats.windows} ({daemon.pipeline.counts['judged']} judged)"
+        f"  frames {stats.frames}, keyframes {daemon.pipeline.counts.keyframes}, windows "
+        f"{stats.windows} ({daemon.pipeline.counts.judged} judged)"
     )
     say(
         f"  declarations {stats.declared}; STATUSTEXT sent {len(stats.statustexts)}; "

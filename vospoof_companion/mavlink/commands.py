@@ -12,15 +12,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-MAV_RESULT = {
-    0: ("ACCEPTED", True),
-    1: ("TEMPORARILY_REJECTED", False),
-    2: ("DENIED", False),
-    3: ("UNSUPPORTED", False),
-    4: ("FAILED", False),
-    5: ("IN_PROGRESS", None),
-    6: ("CANCELLED", False),
-}
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from vospoof_companion.mavlink.messages import MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS
+
+
+def result_name(code: int) -> str:
+    """MAV_RESULT's name without its prefix (ACCEPTED, DENIED, ...), from pymavlink's enum table."""
+    entry = mavlink.enums["MAV_RESULT"].get(code)
+    return entry.name.removeprefix("MAV_RESULT_") if entry is not None else f"RESULT_{code}"
 
 
 @dataclass(frozen=True)
@@ -74,11 +74,11 @@ async def command_long(
                     ack = await asyncio.wait_for(q.get(), timeout)
                 except asyncio.TimeoutError:
                     break  # resend
-                name, ok = MAV_RESULT.get(int(ack.result), (f"RESULT_{ack.result}", False))
-                if ok is None:  # IN_PROGRESS: the autopilot is working on it
+                code = int(ack.result)
+                if code == MAV_RESULT_IN_PROGRESS:  # the autopilot is working on it
                     timeout = in_progress_timeout_s
                     continue
-                return CommandResult(command, bool(ok), name, attempt + 1)
+                return CommandResult(command, code == MAV_RESULT_ACCEPTED, result_name(code), attempt + 1)
         return CommandResult(command, False, "NO_ACK", retries + 1)
     finally:
         acks.close(command)

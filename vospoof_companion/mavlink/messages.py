@@ -1,16 +1,96 @@
-"""pymavlink messages -> the pipeline's telemetry samples. Pure functions; the time base is given."""
+"""The one MAVLink vocabulary: what a message means, for the live daemon and for replay alike.
+
+Both drivers ask these functions, so a HEARTBEAT is "our autopilot" by the same rule live and in a tlog,
+GPS_RAW_INT's `time_usec` is read one way, and every MAVLink number is a pymavlink `MAV_*` name here
+(the rest of the package imports the names from this module, or uses pymavlink's own).
+Pure functions of the message; the time base is given.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
-from vospoof_companion.mavlink.timebase import UNIX_VALID_US
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
 from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
+
+# MAVLink names the rest of the package uses (pymavlink's constants, re-exported under their own names)
+MAV_TYPE_GCS = mavlink.MAV_TYPE_GCS
+MAV_TYPE_ONBOARD_CONTROLLER = mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+MAV_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
+MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+MAV_STATE_STANDBY = mavlink.MAV_STATE_STANDBY
+MAV_STATE_ACTIVE = mavlink.MAV_STATE_ACTIVE
+MAV_STATE_CRITICAL = mavlink.MAV_STATE_CRITICAL
+MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+MAV_SEVERITY_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+MAV_SEVERITY_WARNING = mavlink.MAV_SEVERITY_WARNING
+MAV_SEVERITY_INFO = mavlink.MAV_SEVERITY_INFO
+MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+MAV_RESULT_IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
+
+# MAV_TYPEs that are never the vehicle's autopilot, even when they send a HEARTBEAT with an autopilot
+# field: ground stations, companions, gimbals, cameras, ADS-B receivers, antenna trackers, servos.
+NOT_AUTOPILOT_TYPES = frozenset(
+    {
+        mavlink.MAV_TYPE_GCS,
+        mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+        mavlink.MAV_TYPE_GIMBAL,
+        mavlink.MAV_TYPE_ADSB,
+        mavlink.MAV_TYPE_CAMERA,
+        mavlink.MAV_TYPE_ANTENNA_TRACKER,
+        mavlink.MAV_TYPE_SERVO,
+        mavlink.MAV_TYPE_ODID,
+        mavlink.MAV_TYPE_BATTERY,
+    }
+)
+
+# boot-relative GPS_RAW_INT.time_usec values are below this; above it is a Unix time (2001-09-09 on)
+UNIX_VALID_US = 1_000_000_000 * 1_000_000
+
+
+def message_id(name: str) -> int:
+    """The message id of a message type by name (e.g. "GPS_RAW_INT" -> 24), for SET_MESSAGE_INTERVAL."""
+    value = getattr(mavlink, f"MAVLINK_MSG_ID_{name}", None)
+    if not isinstance(value, int):
+        raise KeyError(f"{name}: not a MAVLink message of the ardupilotmega dialect")
+    return value
+
+
+@dataclass(frozen=True)
+class Heartbeat:
+    """What an autopilot HEARTBEAT says of its vehicle."""
+
+    system_id: int
+    component_id: int
+    mav_type: int
+    autopilot: int
+    armed: bool
+    custom_mode: int
+
+
+def autopilot_heartbeat(msg: Any) -> Heartbeat | None:
+    """The HEARTBEAT of an autopilot, or None for a ground station, a companion, a gimbal and the like."""
+    if msg.autopilot == MAV_AUTOPILOT_INVALID or msg.type in NOT_AUTOPILOT_TYPES:
+        return None
+    return Heartbeat(
+        msg.get_srcSystem(),
+        msg.get_srcComponent(),
+        int(msg.type),
+        int(msg.autopilot),
+        bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+        int(msg.custom_mode),
+    )
 
 
 def boot_time_s(msg: Any) -> float | None:
-    """The autopilot's own time stamp of a message, in seconds since boot (None when it has none)."""
+    """The autopilot's own time stamp of a message, in seconds since boot (None when it has none).
+
+    GPS_RAW_INT's `time_usec` counts since boot on ArduPilot and PX4; a Unix value (some receivers'
+    firmware) is the receiver's clock, which a spoofer sets, so it is not a time stamp we use: such fixes
+    are stamped by their arrival instead."""
     t = getattr(msg, "time_boot_ms", None)
     if t is not None:
         return float(t) / 1e3
@@ -19,21 +99,17 @@ def boot_time_s(msg: Any) -> float | None:
     return None
 
 
-def gps_sample(msg: Any, time_s: float) -> GpsSample | None:
+def system_time_unix_s(msg: Any) -> float | None:
+    """SYSTEM_TIME's Unix time, when the autopilot has one."""
+    return msg.time_unix_usec / 1e6 if msg.time_unix_usec > 0 else None
+
+
+def gps_sample(msg: Any, time_s: float) -> GpsSample:
     """GPS_RAW_INT (the receiver's own fix, not the EKF's estimate that follows a spoofer)."""
     if msg.lat == 0 and msg.lon == 0:
         return GpsSample(time_s, math.nan, math.nan, math.nan, 0)
     eph = None if msg.eph in (0, 65535) else msg.eph / 100.0
     return GpsSample(time_s, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3, int(msg.fix_type), eph)
-
-
-def gps_time_s(msg: Any, boot_to_unix: float) -> float | None:
-    """GPS_RAW_INT.time_usec on the Unix base: since boot on ArduPilot, Unix on some others."""
-    if msg.time_usec >= UNIX_VALID_US:
-        return float(msg.time_usec) / 1e6
-    if msg.time_usec > 0:
-        return float(msg.time_usec) / 1e6 + boot_to_unix
-    return None
 
 
 def attitude_sample(msg: Any, time_s: float) -> AttitudeSample:

@@ -1,23 +1,27 @@
-"""Put every message on one Unix time base, the way the autopilot saw time.
+"""Put every message on one time base, the way the autopilot saw time: from a whole log (replay,
+`TimeBase`) or as messages stream in (the daemon, `LiveTimeBase`).
 
-Autopilot messages carry their own time (`time_boot_ms`, and `time_usec` since boot on ArduPilot);
-SYSTEM_TIME gives the offset from boot time to Unix time. Reception times in a tlog add link delay and
-jitter, and in a SITL run with speed-up they run at a different rate altogether. So:
+A whole log: autopilot messages carry their own time (`time_boot_ms`, and `time_usec` since boot on
+ArduPilot); SYSTEM_TIME gives the offset from boot time to Unix time. Reception times in a tlog add link
+delay and jitter, and in a SITL run with speed-up they run at a different rate altogether. So:
 
 - boot -> Unix: the median offset `time_unix_usec - time_boot_ms` over SYSTEM_TIME messages with a real
   Unix time; without any, the offset of the first boot-stamped message's reception.
 - messages without a boot time of their own (SIMSTATE, GPS_RAW_INT on some firmwares, frames) get one
   by interpolating reception time -> boot time between the nearest boot-stamped messages.
+
+Live, there is no future to interpolate from and the companion's wall clock is the base: boot time maps
+to wall time by the smallest (reception - boot) over the last minute, since the message that arrived
+fastest bounds the link delay. The two differ because a log can be read twice and a stream cannot.
 """
 
 from __future__ import annotations
 
 import bisect
 import statistics
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
-
-UNIX_VALID_US = 1_000_000_000 * 1_000_000  # 2001-09-09: anything later is a real Unix time
 
 
 @dataclass
@@ -63,3 +67,27 @@ class TimeBase:
 
     def to_unix(self, t_rx: float, t_boot: float | None = None) -> float:
         return (t_boot if t_boot is not None else self.boot_from_rx(t_rx)) + self.offset_s
+
+
+class LiveTimeBase:
+    """The autopilot's boot time -> the companion's wall clock, within the link's minimum delay."""
+
+    def __init__(self, window_s: float = 60.0) -> None:
+        self.window_s = window_s
+        self._samples: deque[tuple[float, float]] = deque()  # (rx wall, rx - boot)
+        self.offset_s: float | None = None
+
+    def observe(self, rx_wall: float, boot_s: float) -> None:
+        if self._samples and boot_s + 1.0 < self._samples[-1][0] - self._samples[-1][1]:
+            self._samples.clear()  # the autopilot rebooted: start again
+        self._samples.append((rx_wall, rx_wall - boot_s))
+        while self._samples and self._samples[0][0] < rx_wall - self.window_s:
+            self._samples.popleft()
+        self.offset_s = min(d for _, d in self._samples)
+
+    def to_wall(self, boot_s: float | None, rx_wall: float) -> float:
+        """Wall time of a message stamped `boot_s` (its reception time until an offset is known, or
+        when it has no stamp of its own)."""
+        if boot_s is None or self.offset_s is None:
+            return rx_wall
+        return min(rx_wall, boot_s + self.offset_s)

@@ -1,26 +1,121 @@
-"""Events the pipeline reports (and replay writes to events.jsonl, the daemon turns into STATUSTEXT)."""
+"""Events the pipeline reports, with typed payloads.
+
+Every reader (the daemon's ground-station wording, replay's summary and events.jsonl, calibrate, the
+plots) gets the payload's fields by name; JSON exists only where a file is written
+(`replay/outputs.py`). The event types, by payload:
+
+| type                    | payload             | when                                               |
+|-------------------------|---------------------|----------------------------------------------------|
+| `spoofing_declared`     | `SpoofingDeclared`  | ceil(k/2) windows voted, or a sequential test fired |
+| `spoofing_cleared`      | `SpoofingCleared`   | k clean judged windows in a row after a declaration |
+| `vo_degraded`           | `VoDegraded`        | VO's steps stop being trustworthy (dark, no texture)|
+| `vo_recovered`          | `VoRecovered`       | good frames again                                   |
+| `gps_lost`              | `GpsLost`           | no 3D fix for `gps.lost_after_s`                    |
+| `gps_recovered`         | `GpsRecovered`      | a 3D fix after a loss                               |
+| `gps_latency_estimated` | `LatencyEstimated`  | the trusted period gave (or could not give) a latency |
+| `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import ClassVar, Generic, TypeVar
+
+from vospoof_companion.detection.types import StateChange
 
 
 @dataclass(frozen=True)
-class Event:
-    """`type`: spoofing_declared, spoofing_cleared, vo_degraded, vo_recovered, gps_lost, gps_recovered."""
+class SpoofingDeclared:
+    kind: ClassVar[str] = "spoofing_declared"
+    change: StateChange
+    values: dict[str, float]  # every measure of the window that completed the declaration
 
-    type: str
+
+@dataclass(frozen=True)
+class SpoofingCleared:
+    kind: ClassVar[str] = "spoofing_cleared"
+    change: StateChange
+
+
+@dataclass(frozen=True)
+class VoDegraded:
+    kind: ClassVar[str] = "vo_degraded"
+    reason: str
+
+
+@dataclass(frozen=True)
+class VoRecovered:
+    kind: ClassVar[str] = "vo_recovered"
+    after: str  # the problem it recovered from
+
+
+@dataclass(frozen=True)
+class GpsLost:
+    kind: ClassVar[str] = "gps_lost"
+    reason: str
+
+
+@dataclass(frozen=True)
+class GpsRecovered:
+    kind: ClassVar[str] = "gps_recovered"
+    fix_type: int
+
+
+@dataclass(frozen=True)
+class LatencyEstimated:
+    kind: ClassVar[str] = "gps_latency_estimated"
+    latency_s: float  # in use from now on
+    configured_s: float
+    observable: bool  # False: the flight so far could not tell, the configured latency stays
+    sedcp_per_point_m: float  # the mean GPS-to-camera deviation per point at `latency_s`
+    at_configured_m: float  # ... and at the configured latency
+    windows: int  # windows of the trusted period it was judged on
+
+
+@dataclass(frozen=True)
+class ReferencesLearned:
+    kind: ClassVar[str] = "references_learned"
+    references: dict[str, float]  # reference name (course_offset_deg, log_scale) -> value
+
+
+Payload = (
+    SpoofingDeclared
+    | SpoofingCleared
+    | VoDegraded
+    | VoRecovered
+    | GpsLost
+    | GpsRecovered
+    | LatencyEstimated
+    | ReferencesLearned
+)
+
+EVENT_TYPES = tuple(
+    payload.kind
+    for payload in (
+        SpoofingDeclared,
+        SpoofingCleared,
+        VoDegraded,
+        VoRecovered,
+        GpsLost,
+        GpsRecovered,
+        LatencyEstimated,
+        ReferencesLearned,
+    )
+)
+
+
+P = TypeVar("P", bound=Payload)
+
+
+@dataclass(frozen=True)
+class Event(Generic[P]):
+    """Something the pipeline found, when it became known (data time) and where the GPS then was."""
+
     time_s: float
     lat_deg: float | None
     lon_deg: float | None
-    details: dict[str, Any] = field(default_factory=dict)
+    payload: P
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "type": self.type,
-            "time_unix_s": round(self.time_s, 3),
-            "lat": self.lat_deg,
-            "lon": self.lon_deg,
-            **self.details,
-        }
+    @property
+    def type(self) -> str:
+        return self.payload.kind

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import GpsFix, Keyframe
+from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.detection.window import judge_window, to_arrays
 from vospoof_companion.pipeline.telemetry import GpsSample, Series, interpolate_gps
 
@@ -44,7 +44,8 @@ class LagEstimate:
 
 
 class LagEstimator:
-    """Collects the trusted period's keyframes and fixes (fixes already shifted by `configured_s`)."""
+    """Collects the trusted period's keyframes and fixes (as stamped: a candidate latency L takes each
+    keyframe's GPS position at the stamp time keyframe time + L)."""
 
     def __init__(
         self, params: LagParams, detector: DetectorParams, configured_s: float, max_gap_s: float
@@ -93,12 +94,10 @@ class LagEstimator:
 
     def _cost(self, latency_s: float) -> tuple[float, int]:
         """Mean SEDCP per point (metres) over the trusted windows, GPS taken `latency_s` before stamps."""
-        extra = latency_s - self._configured
-        kfs = []
-        for kf in self._kfs:
-            g = interpolate_gps(self._gps, kf.time_s + extra, self._max_gap)  # fixes stamped `extra` later
-            fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
-            kfs.append(dataclasses.replace(kf, gps=fix))
+        kfs = [
+            dataclasses.replace(kf, gps=interpolate_gps(self._gps, kf.time_s + latency_s, self._max_gap))
+            for kf in self._kfs
+        ]
         arrays, k = to_arrays(kfs), self._det.window
         per_point = [
             w.sedcp_m / k

@@ -17,8 +17,19 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.detection.detector import Detector
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import DetectorOutput, GpsFix, Keyframe, WindowResult
-from vospoof_companion.pipeline.events import Event
+from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
+from vospoof_companion.pipeline.events import (
+    Event,
+    GpsLost,
+    GpsRecovered,
+    LatencyEstimated,
+    Payload,
+    ReferencesLearned,
+    SpoofingCleared,
+    SpoofingDeclared,
+    VoDegraded,
+    VoRecovered,
+)
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
@@ -45,6 +56,15 @@ class PipelineParams:
     gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
     vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
     lag: LagParams = field(default_factory=LagParams)  # the GPS latency, estimated over the trusted period
+
+
+@dataclass
+class PipelineCounts:
+    frames: int = 0
+    keyframes: int = 0
+    windows: int = 0
+    judged: int = 0
+    gps: int = 0
 
 
 @dataclass
@@ -75,8 +95,9 @@ class Pipeline:
         self.vo = VisualOdometry(intrinsics, vo, stabilized=self.p.stabilized)
         self.detector = Detector(detector)
         self.lag = LagEstimator(self.p.lag, self.detector.params, self.p.gps_latency_s, self.p.gps_max_gap_s)
-        # the estimated latency less the configured one: fixes are stamped this much later than assumed
-        self._lag_extra = 0.0
+        # fixes are stored as stamped; the moment a fix describes is this much before its stamp: the
+        # configured latency, then the estimated one
+        self.gps_latency_s = self.p.gps_latency_s
         self._gps: Series[GpsSample] = Series(60.0)
         self._att: Series[AttitudeSample] = Series(10.0)
         self._alt: Series[AltitudeSample] = Series(30.0)
@@ -89,7 +110,7 @@ class Pipeline:
         self._seen_loss = False
         self._vo_problem = ""
         self._good_run = 0
-        self.counts = {"frames": 0, "keyframes": 0, "windows": 0, "judged": 0, "gps": 0}
+        self.counts = PipelineCounts()
 
     # -- inputs -------------------------------------------------------------------------------------
 
@@ -102,21 +123,18 @@ class Pipeline:
         return self._gps_ok
 
     def gps(self, s: GpsSample, arrival_s: float | None = None) -> PipelineOutput:
-        stamp = s.time_s
-        s = GpsSample(s.time_s - self.p.gps_latency_s, s.lat_deg, s.lon_deg, s.alt_m, s.fix_type, s.eph_m)
         self._gps.add(s)
         self.lag.add_gps(s)
-        self.counts["gps"] += 1
+        self.counts.gps += 1
         out = PipelineOutput()
-        self._advance(stamp if arrival_s is None else arrival_s, out)
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
         if s.fix_type >= 3:
             self._last_3d = s.time_s
             if not self._gps_ok:
                 self._gps_ok = True
                 if self._seen_loss:
-                    out.events.append(
-                        Event("gps_recovered", s.time_s, s.lat_deg, s.lon_deg, {"fix_type": s.fix_type})
-                    )
+                    t = s.time_s - self.gps_latency_s
+                    out.events.append(Event(t, s.lat_deg, s.lon_deg, GpsRecovered(s.fix_type)))
         # a fix below 3D is not yet a loss: GPS is lost after `gps_lost_after_s` without a 3D fix (_advance),
         # so a receiver flickering between 2D and 3D does not flood the ground station
         return out
@@ -135,7 +153,7 @@ class Pipeline:
 
     def frame(self, f: Frame, arrival_s: float | None = None) -> PipelineOutput:
         self._frames.append(f)
-        self.counts["frames"] += 1
+        self.counts.frames += 1
         out = PipelineOutput()
         self._advance(f.time_s if arrival_s is None else arrival_s, out)
         return out
@@ -151,7 +169,7 @@ class Pipeline:
     def _advance(self, t: float, out: PipelineOutput) -> None:
         if t > self.now:
             self.now = t
-        silent = self.now - (self._last_3d or 0.0) - self.p.gps_latency_s
+        silent = self.now - (self._last_3d or 0.0)
         if self._gps_ok and silent > self.p.gps_lost_after_s:
             self._lose_gps(self.now, f"no 3D fix for {silent:.1f} s", out)
         self._drain_frames(out)  # and, at its end, the keyframes
@@ -160,15 +178,8 @@ class Pipeline:
         self._gps_ok = False
         self._seen_loss = True
         latest = self._gps.latest
-        out.events.append(
-            Event(
-                "gps_lost",
-                t,
-                latest.lat_deg if latest else None,
-                latest.lon_deg if latest else None,
-                {"reason": why},
-            )
-        )
+        lat, lon = (latest.lat_deg, latest.lon_deg) if latest else (None, None)
+        out.events.append(Event(t, lat, lon, GpsLost(why)))
 
     def _drain_frames(self, out: PipelineOutput, force: bool = False) -> None:
         while self._frames:
@@ -193,38 +204,38 @@ class Pipeline:
             self._good_run = 0
             if not self._vo_problem:
                 self._vo_problem = r.problem
-                out.events.append(self._event("vo_degraded", r.time_s, {"reason": r.problem}))
+                out.events.append(self._event(r.time_s, VoDegraded(r.problem)))
         elif self._vo_problem:
             self._good_run += 1
             if self._good_run >= self.p.vo_recovered_after:
-                out.events.append(self._event("vo_recovered", r.time_s, {"after": self._vo_problem}))
+                out.events.append(self._event(r.time_s, VoRecovered(self._vo_problem)))
                 self._vo_problem = ""
 
-    def _event(self, kind: str, t: float, details: dict) -> Event:
-        g = interpolate_gps(self._gps, t, self.p.gps_max_gap_s) or self._gps.latest
-        return Event(kind, t, g.lat_deg if g else None, g.lon_deg if g else None, details)
+    def _event(self, t: float, payload: Payload) -> Event:
+        """An event at data time `t`, placed where the GPS said the vehicle was then."""
+        g = interpolate_gps(self._gps, t + self.gps_latency_s, self.p.gps_max_gap_s) or self._gps.latest
+        return Event(t, g.lat_deg if g else None, g.lon_deg if g else None, payload)
 
     def _drain_keyframes(self, out: PipelineOutput, force: bool = False) -> None:
         while self._keyframes:
             k = self._keyframes[0]
             latest = self._gps.latest
-            t_gps = k.time_s + self._lag_extra  # the keyframe's moment on the fixes' time base
+            t_gps = k.time_s + self.gps_latency_s  # the stamp of a fix describing the keyframe's moment
             covered = latest is not None and latest.time_s >= t_gps
             ahead = latest is not None and 0 < t_gps - latest.time_s <= self.p.gps_extrapolate_s
             if not (covered or ahead or force or self.now - k.time_s > self.p.gps_wait_s):
                 return
             self._keyframes.popleft()
-            g = (
+            fix = (
                 extrapolate_gps(self._gps, t_gps, self.p.gps_max_gap_s)
                 if ahead and not covered
                 else interpolate_gps(self._gps, t_gps, self.p.gps_max_gap_s)
             )
-            fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
             agl = interpolate_altitude(self._alt, k.time_s, 1.0)
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
             kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, None if att is None else att.yaw_deg)
             self._kf_index += 1
-            self.counts["keyframes"] += 1
+            self.counts.keyframes += 1
             out.keyframes.append(kf)
             self._judge(self.detector.update(kf), out)
             estimate = self.lag.add_keyframe(dataclasses.replace(kf, gps=None))
@@ -232,63 +243,29 @@ class Pipeline:
                 self._apply_lag(estimate, kf.time_s, out)
 
     def _apply_lag(self, e: LagEstimate, t: float, out: PipelineOutput) -> None:
-        self._lag_extra = e.latency_s - self.p.gps_latency_s
-        out.events.append(
-            self._event(
-                "gps_latency_estimated",
-                t,
-                {
-                    "latency_s": round(e.latency_s, 3),
-                    "configured_s": self.p.gps_latency_s,
-                    "observable": e.observable,
-                    "sedcp_per_point_m": round(e.cost_m, 3),
-                    "at_configured_m": round(e.configured_cost_m, 3),
-                    "windows": e.windows,
-                },
-            )
+        self.gps_latency_s = e.latency_s
+        payload = LatencyEstimated(
+            e.latency_s, self.p.gps_latency_s, e.observable, e.cost_m, e.configured_cost_m, e.windows
         )
-
-    @property
-    def gps_latency_s(self) -> float:
-        """The GPS latency in use: configured, then estimated."""
-        return self.p.gps_latency_s + self._lag_extra
+        out.events.append(self._event(t, payload))
 
     def _judge(self, d: DetectorOutput, out: PipelineOutput) -> None:
-        if d.window is None:
+        w = d.window
+        if w is None:
             return
         if d.learned:
             # the trusted period's references, reported once: what "genuine" means for this airframe
-            out.events.append(
-                self._event(
-                    "references_learned", d.window.end_time_s, {k: round(v, 6) for k, v in d.learned.items()}
-                )
+            out.events.append(self._event(w.end_time_s, ReferencesLearned(dict(d.learned))))
+        self.counts.windows += 1
+        self.counts.judged += w.judged
+        out.windows.append(w)
+        c = d.change
+        if c is not None:
+            # the event's time is when it became known (the window's last keyframe); the change's own time
+            # and place (the window's centre) are the paper's "time and location of spoofing"
+            payload = (
+                SpoofingDeclared(c, dict(w.measures))
+                if c.kind == SpoofingDeclared.kind
+                else SpoofingCleared(c)
             )
-        self.counts["windows"] += 1
-        self.counts["judged"] += d.window.judged
-        out.windows.append(d.window)
-        if d.change is not None:
-            c = d.change
-            # the event's time is when it became known (the window's last keyframe); the window's centre is
-            # the paper's "time and location of spoofing"
-            details = {
-                "center_index": c.center_index,
-                "center_time_unix_s": round(c.time_s, 3),
-                "votes": c.votes,
-                "of": c.of,
-                "measures": list(c.measures),
-                # which measure fired and by how much: value, threshold, and their ratio
-                "fired": {
-                    m: {"value": round(v, 6), "threshold": thr, "ratio": round(v / thr, 3) if thr else None}
-                    for m, (v, thr) in c.fired.items()
-                },
-            }
-            if c.kind == "spoofing_declared":
-                details.update(
-                    onset_time_unix_s=c.onset_time_s,
-                    onset_lat=c.onset_lat_deg,
-                    onset_lon=c.onset_lon_deg,
-                    onset_index=c.onset_index,
-                    immediate=c.immediate,
-                    values={m: round(v, 6) for m, v in d.window.measures.items()},
-                )
-            out.events.append(Event(c.kind, d.window.end_time_s, c.lat_deg, c.lon_deg, details))
+            out.events.append(Event(w.end_time_s, c.lat_deg, c.lon_deg, payload))

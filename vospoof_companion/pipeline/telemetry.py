@@ -10,10 +10,13 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
+from vospoof_companion.detection.types import GpsFix
+
 
 @dataclass(frozen=True)
 class GpsSample:
-    """A GPS fix (GPS_RAW_INT): `time_s` is the moment the fix was reported for (before latency)."""
+    """A GPS fix (GPS_RAW_INT) as received: `time_s` is its time stamp on the data's time base; the
+    moment it describes is the receiver's latency earlier (the pipeline applies that when it looks up)."""
 
     time_s: float
     lat_deg: float
@@ -86,13 +89,13 @@ class Series(Generic[S]):
         return self._items[i - 1], self._items[i], (t - t0) / (t1 - t0)
 
 
-def interpolate_gps(series: Series[GpsSample], t: float, max_gap_s: float) -> GpsSample | None:
+def interpolate_gps(series: Series[GpsSample], t: float, max_gap_s: float) -> GpsFix | None:
+    """The fix at stamp time `t`, between the fixes either side."""
     b = series.bracket(t, max_gap_s)
     if b is None:
         return None
     a, c, f = b
-    return GpsSample(
-        t,
+    return GpsFix(
         a.lat_deg + f * (c.lat_deg - a.lat_deg),
         a.lon_deg + f * (c.lon_deg - a.lon_deg),
         a.alt_m + f * (c.alt_m - a.alt_m),
@@ -102,7 +105,7 @@ def interpolate_gps(series: Series[GpsSample], t: float, max_gap_s: float) -> Gp
 
 def extrapolate_gps(
     series: Series[GpsSample], t: float, max_gap_s: float, fit_s: float = 1.0
-) -> GpsSample | None:
+) -> GpsFix | None:
     """The track carried forward to `t` (just after the newest fix) by a straight line fitted to the
     fixes of the last `fit_s` seconds: a fitted velocity, not the difference of two noisy fixes."""
     latest = series.latest
@@ -116,7 +119,7 @@ def extrapolate_gps(
     for values in ([s.lat_deg for s in recent], [s.lon_deg for s in recent], [s.alt_m for s in recent]):
         slope, intercept = np.polyfit(ts, np.array(values), 1)
         out.append(float(intercept + slope * (t - latest.time_s)))
-    return GpsSample(t, out[0], out[1], out[2], latest.fix_type)
+    return GpsFix(out[0], out[1], out[2], latest.fix_type)
 
 
 def interpolate_attitude(series: Series[AttitudeSample], t: float, max_gap_s: float) -> AttitudeSample | None:

@@ -26,6 +26,7 @@ from vospoof_companion.detection.calibration import thresholds_from_clean
 from vospoof_companion.detection.course_speed import median
 from vospoof_companion.detection.params import MEASURES, DetectorParams
 from vospoof_companion.detection.types import Keyframe, WindowResult
+from vospoof_companion.pipeline.events import LatencyEstimated
 from vospoof_companion.replay.replay import replay
 
 
@@ -68,9 +69,9 @@ def calibrate(
             raise ValueError(f"{tlog}: nothing to calibrate on ({r.status}: {r.message or 'no window'})")
         flights.append(r.keyframes)
         latencies += [
-            e.details["latency_s"]
+            e.payload.latency_s
             for e in r.events
-            if e.type == "gps_latency_estimated" and e.details.get("observable")
+            if isinstance(e.payload, LatencyEstimated) and e.payload.observable
         ]
     raw = _windows(flights, det)
     course = _median([w.course_offset_deg for w in raw if w.judged], angle=True)

@@ -8,11 +8,13 @@ from pathlib import Path
 from typing import Any
 
 from vospoof_companion.mavlink.messages import (
+    Heartbeat,
     altitude_sample,
     attitude_sample,
+    autopilot_heartbeat,
     boot_time_s,
     gps_sample,
-    gps_time_s,
+    system_time_unix_s,
 )
 from vospoof_companion.mavlink.timebase import TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
@@ -43,7 +45,7 @@ class LogData:
     attitude: list[tuple[float, AttitudeSample]] = field(default_factory=list)
     altitude: list[tuple[float, AltitudeSample]] = field(default_factory=list)
     simstate: list[TruthSample] = field(default_factory=list)
-    vehicle: dict[str, Any] = field(default_factory=dict)
+    vehicle: Heartbeat | None = None  # the vehicle's last HEARTBEAT
 
     @property
     def fixes_3d(self) -> list[GpsSample]:
@@ -52,28 +54,21 @@ class LogData:
 
 def load_log(path: str | Path, system_id: int | None = None) -> LogData:
     """Read a whole tlog. Messages from other systems (a GCS, a second vehicle) are left out; without
-    `system_id`, the first system that sends an autopilot HEARTBEAT is the vehicle."""
+    `system_id`, the first system that sends an autopilot HEARTBEAT is the vehicle (the daemon's rule:
+    `autopilot_heartbeat`)."""
     stats = TlogStats()
     raw: list[tuple[float, Any]] = []
-    vehicle: dict[str, Any] = {}
+    vehicle: Heartbeat | None = None
     for rx, msg in read_tlog(path, stats):
         kind = msg.get_type()
         if kind not in WANTED:
             continue
-        src = msg.get_srcSystem()
         if kind == "HEARTBEAT":
-            if (
-                system_id is None and msg.autopilot != 8 and msg.type not in (6, 18, 26, 27)
-            ):  # not GCS/onboard
-                system_id = src
-            if src == system_id:
-                vehicle = {
-                    "system_id": src,
-                    "type": int(msg.type),
-                    "autopilot": int(msg.autopilot),
-                    "custom_mode": int(msg.custom_mode),
-                    "armed": bool(msg.base_mode & 128),
-                }
+            hb = autopilot_heartbeat(msg)
+            if hb is not None and system_id is None:
+                system_id = hb.system_id
+            if hb is not None and hb.system_id == system_id:
+                vehicle = hb
             continue
         raw.append((rx, msg))
     if system_id is not None:
@@ -82,7 +77,7 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
         (
             rx,
             boot_time_s(m),
-            m.time_unix_usec / 1e6 if m.get_type() == "SYSTEM_TIME" and m.time_unix_usec > 0 else None,
+            system_time_unix_s(m) if m.get_type() == "SYSTEM_TIME" else None,
         )
         for rx, m in raw
         if boot_time_s(m) is not None and m.get_type() != "GPS_RAW_INT"
@@ -93,10 +88,8 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
     for rx, m in raw:
         kind = m.get_type()
         if kind == "GPS_RAW_INT":
-            t = gps_time_s(m, tb.offset_s)
-            s = gps_sample(m, tb.to_unix(rx) if t is None else t)
-            if s is not None:
-                data.gps.append((s.time_s, s))
+            s = gps_sample(m, tb.to_unix(rx, boot_time_s(m)))
+            data.gps.append((s.time_s, s))
         elif kind == "ATTITUDE":
             a = attitude_sample(m, tb.to_unix(rx, boot_time_s(m)))
             data.attitude.append((a.time_s, a))

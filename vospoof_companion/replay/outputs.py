@@ -6,11 +6,22 @@ import csv
 import json
 from collections.abc import Iterable
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 from vospoof_companion.detection.params import MEASURES
-from vospoof_companion.detection.types import WindowResult
-from vospoof_companion.pipeline.events import Event
+from vospoof_companion.detection.types import StateChange, WindowResult
+from vospoof_companion.pipeline.events import (
+    Event,
+    GpsLost,
+    GpsRecovered,
+    LatencyEstimated,
+    Payload,
+    ReferencesLearned,
+    SpoofingCleared,
+    SpoofingDeclared,
+    VoDegraded,
+    VoRecovered,
+)
 
 WINDOW_COLUMNS = [
     "keyframe",
@@ -86,7 +97,66 @@ class EventsJsonl:
 
     def write(self, events: Iterable[Event]) -> None:
         for e in events:
-            self._f.write(json.dumps(e.to_json()) + "\n")
+            self._f.write(json.dumps(event_json(e)) + "\n")
 
     def close(self) -> None:
         self._f.close()
+
+
+def event_json(e: Event) -> dict[str, Any]:
+    """One line of events.jsonl: the event's type, time and place, then its payload's fields."""
+    return {
+        "type": e.type,
+        "time_unix_s": round(e.time_s, 3),
+        "lat": e.lat_deg,
+        "lon": e.lon_deg,
+        **_payload_json(e.payload),
+    }
+
+
+def _payload_json(p: Payload) -> dict[str, Any]:
+    if isinstance(p, SpoofingDeclared):
+        c = p.change
+        return {
+            **_change_json(c),
+            "onset_time_unix_s": c.onset_time_s,
+            "onset_lat": c.onset_lat_deg,
+            "onset_lon": c.onset_lon_deg,
+            "onset_index": c.onset_index,
+            "immediate": c.immediate,
+            "values": {m: round(v, 6) for m, v in p.values.items()},
+        }
+    if isinstance(p, SpoofingCleared):
+        return _change_json(p.change)
+    if isinstance(p, (VoDegraded, GpsLost)):
+        return {"reason": p.reason}
+    if isinstance(p, VoRecovered):
+        return {"after": p.after}
+    if isinstance(p, GpsRecovered):
+        return {"fix_type": p.fix_type}
+    if isinstance(p, LatencyEstimated):
+        return {
+            "latency_s": round(p.latency_s, 3),
+            "configured_s": p.configured_s,
+            "observable": p.observable,
+            "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
+            "at_configured_m": round(p.at_configured_m, 3),
+            "windows": p.windows,
+        }
+    assert isinstance(p, ReferencesLearned)
+    return {k: round(v, 6) for k, v in p.references.items()}
+
+
+def _change_json(c: StateChange) -> dict[str, Any]:
+    return {
+        "center_index": c.center_index,
+        "center_time_unix_s": round(c.time_s, 3),
+        "votes": c.votes,
+        "of": c.of,
+        "measures": list(c.measures),
+        # which measure fired and by how much: value, threshold, and their ratio
+        "fired": {
+            m: {"value": round(v, 6), "threshold": thr, "ratio": round(v / thr, 3) if thr else None}
+            for m, (v, thr) in c.fired.items()
+        },
+    }

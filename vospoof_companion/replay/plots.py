@@ -12,7 +12,7 @@ from vospoof_companion.detection.params import PAPER_MEASURES
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.geometry.conformal import fit_least_squares
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
-from vospoof_companion.pipeline.events import Event
+from vospoof_companion.pipeline.events import Event, SpoofingCleared, SpoofingDeclared
 
 LABELS = {
     "sedcp": "SEDCP",
@@ -66,11 +66,12 @@ def report_png(
 def _mark_declarations(ax, events: Sequence[Event]) -> None:  # type: ignore[no-untyped-def]
     start = None
     for e in events:
-        if e.type == "spoofing_declared":
-            start = e.details.get("center_index")
+        p = e.payload
+        if isinstance(p, SpoofingDeclared):
+            start = p.change.center_index
             ax.axvline(start, color="tab:red", lw=1.5)
-        elif e.type == "spoofing_cleared" and start is not None:
-            ax.axvspan(start, e.details.get("center_index", start), color="tab:red", alpha=0.08)
+        elif isinstance(p, SpoofingCleared) and start is not None:
+            ax.axvspan(start, p.change.center_index, color="tab:red", alpha=0.08)
             start = None
 
 

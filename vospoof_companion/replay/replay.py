@@ -21,10 +21,17 @@ from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
 from vospoof_companion.config.build import detector_params, intrinsics, pipeline_params, vo_params
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
-from vospoof_companion.pipeline.events import Event
+from vospoof_companion.pipeline.events import (
+    Event,
+    GpsLost,
+    Payload,
+    SpoofingCleared,
+    SpoofingDeclared,
+    VoDegraded,
+)
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 from vospoof_companion.replay.log_data import LogData, load_log
-from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv
+from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.truth import truth_motion
 from vospoof_companion.sim.motion import Motion
@@ -44,14 +51,18 @@ class ReplayResult:
     out_dir: Path
     data: LogData
     windows: list[WindowResult] = field(default_factory=list)
-    events: list[Event] = field(default_factory=list)
+    events: list[Event[Payload]] = field(default_factory=list)
     keyframes: list[Keyframe] = field(default_factory=list)
     frames: int = 0
     camera: str = ""
 
     @property
-    def declarations(self) -> list[Event]:
-        return [e for e in self.events if e.type == "spoofing_declared"]
+    def declarations(self) -> list[Event[SpoofingDeclared]]:
+        return [
+            Event(e.time_s, e.lat_deg, e.lon_deg, e.payload)
+            for e in self.events
+            if isinstance(e.payload, SpoofingDeclared)
+        ]
 
 
 def replay(
@@ -106,7 +117,7 @@ def replay(
         if progress:
             progress.done()
         frames_src.close()
-        result.frames = pipeline.counts["frames"]
+        result.frames = pipeline.counts.frames
         if result.frames == 0:
             result.status = "no_flight"
             result.message = (
@@ -241,18 +252,17 @@ def summary(r: ReplayResult) -> str:
     decl = r.declarations
     if not decl:
         lines.append("VERDICT: no spoofing declared")
-    for e in decl:
+    for de in decl:
+        c = de.payload.change
         lines.append(
-            f"VERDICT: SPOOFING DECLARED at {e.time_s:.1f}: "
-            f"{e.details.get('votes')} of {e.details.get('of')} "
-            f"windows flagged on {', '.join(e.details.get('measures', []))}; fake position at "
-            f"{e.lat_deg:.7f}, {e.lon_deg:.7f} (keyframe {e.details.get('center_index')}, "
-            f"{e.details.get('center_time_unix_s', 0):.1f}); first flagged window centred at "
-            f"{e.details.get('onset_time_unix_s', 0):.1f} (keyframe {e.details.get('onset_index')})"
+            f"VERDICT: SPOOFING DECLARED at {de.time_s:.1f}: {c.votes} of {c.of} windows flagged on "
+            f"{', '.join(c.measures)}; fake position at {de.lat_deg:.7f}, {de.lon_deg:.7f} (keyframe "
+            f"{c.center_index}, {c.time_s:.1f}); first flagged window centred at "
+            f"{c.onset_time_s or 0:.1f} (keyframe {c.onset_index})"
         )
-    notes = [e for e in r.events if e.type in ("spoofing_cleared", "vo_degraded", "gps_lost")]
+    notes = [e for e in r.events if isinstance(e.payload, (SpoofingCleared, VoDegraded, GpsLost))]
     for e in notes[:8]:
-        lines.append(f"  {e.type} at {e.time_s:.1f}: {e.details}")
+        lines.append(f"  {e.type} at {e.time_s:.1f}: {event_json(e)}")
     if len(notes) > 8:
         lines.append(f"  ... and {len(notes) - 8} more in events.jsonl")
     return "\n".join(lines)
