@@ -89,7 +89,7 @@ def test_missing_file_is_a_clear_error(tmp_path):
 
 def test_cli_reports_config_errors_and_exits_2(tmp_path, capsys):
     f = write(tmp_path, "detector:\n  bogus: 1\n")
-    assert main(["scenarios", "straight", "--config", str(f), "--windows", "9"]) == 2
+    assert main(["scenarios", "clean", "--config", str(f), "--windows", "9"]) == 2
 
 
 def test_shipped_example_configs_load(tmp_path):

@@ -6,13 +6,16 @@ OpenCV is an optional dependency (`pip install '.[opencv]'`) so a Jetson can use
 
 from __future__ import annotations
 
+import functools
 from types import ModuleType
 
 TESTED_MAJOR = 4
 
 
+@functools.cache
 def cv2() -> ModuleType:
-    """Return the cv2 module, or raise ImportError saying how to install it."""
+    """Return the cv2 module, or raise ImportError saying how to install it (checked once: the per-frame
+    path calls this)."""
     try:
         import cv2 as _cv2
     except ImportError as e:  # pragma: no cover - depends on the machine

@@ -20,10 +20,6 @@ class SystemdNotifier:
             self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
             self._sock.setblocking(False)  # never stall the main loop on systemd: drop a ping instead
 
-    @property
-    def enabled(self) -> bool:
-        return self._sock is not None
-
     def notify(self, state: str) -> None:
         if self._sock is None:
             return
@@ -43,8 +39,3 @@ class SystemdNotifier:
 
     def stopping(self) -> None:
         self.notify("STOPPING=1")
-
-    def watchdog_interval_s(self) -> float | None:
-        """Half of WATCHDOG_USEC, the interval systemd asks pings at; None without a watchdog."""
-        usec = os.environ.get("WATCHDOG_USEC")
-        return int(usec) / 2e6 if usec and usec.isdigit() else None

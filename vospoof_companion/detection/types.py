@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 
@@ -14,6 +15,10 @@ class StepQuality:
     residual_px: float = 0.0
     degraded: bool = False
     reason: str = ""
+
+    def degrade(self, reason: str) -> StepQuality:
+        """The same figures, marked degraded for `reason` (never judged)."""
+        return dataclasses.replace(self, degraded=True, reason=reason)
 
 
 @dataclass(frozen=True)

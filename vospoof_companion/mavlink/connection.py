@@ -69,7 +69,6 @@ class Reader:
         self.deliver = deliver
         self.clock = clock
         self.bad_data = 0
-        self.received = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mavlink-reader", daemon=True)
 
@@ -93,7 +92,6 @@ class Reader:
             if msg.get_type() == "BAD_DATA":
                 self.bad_data += 1
                 continue
-            self.received += 1
             try:
                 self.loop.call_soon_threadsafe(self.deliver, self.clock(), msg)
             except RuntimeError:  # the loop has closed: we are shutting down

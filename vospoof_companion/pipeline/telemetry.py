@@ -11,6 +11,7 @@ from typing import Generic, TypeVar
 import numpy as np
 
 from vospoof_companion.detection.types import GpsFix
+from vospoof_companion.geometry.angles import wrap_deg
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,7 @@ def interpolate_attitude(series: Series[AttitudeSample], t: float, max_gap_s: fl
     if b is None:
         return None
     a, c, f = b
-    dyaw = (c.yaw_deg - a.yaw_deg + 180.0) % 360.0 - 180.0
+    dyaw = wrap_deg(c.yaw_deg - a.yaw_deg)
     return AttitudeSample(
         t,
         a.roll_deg + f * (c.roll_deg - a.roll_deg),

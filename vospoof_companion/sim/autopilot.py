@@ -16,11 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.tlog import read_tlog
 
-MAV_CMD_DO_SET_MODE = 176
 TELEMETRY = {"HEARTBEAT", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE"}
 
 
@@ -124,7 +124,8 @@ class SimAutopilot:
             if self.custom_mode is not None:
                 msg.custom_mode = self.custom_mode
             if self.armed is not None:
-                msg.base_mode = (msg.base_mode | 128) if self.armed else (msg.base_mode & ~128)
+                armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+                msg.base_mode = (msg.base_mode | armed) if self.armed else (msg.base_mode & ~armed)
         try:
             conn.mav.send(msg)
         except OSError:
@@ -161,9 +162,9 @@ class SimAutopilot:
 
     def _command(self, conn: Any, m: Any) -> None:
         self.seen.commands.append(m)
-        if m.command == 511:  # SET_MESSAGE_INTERVAL
+        if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self.seen.message_intervals.append((int(m.param1), float(m.param2)))
-            self._ack(conn, m, 0)
+            self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)
             return
         self.say(
             f"GCS sees  COMMAND_LONG {m.command} params {m.param1:g},{m.param2:g} "
@@ -173,12 +174,12 @@ class SimAutopilot:
             self.withhold -= 1
             self.say("          (the autopilot withholds this ACK)")
             return
-        if m.command == MAV_CMD_DO_SET_MODE:
+        if m.command == mavlink.MAV_CMD_DO_SET_MODE:
             self.custom_mode = int(m.param2)
-            self._ack(conn, m, 0)
+            self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)
             self.say(f"autopilot COMMAND_ACK ACCEPTED; mode {self.custom_mode} in the next HEARTBEAT")
         else:
-            self._ack(conn, m, 0)
+            self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)
 
     def _ack(self, conn: Any, m: Any, result: int) -> None:
         self.seen.acks_sent.append((int(m.command), result))

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vospoof_companion.geometry.angles import wrap_deg
+
 FloatArray = NDArray[np.float64]
 G = 9.80665
 
@@ -113,7 +115,7 @@ def simulate_motion(
             h += max(-climb_rate * dt, min(climb_rate * dt, target_h - h))
             if math.hypot(v_e, v_n) > 1.0:  # the nose follows the course
                 course = math.degrees(math.atan2(v_e, v_n))
-                diff = (course - yaw + 180.0) % 360.0 - 180.0
+                diff = wrap_deg(course - yaw)
                 yaw += max(-yaw_rate_dps * dt, min(yaw_rate_dps * dt, diff))
             t += dt
             record()

@@ -14,15 +14,16 @@ from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
 
+# the names `simulate` gives the same attacks (sim/scenarios/*.yaml)
 SCENARIOS: Mapping[str, Callable[[], tr.PointScenario]] = {
-    "straight": tr.straight,
+    "clean": tr.straight,
     "redirection": lambda: tr.redirection(20.0),
     "bends": tr.bends,
     "incremental": lambda: tr.incremental(1.0),
-    "velocity_x1.1": lambda: tr.velocity(1.1),
-    "velocity_x1.2": lambda: tr.velocity(1.2),
-    "velocity_x1.3": lambda: tr.velocity(1.3),
-    **{f"drift_{a}deg": functools.partial(tr.redirection, float(a)) for a in range(1, 6)},
+    "velocity_1_1": lambda: tr.velocity(1.1),
+    "velocity_1_2": lambda: tr.velocity(1.2),
+    "velocity_1_3": lambda: tr.velocity(1.3),
+    **{f"drift_{a}": functools.partial(tr.redirection, float(a)) for a in range(1, 6)},
 }
 
 

@@ -25,6 +25,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 from vospoof_companion.camera.files import VideoWriter
 from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.mavlink.tlog import TlogWriter
 from vospoof_companion.sim.gps_noise import gauss_markov_noise
@@ -227,7 +228,7 @@ def _write_tlog(
                     boot_ms(t),
                     math.radians(s["roll_deg"][j]),
                     math.radians(s["pitch_deg"][j]),
-                    math.radians(((s["yaw_deg"][j] + 180) % 360) - 180),
+                    math.radians(wrap_deg(s["yaw_deg"][j])),
                     0.0,
                     0.0,
                     0.0,

@@ -16,14 +16,7 @@ from vospoof_companion.detection.types import StepQuality, VoStep
 def step_from_similarity(a: complex, b: complex, quality: StepQuality) -> VoStep:
     """`a`, `b` in y-up normalised coordinates (see the module docstring)."""
     if a == 0 or not (cmath.isfinite(a) and cmath.isfinite(b)):
-        return VoStep(
-            0j,
-            0.0,
-            1.0,
-            StepQuality(
-                quality.inliers, quality.inlier_ratio, quality.residual_px, True, "degenerate_motion"
-            ),
-        )
+        return VoStep(0j, quality=quality.degrade("degenerate_motion"))
     return VoStep(translation=-b / a, rotation_rad=-cmath.phase(a), scale=1.0 / abs(a), quality=quality)
 
 

@@ -17,6 +17,7 @@ Pure: frames come in with their time (and attitude); nothing reads a clock or a 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -163,15 +164,10 @@ class VisualOdometry:
         self._kf_norm = self._normalise(pts, attitude_deg)
         if step is None and self._has_keyframe:
             # VO restarts after a blind stretch: the motion across the gap is unknown
-            step = VoStep(0j, 0.0, 1.0, StepQuality(0, 0.0, 0.0, True, self._interval_problem or "restart"))
+            unknown = StepQuality(inlier_ratio=0.0).degrade(self._interval_problem or "restart")
+            step = VoStep(0j, quality=unknown)
         elif step is not None and self._interval_problem:
-            q = step.quality
-            step = VoStep(
-                step.translation,
-                step.rotation_rad,
-                step.scale,
-                StepQuality(q.inliers, q.inlier_ratio, q.residual_px, True, self._interval_problem),
-            )
+            step = dataclasses.replace(step, quality=step.quality.degrade(self._interval_problem))
         self._has_keyframe = True
         self._interval_problem = ""
         return KeyframeStep(self._frame, time_s, step)
@@ -223,9 +219,7 @@ class VisualOdometry:
             else math.inf,
         )
         if n_in < self.p.min_inliers or quality.inlier_ratio < self.p.min_inlier_ratio:
-            quality = StepQuality(
-                quality.inliers, quality.inlier_ratio, quality.residual_px, True, "few_inliers"
-            )
+            quality = quality.degrade("few_inliers")
         a, b = similarity_y_up((float(m[0, 0]), float(m[1, 0]), float(m[0, 2]), float(m[1, 2])))
         step = step_from_similarity(a, b, quality)
         return len(self._pts), overlap, self._start_keyframe(gray, time_s, attitude_deg, step=step)
