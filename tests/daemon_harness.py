@@ -6,8 +6,11 @@ import asyncio
 import socket
 import threading
 import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config import load_config
@@ -28,6 +31,15 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 
 def small_flight(out: Path, name: str, **overrides) -> SimulatedFlight:  # type: ignore[no-untyped-def]
     return simulate(load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides}), out)
+
+
+@dataclass(frozen=True)
+class Links:
+    """Explicit wiring: the simulated autopilot's channels (each a pymavlink string it opens) and the
+    daemon's connection string."""
+
+    autopilot: list[str]
+    daemon: str
 
 
 @dataclass
@@ -57,10 +69,17 @@ def run_daemon(
     gap_s: float = 4.0,
     notifier: SystemdNotifier | None = None,
     garbage: bool = False,
+    links: Links | None = None,
+    ground: Callable[[], AbstractContextManager[Any]] | None = None,
 ) -> Run:
     """Fly `flight` at SPEED x real time; optionally stop the autopilot at `restart_at_s` of flight time
-    and start a new one `gap_s` (wall) later, from where the flight then is."""
-    if transport == "udp":
+    and start a new one `gap_s` (wall) later, from where the flight then is. `links` wires the autopilot's
+    channels and the daemon explicitly; `ground` is entered once the autopilot listens and before the
+    daemon starts (a ground station and what stands between it and the autopilot)."""
+    peer_conn: str | list[str]
+    if links is not None:
+        daemon_conn, peer_conn, transport = links.daemon, links.autopilot, "tcp"
+    elif transport == "udp":
         port = free_port()
         daemon_conn, peer_conn = f"udpin:127.0.0.1:{port}", f"udpout:127.0.0.1:{port}"
     else:
@@ -78,7 +97,8 @@ def run_daemon(
         },
     )
     peer_kw = peer_kw or {}
-    start_wall = time.time() + 1.0  # the autopilot and the camera start their timelines together
+    # the autopilot and the camera start their timelines together, after the ground side is up
+    start_wall = time.time() + (1.0 if ground is None else 6.0)
     peers = [SimAutopilot(flight.tlog, peer_conn, speed=SPEED, start_wall=start_wall, **peer_kw)]
     if transport == "tcp":
         peers[0].start()  # the listener must be up before the daemon connects
@@ -111,7 +131,8 @@ def run_daemon(
         threading.Thread(target=restart, daemon=True).start()
     wall_start = start_wall
     try:
-        stats = asyncio.run(daemon.run())
+        with ground() if ground is not None else nullcontext():
+            stats = asyncio.run(daemon.run())
     finally:
         stop_garbage.set()
         for p in peers:

@@ -8,7 +8,8 @@ concern is a small class of its own:
 - `vehicle.VehicleTracker`: which system is our vehicle, link loss (no HEARTBEAT for
   `mavlink.link_timeout_s`) and recovery;
 - `streams.StreamRequests`: MAV_CMD_SET_MESSAGE_INTERVAL for the configured streams and those the camera
-  needs, re-asserted every 10 s, measured rates logged;
+  needs, re-asserted every 10 s, measured rates logged; another client lowering them is reported once
+  and not fought over;
 - `ground_station.GroundStation`: STATUSTEXT wording, chunking and rate, NAMED_VALUE_FLOAT per window;
 - `failsafe.FailsafePolicy` (what to command) and `failsafe_action.FailsafeAction` (commanding it).
 
@@ -115,6 +116,7 @@ class Daemon:
         self._ready = False
         self._declared = False
         self._camera_stalled = False
+        self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
         self._link: Link | None = None
         self._reader: Reader | None = None
         self._tlog: TlogWriter | None = None
@@ -216,10 +218,25 @@ class Daemon:
 
     async def _stream_loop(self) -> None:
         assert self._link is not None
+        changes_then = self._link_changes
         while True:
             v = self.tracker.vehicle
             if v.seen:
-                for r in self.streams.requests:
+                rates = self.streams.measure(self.clock(), self.stats.received)
+                steady = changes_then == self._link_changes and not self.tracker.lost
+                changes_then = self._link_changes
+                if rates is not None:
+                    log.info("measured rates: %s", ", ".join(f"{n} {r:.1f} Hz" for n, r in rates.items()))
+                # a period with a link loss in it is slow for that reason, not another client's
+                slow = self.streams.review(rates) if rates is not None and steady else None
+                if slow is not None:
+                    log.warning(
+                        "%s: another client on this channel sets the rates; asking again only for "
+                        "streams below 30 %% of their rate",
+                        slow.text(),
+                    )
+                    self.gcs.say(MAV_SEVERITY_WARNING, f"VOSPOOF {slow.text()}")
+                for r in self.streams.due():
                     self.send(
                         self._link.mav.command_long_encode(
                             v.system_id,
@@ -235,9 +252,6 @@ class Daemon:
                             0,
                         )
                     )
-                rates = self.streams.measure(self.clock(), self.stats.received)
-                if rates is not None:
-                    log.info("measured rates: %s", ", ".join(f"{n} {r:.1f} Hz" for n, r in rates.items()))
             await asyncio.sleep(self.streams.reassert_s if v.seen else 0.5)
 
     async def _supervise(self) -> None:
@@ -273,6 +287,7 @@ class Daemon:
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF camera back")
 
     def _link_change(self, c: LinkChange) -> None:
+        self._link_changes += 1
         v = self.tracker.vehicle
         if c.kind == "found":
             log.info(

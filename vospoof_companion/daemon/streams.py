@@ -1,14 +1,17 @@
 """The telemetry the daemon asks the autopilot for (MAV_CMD_SET_MESSAGE_INTERVAL) and the rates it gets.
 
-An autopilot forgets requests when it reboots, and a ground station may ask for other rates, so the
-requests are re-asserted every `reassert_s`; the rates are measured over the same period from the
-messages counted. Pure: given the time and the counts.
+An autopilot forgets requests when it reboots, so the requests are re-asserted every `reassert_s`; the
+rates are measured over the same period from the messages counted. A ground station on the same channel
+may ask for other rates (MAVProxy sets every stream to 4 Hz every 15 s): a stream measured more than
+`TOLERANCE` slower than asked is reported once, and from then on only streams below `FLOOR` of their
+rate (short of data, or forgotten by a reboot) are asked for again, so the two clients do not take turns
+setting the rates and the feeds do not cycle. Pure: given the time and the counts.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from vospoof_companion.mavlink.messages import message_id
 
@@ -20,6 +23,20 @@ class StreamRequest:
     interval_us: float
 
 
+TOLERANCE = 0.25  # measured this much slower than asked: another client sets the rates
+FLOOR = 0.3  # below this fraction of the asked rate a stream is short of data: ask again (4 of 10 Hz is not)
+
+
+@dataclass(frozen=True)
+class SlowStreams:
+    """Streams measured slower than asked, the first time it happens: (name, measured Hz, asked Hz)."""
+
+    streams: list[tuple[str, float, float]] = field(default_factory=list)
+
+    def text(self) -> str:
+        return "streams slower than asked: " + ", ".join(f"{n} {m:.1f}/{a:g} Hz" for n, m, a in self.streams)
+
+
 class StreamRequests:
     def __init__(self, rates_hz: Mapping[str, float], reassert_s: float = 10.0) -> None:
         self.rates_hz: dict[str, float] = {}
@@ -27,6 +44,8 @@ class StreamRequests:
         self.add(rates_hz)
         self._last_counts: dict[str, int] | None = None
         self._last_t = 0.0
+        self.overridden = False  # another client has been seen setting the rates
+        self._measured: dict[str, float] = {}
 
     def add(self, wanted: Mapping[str, float]) -> None:
         """More messages to ask for (those a camera needs); a rate already asked for is kept if higher."""
@@ -38,6 +57,23 @@ class StreamRequests:
     @property
     def requests(self) -> list[StreamRequest]:
         return [StreamRequest(n, message_id(n), 1e6 / hz) for n, hz in self.rates_hz.items()]
+
+    def due(self) -> list[StreamRequest]:
+        """What to ask for now: everything until another client is seen setting the rates, then only the
+        streams short of data (below FLOOR of their rate, or not measured yet)."""
+        if not self.overridden:
+            return self.requests
+        return [r for r in self.requests if self._measured.get(r.name, 0.0) < FLOOR * self.rates_hz[r.name]]
+
+    def review(self, rates: Mapping[str, float]) -> SlowStreams | None:
+        """Note the measured `rates`; the streams slower than asked the first time any is (else None)."""
+        self._measured.update(rates)
+        asked = self.rates_hz
+        slow = [(n, rates[n], hz) for n, hz in asked.items() if rates.get(n, hz) < (1 - TOLERANCE) * hz]
+        if not slow or self.overridden:
+            return None
+        self.overridden = True
+        return SlowStreams(slow)
 
     def measure(self, now: float, counts: Mapping[str, int]) -> dict[str, float] | None:
         """Rates (Hz) of the requested messages since the previous call (None on the first)."""

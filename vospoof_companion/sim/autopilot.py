@@ -1,6 +1,9 @@
 """A simulated autopilot on a real MAVLink link: it replays a (simulated or recorded) tlog's telemetry
 in time, `speed` times faster if asked (re-stamping every time field so the flight stays consistent),
 and answers commands as ArduPilot would: COMMAND_ACK, and a DO_SET_MODE shows in its next HEARTBEAT.
+Given several connections (`connect` a list), it has one channel on each, as an autopilot has serial
+ports: telemetry goes out on every channel, and what arrives on one is forwarded to the others by
+ArduPilot's routing rules (`routing.py`), so a ground station on one channel hears a companion on another.
 
 Used by `vospoof-companion demo` and by the daemon's end-to-end tests; it prints (or records) what a
 ground station on the link would see from the companion.
@@ -10,7 +13,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.tlog import read_tlog
+from vospoof_companion.sim.routing import Router
 
 TELEMETRY = {"HEARTBEAT", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE"}
 
@@ -40,7 +44,7 @@ class SimAutopilot:
     def __init__(
         self,
         tlog: str | Path,
-        connect: str,
+        connect: str | Sequence[str],
         speed: float = 1.0,
         withhold_acks: int = 0,
         armed: bool | None = None,
@@ -61,6 +65,7 @@ class SimAutopilot:
         self._thread: threading.Thread | None = None
         self.finished = threading.Event()
         self.position = 0
+        self.router = Router(1)  # one per channel once the connections are open
 
     def start(self) -> SimAutopilot:
         self._thread = threading.Thread(target=self._run, name="sim-autopilot", daemon=True)
@@ -73,16 +78,20 @@ class SimAutopilot:
             self._thread.join(timeout=5.0)
 
     def _run(self) -> None:
-        conn = mavutil.mavlink_connection(
-            self.connect, source_system=1, source_component=1, dialect="ardupilotmega"
-        )
+        channels = [self.connect] if isinstance(self.connect, str) else list(self.connect)
+        conns = [
+            mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect="ardupilotmega")
+            for c in channels
+        ]
+        self.router = Router(len(conns))
         try:
-            self._replay(conn)
+            self._replay(conns)
         finally:
-            conn.close()
+            for conn in conns:
+                conn.close()
             self.finished.set()
 
-    def _replay(self, conn: Any) -> None:
+    def _replay(self, conns: list[Any]) -> None:
         if not self.records:
             return
         t0 = self.records[0][0]
@@ -96,23 +105,24 @@ class SimAutopilot:
             self.position = i
             due = start + (t - t0) / self.speed
             while not self._stop.is_set():
-                self._serve(conn)
+                self._serve(conns)
                 wait = due - self.clock()
                 if wait <= 0:
                     break
                 time.sleep(min(wait, 0.005))
             if self._stop.is_set():
                 return
-            self._send(conn, msg, boot0)
+            self._send(conns, msg, boot0)
         end = self.clock() + 2.0
         while self.clock() < end and not self._stop.is_set():
-            self._serve(conn)
+            self._serve(conns)
             time.sleep(0.005)
 
     def _restamp(self, value_s: float, boot0: float) -> float:
         return boot0 + (value_s - boot0) / self.speed
 
-    def _send(self, conn: Any, msg: Any, boot0: float) -> None:
+    def _send(self, conns: list[Any], msg: Any, boot0: float) -> None:
+        """Re-stamp `msg` once, then send it on every channel."""
         kind = msg.get_type()
         if hasattr(msg, "time_boot_ms"):
             msg.time_boot_ms = int(self._restamp(msg.time_boot_ms / 1e3, boot0) * 1e3)
@@ -126,39 +136,49 @@ class SimAutopilot:
             if self.armed is not None:
                 armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
                 msg.base_mode = (msg.base_mode | armed) if self.armed else (msg.base_mode & ~armed)
-        try:
-            conn.mav.send(msg)
-        except OSError:
-            pass  # the companion is not listening (yet)
+        for conn in conns:
+            try:
+                conn.mav.send(msg)
+            except OSError:
+                pass  # the companion is not listening (yet)
 
-    def _serve(self, conn: Any) -> None:
-        while True:
-            m = conn.recv_match(blocking=False)
-            if m is None:
-                return
-            kind = m.get_type()
-            if kind == "HEARTBEAT":
-                if not self.seen.heartbeats:
-                    self.say(
-                        f"GCS sees  HEARTBEAT from {m.get_srcSystem()}/{m.get_srcComponent()}: "
-                        f"MAV_TYPE {m.type} "
-                        f"(ONBOARD_CONTROLLER), autopilot {m.autopilot} (INVALID), status {m.system_status}"
-                    )
-                elif m.system_status != self.seen.heartbeats[-1].system_status:
-                    self.say(
-                        f"GCS sees  HEARTBEAT status {self.seen.heartbeats[-1].system_status}"
-                        f" -> {m.system_status}"
-                    )
-                self.seen.heartbeats.append(m)
-            elif kind == "STATUSTEXT":
-                text = m.text if isinstance(m.text, str) else m.text.decode("ascii", "replace")
-                self.seen.statustexts.append((m.severity, text.rstrip("\0")))
-                self.say(f"GCS sees  STATUSTEXT [{m.severity}] {text}")
-            elif kind == "NAMED_VALUE_FLOAT":
-                name = m.name if isinstance(m.name, str) else m.name.decode()
-                self.seen.named_values.append((name.rstrip("\0"), m.value))
-            elif kind == "COMMAND_LONG":
-                self._command(conn, m)
+    def _serve(self, conns: list[Any]) -> None:
+        for channel, conn in enumerate(conns):
+            while (m := conn.recv_match(blocking=False)) is not None:
+                routing = self.router.route(channel, m)
+                for out in routing.forward_to:
+                    try:
+                        conns[out].write(m.get_msgbuf())
+                    except OSError:
+                        pass  # nobody on that channel yet
+                if routing.local:
+                    self._handle(conn, m)
+
+    def _handle(self, conn: Any, m: Any) -> None:
+        """A message for the autopilot itself (or a broadcast); replies go back on its channel."""
+        kind = m.get_type()
+        if kind == "HEARTBEAT":
+            if not self.seen.heartbeats:
+                self.say(
+                    f"GCS sees  HEARTBEAT from {m.get_srcSystem()}/{m.get_srcComponent()}: "
+                    f"MAV_TYPE {m.type} "
+                    f"(ONBOARD_CONTROLLER), autopilot {m.autopilot} (INVALID), status {m.system_status}"
+                )
+            elif m.system_status != self.seen.heartbeats[-1].system_status:
+                self.say(
+                    f"GCS sees  HEARTBEAT status {self.seen.heartbeats[-1].system_status}"
+                    f" -> {m.system_status}"
+                )
+            self.seen.heartbeats.append(m)
+        elif kind == "STATUSTEXT":
+            text = m.text if isinstance(m.text, str) else m.text.decode("ascii", "replace")
+            self.seen.statustexts.append((m.severity, text.rstrip("\0")))
+            self.say(f"GCS sees  STATUSTEXT [{m.severity}] {text}")
+        elif kind == "NAMED_VALUE_FLOAT":
+            name = m.name if isinstance(m.name, str) else m.name.decode()
+            self.seen.named_values.append((name.rstrip("\0"), m.value))
+        elif kind == "COMMAND_LONG":
+            self._command(conn, m)
 
     def _command(self, conn: Any, m: Any) -> None:
         self.seen.commands.append(m)
