@@ -3,16 +3,19 @@ whose GPS is glitched while its "camera" sees where the vehicle really is."""
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Mapping
 from typing import Any
-
-import numpy as np
 
 from vospoof_companion.camera.live import ThreadedCamera
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.sim.ground import make_ground
 from vospoof_companion.sim.render import CameraPose, SyntheticCamera
+
+log = logging.getLogger(__name__)
+
+NO_TRUTH_WARN_S = 10.0  # no SIMSTATE for this long after the camera opened: said once
 
 
 class SyntheticLiveCamera(ThreadedCamera):
@@ -51,23 +54,40 @@ class SyntheticLiveCamera(ThreadedCamera):
             )
 
     def open(self) -> None:
-        self._next = self.clock()
-
-    def grab(self) -> Any:
-        self._next += 1.0 / self.fps
-        self._stop.wait(max(0.0, self._next - self.clock()))
-        truth = self._truth
-        if truth is None:
-            return np.zeros((self.intrinsics.height, self.intrinsics.width, 3), np.uint8)  # VO: "dark"
-        lat, lon, agl, yaw, roll, pitch = truth
-        if self._plane is None:
-            self._plane = LocalTangentPlane(lat, lon)
+        """Build the ground (seconds of work) before the first frame: a gap after a frame would be a stall."""
+        if self._camera is None:
             self._camera = SyntheticCamera(
                 make_ground((-600, 600), (-600, 600), seed=1),
                 self.intrinsics,
                 stabilized=self.stabilized,
                 noise_sigma=2.0,
             )
+        self._next = self.clock()
+
+    @property
+    def finished(self) -> bool:
+        return self._stop.is_set()  # stopped while waiting for the first true position
+
+    def grab(self) -> Any:
+        """The next frame at `fps`; none at all until the first true position (no black frames, which VO
+        would call dark, and no stall: a camera that has not started has not stalled)."""
+        ticks = 0
+        while self._truth is None:
+            if self._stop.wait(0.1):
+                return None
+            ticks += 1
+            if ticks == round(NO_TRUTH_WARN_S / 0.1):
+                log.warning(
+                    "synthetic camera: no SIMSTATE after %.0f s (it renders where a SITL's vehicle really "
+                    "is: is this a SITL?)",
+                    NO_TRUTH_WARN_S,
+                )
+            self._next = self.clock()
+        self._next += 1.0 / self.fps
+        self._stop.wait(max(0.0, self._next - self.clock()))
+        lat, lon, agl, yaw, roll, pitch = self._truth
+        if self._plane is None:
+            self._plane = LocalTangentPlane(lat, lon)
         e, n = self._plane.to_en(lat, lon)
         return self._camera.render(
             CameraPose(float(e), float(n), max(agl, 2.0), yaw, roll, pitch), self.clock(), self.frames
