@@ -51,6 +51,12 @@ def tree(root):
     return out
 
 
+def assert_verifies(unit):
+    r = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "vospoof-companion.service" not in r.stderr, r.stderr  # no warning about our unit
+
+
 def mode(p):
     return stat.S_IMODE(p.stat().st_mode)
 
@@ -120,11 +126,7 @@ def test_the_installed_unit_passes_systemd_analyze_verify(root):
     merged.parent.mkdir()
     merged.write_text((root / UNIT).read_text() + (root / DROPIN).read_text())
     for unit in (root / UNIT, merged):
-        r = subprocess.run(
-            ["systemd-analyze", "verify", str(unit)], capture_output=True, text=True, timeout=60
-        )
-        assert r.returncode == 0, r.stderr
-        assert "vospoof-companion.service" not in r.stderr, r.stderr  # no warning about our unit
+        assert_verifies(unit)
 
 
 def test_jetson_gets_the_argus_drop_in(root):
@@ -199,3 +201,20 @@ def test_an_interpreter_in_a_home_directory_gets_protecthome_read_only():
     assert "home directory" in notes[0]
     unit, notes = unit_text(InstallOptions(program=("/opt/v c/bin/python", "-m", "vospoof_companion")), [])
     assert 'ExecStart="/opt/v c/bin/python" -m vospoof_companion run' in unit and not notes
+
+
+def test_preflight_only_when_asked_and_removed_when_no_longer_asked(root):
+    preflight = root / "etc/systemd/system/vospoof-companion.service.d/preflight.conf"
+    assert install(root, "--no-start") == 0
+    assert not preflight.exists()
+    assert install(root, "--no-start", "--preflight") == 0
+    text = preflight.read_text()
+    script = Path(sys.executable).parent / "vospoof-companion"
+    assert f"ExecStartPre={script} check --seconds 10 --config /etc/vospoof-companion/config.yaml\n" in text
+    if shutil.which("systemd-analyze"):
+        merged = root / "merged" / "vospoof-companion.service"
+        merged.parent.mkdir()
+        merged.write_text((root / UNIT).read_text() + text)
+        assert_verifies(merged)
+    assert install(root, "--no-start") == 0
+    assert not preflight.exists()

@@ -204,12 +204,32 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_check(args: argparse.Namespace) -> int:
+    from vospoof_companion.check.run import run_check
+    from vospoof_companion.config.loader import parse_set
+
+    path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
+    source = str(path) if path else "defaults"
+    overrides = parse_set(args.set or [])
+    if args.connect:
+        overrides["mavlink.connect"] = args.connect
+    cfg = load_config(path, overrides)
+    try:
+        report = run_check(cfg, source, args.seconds)  # builds and checks every setting first
+    except FrameSourceError as e:
+        raise ConfigError(f"{source}: {e}") from e
+    print(report.json() if args.json else report.text())
+    return 1 if report.failed else 0
+
+
 def cmd_install(args: argparse.Namespace) -> int:
     from vospoof_companion.install.installer import InstallOptions, install_steps
 
     root = Path(args.root).resolve()
     config = Path(args.config) if args.config else None
-    opts = InstallOptions(root=root, user=args.user, config=config, start=not args.no_start)
+    opts = InstallOptions(
+        root=root, user=args.user, config=config, start=not args.no_start, preflight=args.preflight
+    )
     return _apply_steps("install", root, args.dry_run, lambda: install_steps(opts))
 
 
@@ -325,6 +345,18 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--out", required=True, metavar="FRAGMENT.yaml", help="the config fragment to write")
     cal.set_defaults(func=cmd_calibrate)
 
+    chk = sub.add_parser(
+        "check", help="preflight: camera, link, streams, GPS, compass against camera, disk, failsafe"
+    )
+    chk.add_argument("--config", help=f"YAML config (default: {SYSTEM_CONFIG} when it exists)")
+    chk.add_argument("--connect", help="MAVLink connection, as for run")
+    chk.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    chk.add_argument(
+        "--seconds", type=float, default=20.0, help="how long to watch (turn the drone by hand meanwhile)"
+    )
+    chk.add_argument("--json", action="store_true", help="the result as one JSON object")
+    chk.set_defaults(func=cmd_check)
+
     ins = sub.add_parser(
         "install",
         help="install the daemon as a systemd service: user, config, state directory, unit; start it",
@@ -332,6 +364,11 @@ def build_parser() -> argparse.ArgumentParser:
     ins.add_argument("--config", help="the config to install (default: keep the installed one, or a starter)")
     _install_options(ins)
     ins.add_argument("--no-start", action="store_true", help="write everything, do not enable or start")
+    ins.add_argument(
+        "--preflight",
+        action="store_true",
+        help="run `check` before every start (ExecStartPre): a failing check keeps the service from starting",
+    )
     ins.set_defaults(func=cmd_install)
 
     uni = sub.add_parser("uninstall", help="remove what install made; the recordings are kept")

@@ -147,3 +147,4 @@ failsafe:
 log:
   tlog_dir: /var/lib/vospoof-companion  # a tlog of everything received and sent, per run ("" : none)
   statustext_rate_hz: 1.0  # at most this many STATUSTEXTs a second after a burst of 5
+  min_free_mb: 500.0  # `vospoof-companion check` fails with less free space than this for tlog_dir

@@ -28,7 +28,9 @@ CONFIG_PATH = PurePosixPath("/etc/vospoof-companion/config.yaml")
 STATE_DIR = PurePosixPath("/var/lib/vospoof-companion")
 JETSON_MARKER = PurePosixPath("/etc/nv_tegra_release")
 JETSON_DROPIN = "jetson-argus.conf"
-DROPINS = (JETSON_DROPIN,)
+PREFLIGHT_DROPIN = "preflight.conf"
+DROPINS = (JETSON_DROPIN, PREFLIGHT_DROPIN)
+PREFLIGHT_SECONDS = 10
 
 STARTER_CONFIG = """\
 # vospoof-companion configuration, written by `vospoof-companion install`. Every key, its default and
@@ -50,6 +52,7 @@ class InstallOptions:
     config: Path | None = None  # None: keep the installed one, or write the starter
     start: bool = True  # daemon-reload and enable --now (or enable for the next boot under --root)
     program: tuple[str, ...] = ()  # the daemon's argv prefix; () = the interpreter this runs from
+    preflight: bool = False  # `check` as ExecStartPre: the service does not start when a check fails
 
 
 def under(root: Path, path: PurePosixPath) -> Path:
@@ -95,11 +98,25 @@ def package_text(name: str) -> str:
     return resources.files("vospoof_companion.install").joinpath(name).read_text()
 
 
+def _command(program: tuple[str, ...], *args: str) -> str:
+    return " ".join(_quote(a) for a in (*program, *args, "--config", str(CONFIG_PATH)))
+
+
+def preflight_text(opts: InstallOptions) -> str:
+    program = opts.program or daemon_program()
+    return (
+        "# `vospoof-companion install --preflight`: the preflight before every start; a failing check\n"
+        "# (camera, link, streams, GPS fix, disk, failsafe mode) keeps the service from starting.\n"
+        "[Service]\n"
+        f"ExecStartPre={_command(program, 'check', '--seconds', str(PREFLIGHT_SECONDS))}\n"
+    )
+
+
 def unit_text(opts: InstallOptions, supplementary: list[str]) -> tuple[str, list[str]]:
     """The unit for this interpreter, user and groups, and notes for the operator."""
     program = opts.program or daemon_program()
     values = {
-        "ExecStart": " ".join(_quote(a) for a in (*program, "run", "--config", str(CONFIG_PATH))),
+        "ExecStart": _command(program, "run"),
         "User": opts.user,
         "Group": opts.user,
         "SupplementaryGroups": " ".join(supplementary),
@@ -173,10 +190,16 @@ def install_steps(opts: InstallOptions) -> list[Step]:
     unit, notes = unit_text(opts, wanted)
     steps += [Note(n) for n in notes]
     steps.append(WriteFile(under(root, UNIT_PATH), unit, 0o644, "root"))
-    if under(root, JETSON_MARKER).exists():
-        dropins = under(root, UNIT_PATH).with_name(SERVICE + ".d")
+    dropins = under(root, UNIT_PATH).with_name(SERVICE + ".d")
+    wanted_dropins = (
+        {JETSON_DROPIN: package_text(JETSON_DROPIN)} if under(root, JETSON_MARKER).exists() else {}
+    )
+    if opts.preflight:
+        wanted_dropins[PREFLIGHT_DROPIN] = preflight_text(opts)
+    if wanted_dropins:
         steps.append(MakeDir(dropins, 0o755, "root"))
-        steps.append(WriteFile(dropins / JETSON_DROPIN, package_text(JETSON_DROPIN), 0o644, "root"))
+    steps += [WriteFile(dropins / name, text, 0o644, "root") for name, text in wanted_dropins.items()]
+    steps += [Remove(dropins / name) for name in DROPINS if name not in wanted_dropins]
     steps += _systemctl_install(opts)
     return steps
 

@@ -108,8 +108,8 @@ def replay(
         span = _span(data)
         progress = Progress("replay") if show_progress else None
         reduce = getattr(frames_src, "reduce", 1)
-        for arrival, kind, item in _merged(data, _checked_size(frames_src.frames(), intr, reduce)):
-            o = _feed(pipeline, kind, item, arrival)
+        for arrival, kind, item in merged_inputs(data, _checked_size(frames_src.frames(), intr, reduce)):
+            o = feed(pipeline, kind, item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
             if progress and kind == "frame":
                 progress.update((item.time_s - span[0]) / max(1e-9, span[1] - span[0]))
@@ -201,7 +201,8 @@ def _checked_size(frames: Iterator[Frame], intr: Any, reduce: int = 1) -> Iterat
         yield f
 
 
-def _merged(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str, Any]]:
+def merged_inputs(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str, Any]]:
+    """Telemetry and frames in the order they reached the companion (replay and `check` feed this)."""
     streams = [
         ((t, "gps", s) for t, s in data.gps),
         ((t, "attitude", s) for t, s in data.attitude),
@@ -211,7 +212,7 @@ def _merged(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str
     return heapq.merge(*streams, key=lambda r: r[0])
 
 
-def _feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
+def feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
     if kind == "gps":
         return p.gps(item, arrival)
     if kind == "attitude":

@@ -1,0 +1,140 @@
+"""`vospoof-companion check` over loopback TCP against the simulated autopilot, with a file camera: all
+ok on a good setup, and a failing line that names the fix for each fault an operator makes."""
+
+import json
+import socket
+import time
+
+import pytest
+from vospoof_companion.camera.files import VideoFileSource, VideoWriter
+from vospoof_companion.camera.live import PacedFileCamera
+from vospoof_companion.check.run import run_check
+from vospoof_companion.config import load_config
+from vospoof_companion.cvcompat import cv2
+from vospoof_companion.sim.autopilot import SimAutopilot
+
+from daemon_harness import SPEED, free_port, small_flight
+
+SIDE = 240  # square frames, so that a video turned 90 deg keeps its size
+# 15 s north, a 90 deg turn to the east, 12 s east: movement for the course, a turn for the rotation
+LEGS = [[0.0, 150.0], [120.0, 150.0]]
+SECONDS = 9.0  # of wall time: 36 s of flight at SPEED
+
+
+def flight(tmp_path_factory, name, scenario, **kw):
+    return small_flight(
+        tmp_path_factory.mktemp(name),
+        scenario,
+        **{"camera.width": SIDE, "camera.height": SIDE, "flight.legs": LEGS, "flight.agl_m": 60.0, **kw},
+    )
+
+
+@pytest.fixture(scope="module")
+def good(tmp_path_factory):
+    return flight(tmp_path_factory, "good", "clean")
+
+
+@pytest.fixture(scope="module")
+def swaying(tmp_path_factory):
+    return flight(tmp_path_factory, "strapdown", "strapdown", **{"flight.legs": [[0.0, 400.0]]})
+
+
+def check(f, tmp_path, video=None, edit_records=None, **overrides):
+    """Run the check against the simulated autopilot replaying `f`, its video as the camera."""
+    port = free_port(socket.SOCK_STREAM)
+    cfg = load_config(
+        f.out_dir / "replay.yaml",
+        {
+            "mavlink.connect": f"tcp:127.0.0.1:{port}",
+            "camera.source": f"file:{video or f.video}",
+            "gps.latency_s": 0.1 / SPEED,
+            "log.tlog_dir": str(tmp_path / "tlogs"),
+            "log.min_free_mb": 1.0,
+            **overrides,
+        },
+    )
+    start = time.time() + 1.0
+    ap = SimAutopilot(f.tlog, f"tcpin:127.0.0.1:{port}", speed=SPEED, start_wall=start)
+    if edit_records:
+        ap.records = edit_records(ap.records)
+    ap.start()
+    try:
+        time.sleep(0.3)
+        camera = PacedFileCamera(video or f.video, speed=SPEED, start_wall=start)
+        return run_check(cfg, "test", SECONDS, camera=camera)
+    finally:
+        ap.stop()
+
+
+def failing(report):
+    return {ln.check: ln.text for ln in report.lines if ln.status == "fail"}
+
+
+def test_a_good_setup_is_all_ok(good, tmp_path):
+    r = check(good, tmp_path, **{"camera.fx": 180.0, "camera.fy": 180.0})
+    assert not r.failed, r.text()
+    assert [ln for ln in r.lines if ln.status != "ok"] == [], r.text()
+    names = {ln.check for ln in r.lines}
+    for expected in (
+        "camera.size",
+        "camera.fps",
+        "image.quality",
+        "link.heartbeat",
+        "stream.GPS_RAW_INT",
+        "stream.ATTITUDE",
+        "gps.fix",
+        "attitude.yaw",
+        "camera.rotation",
+        "camera.heading",
+        "camera.stabilized",
+        "disk",
+        "failsafe",
+    ):
+        assert expected in names, r.text()
+    as_json = json.loads(r.json())
+    assert as_json["ok"] is True and len(as_json["checks"]) == len(r.lines)
+
+
+def test_wrong_size(good, tmp_path):
+    r = check(good, tmp_path, **{"camera.width": 320, "camera.height": 240})
+    assert "set camera.width: 240 and camera.height: 240" in failing(r)["camera.size"]
+
+
+def test_a_camera_turned_90_deg(good, tmp_path):
+    src = VideoFileSource(good.video)
+    turned = tmp_path / "turned.avi"
+    w = VideoWriter(turned, SIDE, SIDE, 10.0)
+    for fr in src.frames():
+        w.write(cv2().rotate(fr.image, cv2().ROTATE_90_CLOCKWISE), fr.time_s)
+    w.close()
+    src.close()
+    r = check(good, tmp_path, video=turned)
+    fix = failing(r)["camera.heading"]
+    assert "turned about" in fix and "90 deg on its mount" in fix and "toward the nose" in fix
+
+
+def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
+    r = check(swaying, tmp_path, **{"camera.stabilized": True})
+    assert "set camera.stabilized: false" in failing(r)["camera.stabilized"]
+
+
+def test_streams_not_arriving(good, tmp_path):
+    r = check(good, tmp_path, edit_records=lambda recs: [r for r in recs if r[1].get_type() != "ATTITUDE"])
+    fix = failing(r)["stream.ATTITUDE"]
+    assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
+
+
+def test_no_gps_fix(good, tmp_path):
+    def no_fix(recs):
+        for _, m in recs:
+            if m.get_type() == "GPS_RAW_INT":
+                m.fix_type, m.satellites_visible = 1, 3
+        return recs
+
+    r = check(good, tmp_path, edit_records=no_fix)
+    assert "wait for a 3D fix" in failing(r)["gps.fix"]
+
+
+def test_disk_below_the_quota(good, tmp_path):
+    r = check(good, tmp_path, **{"log.min_free_mb": 1e12})
+    assert "below log.min_free_mb" in failing(r)["disk"]

@@ -1,0 +1,1 @@
+"""`vospoof-companion check`: the preflight, one line per check with what to change."""

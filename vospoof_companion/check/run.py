@@ -1,0 +1,106 @@
+"""`vospoof-companion check`: record a few seconds of the configured camera and link, then judge them."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from vospoof_companion.camera.files import VideoFileSource
+from vospoof_companion.camera.frames import Frame
+from vospoof_companion.camera.live import ThreadedCamera
+from vospoof_companion.check import checks
+from vospoof_companion.check.report import Report
+from vospoof_companion.check.session import CameraRecord, record
+from vospoof_companion.config.build import Settings, settings
+from vospoof_companion.config.loader import Config
+from vospoof_companion.daemon.cameras import open_camera
+from vospoof_companion.detection.types import Keyframe
+from vospoof_companion.pipeline.pipeline import Pipeline
+from vospoof_companion.replay.log_data import LogData, load_log
+from vospoof_companion.replay.replay import feed, merged_inputs
+from vospoof_companion.vo.odometry import TrackResult
+
+
+def run_check(
+    cfg: Config,
+    source: str = "config",
+    seconds: float = 20.0,
+    camera: ThreadedCamera | None = None,
+    clock: Callable[[], float] = time.time,
+) -> Report:
+    s = settings(cfg, source)
+    report = Report()
+    if s.camera.source == "synthetic":
+        report.add("camera.open", "ok", "synthetic (SITL): renders SIMSTATE; camera checks skipped")
+    cam_source = camera or (None if s.camera.source == "synthetic" else open_camera(s.camera, s.intrinsics))
+    with tempfile.TemporaryDirectory(prefix="vospoof-check-") as tmp:
+        cam, link = record(s, seconds, Path(tmp), cam_source, clock)
+        if cam_source is not None:
+            checks.camera_lines(report, s, cam, nominal_lens=not float(cfg["camera"]["fx"]))
+        checks.link_lines(report, s, link, seconds)
+        if cam.video is not None and cam.size == (s.intrinsics.width, s.intrinsics.height):
+            _camera_against_telemetry(report, s, cam, link.tlog)
+    checks.disk_line(report, s.mavlink.tlog_dir, float(cfg["log"]["min_free_mb"]))
+    checks.failsafe_line(report, s, link)
+    return report
+
+
+def _camera_against_telemetry(report: Report, s: Settings, cam: CameraRecord, tlog: Path) -> None:
+    """The recorded frames and telemetry through the daemon's pipeline, as configured and with the other
+    `camera.stabilized`; the keyframes say how the image turns and moves against compass and GPS."""
+    assert cam.video is not None
+    data = load_log(tlog) if tlog.is_file() else None
+    keyframes, tracks = _run_pipeline(s, s.pipeline.stabilized, cam.video, data)
+    checks.image_lines(report, tracks)
+    if data is None or not data.attitude:
+        return
+    yaws = [a.yaw_deg for _, a in data.attitude]
+    span = _yaw_span(yaws)
+    steps = checks.step_geometry(keyframes)
+    checks.rotation_lines(report, steps, span)
+    checks.course_line(report, steps)
+    other, _ = _run_pipeline(s, not s.pipeline.stabilized, cam.video, data)
+    checks.stabilized_line(
+        report,
+        s.pipeline.stabilized,
+        checks.residual(steps),
+        checks.residual(checks.step_geometry(other)),
+    )
+
+
+def _run_pipeline(
+    s: Settings, stabilized: bool, video: Path, data: LogData | None
+) -> tuple[list[Keyframe], list[TrackResult]]:
+    pip = dataclasses.replace(s.pipeline, stabilized=stabilized)
+    p = Pipeline(s.intrinsics, s.detector, s.vo, pip)
+    keyframes: list[Keyframe] = []
+    tracks: list[TrackResult] = []
+    src = VideoFileSource(video)
+    try:
+        frames: Iterator[Frame] = src.frames()
+        inputs = merged_inputs(data, frames) if data else ((f.time_s, "frame", f) for f in frames)
+        for arrival, kind, item in inputs:
+            o = feed(p, kind, item, arrival)
+            keyframes += o.keyframes
+            tracks += o.tracks
+        o = p.finish()
+        keyframes += o.keyframes
+        tracks += o.tracks
+    finally:
+        src.close()
+    return keyframes, tracks
+
+
+def _yaw_span(yaws: list[float]) -> float:
+    """How far the heading swept (unwrapped), degrees."""
+    if not yaws:
+        return 0.0
+    total, lo, hi = 0.0, 0.0, 0.0
+    for a, b in itertools.pairwise(yaws):
+        total += checks.wrap_deg(b - a)
+        lo, hi = min(lo, total), max(hi, total)
+    return hi - lo
