@@ -222,6 +222,31 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 1 if report.failed else 0
 
 
+def cmd_bench_sitl(args: argparse.Namespace) -> int:
+    from vospoof_companion.bench.sitl import BenchError, BenchOptions, run_bench
+    from vospoof_companion.config.loader import parse_set
+
+    cfg = load_config(args.config, parse_set(args.set or []))
+    o = BenchOptions(
+        connect=args.connect,
+        daemon_connect=args.daemon_connect,
+        altitude_m=args.altitude,
+        speed_mps=args.speed,
+        clean_s=args.clean_s,
+        drag_mps=args.drag_mps,
+        drag_north_mps=args.drag_north_mps,
+        timeout_s=args.timeout,
+        mode=args.mode.upper(),
+    )
+    try:
+        result = run_bench(cfg, o)
+    except (BenchError, ConnectionError, OSError) as e:
+        log.error("bench-sitl: %s", e)
+        return 1
+    print(result.table(o))
+    return 0 if result.mode_after_s is not None and not result.false_alerts else 1
+
+
 def cmd_install(args: argparse.Namespace) -> int:
     from vospoof_companion.install.installer import InstallOptions, install_steps
 
@@ -356,6 +381,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     chk.add_argument("--json", action="store_true", help="the result as one JSON object")
     chk.set_defaults(func=cmd_check)
+
+    bench = sub.add_parser(
+        "bench-sitl", help="fly a running ArduPilot SITL in GUIDED, drag its GPS, time the declaration"
+    )
+    bench.add_argument("--connect", default="tcp:127.0.0.1:5760", help="SITL's ground-station port")
+    bench.add_argument(
+        "--daemon-connect", default="tcp:127.0.0.1:5762", help="SITL's port for the daemon (SERIAL1)"
+    )
+    bench.add_argument("--config", help="YAML config (configs/sitl.yaml); camera and failsafe are set here")
+    bench.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    bench.add_argument("--altitude", type=float, default=40.0, help="take-off altitude, m")
+    bench.add_argument("--speed", type=float, default=5.0, help="GUIDED speed north, m/s")
+    bench.add_argument("--clean-s", type=float, default=60.0, help="seconds of flight before the glitch")
+    bench.add_argument("--drag-mps", type=float, default=2.0, help="GPS drag east, m/s (SIM_GPS1_GLTCH_Y)")
+    bench.add_argument("--drag-north-mps", type=float, default=0.0, help="GPS drag north (SIM_GPS1_GLTCH_X)")
+    bench.add_argument("--timeout", type=float, default=90.0, help="seconds to wait after the glitch starts")
+    bench.add_argument("--mode", default="ALT_HOLD", help="the failsafe mode the daemon switches to")
+    bench.set_defaults(func=cmd_bench_sitl)
 
     ins = sub.add_parser(
         "install",

@@ -4,6 +4,8 @@ and answers commands as ArduPilot would: COMMAND_ACK, and a DO_SET_MODE shows in
 Given several connections (`connect` a list), it has one channel on each, as an autopilot has serial
 ports: telemetry goes out on every channel, and what arrives on one is forwarded to the others by
 ArduPilot's routing rules (`routing.py`), so a ground station on one channel hears a companion on another.
+With `sitl` (`sitl.py`) it also plays what `bench-sitl` needs of ArduPilot SITL: SIMSTATE, the GPS glitch
+parameters, arming, take-off and GUIDED targets (recorded, not flown: the flight is the replayed one).
 
 Used by `vospoof-companion demo` and by the daemon's end-to-end tests; it prints (or records) what a
 ground station on the link would see from the companion.
@@ -24,6 +26,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.routing import Router
+from vospoof_companion.sim.sitl import SitlSim
 
 TELEMETRY = {"HEARTBEAT", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE"}
 
@@ -38,6 +41,7 @@ class Seen:
     message_intervals: list[tuple[int, float]] = field(default_factory=list)
     named_values: list[tuple[str, float]] = field(default_factory=list)
     acks_sent: list[tuple[int, int]] = field(default_factory=list)
+    targets: list[Any] = field(default_factory=list)  # GUIDED SET_POSITION_TARGET_*
 
 
 class SimAutopilot:
@@ -52,7 +56,9 @@ class SimAutopilot:
         start_wall: float | None = None,
         say: Callable[[str], None] | None = None,
         clock: Callable[[], float] = time.time,
+        sitl: SitlSim | None = None,
     ) -> None:
+        self.sitl = sitl
         self.records = [(t, m) for t, m in read_tlog(tlog) if m.get_type() in TELEMETRY]
         self.connect, self.speed, self.withhold, self.armed = connect, speed, withhold_acks, armed
         self.start_at_s = start_at_s
@@ -112,7 +118,13 @@ class SimAutopilot:
                 time.sleep(min(wait, 0.005))
             if self._stop.is_set():
                 return
+            if self.sitl is not None:
+                self.sitl.shift(msg)
             self._send(conns, msg, boot0)
+            if self.sitl is not None and msg.get_type() == "ATTITUDE":
+                truth = self.sitl.simstate(t)
+                if truth is not None:
+                    self._send(conns, truth, boot0)
         end = self.clock() + 2.0
         while self.clock() < end and not self._stop.is_set():
             self._serve(conns)
@@ -179,6 +191,12 @@ class SimAutopilot:
             self.seen.named_values.append((name.rstrip("\0"), m.value))
         elif kind == "COMMAND_LONG":
             self._command(conn, m)
+        elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
+            self.seen.targets.append(m)
+        elif kind == "PARAM_SET" and self.sitl is not None:
+            reply = self.sitl.param_set(m)
+            if reply is not None:
+                conn.mav.send(reply)
 
     def _command(self, conn: Any, m: Any) -> None:
         self.seen.commands.append(m)
@@ -194,6 +212,8 @@ class SimAutopilot:
             self.withhold -= 1
             self.say("          (the autopilot withholds this ACK)")
             return
+        if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.armed = m.param1 == 1
         if m.command == mavlink.MAV_CMD_DO_SET_MODE:
             self.custom_mode = int(m.param2)
             self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)

@@ -1,0 +1,1 @@
+"""Benches an operator runs before a real flight: `bench-sitl` against ArduPilot SITL."""

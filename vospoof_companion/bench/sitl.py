@@ -1,0 +1,238 @@
+"""`vospoof-companion bench-sitl`: the daemon against a running ArduPilot SITL, attacked, timed.
+
+As a ground station on SITL's first port (`--connect`, SERIAL0) it switches to GUIDED, arms, takes off and
+flies north at `--speed` with velocity targets; the daemon runs in this process on SITL's second port
+(`--daemon-connect`, SERIAL1: the companion's own port, whose messages ArduPilot forwards to the ground
+station) with the synthetic camera (rendered from SIMSTATE, where the vehicle really is) and a mode
+failsafe. After `--clean-s` of flight it drags the GPS east at `--drag-mps` with SIM_GPS1_GLTCH_Y (and
+north with `--drag-north`) and prints how long until the ground station saw the daemon's CRITICAL
+STATUSTEXT and until the autopilot's HEARTBEAT showed the failsafe mode. The glitch is reset at the end.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.config.loader import Config
+from vospoof_companion.daemon.app import Daemon
+from vospoof_companion.mavlink.messages import MAV_SEVERITY_WARNING, autopilot_heartbeat
+from vospoof_companion.sim.sitl import GLITCH_X, GLITCH_Y
+
+COMPANION = 191
+M_PER_DEG = 111_320.0
+VELOCITY_ONLY = (
+    mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_Z_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+    | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+)
+
+
+class BenchError(RuntimeError):
+    """A step of the bench that SITL did not do (no heartbeat, not armed, no take-off)."""
+
+
+@dataclass(frozen=True)
+class BenchOptions:
+    connect: str = "tcp:127.0.0.1:5760"  # the ground station's port (SITL SERIAL0)
+    daemon_connect: str = "tcp:127.0.0.1:5762"  # the companion's port (SITL SERIAL1)
+    altitude_m: float = 40.0
+    speed_mps: float = 5.0
+    clean_s: float = 60.0  # flown before the glitch: the detector learns its references meanwhile
+    drag_mps: float = 2.0  # the glitch ramp, east
+    drag_north_mps: float = 0.0
+    timeout_s: float = 90.0  # after the glitch starts
+    mode: str = "ALT_HOLD"
+
+
+@dataclass
+class BenchResult:
+    declared_after_s: float | None = None  # glitch start -> the GCS sees the CRITICAL STATUSTEXT
+    mode_after_s: float | None = None  # glitch start -> the autopilot's HEARTBEAT shows the mode
+    alert: str = ""
+    false_alerts: int = 0  # CRITICAL STATUSTEXTs of the companion before the glitch
+    daemon_declared: int = 0  # declarations the daemon made (it may declare without the GCS hearing it)
+    warnings: list[str] = field(default_factory=list)  # the daemon's WARNING STATUSTEXTs (camera, VO, GPS)
+
+    def table(self, o: BenchOptions) -> str:
+        def s(v: float | None) -> str:
+            return "not seen" if v is None else f"{v:.1f} s"
+
+        return "\n".join(
+            [
+                f"GPS drag {o.drag_mps:g} m/s east, {o.drag_north_mps:g} m/s north, after {o.clean_s:g} s of "
+                f"GUIDED flight at {o.speed_mps:g} m/s, {o.altitude_m:g} m",
+                f"| declaration seen by the ground station | {s(self.declared_after_s)} |",
+                f"| {o.mode} confirmed by the autopilot | {s(self.mode_after_s)} |",
+                f"| alerts before the glitch | {self.false_alerts} |",
+                f"alert: {self.alert or '-'}",
+                *(f"warning: {w}" for w in self.warnings),
+                json.dumps(asdict(self)),
+            ]
+        )
+
+
+class GroundLink:
+    """The bench's ground-station side: what the autopilot says, and commands to it."""
+
+    def __init__(self, connect: str, clock: Callable[[], float]) -> None:
+        self.conn = mavutil.mavlink_connection(
+            connect, source_system=255, source_component=190, dialect="ardupilotmega"
+        )
+        self.clock = clock
+        self.target = (1, 1)
+        self.mav_type = 0
+        self.custom_mode: int | None = None
+        self.armed = False
+        self.relative_alt_m = 0.0
+        self.lat_deg = 0.0
+        self.criticals: list[tuple[float, str]] = []  # the companion's CRITICAL STATUSTEXTs, with time
+
+    def pump(self, seconds: float, until: Callable[[], bool] = lambda: False, every: Any = None) -> bool:
+        """Read for up to `seconds` (calling `every()` each half second) until `until()`; its last value."""
+        end, tick = self.clock() + seconds, 0.0
+        while self.clock() < end:
+            if until():
+                return True
+            if every is not None and self.clock() >= tick:
+                every()
+                tick = self.clock() + 0.5
+            m = self.conn.recv_match(blocking=True, timeout=0.05)
+            if m is not None:
+                self._note(m)
+        return until()
+
+    def _note(self, m: Any) -> None:
+        kind = m.get_type()
+        if kind == "HEARTBEAT":
+            hb = autopilot_heartbeat(m)
+            if hb is not None:
+                self.target, self.mav_type = (hb.system_id, hb.component_id), hb.mav_type
+                self.custom_mode, self.armed = hb.custom_mode, hb.armed
+        elif kind == "GLOBAL_POSITION_INT" and m.get_srcComponent() != COMPANION:
+            self.relative_alt_m, self.lat_deg = m.relative_alt / 1e3, m.lat / 1e7
+        elif kind == "STATUSTEXT" and m.get_srcComponent() == COMPANION and m.severity <= 2:
+            self.criticals.append((self.clock(), m.text))
+
+    def mode_number(self, name: str) -> int:
+        modes = mavutil.mode_mapping_byname(self.mav_type) or {}
+        if name not in modes:
+            raise BenchError(f"no mode {name} on MAV_TYPE {self.mav_type}")
+        return int(modes[name])
+
+    def command(self, command: int, *params: float) -> None:
+        p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+        self.conn.mav.command_long_send(*self.target, command, 0, *p)
+
+    def velocity(self, north: float, east: float) -> None:
+        frame, mask = mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY
+        self.conn.mav.set_position_target_local_ned_send(
+            0, *self.target, frame, mask, 0, 0, 0, north, east, 0, 0, 0, 0, 0, 0
+        )
+
+    def param(self, name: str, value: float) -> None:
+        self.conn.mav.param_set_send(*self.target, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
+
+
+def run_bench(cfg: Config, o: BenchOptions, clock: Callable[[], float] = time.time) -> BenchResult:
+    gcs = GroundLink(o.connect, clock)
+    if not gcs.pump(30.0, lambda: gcs.custom_mode is not None):
+        raise BenchError(f"no autopilot HEARTBEAT on {o.connect} in 30 s: is SITL running?")
+    cfg = {**cfg, "mavlink": {**cfg["mavlink"], "connect": o.daemon_connect}}
+    cfg["camera"] = {**cfg["camera"], "source": "synthetic"}
+    cfg["failsafe"] = {**cfg["failsafe"], "action": "mode", "mode": o.mode}
+    daemon = Daemon(cfg, "bench-sitl")
+    runner = DaemonThread(daemon)
+    result = BenchResult()
+    try:
+        runner.start()
+        _take_off(gcs, o)
+        gcs.pump(o.clean_s, every=lambda: gcs.velocity(o.speed_mps, 0.0))
+        _attack(gcs, o, result)
+    finally:
+        for name in (GLITCH_X, GLITCH_Y):
+            gcs.param(name, 0.0)
+        runner.stop()
+        gcs.conn.close()
+    result.daemon_declared = daemon.stats.declared
+    result.warnings = [s.text for s in daemon.stats.statustexts if s.severity == MAV_SEVERITY_WARNING]
+    return result
+
+
+def _take_off(gcs: GroundLink, o: BenchOptions) -> None:
+    guided = gcs.mode_number("GUIDED")
+    set_guided = lambda: gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, guided)  # noqa: E731
+    if not gcs.pump(15.0, lambda: gcs.custom_mode == guided, every=set_guided):
+        raise BenchError("the autopilot did not switch to GUIDED")
+    arm = lambda: gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # noqa: E731
+    if not gcs.pump(30.0, lambda: gcs.armed, every=arm):
+        raise BenchError("the autopilot did not arm (pre-arm checks: wait for the EKF and GPS, then retry)")
+    gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, o.altitude_m)
+    if not gcs.pump(90.0, lambda: gcs.relative_alt_m >= 0.9 * o.altitude_m):
+        raise BenchError(f"no take-off to {o.altitude_m:g} m in 90 s")
+
+
+def _attack(gcs: GroundLink, o: BenchOptions, result: BenchResult) -> None:
+    fail_mode = gcs.mode_number(o.mode)
+    start = gcs.clock()
+    result.false_alerts = len(gcs.criticals)
+    gcs.criticals.clear()
+    m_per_deg_lon = M_PER_DEG * max(0.01, math.cos(math.radians(gcs.lat_deg)))
+
+    def step() -> None:
+        dt = gcs.clock() - start
+        gcs.param(GLITCH_X, o.drag_north_mps * dt / M_PER_DEG)
+        gcs.param(GLITCH_Y, o.drag_mps * dt / m_per_deg_lon)
+        if result.declared_after_s is None:
+            gcs.velocity(o.speed_mps, 0.0)
+
+    def done() -> bool:
+        if result.declared_after_s is None and gcs.criticals:
+            result.declared_after_s, result.alert = gcs.criticals[0][0] - start, gcs.criticals[0][1]
+        if result.declared_after_s is not None and gcs.custom_mode == fail_mode:
+            result.mode_after_s = gcs.clock() - start
+        return result.mode_after_s is not None
+
+    gcs.pump(o.timeout_s, done, every=step)
+
+
+class DaemonThread:
+    """The daemon on its own asyncio loop in a thread, stopped from here."""
+
+    def __init__(self, daemon: Daemon) -> None:
+        self.daemon = daemon
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self._thread = threading.Thread(target=self._run, name="daemon", daemon=True)
+        self._up = threading.Event()
+
+    def _run(self) -> None:
+        async def main() -> None:
+            self.loop = asyncio.get_running_loop()
+            self._up.set()
+            await self.daemon.run()
+
+        asyncio.run(main())
+
+    def start(self) -> None:
+        self._thread.start()
+        self._up.wait(10.0)
+
+    def stop(self) -> None:
+        if self.loop is not None:
+            self.loop.call_soon_threadsafe(self.daemon.stop)
+        self._thread.join(timeout=15.0)
