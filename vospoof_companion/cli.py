@@ -73,6 +73,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ("speed", "flight.speed_mps"),
         ("altitude", "flight.agl_m"),
         ("gps_noise", "gps.sigma_m"),
+        ("camera_clock_offset", "camera.clock_offset_s"),
         ("seed", "seed"),
     ):
         value = getattr(args, flag)
@@ -100,7 +101,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.video is None and not args.synthetic_camera:
         raise ConfigError("replay needs --video FILE or --synthetic-camera")
     source = args.config or "defaults"
-    cfg = load_config(args.config, parse_set(args.set or []))
+    overrides = parse_set(args.set or [])
+    if args.clock_offset is not None:
+        overrides["camera.clock_offset_s"] = args.clock_offset
+    cfg = load_config(args.config, overrides)
     settings(cfg, source)  # every part checked before anything runs
     out = Path(args.out) if args.out else Path(f"replay-{Path(args.tlog).stem}")
     try:
@@ -160,6 +164,24 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     write_fragment(c, Path(args.out), args.false_alarm_rate, args.margin)
     print(Path(args.out).read_text(), end="")
     print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_render_camera(args: argparse.Namespace) -> int:
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.render_video import render_camera
+
+    cfg = load_config(args.config, parse_set(args.set or []))
+    try:
+        v = render_camera(args.tlog, cfg, Path(args.out), clock=args.clock, truth_csv=args.truth)
+    except (FileNotFoundError, FrameSourceError) as e:
+        log.error("%s", e)
+        return 2
+    print(
+        f"rendered {v.frames} frames along {v.truth}, stamped on the {v.clock} clock\n  {v.video} "
+        f"(+ {v.video.stem}.times.csv)\n  {v.config}\nreplay it: vospoof-companion replay {args.tlog} "
+        f"--video {v.video} --config {v.config} --out {Path(args.out) / 'replay'}"
+    )
     return 0
 
 
@@ -245,6 +267,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--speed", type=float, help="flight.speed_mps")
     sim.add_argument("--altitude", type=float, help="flight.agl_m")
     sim.add_argument("--gps-noise", type=float, help="gps.sigma_m (Gauss-Markov)")
+    sim.add_argument(
+        "--camera-clock-offset",
+        type=float,
+        metavar="S",
+        help="camera.clock_offset_s: frames stamped S seconds later than the autopilot's clock",
+    )
     sim.add_argument("--seed", type=int)
     sim.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="any scenario key, e.g. camera.fps=15"
@@ -258,6 +286,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("--frame-times", help="frame,time_unix_s CSV")
     rp.add_argument(
+        "--clock-offset",
+        type=float,
+        metavar="S",
+        help="seconds to add to the frame times to put them on the telemetry's clock "
+        "(default: estimated from the camera's rotation against ATTITUDE yaw)",
+    )
+    rp.add_argument(
         "--synthetic-camera",
         action="store_true",
         help="render frames from the true track: SIMSTATE, else --truth, else the tlog's GPS",
@@ -270,6 +305,26 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output directory (default: replay-<tlog stem>)")
     rp.add_argument("--no-plots", action="store_true", help="skip report.png and track.png")
     rp.set_defaults(func=cmd_replay)
+
+    rc = sub.add_parser(
+        "render-camera",
+        help="render a camera video for a recorded tlog along its true track (SIMSTATE), as a companion "
+        "on that flight would have recorded it",
+    )
+    rc.add_argument("tlog")
+    rc.add_argument(
+        "--out", required=True, help="output directory: camera.avi, camera.times.csv, replay.yaml"
+    )
+    rc.add_argument(
+        "--clock",
+        choices=("record", "telemetry"),
+        default="record",
+        help="stamp frames on the tlog's record clock (default: as a companion would) or on the telemetry's",
+    )
+    rc.add_argument("--truth", help="truth.csv to follow when the tlog has no SIMSTATE")
+    rc.add_argument("--config", help="YAML config: its camera section (size, fps, stabilized)")
+    rc.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. camera.fps=15")
+    rc.set_defaults(func=cmd_render_camera)
 
     cal = sub.add_parser(
         "calibrate", help="fit thresholds and references to an airframe from its clean flights"

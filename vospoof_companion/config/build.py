@@ -118,6 +118,7 @@ class CameraSettings:
     source: str  # v4l2:DEVICE | gst:PIPELINE | picamera2 | file:PATH | synthetic
     fps: float
     stabilized: bool
+    clock_offset_s: float | None  # None: estimated (replay)
 
 
 @dataclass(frozen=True)
@@ -147,8 +148,20 @@ class Settings:
 
 def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
     c = cfg["camera"]
+    offset = c["clock_offset_s"]
+    if offset is not None and (isinstance(offset, bool) or not isinstance(offset, (int, float))):
+        raise ConfigError(
+            f"{source}: 'camera.clock_offset_s' must be a number of seconds or null, got {offset!r}"
+        )
     return _build(
-        source, "camera", lambda: CameraSettings(str(c["source"]), float(c["fps"]), bool(c["stabilized"]))
+        source,
+        "camera",
+        lambda: CameraSettings(
+            str(c["source"]),
+            float(c["fps"]),
+            bool(c["stabilized"]),
+            None if offset is None else float(offset),
+        ),
     )
 
 

@@ -91,6 +91,10 @@ camera:
   distortion: []  # OpenCV order k1, k2, p1, p2[, k3]; empty: none
   # true: gimballed nadir camera; false: fixed to the airframe (roll/pitch compensated from ATTITUDE)
   stabilized: true
+  # seconds to add to the frames' times to put them on the telemetry's time base (a companion or another
+  # recorder stamps frames with its own clock); null: estimated in replay from the camera's rotation
+  # against ATTITUDE's yaw, which a spoofer does not control (reported; 0 when the flight turned too little)
+  clock_offset_s: null
 
 vo:
   work_width: 320  # frames are reduced to this width for tracking

@@ -21,6 +21,7 @@ from vospoof_companion.mavlink.messages import (
 )
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.pipeline.events import (
+    ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
@@ -78,6 +79,11 @@ def event_text(e: Event) -> StatusLine | None:
     if isinstance(p, LatencyEstimated):
         note = "" if p.observable else " (configured; not observable yet)"
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
+    if isinstance(p, ClockAligned):
+        if not p.observable and not p.forced:
+            return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")
+        how = "forced" if p.forced else f"from {p.turn_deg:.0f} deg of turns"
+        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera clock {p.offset_s:+.3f} s ({how})")
     if isinstance(p, ReferencesLearned):
         learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")

@@ -65,6 +65,13 @@ class TimeBase:
         r0, r1, b0, b1 = self.rx[i - 1], self.rx[i], self.boot[i - 1], self.boot[i]
         return b0 if r1 == r0 else b0 + (b1 - b0) * (t_rx - r0) / (r1 - r0)
 
+    def record_offset_s(self) -> float:
+        """How far the recording machine's clock (the tlog's record stamps) runs ahead of this time base:
+        the median of reception less the autopilot's own stamp, so link bursts and pauses average out."""
+        if not self.rx:
+            return 0.0
+        return statistics.median(r - (b + self.offset_s) for r, b in zip(self.rx, self.boot, strict=True))
+
     def to_unix(self, t_rx: float, t_boot: float | None = None) -> float:
         return (t_boot if t_boot is not None else self.boot_from_rx(t_rx)) + self.offset_s
 

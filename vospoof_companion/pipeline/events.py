@@ -13,6 +13,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `gps_lost`              | `GpsLost`           | no 3D fix for `gps.lost_after_s`                    |
 | `gps_recovered`         | `GpsRecovered`      | a 3D fix after a loss                               |
 | `gps_latency_estimated` | `LatencyEstimated`  | the trusted period gave (or could not give) a latency |
+| `clock_offset_estimated`| `ClockAligned`      | the camera clock's offset, estimated or forced (replay) |
 | `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
 """
 
@@ -73,6 +74,17 @@ class LatencyEstimated:
 
 
 @dataclass(frozen=True)
+class ClockAligned:
+    kind: ClassVar[str] = "clock_offset_estimated"
+    offset_s: float  # added to the frames' times: the camera's clock onto the telemetry's
+    forced: bool  # configured (camera.clock_offset_s, --clock-offset), not estimated
+    observable: bool  # estimated from enough rotation (False: offset_s is 0, and `why` says why)
+    turn_deg: float
+    residual_deg: float
+    why: str = ""
+
+
+@dataclass(frozen=True)
 class ReferencesLearned:
     kind: ClassVar[str] = "references_learned"
     references: dict[str, float]  # reference name (course_offset_deg, log_scale) -> value
@@ -86,6 +98,7 @@ Payload = (
     | GpsLost
     | GpsRecovered
     | LatencyEstimated
+    | ClockAligned
     | ReferencesLearned
 )
 
@@ -99,6 +112,7 @@ EVENT_TYPES = tuple(
         GpsLost,
         GpsRecovered,
         LatencyEstimated,
+        ClockAligned,
         ReferencesLearned,
     )
 )

@@ -11,6 +11,7 @@ from typing import Any, TextIO
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.pipeline.events import (
+    ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
@@ -142,6 +143,15 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
             "at_configured_m": round(p.at_configured_m, 3),
             "windows": p.windows,
+        }
+    if isinstance(p, ClockAligned):
+        return {
+            "offset_s": round(p.offset_s, 4),
+            "forced": p.forced,
+            "observable": p.observable,
+            "turn_deg": round(p.turn_deg, 1),
+            "residual_deg": round(p.residual_deg, 3),
+            "why": p.why,
         }
     assert isinstance(p, ReferencesLearned)
     return {k: round(v, 6) for k, v in p.references.items()}

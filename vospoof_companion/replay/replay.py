@@ -6,42 +6,40 @@ arrival times on the autopilot's time base), then fed to the same `Pipeline` the
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import logging
+import math
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
-from vospoof_companion.config.build import detector_params, intrinsics, pipeline_params, vo_params
+from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.config.build import settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.pipeline.events import (
+    ClockAligned,
     Event,
     GpsLost,
-    Payload,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
 )
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
+from vospoof_companion.replay.render_video import synthetic_camera_source
 from vospoof_companion.replay.truth import truth_motion
-from vospoof_companion.sim.motion import Motion
-from vospoof_companion.sim.render import SyntheticCamera
-from vospoof_companion.sim.simulate import ground_for_motion
-from vospoof_companion.sim.synthetic_source import SyntheticSource
+from vospoof_companion.vo.odometry import VoParams
 
 log = logging.getLogger(__name__)
-
-MIN_AGL_M = 5.0  # the synthetic camera renders only while the vehicle is this high: below, it is landed
 
 
 @dataclass
@@ -51,10 +49,11 @@ class ReplayResult:
     out_dir: Path
     data: LogData
     windows: list[WindowResult] = field(default_factory=list)
-    events: list[Event[Payload]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     keyframes: list[Keyframe] = field(default_factory=list)
     frames: int = 0
     camera: str = ""
+    clock: Event[ClockAligned] | None = None  # the camera clock's offset (videos only)
 
     @property
     def declarations(self) -> list[Event[SpoofingDeclared]]:
@@ -79,12 +78,8 @@ def replay(
 ) -> ReplayResult:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    det, intr, vop, pip = (
-        detector_params(cfg, source),
-        intrinsics(cfg, source),
-        vo_params(cfg, source),
-        pipeline_params(cfg, source),
-    )
+    s = settings(cfg, source)
+    det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog)
     result = ReplayResult("ok", "", out, data)
     windows_csv, events_jsonl = WindowsCsv(out / "windows.csv"), EventsJsonl(out / "events.jsonl")
@@ -97,18 +92,26 @@ def replay(
             return result
         if synthetic_camera:
             motion, truth_source = truth_motion(data, truth_csv)
-            frames_src: FrameSource = _synthetic_source(motion, cfg, intr)
+            frames_src: FrameSource = synthetic_camera_source(motion, s.camera, intr)
             result.camera = f"synthetic, along {truth_source}"
         elif video is not None:
-            frames_src = VideoFileSource(video, frame_times, reduce=_reduction(intr.width, vop.work_width))
+            reduce = _reduction(intr.width, vop.work_width)
+            frames_src = VideoFileSource(video, frame_times, reduce=reduce)
             result.camera = f"video {video}"
+            result.clock = _clock(
+                s.camera.clock_offset_s, VideoFileSource(video, frame_times, reduce=reduce), data, intr, vop
+            )
+            events_jsonl.write([result.clock])
+            result.events.append(result.clock)
         else:
             raise ValueError("replay needs a video or synthetic_camera=True")
         pipeline = Pipeline(intr, det, vop, pip)
         span = _span(data)
         progress = Progress("replay") if show_progress else None
         reduce = getattr(frames_src, "reduce", 1)
-        for arrival, kind, item in _merged(data, _checked_size(frames_src.frames(), intr, reduce)):
+        offset = 0.0 if result.clock is None else result.clock.payload.offset_s
+        frames = _shifted(_checked_size(frames_src.frames(), intr, reduce), offset)
+        for arrival, kind, item in _merged(data, frames):
             o = _feed(pipeline, kind, item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
             if progress and kind == "frame":
@@ -143,42 +146,30 @@ def replay(
     return result
 
 
+def _clock(
+    forced: float | None, frames: FrameSource, data: LogData, intr: Intrinsics, vop: VoParams
+) -> Event[ClockAligned]:
+    """The camera clock's offset: forced by the config, or estimated from the video's rotation."""
+    first = next(iter(data.attitude), (0.0, None))[0]
+    if forced is not None:
+        return Event(first, None, None, ClockAligned(forced, True, True, math.nan, math.nan))
+    try:
+        c = estimate_clock_offset(frames.frames(), (a for _, a in data.attitude), intr, vop)
+    finally:
+        frames.close()
+    payload = ClockAligned(c.offset_s, False, c.observable, c.turn_deg, c.residual_deg, c.why)
+    return Event(first, None, None, payload)
+
+
+def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
+    """Frames on the telemetry's time base."""
+    for f in frames:
+        yield f if offset_s == 0.0 else dataclasses.replace(f, time_s=f.time_s + offset_s)
+
+
 def _span(data: LogData) -> tuple[float, float]:
     times = [t for t, _ in data.gps] or [0.0, 1.0]
     return min(times), max(times)
-
-
-def _synthetic_source(motion: Motion, cfg: Config, intr: Any) -> SyntheticSource:
-    airborne = motion.agl >= MIN_AGL_M
-    cam = SyntheticCamera(
-        ground_for_motion(motion, seed=1),
-        intr,
-        stabilized=bool(cfg["camera"]["stabilized"]),
-        noise_sigma=2.0,
-        seed=1,
-    )
-    return AirborneSource(cam, motion, fps=float(cfg["camera"]["fps"]), airborne=airborne)
-
-
-class AirborneSource(SyntheticSource):
-    """The synthetic camera only while airborne (a camera on the ground sees nothing worth tracking)."""
-
-    def __init__(self, camera: SyntheticCamera, motion: Motion, fps: float, airborne: Any) -> None:
-        super().__init__(camera, motion, fps)
-        self._airborne_t = motion.time_s[airborne]
-
-    def frames(self) -> Iterator[Frame]:
-        t = self._airborne_t
-        if len(t) == 0:
-            return
-        gaps = np.diff(self.motion.time_s).max() if len(self.motion.time_s) > 1 else 0.0
-        i = 0
-        for time_s in self.times():
-            j = np.searchsorted(t, time_s)
-            near = min(abs(t[min(j, len(t) - 1)] - time_s), abs(t[max(j - 1, 0)] - time_s))
-            if near <= max(0.5, 2 * gaps):
-                yield Frame(i, float(time_s), self.camera.render(self.pose(float(time_s)), float(time_s), i))
-                i += 1
 
 
 def _reduction(width: int, work_width: int) -> int:
@@ -248,6 +239,8 @@ def summary(r: ReplayResult) -> str:
         f"{len(judged)} judged"
         + (f" (not judged: {', '.join(f'{k} {v}' for k, v in reasons.items())})" if reasons else "")
     )
+    if r.clock is not None:
+        lines.append(clock_line(r.clock.payload))
     lines.append("flagged windows: " + (", ".join(f"{m} {n}" for m, n in sorted(flagged.items())) or "none"))
     decl = r.declarations
     if not decl:
@@ -266,3 +259,14 @@ def summary(r: ReplayResult) -> str:
     if len(notes) > 8:
         lines.append(f"  ... and {len(notes) - 8} more in events.jsonl")
     return "\n".join(lines)
+
+
+def clock_line(c: ClockAligned) -> str:
+    if c.forced:
+        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (forced)"
+    if not c.observable:
+        return f"camera clock: not estimated, frames taken as on the telemetry's clock ({c.why})"
+    return (
+        f"camera clock: {c.offset_s:+.3f} s added to the frame times, from the camera's rotation against "
+        f"ATTITUDE yaw ({c.turn_deg:.0f} deg of turns, {c.residual_deg:.2f} deg RMS)"
+    )

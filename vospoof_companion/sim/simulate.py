@@ -160,8 +160,9 @@ def _write_video(
     src = SyntheticSource(cam, motion, fps=float(c["fps"]))
     writer = VideoWriter(path, intr.width, intr.height, float(c["fps"]))
     times = src.times()
+    stamp_offset = float(c["clock_offset_s"])  # a camera clock off the autopilot's, as a companion's
     for f in src.frames():
-        writer.write(f.image, f.time_s)
+        writer.write(f.image, f.time_s + stamp_offset)
         if progress and f.index % 20 == 0:
             progress(f.index / len(times))
     writer.close()

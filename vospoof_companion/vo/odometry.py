@@ -70,6 +70,11 @@ class TrackResult:
     overlap: float
     problem: str  # "" when the frame was fine
     keyframe: KeyframeStep | None = None
+    # the camera's rotation about its optical axis (counter-clockwise positive, as VoStep's) since the
+    # start of an unbroken chain of tracking (`chain` counts the restarts); None on a bad frame. It is
+    # what the camera saw turn, to align the camera's clock with the autopilot's yaw (pipeline/clock.py)
+    heading_rad: float | None = None
+    chain: int = 0
 
 
 class VisualOdometry:
@@ -98,6 +103,9 @@ class VisualOdometry:
         self._has_keyframe = False  # a keyframe ever (the first step is None, later restarts degraded)
         self._interval_problem = ""  # first problem since the last keyframe
         self._prev_att: tuple[float, float] | None = None
+        self._heading = 0.0  # the current keyframe's rotation from the chain's first
+        self._rot_since_kf = 0.0  # the last frame's rotation from the current keyframe
+        self._chain = 0
 
     # -- public -------------------------------------------------------------------------------------
 
@@ -120,7 +128,8 @@ class VisualOdometry:
             tracked, overlap, kf = self._follow(gray, time_s, attitude_deg)
         self._prev = gray
         self._prev_att = attitude_deg
-        return TrackResult(self._frame, time_s, tracked, overlap, problem, kf)
+        heading = None if problem or self._kf_norm is None else self._heading + self._rot_since_kf
+        return TrackResult(self._frame, time_s, tracked, overlap, problem, kf, heading, self._chain)
 
     # -- internals ----------------------------------------------------------------------------------
 
@@ -170,6 +179,11 @@ class VisualOdometry:
             step = dataclasses.replace(step, quality=step.quality.degrade(self._interval_problem))
         self._has_keyframe = True
         self._interval_problem = ""
+        if step is None or step.quality.degraded:
+            self._chain, self._heading = self._chain + 1, 0.0  # the rotation across is unknown
+        else:
+            self._heading += step.rotation_rad
+        self._rot_since_kf = 0.0
         return KeyframeStep(self._frame, time_s, step)
 
     def _follow(
@@ -206,6 +220,7 @@ class VisualOdometry:
         inliers = inl.reshape(-1).astype(bool)
         n_in = int(inliers.sum())
         overlap = self._overlap(m)
+        self._rot_since_kf = math.atan2(float(m[1, 0]), float(m[0, 0]))  # VoStep's sign: similarity_y_up
         if overlap >= self.p.keyframe_overlap and n_in >= self.p.min_tracked:
             # keep only the tracks that agree with the motion: a bad track never recovers
             self._pts, self._kf_norm = self._pts[inliers], self._kf_norm[inliers]

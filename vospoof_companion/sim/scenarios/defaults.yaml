@@ -23,6 +23,7 @@ camera:
   noise_sigma: 2.0
   blur_sigma_px: 0.0
   brightness_drift: 0.05
+  clock_offset_s: 0.0  # frames are stamped this much later than the autopilot's clock says
 gps:
   rate_hz: 5.0
   sigma_m: 0.75  # Gauss-Markov error, per axis

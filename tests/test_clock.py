@@ -1,0 +1,168 @@
+"""The camera clock against the telemetry's, from the camera's rotation against ATTITUDE yaw."""
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vospoof_companion.camera.files import (
+    VideoFileSource,
+    default_times_path,
+    read_times_csv,
+    write_times_csv,
+)
+from vospoof_companion.config import load_config
+from vospoof_companion.config.build import settings
+from vospoof_companion.pipeline.clock import ClockOffsetEstimator
+from vospoof_companion.pipeline.events import ClockAligned
+from vospoof_companion.replay.clock_align import estimate_clock_offset
+from vospoof_companion.replay.log_data import load_log
+from vospoof_companion.replay.render_video import render_camera
+from vospoof_companion.replay.replay import replay
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+OFFSETS = (-3.0, -1.24, 0.0, 0.7, 3.0)  # camera clock minus telemetry clock, seconds
+
+
+TURNS = ((10.0, 90.0), (27.0, 90.0), (51.0, -90.0), (62.0, -45.0), (90.0, 120.0), (104.0, 90.0))
+
+
+def yaw_profile(t: np.ndarray, turns=TURNS) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """Straight legs of different lengths and turns of 4 s, unwrapped (the compass wraps it)."""
+    return 350.0 + sum(angle * np.clip((t - start) / 4.0, 0.0, 1.0) for start, angle in turns)
+
+
+@pytest.mark.parametrize("skew", OFFSETS)
+def test_the_offset_is_found_from_headings_alone(skew):
+    rng = np.random.default_rng(1)
+    est = ClockOffsetEstimator()
+    for t in np.arange(0.0, 120.0, 0.04):  # ATTITUDE at 25 Hz on the telemetry's clock
+        est.add_attitude(float(t), float(yaw_profile(np.array(t))) % 360.0)
+    chain_start = 0.0
+    for i, t in enumerate(np.arange(0.0, 120.0, 0.1)):  # frames at 10 Hz, stamped by the camera's clock
+        chain = i // 400  # VO restarts twice: each chain has a heading constant of its own
+        if i % 400 == 0:
+            chain_start = float(yaw_profile(np.array(t)))
+        yaw = float(yaw_profile(np.array(t))) - chain_start + rng.normal(0, 0.05)
+        heading = -math.radians(yaw)  # VO turns counter-clockwise positive
+        est.add_frame(float(t) + skew, heading, chain)
+    c = est.estimate()
+    assert c.observable and c.turn_deg > 400
+    assert c.offset_s == pytest.approx(-skew, abs=0.005)
+
+
+def test_turns_that_repeat_are_ambiguous_and_said_so():
+    """A lawn-mower whose turns come every 20 s alike: offsets 20 s apart fit the same."""
+    every_20_s = tuple((10.0 + 20.0 * i, 90.0) for i in range(6))
+    est = ClockOffsetEstimator()
+    for t in np.arange(0.0, 120.0, 0.04):
+        est.add_attitude(float(t), float(yaw_profile(np.array(t), every_20_s)) % 360.0)
+    for t in np.arange(0.0, 120.0, 0.1):
+        est.add_frame(float(t) + 3.0, -math.radians(float(yaw_profile(np.array(t), every_20_s))), 0)
+    c = est.estimate()
+    assert not c.observable and c.offset_s == 0.0 and "turns repeat" in c.why
+
+
+def test_a_straight_flight_cannot_tell_and_says_why():
+    est = ClockOffsetEstimator()
+    for t in np.arange(0.0, 60.0, 0.04):
+        est.add_attitude(float(t), 10.0)
+    for t in np.arange(0.0, 60.0, 0.1):
+        est.add_frame(float(t), 0.0, 0)
+    c = est.estimate()
+    assert not c.observable and c.offset_s == 0.0 and "turned 0 deg" in c.why
+
+
+@pytest.fixture(scope="module")
+def survey(tmp_path_factory):
+    """A short survey with 90 degree turns, frames stamped on the telemetry's clock."""
+    sc = load_scenario(
+        "survey",
+        {
+            "camera.width": 320,
+            "camera.height": 240,
+            "flight.legs": [[0.0, 150.0], [100.0, 150.0], [100.0, 0.0]],
+            "flight.hover_s": 2.0,
+        },
+    )
+    return simulate(sc, tmp_path_factory.mktemp("survey"))
+
+
+@pytest.mark.parametrize("skew", OFFSETS)
+def test_the_offset_is_found_on_a_simulated_flight_within_30_ms(survey, tmp_path, skew):
+    """The video really goes through OpenCV and VO; its frames restamped `skew` seconds off."""
+    video = tmp_path / "camera.avi"
+    shutil.copy(survey.video, video)
+    times = read_times_csv(default_times_path(survey.video))
+    write_times_csv(default_times_path(video), [t + skew for t in times])
+    s = settings(load_config(survey.out_dir / "replay.yaml"))
+    data = load_log(survey.tlog)
+    src = VideoFileSource(video)
+    try:
+        c = estimate_clock_offset(src.frames(), (a for _, a in data.attitude), s.intrinsics, s.vo)
+    finally:
+        src.close()
+    assert c.observable, c.why
+    assert c.offset_s == pytest.approx(-skew, abs=0.03)
+
+
+def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
+    """Frames stamped 1.24 s late (a companion's clock): estimated, reported, applied; forcing 0
+    instead shows what the alignment is for."""
+    sc = load_scenario(
+        "survey",
+        {
+            "camera.width": 320,
+            "camera.height": 240,
+            "camera.clock_offset_s": 1.24,
+            "flight.legs": [[0.0, 150.0], [100.0, 150.0], [100.0, 0.0]],
+            "flight.hover_s": 2.0,
+        },
+    )
+    flight = simulate(sc, tmp_path_factory.mktemp("skewed"))
+    cfg = load_config(flight.out_dir / "replay.yaml")
+    r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("r"), video=flight.video, show_progress=False)
+    assert r.clock is not None and r.clock.payload.observable
+    assert r.clock.payload.offset_s == pytest.approx(-1.24, abs=0.03)
+    assert r.declarations == []
+    lines = (r.out_dir / "events.jsonl").read_text().splitlines()
+    assert '"type": "clock_offset_estimated"' in lines[0]
+    forced = load_config(flight.out_dir / "replay.yaml", {"camera.clock_offset_s": 0.0})
+    r0 = replay(flight.tlog, forced, tmp_path_factory.mktemp("r0"), video=flight.video, show_progress=False)
+    assert isinstance(r0.clock.payload, ClockAligned) and r0.clock.payload.forced
+    assert r0.declarations, "unaligned frames 1.24 s late should look like spoofing at the turns"
+
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "tlogs" / "sitl"
+needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/tlogs/sitl is not here")
+
+
+def sitl_with_recorded_camera(name: str, tmp: Path):  # type: ignore[no-untyped-def]
+    """A SITL flight as a companion would bring it home: the camera (rendered along SIMSTATE) stamped
+    on the recording machine's clock, 1-2 s off the autopilot's SYSTEM_TIME; no clock offset given."""
+    tlog = SHARED / name
+    video = render_camera(tlog, load_config(None, {"camera.width": 320, "camera.height": 240}), tmp / "cam")
+    assert video.truth == "simstate" and video.clock == "record"
+    r = replay(tlog, load_config(video.config), tmp / "replay", video=video.video, show_progress=False)
+    assert r.clock is not None and r.clock.payload.observable and not r.clock.payload.forced
+    return r
+
+
+@needs_shared
+def test_sitl_clean_square_on_the_record_clock_is_silent(tmp_path):
+    r = sitl_with_recorded_camera("copter_square_clean.tlog", tmp_path)
+    assert -2.0 < r.clock.payload.offset_s < -1.1  # SYSTEM_TIME runs behind the recorder's clock
+    assert r.status == "ok" and r.windows and r.declarations == []
+
+
+@needs_shared
+def test_sitl_gps_jump_on_the_record_clock_is_declared_within_3_s(tmp_path):
+    events = json.loads((SHARED / "copter_square_gps_jump50m_east.tlog.events.json").read_text())["events"]
+    jump_rx = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")  # recorder's clock
+    r = sitl_with_recorded_camera("copter_square_gps_jump50m_east.tlog", tmp_path)
+    jump = r.data.timebase.to_unix(jump_rx)  # on the telemetry's time base, where the verdicts are
+    assert r.declarations
+    assert jump <= r.declarations[0].time_s <= jump + 3.0
