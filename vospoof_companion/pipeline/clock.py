@@ -117,12 +117,11 @@ def _rival(offsets: FloatArray, costs: FloatArray, best: float, ridge: float = 2
     i_best = int(np.argmin(np.abs(offsets - best)))
     minima = np.flatnonzero((c[1:-1] <= c[:-2]) & (c[1:-1] <= c[2:]) & np.isfinite(c[1:-1])) + 1
     rivals = []
-    for i in minima:
-        lo, hi = sorted((i, i_best))
+    for i in (int(m) for m in minima):
+        lo, hi = min(i, i_best), max(i, i_best)
         between = c[lo : hi + 1]
-        if i != i_best and np.nanmax(np.where(np.isfinite(between), between, np.nan)) > ridge * max(
-            c[i], c[i_best]
-        ):
+        peak = float(np.max(between[np.isfinite(between)]))
+        if i != i_best and peak > ridge * max(float(c[i]), float(c[i_best])):
             rivals.append(i)
     return None if not rivals else int(min(rivals, key=lambda i: c[i]))
 
