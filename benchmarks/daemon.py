@@ -65,7 +65,7 @@ def main() -> None:
             {
                 "mavlink.connect": f"udpin:127.0.0.1:{port}",
                 "camera.source": f"file:{flight.video}",
-                "log.tlog_dir": str(Path(tmp) / "tlogs"),
+                "record.dir": str(Path(tmp) / "runs"),
                 "pipeline.gps_extrapolate_s": args.gps_extrapolate,
             },
         )

@@ -12,5 +12,5 @@ camera:
 failsafe:
   action: mode
   mode: ALT_HOLD
-log:
-  tlog_dir: ./sitl-tlogs
+record:
+  dir: ./sitl-runs  # one directory per run: tlog, video, frame times, config, verdicts

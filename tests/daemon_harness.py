@@ -72,7 +72,7 @@ def run_daemon(
             "mavlink.connect": daemon_conn,
             "camera.source": f"file:{flight.video}",
             "gps.latency_s": 0.1 / SPEED,
-            "log.tlog_dir": str(tmp / "tlogs"),
+            "record.dir": str(tmp / "runs"),
             "log.statustext_rate_hz": 20.0,
             **(cfg or {}),
         },

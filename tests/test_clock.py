@@ -132,7 +132,7 @@ def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
     assert '"type": "clock_offset_estimated"' in lines[0]
     forced = load_config(flight.out_dir / "replay.yaml", {"camera.clock_offset_s": 0.0})
     r0 = replay(flight.tlog, forced, tmp_path_factory.mktemp("r0"), video=flight.video, show_progress=False)
-    assert isinstance(r0.clock.payload, ClockAligned) and r0.clock.payload.forced
+    assert isinstance(r0.clock.payload, ClockAligned) and r0.clock.payload.source == "configured"
     assert r0.declarations, "unaligned frames 1.24 s late should look like spoofing at the turns"
 
 
@@ -147,7 +147,7 @@ def sitl_with_recorded_camera(name: str, tmp: Path):  # type: ignore[no-untyped-
     video = render_camera(tlog, load_config(None, {"camera.width": 320, "camera.height": 240}), tmp / "cam")
     assert video.truth == "simstate" and video.clock == "record"
     r = replay(tlog, load_config(video.config), tmp / "replay", video=video.video, show_progress=False)
-    assert r.clock is not None and r.clock.payload.observable and not r.clock.payload.forced
+    assert r.clock is not None and r.clock.payload.observable and r.clock.payload.source == "estimated"
     return r
 
 

@@ -2,6 +2,7 @@
 replaying a simulated flight's tlog (4x faster) and answering commands; the daemon reads the same
 flight's video as a live camera."""
 
+import json
 import os
 import shutil
 import socket
@@ -81,9 +82,9 @@ def test_exactly_one_mode_command_confirmed(failsafe_run):
 
 
 def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
-    tlogs = list((Path(failsafe_run.daemon.settings.mavlink.tlog_dir)).glob("vospoof-*.tlog"))
-    assert len(tlogs) == 1
-    kinds = {m.get_type() for _, m in read_tlog(tlogs[0])}
+    run_dir = failsafe_run.daemon.recorder.run_dir
+    assert run_dir is not None and run_dir.parent == Path(failsafe_run.daemon.settings.record.dir)
+    kinds = {m.get_type() for _, m in read_tlog(run_dir / "flight.tlog")}
     assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
@@ -197,3 +198,28 @@ def test_systemd_unit_parses():
         if ln.strip() and "Command" not in ln and "not executable" not in ln and "No such file" not in ln
     ]
     assert not errors, errors
+
+
+def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path):
+    """The daemon's recording (tlog, MJPG segments as the camera delivered them, frame times, config)
+    replayed with no other argument: the live declarations again, at the same keyframes."""
+    run_dir = failsafe_run.daemon.recorder.run_dir
+    assert run_dir is not None and failsafe_run.daemon.recorder.stats.failure == ""
+    names = {p.name for p in run_dir.iterdir()}
+    assert names >= {"run.json", "config.yaml", "flight.tlog", "windows.csv", "events.jsonl"}
+    assert {"video-0000.avi", "video-0000.times.csv"} <= names
+    live = [e.payload.change for e in failsafe_run.stats.events if e.type == "spoofing_declared"]
+    assert live
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    replayed = [
+        json.loads(line)
+        for line in (tmp_path / "r" / "events.jsonl").read_text().splitlines()
+        if '"spoofing_declared"' in line
+    ]
+    assert [d["center_index"] for d in replayed] == [c.center_index for c in live]
+    recorded = [
+        json.loads(line)
+        for line in (run_dir / "events.jsonl").read_text().splitlines()
+        if '"spoofing_declared"' in line
+    ]
+    assert [d["center_index"] for d in recorded] == [c.center_index for c in live]

@@ -97,14 +97,19 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from vospoof_companion.config.build import settings
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.replay import replay, summary
+    from vospoof_companion.replay.run_dir import is_run_dir
 
-    if args.video is None and not args.synthetic_camera:
-        raise ConfigError("replay needs --video FILE or --synthetic-camera")
-    source = args.config or "defaults"
+    recorded = is_run_dir(args.tlog)
+    if args.video is None and not args.synthetic_camera and not recorded:
+        raise ConfigError("replay needs --video FILE or --synthetic-camera (or a recorded run directory)")
+    config = args.config
+    if config is None and recorded and (Path(args.tlog) / "config.yaml").is_file():
+        config = str(Path(args.tlog) / "config.yaml")  # the configuration the run was recorded with
+    source = config or "defaults"
     overrides = parse_set(args.set or [])
     if args.clock_offset is not None:
         overrides["camera.clock_offset_s"] = args.clock_offset
-    cfg = load_config(args.config, overrides)
+    cfg = load_config(config, overrides)
     settings(cfg, source)  # every part checked before anything runs
     out = Path(args.out) if args.out else Path(f"replay-{Path(args.tlog).stem}")
     try:
@@ -137,13 +142,16 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from vospoof_companion.config.build import settings
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.calibrate import calibrate, write_fragment
+    from vospoof_companion.replay.run_dir import is_run_dir
 
-    videos = args.video or []
-    if not args.synthetic_camera and len(videos) != len(args.tlogs):
+    videos = iter(args.video or [])
+    flights = [t for t in args.tlogs if not is_run_dir(t)]  # recorded runs bring their own video
+    if not args.synthetic_camera and len(args.video or []) != len(flights):
         raise ConfigError(
-            f"calibrate needs one --video per tlog ({len(args.tlogs)} tlogs, {len(videos)} videos), "
-            "or --synthetic-camera"
+            f"calibrate needs one --video per tlog that is not a recorded run directory "
+            f"({len(flights)} tlogs, {len(args.video or [])} videos), or --synthetic-camera"
         )
+    paired = [None if is_run_dir(t) or args.synthetic_camera else next(videos) for t in args.tlogs]
     source = args.config or "defaults"
     cfg = load_config(args.config, parse_set(args.set or []))
     settings(cfg, source)  # every part checked before anything runs
@@ -151,7 +159,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             c = calibrate(
                 args.tlogs,
-                videos if videos else [None] * len(args.tlogs),
+                paired,
                 cfg,
                 Path(tmp),
                 args.false_alarm_rate,
@@ -280,7 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_simulate)
 
     rp = sub.add_parser("replay", help="replay a tlog and a video through the daemon's pipeline")
-    rp.add_argument("tlog")
+    rp.add_argument(
+        "tlog", help="a tlog, or a run directory the daemon recorded (then nothing else is needed)"
+    )
     rp.add_argument(
         "--video", help="the camera's video; frame times from <stem>.times.csv unless --frame-times"
     )
@@ -329,7 +339,12 @@ def build_parser() -> argparse.ArgumentParser:
     cal = sub.add_parser(
         "calibrate", help="fit thresholds and references to an airframe from its clean flights"
     )
-    cal.add_argument("tlogs", nargs="+", metavar="TLOG", help="clean flights (GPS genuine throughout)")
+    cal.add_argument(
+        "tlogs",
+        nargs="+",
+        metavar="TLOG",
+        help="clean flights (GPS genuine throughout): tlogs or recorded runs",
+    )
     cal.add_argument("--video", action="append", help="the camera's video, one per tlog, in order")
     cal.add_argument("--synthetic-camera", action="store_true", help="as in replay, for benches")
     cal.add_argument("--config", help="YAML config (the daemon's schema)")

@@ -78,6 +78,10 @@ class VideoFileSource:
     `reduce` = 2, 4 or 8 asks for grey frames at that fraction of the size, decoded straight from the JPEG
     data at the reduced size (libjpeg's DCT scaling, about twice as fast as a full decode, grey conversion
     and resize) when the video is MJPG; other codecs are decoded in full and reduced afterwards.
+
+    An MJPG video is always read as its JPEG data and decoded by libjpeg (`cv2.imdecode`), whatever
+    `reduce`, and each frame carries its JPEG bytes: a live file camera and a replay of its recording
+    then decode the same bytes the same way, so the replay reproduces the live run.
     """
 
     def __init__(self, video: str | Path, times_csv: str | Path | None = None, reduce: int = 1) -> None:
@@ -95,21 +99,26 @@ class VideoFileSource:
             raise ValueError(f"reduce must be 1, 2, 4 or 8, got {reduce}")
         self.reduce = reduce
         fourcc = int(self._cap.get(cv.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("ascii", "replace")
-        self._raw_jpeg = (
-            reduce > 1 and fourcc.upper() == "MJPG" and bool(self._cap.set(cv.CAP_PROP_FORMAT, -1))
-        )
+        self._raw_jpeg = fourcc.upper() == "MJPG" and bool(self._cap.set(cv.CAP_PROP_FORMAT, -1))
+        self._jpeg: bytes | None = None
 
     def _read(self) -> tuple[bool, NDArray[np.uint8] | None]:
+        """(False, None) at the end; (True, None) for a frame that does not decode (skipped, counted)."""
         cv = cv2()
         ok, img = self._cap.read()
-        if not ok or self.reduce == 1:
-            return ok, img
+        self._jpeg = None
+        if not ok:
+            return False, None
         if self._raw_jpeg:
-            out = cv.imdecode(img.reshape(-1), getattr(cv, REDUCED_GRAY[self.reduce]))
+            self._jpeg = img.reshape(-1).tobytes()
+            flag = cv.IMREAD_COLOR if self.reduce == 1 else getattr(cv, REDUCED_GRAY[self.reduce])
+            out = cv.imdecode(img.reshape(-1), flag)
             if out is None:
                 self.decode_errors += 1
-                return False, None
+                log.warning("%s: a frame does not decode; skipped (%d so far)", self.path, self.decode_errors)
             return True, out
+        if self.reduce == 1:
+            return True, img
         gray = cv.cvtColor(img, cv.COLOR_BGR2GRAY)
         h, w = gray.shape
         return True, cv.resize(gray, (w // self.reduce, h // self.reduce), interpolation=cv.INTER_AREA)
@@ -117,17 +126,17 @@ class VideoFileSource:
     def frames(self) -> Iterator[Frame]:
         for i, t in enumerate(self.times):
             ok, img = self._read()
-            if not ok or img is None:
-                if i < len(self.times):
-                    log.warning(
-                        "%s: video ends after %d frames; %s lists %d",
-                        self.path,
-                        i,
-                        self.times_path,
-                        len(self.times),
-                    )
+            if not ok:
+                log.warning(
+                    "%s: video ends after %d frames; %s lists %d",
+                    self.path,
+                    i,
+                    self.times_path,
+                    len(self.times),
+                )
                 return
-            yield Frame(i, t, img)
+            if img is not None:
+                yield Frame(i, t, img, self._jpeg)
         ok, _ = self._read()
         if ok:
             log.warning(

@@ -17,6 +17,8 @@ class Frame:
     index: int
     time_s: float
     image: NDArray[np.uint8]  # BGR (h, w, 3) or gray (h, w)
+    # the image as the camera encoded it (MJPG), when it did: recorded as it is, never re-encoded
+    jpeg: bytes | None = None
 
 
 class FrameSource(Protocol):

@@ -17,6 +17,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,14 @@ from vospoof_companion.cvcompat import cv2
 log = logging.getLogger(__name__)
 
 Deliver = Callable[[Frame], None]
+
+
+@dataclass(frozen=True)
+class Grab:
+    """What a `grab()` may return instead of a bare image: the image and the camera's own JPEG of it."""
+
+    image: Any
+    jpeg: bytes | None = None
 
 
 class ThreadedCamera:
@@ -109,13 +118,14 @@ class ThreadedCamera:
                 self.error = ""
                 backoff = 0.5
                 while not self._stop.is_set():
-                    img = self.grab()
+                    got = self.grab()
+                    img, jpeg = (got.image, got.jpeg) if isinstance(got, Grab) else (got, None)
                     if img is None:
                         if self.finished:
                             return
                         raise FrameSourceError(f"{self.name}: no frame")
                     t = self.clock()
-                    frame = Frame(self.frames, t, img)
+                    frame = Frame(self.frames, t, img, jpeg)
                     self.frames += 1
                     self.last_frame_wall = t
                     if not self._offer(loop, deliver, frame):
@@ -141,6 +151,7 @@ class OpenCvCamera(ThreadedCamera):
         self.spec, self.width, self.height, self.fps = spec, width, height, fps
         self.name = spec
         self._cap: Any = None
+        self._raw_mjpeg = False
         cv = cv2()
         if spec.startswith("gst:") and "GStreamer:                   YES" not in cv.getBuildInformation():
             raise FrameSourceError(
@@ -160,6 +171,8 @@ class OpenCvCamera(ThreadedCamera):
             cap.set(cv.CAP_PROP_FRAME_HEIGHT, self.height)
             cap.set(cv.CAP_PROP_FPS, self.fps)
             cap.set(cv.CAP_PROP_BUFFERSIZE, 1)
+            # the camera's MJPG as it is (recorded without re-encoding), decoded here by libjpeg
+            self._raw_mjpeg = bool(cap.set(cv.CAP_PROP_CONVERT_RGB, 0))
         if not cap.isOpened():
             raise FrameSourceError(f"{self.spec}: cannot open")
         got = (
@@ -179,7 +192,15 @@ class OpenCvCamera(ThreadedCamera):
 
     def grab(self) -> Any:
         ok, img = self._cap.read()
-        return img if ok else None
+        if not ok:
+            return None
+        if self._raw_mjpeg and img.ndim == 2 and img.shape[0] == 1:  # one row of JPEG bytes
+            jpeg = img.reshape(-1).tobytes()
+            decoded = cv2().imdecode(img.reshape(-1), cv2().IMREAD_COLOR)
+            if decoded is None:
+                raise FrameSourceError(f"{self.spec}: a frame's JPEG does not decode")
+            return Grab(decoded, jpeg)
+        return img
 
     def release(self) -> None:
         if self._cap is not None:
@@ -268,7 +289,7 @@ class PacedFileCamera(ThreadedCamera):
         wait = due - self.clock()
         if wait > 0:
             self._stop.wait(wait)
-        return f.image
+        return Grab(f.image, f.jpeg)
 
     def release(self) -> None:
         if self._done and self._src is not None:

@@ -9,6 +9,7 @@ from typing import Any, TypeVar
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.loader import Config, ConfigError
 from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
+from vospoof_companion.daemon.recording import RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
 from vospoof_companion.pipeline.lag import LagParams
 from vospoof_companion.pipeline.pipeline import PipelineParams
@@ -129,7 +130,6 @@ class MavlinkSettings:
     component_id: int
     stream_rates_hz: dict[str, float]
     link_timeout_s: float
-    tlog_dir: str  # "": no tlog
     statustext_rate_hz: float
 
 
@@ -144,6 +144,7 @@ class Settings:
     camera: CameraSettings
     mavlink: MavlinkSettings
     failsafe: FailsafeConfig
+    record: RecordSettings
 
 
 def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
@@ -193,11 +194,34 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
             component,
             {str(n): float(hz) for n, hz in m["stream_rates_hz"].items()},
             float(m["link_timeout_s"]),
-            str(cfg["log"]["tlog_dir"]),
             float(cfg["log"]["statustext_rate_hz"]),
         )
 
     return _build(source, "mavlink", make)
+
+
+def record_settings(cfg: Config, source: str = "config") -> RecordSettings:
+    r = cfg["record"]
+
+    def make() -> RecordSettings:
+        if r["every_n"] < 1:
+            raise ConfigError(f"{source}: 'record.every_n' must be >= 1, got {r['every_n']!r}")
+        if not 1.0 <= r["segment_s"] <= 3600.0:
+            raise ConfigError(
+                f"{source}: 'record.segment_s' must be in [1, 3600] seconds, got {r['segment_s']!r}"
+            )
+        if r["max_mb"] < 0:
+            raise ConfigError(f"{source}: 'record.max_mb' must be >= 0 (0: no quota), got {r['max_mb']!r}")
+        return RecordSettings(
+            bool(r["enabled"]),
+            str(r["dir"]),
+            bool(r["video"]),
+            int(r["every_n"]),
+            float(r["segment_s"]),
+            float(r["max_mb"]),
+        )
+
+    return _build(source, "record", make)
 
 
 def failsafe_config(cfg: Config, source: str = "config") -> FailsafeConfig:
@@ -214,4 +238,5 @@ def settings(cfg: Config, source: str = "config") -> Settings:
         camera_settings(cfg, source),
         mavlink_settings(cfg, source),
         failsafe_config(cfg, source),
+        record_settings(cfg, source),
     )

@@ -148,6 +148,17 @@ failsafe:
   source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*)
   require_armed: true  # never command a disarmed vehicle
 
+record:
+  # Each run records, in a directory of its own under `dir` (run-NNNNNN-DATE-TIME): the tlog of
+  # everything received and sent, the camera's video (MJPG as the camera delivered it, else encoded
+  # here) in segments with their frame times, the resolved config, and the live windows.csv and
+  # events.jsonl. `vospoof-companion replay RUN_DIR` replays it; `calibrate RUN_DIR ...` fits to it.
+  enabled: true
+  dir: /var/lib/vospoof-companion
+  video: true  # false: the tlog, config and outputs only
+  every_n: 1  # record every n-th frame (the pipeline still gets every frame; 1 keeps replays exact)
+  segment_s: 180.0  # a new video segment this often: a crash loses at most the open one's last second
+  max_mb: 4000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
+
 log:
-  tlog_dir: /var/lib/vospoof-companion  # a tlog of everything received and sent, per run ("" : none)
   statustext_rate_hz: 1.0  # at most this many STATUSTEXTs a second after a burst of 5

@@ -26,7 +26,6 @@ import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from vospoof_companion.camera.frames import Frame
@@ -37,6 +36,7 @@ from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.daemon.failsafe import FailsafePolicy
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
+from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
@@ -57,7 +57,6 @@ from vospoof_companion.mavlink.messages import (
     gps_sample,
 )
 from vospoof_companion.mavlink.timebase import LiveTimeBase
-from vospoof_companion.mavlink.tlog import TlogWriter
 from vospoof_companion.pipeline.events import Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 
@@ -94,6 +93,7 @@ class Daemon:
     ) -> None:
         s: Settings = settings(cfg, source)
         self.settings = s
+        self.cfg = cfg
         self.clock = clock
         self.pipeline = Pipeline(s.intrinsics, s.detector, s.vo, s.pipeline)
         self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock)
@@ -117,7 +117,15 @@ class Daemon:
         self._camera_stalled = False
         self._link: Link | None = None
         self._reader: Reader | None = None
-        self._tlog: TlogWriter | None = None
+        self.recorder = Recorder(
+            s.record,
+            cfg,
+            (s.mavlink.system_id or 1, s.mavlink.component_id),
+            (self.camera.name, s.intrinsics.width, s.intrinsics.height, s.camera.fps),
+            self._recording_failed,
+            clock,
+        )
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._stop = asyncio.Event()
 
     # -- life cycle ---------------------------------------------------------------------------------
@@ -127,7 +135,8 @@ class Daemon:
         m = self.settings.mavlink
         self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id)
         self.gcs.mav = self.failsafe.mav = self._link.mav
-        self._open_tlog()
+        self._loop = loop
+        self.recorder.start()
         self._reader = Reader(self._link, loop, self._on_message, clock=self.clock)
         self._reader.start()
         self.camera.start(loop, self._on_frame)
@@ -160,25 +169,19 @@ class Daemon:
                 self._link.close()
             except (OSError, AttributeError):  # pymavlink's TCP close after a failed reconnect
                 pass
-            if self._tlog:
-                self._tlog.close()
+            self.recorder.close()
         return self.stats
 
     def stop(self) -> None:
         self._stop.set()
 
-    def _open_tlog(self) -> None:
-        m = self.settings.mavlink
-        if not m.tlog_dir:
-            return
-        try:
-            path = Path(m.tlog_dir)
-            path.mkdir(parents=True, exist_ok=True)
-            name = time.strftime("vospoof-%Y%m%d-%H%M%S.tlog", time.gmtime(self.clock()))
-            self._tlog = TlogWriter(path / name, m.system_id or 1, m.component_id)
-            log.info("recording the link to %s", path / name)
-        except OSError as e:
-            log.warning("cannot record a tlog in %s: %s (continuing without)", m.tlog_dir, e)
+    def _recording_failed(self, why: str) -> None:
+        """From the recorder, on any thread: said once to the ground station; detection goes on."""
+        line = f"VOSPOOF recording stopped: {why}"
+        if self._loop is not None and self._loop.is_running():
+            self._loop.call_soon_threadsafe(self.gcs.say, MAV_SEVERITY_WARNING, line)
+        else:
+            self.gcs.say(MAV_SEVERITY_WARNING, line)
 
     # -- sending ------------------------------------------------------------------------------------
 
@@ -194,8 +197,7 @@ class Daemon:
             log.debug("send %s failed: %s", msg.get_type(), e)
             return
         self.stats.sent[msg.get_type()] += 1
-        if self._tlog is not None:
-            self._tlog.write_raw(self.clock(), bytes(msg.get_msgbuf()))
+        self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
 
     def _status(self) -> int:
         if self._declared:
@@ -294,8 +296,7 @@ class Daemon:
     def _on_message(self, rx: float, msg: Any) -> None:
         kind = msg.get_type()
         self.stats.received[kind] += 1
-        if self._tlog is not None:
-            self._tlog.write_raw(rx, bytes(msg.get_msgbuf()))
+        self.recorder.message(rx, bytes(msg.get_msgbuf()))
         if kind == "HEARTBEAT":
             change = self.tracker.heartbeat(rx, msg)
             if change is not None:
@@ -322,11 +323,14 @@ class Daemon:
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
+        offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
+        self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
         self._handle(self.pipeline.frame(frame, self.clock()))
 
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _handle(self, out: PipelineOutput) -> None:
+        self.recorder.outputs(out.windows, out.events)
         now = self.clock()
         for w in out.windows:
             self.stats.windows += 1

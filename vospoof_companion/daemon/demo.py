@@ -45,7 +45,7 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
             "gps.latency_s": 0.1 / SPEED,
             "failsafe.action": "mode",
             "failsafe.mode": "ALT_HOLD",
-            "log.tlog_dir": str(root / "tlogs"),
+            "record.dir": str(root / "runs"),
         },
     )
     say(

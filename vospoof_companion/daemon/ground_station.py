@@ -80,9 +80,9 @@ def event_text(e: Event) -> StatusLine | None:
         note = "" if p.observable else " (configured; not observable yet)"
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
     if isinstance(p, ClockAligned):
-        if not p.observable and not p.forced:
+        if not p.observable:
             return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")
-        how = "forced" if p.forced else f"from {p.turn_deg:.0f} deg of turns"
+        how = f"from {p.turn_deg:.0f} deg of turns" if p.source == "estimated" else p.source
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera clock {p.offset_s:+.3f} s ({how})")
     if isinstance(p, ReferencesLearned):
         learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())

@@ -3,6 +3,7 @@ timestamp (at reception) followed by one raw MAVLink packet, as MAVProxy and gro
 
 from __future__ import annotations
 
+import os
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -62,7 +63,16 @@ class TlogWriter:
     def write_raw(self, time_s: float, packet: bytes) -> None:
         self._f.write(struct.pack(">Q", int(round(time_s * 1e6)) & ~3) + packet)
 
-    def close(self) -> None:
+    def flush(self) -> None:
+        self._f.flush()
+
+    def close(self, sync: bool = False) -> None:
+        """`sync`: on the card before returning (the end of a run: a power cut then loses nothing)."""
+        if self._f.closed:
+            return
+        self._f.flush()
+        if sync:
+            os.fsync(self._f.fileno())
         self._f.close()
 
     def __enter__(self) -> TlogWriter:

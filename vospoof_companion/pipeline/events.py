@@ -13,7 +13,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `gps_lost`              | `GpsLost`           | no 3D fix for `gps.lost_after_s`                    |
 | `gps_recovered`         | `GpsRecovered`      | a 3D fix after a loss                               |
 | `gps_latency_estimated` | `LatencyEstimated`  | the trusted period gave (or could not give) a latency |
-| `clock_offset_estimated`| `ClockAligned`      | the camera clock's offset, estimated or forced (replay) |
+| `clock_offset_estimated`| `ClockAligned`      | the camera clock's offset: estimated, set or recorded |
 | `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
 """
 
@@ -77,8 +77,10 @@ class LatencyEstimated:
 class ClockAligned:
     kind: ClassVar[str] = "clock_offset_estimated"
     offset_s: float  # added to the frames' times: the camera's clock onto the telemetry's
-    forced: bool  # configured (camera.clock_offset_s, --clock-offset), not estimated
-    observable: bool  # estimated from enough rotation (False: offset_s is 0, and `why` says why)
+    # "estimated" (the camera's rotation against ATTITUDE yaw), "configured" (camera.clock_offset_s,
+    # --clock-offset) or "recorded" (the daemon's recording maps each frame to the autopilot's time)
+    source: str
+    observable: bool  # known (False: estimation failed, offset_s is 0, and `why` says why)
     turn_deg: float
     residual_deg: float
     why: str = ""

@@ -88,6 +88,9 @@ class WindowsCsv:
         for w in windows:
             self._w.writerow(window_row(w))
 
+    def flush(self) -> None:
+        self._f.flush()
+
     def close(self) -> None:
         self._f.close()
 
@@ -99,6 +102,9 @@ class EventsJsonl:
     def write(self, events: Iterable[Event]) -> None:
         for e in events:
             self._f.write(json.dumps(event_json(e)) + "\n")
+
+    def flush(self) -> None:
+        self._f.flush()
 
     def close(self) -> None:
         self._f.close()
@@ -147,7 +153,7 @@ def _payload_json(p: Payload) -> dict[str, Any]:
     if isinstance(p, ClockAligned):
         return {
             "offset_s": round(p.offset_s, 4),
-            "forced": p.forced,
+            "source": p.source,
             "observable": p.observable,
             "turn_deg": round(p.turn_deg, 1),
             "residual_deg": round(p.residual_deg, 3),

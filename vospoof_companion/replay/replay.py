@@ -36,6 +36,7 @@ from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.render_video import synthetic_camera_source
+from vospoof_companion.replay.run_dir import RecordedRun, RecordedVideo, clock_offset, is_run_dir, load_run
 from vospoof_companion.replay.truth import truth_motion
 from vospoof_companion.vo.odometry import VoParams
 
@@ -78,6 +79,10 @@ def replay(
 ) -> ReplayResult:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    run = None
+    if is_run_dir(tlog):  # a run the daemon recorded: its tlog, its video segments and their times
+        run = load_run(tlog)
+        tlog = run.tlog
     s = settings(cfg, source)
     det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog)
@@ -94,6 +99,12 @@ def replay(
             motion, truth_source = truth_motion(data, truth_csv)
             frames_src: FrameSource = synthetic_camera_source(motion, s.camera, intr)
             result.camera = f"synthetic, along {truth_source}"
+        elif run is not None:
+            frames_src = RecordedVideo(run)  # decoded in full, as the live daemon did: an exact replay
+            result.camera = f"recorded video {run.path.name} ({len(run.segments)} segments)"
+            result.clock = _recorded_clock(s.camera.clock_offset_s, run, data)
+            events_jsonl.write([result.clock])
+            result.events.append(result.clock)
         elif video is not None:
             reduce = _reduction(intr.width, vop.work_width)
             frames_src = VideoFileSource(video, frame_times, reduce=reduce)
@@ -152,13 +163,25 @@ def _clock(
     """The camera clock's offset: forced by the config, or estimated from the video's rotation."""
     first = next(iter(data.attitude), (0.0, None))[0]
     if forced is not None:
-        return Event(first, None, None, ClockAligned(forced, True, True, math.nan, math.nan))
+        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan))
     try:
         c = estimate_clock_offset(frames.frames(), (a for _, a in data.attitude), intr, vop)
     finally:
         frames.close()
-    payload = ClockAligned(c.offset_s, False, c.observable, c.turn_deg, c.residual_deg, c.why)
+    payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
     return Event(first, None, None, payload)
+
+
+def _recorded_clock(forced: float | None, run: RecordedRun, data: LogData) -> Event[ClockAligned]:
+    """A recording maps its frames to the autopilot's time itself; a configured offset still wins."""
+    first = next(iter(data.attitude), (0.0, None))[0]
+    if forced is not None:
+        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan))
+    offset = clock_offset(run, data.timebase)
+    if offset is None:
+        why = "no frame of the recording was mapped to the autopilot's time"
+        return Event(first, None, None, ClockAligned(0.0, "recorded", False, math.nan, math.nan, why))
+    return Event(first, None, None, ClockAligned(offset, "recorded", True, math.nan, math.nan))
 
 
 def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
@@ -262,8 +285,10 @@ def summary(r: ReplayResult) -> str:
 
 
 def clock_line(c: ClockAligned) -> str:
-    if c.forced:
-        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (forced)"
+    if c.source == "configured":
+        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (configured)"
+    if c.source == "recorded" and c.observable:
+        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (as the recording mapped them)"
     if not c.observable:
         return f"camera clock: not estimated, frames taken as on the telemetry's clock ({c.why})"
     return (

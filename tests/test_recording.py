@@ -1,0 +1,145 @@
+"""The daemon's recording on real file systems: a run directory per run, never overwritten, a quota that
+deletes the oldest runs first, and a full or read-only disk that stops the recording once, loudly,
+while detection goes on (a small tmpfs; skipped where this user cannot mount one)."""
+
+import contextlib
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vospoof_companion.camera.files import VideoFileSource
+from vospoof_companion.camera.frames import Frame
+from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs
+from vospoof_companion.mavlink.tlog import read_tlog
+
+from daemon_harness import run_daemon, small_flight
+
+
+def settings(root: Path, **kw) -> RecordSettings:  # type: ignore[no-untyped-def]
+    base = {"enabled": True, "dir": str(root), "video": True, "every_n": 1, "segment_s": 180.0, "max_mb": 0.0}
+    return RecordSettings(**{**base, **kw})
+
+
+def recorder(root: Path, failures: list[str], clock=lambda: 1.8e9, **kw) -> Recorder:  # type: ignore[no-untyped-def]
+    return Recorder(settings(root, **kw), {"k": 1}, (1, 191), ("test", 64, 48, 10.0), failures.append, clock)
+
+
+def frames(n: int, t0: float = 1.8e9):  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(0)
+    for i in range(n):
+        yield Frame(i, t0 + i * 0.1, rng.integers(0, 255, (48, 64, 3), dtype=np.uint8))
+
+
+def heartbeat_packet() -> bytes:
+    from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    return bytes(mav.heartbeat_encode(2, 3, 0, 0, 4).pack(mav))
+
+
+def test_a_run_directory_holds_everything_and_replays_as_video(tmp_path):
+    failures: list[str] = []
+    r = recorder(tmp_path, failures)
+    run = r.start()
+    assert run is not None
+    for f in frames(25):
+        r.frame(f, f.time_s - 1000.0)
+        r.message(f.time_s, heartbeat_packet())
+    r.close()
+    assert failures == [] and r.stats.frames == 25 and r.stats.messages == 25
+    assert json.loads((run / "run.json").read_text())["tlog"] == "flight.tlog"
+    assert [m.get_type() for _, m in read_tlog(run / "flight.tlog")] == ["HEARTBEAT"] * 25
+    src = VideoFileSource(run / "video-0000.avi")
+    got = list(src.frames())
+    src.close()
+    assert len(got) == 25 and got[0].image.shape == (48, 64, 3) and got[0].jpeg is not None
+    assert (
+        oct(run.stat().st_mode & 0o777) == "0o750"
+        and oct((run / "flight.tlog").stat().st_mode & 0o777) == "0o640"
+    )
+    header, first = (run / "video-0000.times.csv").read_text().splitlines()[:2]
+    assert header == "frame,time_unix_s,autopilot_boot_s" and first.endswith(",1799999000.000000")
+
+
+def test_two_starts_in_the_same_second_never_overwrite(tmp_path):
+    runs = []
+    for _ in range(2):
+        r = recorder(tmp_path, [], clock=lambda: 1.8e9)  # a Pi without an RTC boots to the same clock
+        runs.append(r.start())
+        r.close()
+    assert runs[0] != runs[1] and len(run_dirs(tmp_path)) == 2
+    assert runs[0].name < runs[1].name  # counted, not dated: the order survives a clock that repeats
+
+
+def test_the_quota_deletes_the_oldest_runs_first(tmp_path):
+    for _ in range(3):
+        r = recorder(tmp_path, [])
+        r.start()
+        for f in frames(40):
+            r.frame(f, None)
+        r.close()
+    sizes = [sum(p.stat().st_size for p in d.iterdir()) for d in run_dirs(tmp_path)]
+    names = [d.name for d in run_dirs(tmp_path)]
+    quota_mb = (sizes[1] + sizes[2]) / 1e6 + 0.01 + sizes[0] / 2e6  # room for two and a half runs
+    failures: list[str] = []
+    r = recorder(tmp_path, failures, max_mb=quota_mb)
+    r.start()
+    for f in frames(40):
+        r.frame(f, None)
+    r.close()
+    left = [d.name for d in run_dirs(tmp_path)]
+    assert names[0] not in left and names[1:] == left[:2] and len(left) == 3
+    assert r.stats.deleted_runs == 1 and failures == []
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str, read_only: bool = False):  # type: ignore[no-untyped-def]
+    path.mkdir()
+    opts = f"size={size}" + (",ro" if read_only else "")
+    if (
+        os.geteuid() != 0
+        or subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(path)]).returncode
+    ):
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], check=False)
+
+
+def test_a_full_disk_stops_the_recording_once_and_loses_nothing_else(tmp_path):
+    failures: list[str] = []
+    with tmpfs(tmp_path / "small", "256k") as root:
+        r = recorder(root, failures)
+        assert r.start() is not None
+        for f in frames(400):  # ~2 MB of JPEG: far more than fits
+            r.frame(f, None)
+            r.message(f.time_s, heartbeat_packet())
+        r.close()
+        assert len(failures) == 1 and "No space left" in failures[0]
+        assert not r.active
+
+
+def test_a_read_only_record_dir_is_said_once(tmp_path):
+    failures: list[str] = []
+    with tmpfs(tmp_path / "ro", "1m", read_only=True) as root:
+        r = recorder(root, failures)
+        assert r.start() is None
+        r.frame(next(frames(1)), None)
+        r.close()
+    assert len(failures) == 1 and "Read-only file system" in failures[0]
+
+
+def test_the_daemon_keeps_detecting_on_a_full_disk(tmp_path):
+    flight = small_flight(
+        tmp_path / "f", "redirection", **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0}
+    )
+    with tmpfs(tmp_path / "disk", "192k") as root:
+        run = run_daemon(flight, tmp_path, cfg={"record.dir": str(root)})
+    texts = [t for _, t in run.seen_statustexts]
+    assert sum("recording stopped" in t for t in texts) == 1
+    assert any("GPS SPOOFING" in t for t in texts)
+    assert run.stats.declared >= 1

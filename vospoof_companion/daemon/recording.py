@@ -1,0 +1,345 @@
+"""What the daemon records of a flight, so that it can be brought home, replayed and calibrated from.
+
+One directory per run under `record.dir`, named `run-NNNNNN-YYYYmmdd-HHMMSS` (NNNNNN counts up, so the
+order of runs is known even on a companion without a real-time clock, whose date may repeat):
+
+- `run.json`: what the run is (the software, when it started, the camera, the vehicle);
+- `config.yaml`: the resolved configuration it ran with;
+- `flight.tlog`: every MAVLink message received and sent, stamped on the companion's clock;
+- `video-NNNN.avi` + `video-NNNN.times.csv`: the camera, in segments of `record.segment_s`; MJPG as the
+  camera delivered it (no re-encoding), or encoded here (JPEG) for cameras that deliver images. The
+  times CSV has the companion's capture time and the autopilot boot time it maps to at that moment;
+- `windows.csv`, `events.jsonl`: the live verdicts, as replay writes them.
+
+Files are written on a thread of their own, so a slow card never stalls the loop; the tlog and the
+times are flushed every second and fsynced at each segment and at the end, so a crash or a power cut
+loses at most a second. The quota (`record.max_mb`) deletes the oldest runs first. A full or read-only
+disk stops the recording, which is said once (`on_failure`); detection goes on regardless.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import os
+import queue
+import shutil
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import yaml
+
+from vospoof_companion import __version__
+from vospoof_companion.camera.frames import Frame
+from vospoof_companion.camera.mjpeg_avi import MjpegAviWriter
+from vospoof_companion.cvcompat import cv2
+from vospoof_companion.detection.types import WindowResult
+from vospoof_companion.mavlink.tlog import TlogWriter
+from vospoof_companion.pipeline.events import Event
+from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv
+
+log = logging.getLogger(__name__)
+
+MANIFEST = "run.json"
+TLOG = "flight.tlog"
+TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s"]
+FLUSH_S = 1.0
+QUEUE_ITEMS = 2000  # ~1 min of telemetry, or seconds of video, before anything is shed
+DIR_MODE, FILE_MODE = 0o750, 0o640
+
+
+@dataclass(frozen=True)
+class RecordSettings:
+    enabled: bool
+    dir: str
+    video: bool
+    every_n: int
+    segment_s: float
+    max_mb: float  # 0: no quota
+
+
+@dataclass
+class RecordStats:
+    messages: int = 0
+    frames: int = 0
+    shed: int = 0  # items dropped because the writer fell behind
+    deleted_runs: int = 0
+    failure: str = ""
+
+
+def run_dirs(root: Path) -> list[Path]:
+    """The recorded runs under `root`, oldest first (by their sequence number, not the clock)."""
+    runs = [p for p in root.glob("run-*") if (p / MANIFEST).is_file()]
+    return sorted(runs, key=lambda p: p.name)
+
+
+class Recorder:
+    def __init__(
+        self,
+        settings: RecordSettings,
+        config: dict[str, Any],
+        identity: tuple[int, int],
+        camera: tuple[str, int, int, float],
+        on_failure: Callable[[str], None],
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        self.s = settings
+        self.config = config
+        self.identity = identity  # (system id, component id) of the tlog's own packets
+        self.camera = camera  # (name, width, height, fps)
+        self.on_failure = on_failure
+        self.clock = clock
+        self.stats = RecordStats()
+        self.run_dir: Path | None = None
+        self._q: queue.Queue[tuple[str, Any]] = queue.Queue(QUEUE_ITEMS)
+        self._thread: threading.Thread | None = None
+        self._frames_seen = 0
+
+    # -- called on the loop -------------------------------------------------------------------------
+
+    def start(self) -> Path | None:
+        if not self.s.enabled or not self.s.dir:
+            return None
+        try:
+            self.run_dir = self._make_run_dir(Path(self.s.dir))
+            self._write_small_files()
+        except OSError as e:
+            self._failed(f"cannot record in {self.s.dir}: {e.strerror or e}")
+            return None
+        self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
+        self._thread.start()
+        log.info("recording this run to %s", self.run_dir)
+        return self.run_dir
+
+    def message(self, time_s: float, packet: bytes) -> None:
+        self._put("msg", (time_s, packet))
+
+    def frame(self, f: Frame, autopilot_boot_s: float | None) -> None:
+        self._frames_seen += 1
+        if self.s.video and (self._frames_seen - 1) % max(1, self.s.every_n) == 0:
+            self._put("frame", (f, autopilot_boot_s))
+
+    def outputs(self, windows: Iterable[WindowResult], events: Iterable[Event]) -> None:
+        w, e = list(windows), list(events)
+        if w or e:
+            self._put("out", (w, e))
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._q.put(("stop", None))
+            self._thread.join(timeout=10.0)
+            self._thread = None
+
+    @property
+    def active(self) -> bool:
+        return self._thread is not None and not self.stats.failure
+
+    def _put(self, kind: str, item: Any) -> None:
+        if not self.active:
+            return
+        try:
+            self._q.put_nowait((kind, item))
+        except queue.Full:
+            self.stats.shed += 1
+
+    def _failed(self, why: str) -> None:
+        if not self.stats.failure:
+            self.stats.failure = why
+            log.error("recording stopped: %s (detection goes on)", why)
+            self.on_failure(why)
+
+    # -- the run directory --------------------------------------------------------------------------
+
+    def _make_run_dir(self, root: Path) -> Path:
+        root.mkdir(parents=True, exist_ok=True)
+        os.chmod(root, DIR_MODE)
+        existing = [int(p.name.split("-")[1]) for p in root.glob("run-*") if p.name.split("-")[1].isdigit()]
+        seq = max(existing, default=0) + 1
+        stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(self.clock()))
+        while True:
+            path = root / f"run-{seq:06d}-{stamp}"
+            try:
+                path.mkdir(mode=DIR_MODE)  # never an existing run: two starts in one second differ
+                return path
+            except FileExistsError:
+                seq += 1
+
+    def _write_small_files(self) -> None:
+        assert self.run_dir is not None
+        name, width, height, fps = self.camera
+        manifest = {
+            "software": f"vospoof-companion {__version__}",
+            "started_unix_s": round(self.clock(), 3),
+            "camera": {"source": name, "width": width, "height": height, "fps": fps},
+            "every_n": self.s.every_n,
+            "tlog": TLOG,
+            "video": "video-*.avi" if self.s.video else None,
+        }
+        self._write_text(MANIFEST, json.dumps(manifest, indent=2) + "\n")
+        self._write_text("config.yaml", yaml.safe_dump(self.config, sort_keys=False))
+
+    def _write_text(self, name: str, text: str) -> None:
+        assert self.run_dir is not None
+        path = self.run_dir / name
+        path.write_text(text)
+        os.chmod(path, FILE_MODE)
+
+    def _enforce_quota(self) -> None:
+        if self.s.max_mb <= 0 or self.run_dir is None:
+            return
+        runs = run_dirs(self.run_dir.parent)
+        sizes = {r: sum(f.stat().st_size for f in r.iterdir() if f.is_file()) for r in runs}
+        total = sum(sizes.values())
+        for r in runs:
+            if total <= self.s.max_mb * 1e6:
+                return
+            if r == self.run_dir:
+                raise _QuotaFull(f"this run alone is over record.max_mb ({self.s.max_mb:g} MB)")
+            shutil.rmtree(r, ignore_errors=True)
+            total -= sizes[r]
+            self.stats.deleted_runs += 1
+            log.warning(
+                "recording quota (record.max_mb %g): deleted the oldest run %s", self.s.max_mb, r.name
+            )
+
+    # -- the writer thread --------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        w = _Writers(self)
+        try:
+            self._enforce_quota()
+            w.open()
+            next_flush = time.monotonic() + FLUSH_S
+            while True:
+                try:
+                    kind, item = self._q.get(timeout=FLUSH_S)
+                except queue.Empty:
+                    kind, item = "", None
+                if kind == "stop":
+                    break
+                w.handle(kind, item)
+                if time.monotonic() >= next_flush:
+                    w.flush()
+                    next_flush = time.monotonic() + FLUSH_S
+            w.close(sync=True)
+        except (OSError, _QuotaFull) as e:
+            why = (
+                e.args[0]
+                if isinstance(e, _QuotaFull)
+                else f"{e.strerror or e} ({getattr(e, 'filename', '')})"
+            )
+            w.close(sync=False)
+            self._failed(why)
+
+
+class _QuotaFull(Exception):
+    pass
+
+
+class _Writers:
+    """The open files of a run (only the writer thread touches them)."""
+
+    def __init__(self, r: Recorder) -> None:
+        self.r = r
+        self.tlog: TlogWriter | None = None
+        self.windows: WindowsCsv | None = None
+        self.events: EventsJsonl | None = None
+        self.video: MjpegAviWriter | None = None
+        self.times: TextIO | None = None
+        self.times_csv: Any = None
+        self.segment = -1
+        self.segment_start = 0.0
+        self.segment_frames = 0
+
+    def open(self) -> None:
+        d = self.r.run_dir
+        assert d is not None
+        sysid, compid = self.r.identity
+        self.tlog = TlogWriter(d / TLOG, sysid, compid)
+        self.windows = WindowsCsv(d / "windows.csv")
+        self.events = EventsJsonl(d / "events.jsonl")
+        for name in (TLOG, "windows.csv", "events.jsonl"):
+            os.chmod(d / name, FILE_MODE)
+
+    def handle(self, kind: str, item: Any) -> None:
+        if kind == "msg" and self.tlog is not None:
+            self.tlog.write_raw(*item)
+            self.r.stats.messages += 1
+        elif kind == "frame":
+            self._frame(*item)
+        elif kind == "out" and self.windows is not None and self.events is not None:
+            self.windows.write(item[0])
+            self.events.write(item[1])
+
+    def _frame(self, f: Frame, boot_s: float | None) -> None:
+        if self.video is None or f.time_s - self.segment_start >= self.r.s.segment_s:
+            self._next_segment(f.time_s)
+        assert self.video is not None and self.times_csv is not None
+        jpeg = f.jpeg if f.jpeg is not None else _encode(f.image)
+        self.video.write(jpeg)
+        self.times_csv.writerow(
+            [self.segment_frames, f"{f.time_s:.6f}", "" if boot_s is None else f"{boot_s:.6f}"]
+        )
+        self.segment_frames += 1
+        self.r.stats.frames += 1
+
+    def _next_segment(self, t: float) -> None:
+        self._close_segment(sync=True)
+        self.r._enforce_quota()
+        d = self.r.run_dir
+        assert d is not None
+        self.segment += 1
+        _, width, height, fps = self.r.camera
+        stem = f"video-{self.segment:04d}"
+        self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps)
+        self.times = (d / f"{stem}.times.csv").open("w", newline="")
+        self.times_csv = csv.writer(self.times)
+        self.times_csv.writerow(TIMES_HEADER)
+        for name in (f"{stem}.avi", f"{stem}.times.csv"):
+            os.chmod(d / name, FILE_MODE)
+        self.segment_start, self.segment_frames = t, 0
+
+    def flush(self) -> None:
+        for f in (self.tlog, self.windows, self.events, self.times):
+            if f is not None:
+                f.flush()
+        if self.video is not None:
+            self.video.flush()
+
+    def _close_segment(self, sync: bool) -> None:
+        if self.video is not None:
+            self.video.close()
+            self.video = None
+        if self.times is not None:
+            self.times.flush()
+            if sync:
+                os.fsync(self.times.fileno())
+            self.times.close()
+            self.times = None
+
+    def close(self, sync: bool) -> None:
+        """At the end (sync: flushed to the card), or after a failure (best effort, quietly)."""
+        try:
+            self._close_segment(sync)
+            if self.tlog is not None:
+                self.tlog.close(sync=sync)
+            for out in (self.windows, self.events):
+                if out is not None:
+                    out.close()
+        except OSError:
+            if sync:
+                raise
+        finally:
+            self.tlog = self.windows = self.events = None
+
+
+def _encode(image: Any) -> bytes:
+    ok, buf = cv2().imencode(".jpg", image, [cv2().IMWRITE_JPEG_QUALITY, 90])
+    if not ok:
+        raise OSError("JPEG encoding failed")
+    return bytes(buf)

@@ -1,0 +1,96 @@
+"""A run directory the daemon recorded (`daemon/recording.py`), read back for replay and calibrate.
+
+Its video segments play as one video. Each frame was stamped by the companion's clock and, once the
+autopilot's time was known, with the autopilot boot time it mapped to; the offset between the two
+(the median over the frames that have both) puts every frame on the replayed tlog's time base, so no
+estimate is needed.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import statistics
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from vospoof_companion.camera.files import VideoFileSource, default_times_path
+from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.mavlink.timebase import TimeBase
+
+MANIFEST = "run.json"  # as daemon/recording.py writes it
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    path: Path
+    tlog: Path
+    config: Path
+    segments: list[Path]  # video-NNNN.avi, in order
+    manifest: dict[str, Any]
+
+
+def is_run_dir(path: str | Path) -> bool:
+    return (Path(path) / MANIFEST).is_file()
+
+
+def load_run(path: str | Path) -> RecordedRun:
+    p = Path(path)
+    try:
+        manifest = json.loads((p / MANIFEST).read_text())
+    except (OSError, ValueError) as e:
+        raise FrameSourceError(f"{p / MANIFEST}: not a run manifest: {e}") from e
+    tlog = p / str(manifest.get("tlog") or "flight.tlog")
+    if not tlog.is_file():
+        raise FileNotFoundError(f"{tlog}: the run's tlog is missing")
+    segments = sorted(p.glob("video-*.avi"))
+    return RecordedRun(p, tlog, p / "config.yaml", segments, manifest)
+
+
+def clock_offset(run: RecordedRun, timebase: TimeBase) -> float | None:
+    """Seconds to add to the companion's capture times to put the frames on the tlog's time base."""
+    gaps = []
+    for seg in run.segments:
+        for row in _rows(default_times_path(seg)):
+            if len(row) >= 3 and row[2]:
+                gaps.append(timebase.to_unix(0.0, float(row[2])) - float(row[1]))
+    return statistics.median(gaps) if gaps else None
+
+
+class RecordedVideo:
+    """The run's segments as one frame source (frame indices run on across segments)."""
+
+    def __init__(self, run: RecordedRun, reduce: int = 1) -> None:
+        if not run.segments:
+            raise FrameSourceError(f"{run.path}: the run recorded no video (record.video was false?)")
+        self.run, self.reduce = run, reduce
+        self.decode_errors = 0
+        self._current: VideoFileSource | None = None
+
+    def frames(self) -> Iterator[Frame]:
+        index = 0
+        for seg in self.run.segments:
+            try:
+                src = VideoFileSource(seg, reduce=self.reduce)
+            except FrameSourceError:
+                continue  # a segment cut short before its first frame was flushed
+            self._current = src
+            for f in src.frames():
+                yield Frame(index, f.time_s, f.image, f.jpeg)
+                index += 1
+            self.decode_errors += src.decode_errors
+            src.close()
+            self._current = None
+
+    def close(self) -> None:
+        if self._current is not None:
+            self._current.close()
+
+
+def _rows(path: Path) -> list[list[str]]:
+    try:
+        return list(csv.reader(path.read_text().splitlines()))[1:]
+    except OSError:
+        return []
