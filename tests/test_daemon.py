@@ -223,3 +223,19 @@ def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path)
         if '"spoofing_declared"' in line
     ]
     assert [d["center_index"] for d in recorded] == [c.center_index for c in live]
+
+
+def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
+    """Three 90 degree turns: the daemon matches the camera's rotation against ATTITUDE yaw and tells
+    the ground station the camera's offset (small here: camera and autopilot share the companion's
+    clock, as on a real companion, where it is the camera's latency)."""
+    survey = small_flight(
+        tmp_path / "f",
+        "survey",
+        **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
+    )
+    run = run_daemon(survey, tmp_path)
+    clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
+    assert len(clock) == 1 and clock[0].observable, clock
+    assert abs(clock[0].offset_s) < 0.15
+    assert any("camera clock" in t for _, t in run.seen_statustexts)

@@ -137,6 +137,7 @@ mavlink:
     GLOBAL_POSITION_INT: 10.0
     ATTITUDE: 10.0
     SYSTEM_TIME: 1.0
+    DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
 
 failsafe:

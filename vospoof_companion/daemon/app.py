@@ -21,6 +21,7 @@ stall, systemd READY / WATCHDOG / STATUS).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import time
 from collections import Counter
@@ -55,14 +56,17 @@ from vospoof_companion.mavlink.messages import (
     attitude_sample,
     boot_time_s,
     gps_sample,
+    rangefinder_sample,
 )
 from vospoof_companion.mavlink.timebase import LiveTimeBase
-from vospoof_companion.pipeline.events import Event, SpoofingCleared, SpoofingDeclared
+from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
+from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 
 log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
+CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")  # boot-stamped, frequent
 
 
@@ -111,6 +115,11 @@ class Daemon:
         )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
+        # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
+        # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
+        self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
+            ClockParams(max_offset_s=2.0)
+        )
         self._first_frame = False
         self._ready = False
         self._declared = False
@@ -249,6 +258,7 @@ class Daemon:
             if change is not None:
                 self._link_change(change)
             self._check_camera(now)
+            self._check_clock(now)
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
@@ -273,6 +283,19 @@ class Daemon:
         elif not stalled and self._camera_stalled:
             self._camera_stalled = False
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF camera back")
+
+    def _check_clock(self, now: float) -> None:
+        """Once the camera has turned enough: the estimated camera clock offset, reported once."""
+        est = self.clock_estimator
+        if est is None or est.turn_deg < CLOCK_TURN_DEG:
+            return
+        self.clock_estimator = None
+        c = est.estimate()
+        if self.settings.camera.clock_offset_s is not None:
+            why = f"configured {self.settings.camera.clock_offset_s:+.3f} s is in use"
+            c = dataclasses.replace(c, why=why)
+        payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
+        self._handle(PipelineOutput(events=[Event(now, None, None, payload)]))
 
     def _link_change(self, c: LinkChange) -> None:
         v = self.tracker.vehicle
@@ -316,20 +339,33 @@ class Daemon:
         if kind == "GPS_RAW_INT":
             self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
         elif kind == "ATTITUDE":
-            self._handle(self.pipeline.attitude(attitude_sample(msg, t), rx))
+            a = attitude_sample(msg, t)
+            if self.clock_estimator is not None:
+                self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
+            self._handle(self.pipeline.attitude(a, rx))
         elif kind == "GLOBAL_POSITION_INT":
             self._handle(self.pipeline.altitude(altitude_sample(msg, t), rx))
+        elif kind == "DISTANCE_SENSOR":
+            r = rangefinder_sample(msg, t)
+            if r is not None:
+                self._handle(self.pipeline.rangefinder(r, rx))
 
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
         offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
         self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
+        configured = self.settings.camera.clock_offset_s
+        if configured:
+            frame = dataclasses.replace(frame, time_s=frame.time_s + configured)
         self._handle(self.pipeline.frame(frame, self.clock()))
 
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _handle(self, out: PipelineOutput) -> None:
+        if self.clock_estimator is not None:
+            for r in out.tracks:
+                self.clock_estimator.add_frame(r.time_s, r.heading_rad, r.chain)
         self.recorder.outputs(out.windows, out.events)
         now = self.clock()
         for w in out.windows:

@@ -118,6 +118,16 @@ def attitude_sample(msg: Any, time_s: float) -> AttitudeSample:
     )
 
 
+def rangefinder_sample(msg: Any, time_s: float) -> AltitudeSample | None:
+    """DISTANCE_SENSOR of a downward rangefinder (orientation PITCH_270) in range: the slant range along
+    the airframe's down axis (the pipeline levels it with the attitude). None otherwise."""
+    if msg.orientation != mavlink.MAV_SENSOR_ROTATION_PITCH_270:
+        return None
+    if not msg.min_distance <= msg.current_distance <= msg.max_distance or msg.max_distance <= 0:
+        return None  # out of range: ArduPilot reports max + 1
+    return AltitudeSample(time_s, msg.current_distance / 100.0)
+
+
 def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
     """GLOBAL_POSITION_INT.relative_alt: height above home, barometric on ArduPilot by default."""
     return AltitudeSample(time_s, msg.relative_alt / 1e3)

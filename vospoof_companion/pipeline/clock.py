@@ -15,6 +15,7 @@ with their times.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,7 @@ class ClockParams:
     fine_step_s: float = 0.001
     # the best offset must fit this much better than the median offset, or the flight cannot tell
     min_contrast: float = 4.0
+    max_samples: int = 20_000  # of each kind, the newest kept (a long flight without a turn)
 
 
 @dataclass(frozen=True)
@@ -50,8 +52,8 @@ class ClockOffsetEstimator:
 
     def __init__(self, params: ClockParams | None = None) -> None:
         self.p = params or ClockParams()
-        self._frames: list[tuple[float, float, int]] = []  # (time, camera yaw deg clockwise, chain)
-        self._att: list[tuple[float, float]] = []  # (time, yaw deg)
+        self._frames: deque[tuple[float, float, int]] = deque(maxlen=self.p.max_samples)  # t, yaw, chain
+        self._att: deque[tuple[float, float]] = deque(maxlen=self.p.max_samples)  # (time, yaw deg)
         self._turn = 0.0
 
     def add_frame(self, time_s: float, heading_rad: float | None, chain: int) -> None:

@@ -10,6 +10,7 @@ time), never by a clock, so a replay reproduces a live run exactly.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -55,6 +56,7 @@ class PipelineParams:
     gps_wait_s: float = 2.0  # a keyframe waits at most this long for the GPS fix after it
     gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
     vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
+    rangefinder_fresh_s: float = 0.5  # a downward rangefinder this recent gives the height above ground
     lag: LagParams = field(default_factory=LagParams)  # the GPS latency, estimated over the trusted period
 
 
@@ -101,6 +103,7 @@ class Pipeline:
         self._gps: Series[GpsSample] = Series(60.0)
         self._att: Series[AttitudeSample] = Series(10.0)
         self._alt: Series[AltitudeSample] = Series(30.0)
+        self._range: Series[AltitudeSample] = Series(10.0)  # slant range along the airframe's down axis
         self._frames: deque[Frame] = deque()
         self._keyframes: deque[KeyframeStep] = deque()
         self._kf_index = 0
@@ -147,6 +150,13 @@ class Pipeline:
 
     def altitude(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
         self._alt.add(s)
+        out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        return out
+
+    def rangefinder(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
+        """A downward rangefinder in range (DISTANCE_SENSOR): preferred to `altitude` while fresh."""
+        self._range.add(s)
         out = PipelineOutput()
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
@@ -231,8 +241,8 @@ class Pipeline:
                 if ahead and not covered
                 else interpolate_gps(self._gps, t_gps, self.p.gps_max_gap_s)
             )
-            agl = interpolate_altitude(self._alt, k.time_s, 1.0)
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
+            agl = self._height(k.time_s, att)
             kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, None if att is None else att.yaw_deg)
             self._kf_index += 1
             self.counts.keyframes += 1
@@ -241,6 +251,14 @@ class Pipeline:
             estimate = self.lag.add_keyframe(dataclasses.replace(kf, gps=None))
             if estimate is not None:
                 self._apply_lag(estimate, kf.time_s, out)
+
+    def _height(self, t: float, att: AttitudeSample | None) -> float | None:
+        """Height above ground at `t`: the rangefinder's range levelled by the attitude while it is fresh
+        (it measures the ground itself), else the altitude source (height above home)."""
+        r = interpolate_altitude(self._range, t, self.p.rangefinder_fresh_s)
+        if r is not None and att is not None:
+            return r * math.cos(math.radians(att.roll_deg)) * math.cos(math.radians(att.pitch_deg))
+        return interpolate_altitude(self._alt, t, 1.0)
 
     def _apply_lag(self, e: LagEstimate, t: float, out: PipelineOutput) -> None:
         self.gps_latency_s = e.latency_s

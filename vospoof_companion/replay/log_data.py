@@ -14,13 +14,22 @@ from vospoof_companion.mavlink.messages import (
     autopilot_heartbeat,
     boot_time_s,
     gps_sample,
+    rangefinder_sample,
     system_time_unix_s,
 )
 from vospoof_companion.mavlink.timebase import TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
 from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
 
-WANTED = {"GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE", "HEARTBEAT"}
+WANTED = {
+    "GPS_RAW_INT",
+    "GLOBAL_POSITION_INT",
+    "ATTITUDE",
+    "SYSTEM_TIME",
+    "SIMSTATE",
+    "HEARTBEAT",
+    "DISTANCE_SENSOR",
+}
 
 
 @dataclass(frozen=True)
@@ -44,6 +53,7 @@ class LogData:
     gps: list[tuple[float, GpsSample]] = field(default_factory=list)
     attitude: list[tuple[float, AttitudeSample]] = field(default_factory=list)
     altitude: list[tuple[float, AltitudeSample]] = field(default_factory=list)
+    rangefinder: list[tuple[float, AltitudeSample]] = field(default_factory=list)  # downward, in range
     simstate: list[TruthSample] = field(default_factory=list)
     vehicle: Heartbeat | None = None  # the vehicle's last HEARTBEAT
 
@@ -96,6 +106,10 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
         elif kind == "GLOBAL_POSITION_INT":
             h = altitude_sample(m, tb.to_unix(rx, boot_time_s(m)))
             data.altitude.append((h.time_s, h))
+        elif kind == "DISTANCE_SENSOR":
+            r = rangefinder_sample(m, tb.to_unix(rx, boot_time_s(m)))
+            if r is not None:
+                data.rangefinder.append((r.time_s, r))
         elif kind == "SIMSTATE":
             data.simstate.append(
                 TruthSample(
@@ -107,6 +121,6 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
                     math.degrees(m.yaw) % 360.0,
                 )
             )
-    for series in (data.gps, data.attitude, data.altitude):
+    for series in (data.gps, data.attitude, data.altitude, data.rangefinder):
         series.sort(key=lambda r: r[0])
     return data

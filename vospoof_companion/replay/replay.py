@@ -173,15 +173,18 @@ def _clock(
 
 
 def _recorded_clock(forced: float | None, run: RecordedRun, data: LogData) -> Event[ClockAligned]:
-    """A recording maps its frames to the autopilot's time itself; a configured offset still wins."""
+    """A recording maps its frames to the autopilot's time itself; a configured offset (which the live
+    daemon applied to the frames) comes on top, as it did live."""
     first = next(iter(data.attitude), (0.0, None))[0]
-    if forced is not None:
-        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan))
     offset = clock_offset(run, data.timebase)
     if offset is None:
         why = "no frame of the recording was mapped to the autopilot's time"
-        return Event(first, None, None, ClockAligned(0.0, "recorded", False, math.nan, math.nan, why))
-    return Event(first, None, None, ClockAligned(offset, "recorded", True, math.nan, math.nan))
+        return Event(
+            first, None, None, ClockAligned(forced or 0.0, "recorded", False, math.nan, math.nan, why)
+        )
+    return Event(
+        first, None, None, ClockAligned(offset + (forced or 0.0), "recorded", True, math.nan, math.nan)
+    )
 
 
 def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
@@ -220,6 +223,7 @@ def _merged(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str
         ((t, "gps", s) for t, s in data.gps),
         ((t, "attitude", s) for t, s in data.attitude),
         ((t, "altitude", s) for t, s in data.altitude),
+        ((t, "rangefinder", s) for t, s in data.rangefinder),
         ((f.time_s, "frame", f) for f in frames),
     ]
     return heapq.merge(*streams, key=lambda r: r[0])
@@ -232,6 +236,8 @@ def _feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
         return p.attitude(item, arrival)
     if kind == "altitude":
         return p.altitude(item, arrival)
+    if kind == "rangefinder":
+        return p.rangefinder(item, arrival)
     return p.frame(item, arrival)
 
 

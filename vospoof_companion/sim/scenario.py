@@ -64,6 +64,9 @@ def _validate(sc: dict[str, Any], source: str) -> None:
     need(f["speed_mps"] > 0, "flight.speed_mps", "> 0")
     need(len(f["legs"]) > 0 and all(len(p) == 2 for p in f["legs"]), "flight.legs", "a list of [east, north]")
     need(c["fps"] > 0, "camera.fps", "> 0")
+    r = sc["rangefinder"]
+    need(r["rate_hz"] >= 0, "rangefinder.rate_hz", ">= 0 (0: none)")
+    need(r["max_m"] > 0.2, "rangefinder.max_m", "> 0.2")
     need(10 < c["hfov_deg"] < 170, "camera.hfov_deg", "between 10 and 170")
     need(g["rate_hz"] > 0, "gps.rate_hz", "> 0")
     need(0 <= g["latency_s"] < 2, "gps.latency_s", "in [0, 2)")

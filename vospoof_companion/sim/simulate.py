@@ -143,6 +143,36 @@ def _write_truth(path: Path, motion: Motion, plane: LocalTangentPlane) -> None:
             )
 
 
+def _rangefinder(
+    sc: dict[str, Any], motion: Motion, boot_ms: Callable[[float], int], link: Callable[[], float], rng: Any
+) -> list[tuple[float, Any]]:
+    """DISTANCE_SENSOR from a downward rangefinder: the slant range along the airframe's down axis,
+    out of range (max + 1 cm, as ArduPilot reports it) beyond `max_m`."""
+    r = sc["rangefinder"]
+    if not r["rate_hz"]:
+        return []
+    t = np.arange(float(motion.time_s[0]), float(motion.time_s[-1]), 1.0 / float(r["rate_hz"]))
+    s = motion.at(t)
+    tilt = np.cos(np.radians(s["roll_deg"])) * np.cos(np.radians(s["pitch_deg"]))
+    slant = s["agl"] / tilt + rng.normal(0.0, float(r["sigma_m"]), len(t))
+    max_cm = int(round(float(r["max_m"]) * 100))
+    out = []
+    for j, tj in enumerate(t):
+        cm = int(round(slant[j] * 100))
+        msg = mav.MAVLink_distance_sensor_message(
+            boot_ms(tj),
+            20,
+            max_cm,
+            min(cm, max_cm + 1),
+            mav.MAV_DISTANCE_SENSOR_LASER,
+            0,
+            mav.MAV_SENSOR_ROTATION_PITCH_270,
+            0,
+        )
+        out.append((tj + link(), msg))
+    return out
+
+
 def _write_video(
     path: Path, sc: dict[str, Any], motion: Motion, progress: Callable[[float], None] | None
 ) -> int:
@@ -244,7 +274,7 @@ def _write_tlog(
                     int(round(lat10[j] * 1e7)),
                     int(round(lon10[j] * 1e7)),
                     int(round((home_alt + s["agl"][j]) * 1e3)),
-                    int(round(s["agl"][j] * 1e3)),
+                    int(round((s["agl"][j] + float(sc["baro"]["bias_m"])) * 1e3)),
                     int(round(vn[j] * 100)),
                     int(round(ve[j] * 100)),
                     0,
@@ -252,6 +282,7 @@ def _write_tlog(
                 ),
             )
         )
+    records += _rangefinder(sc, motion, boot_ms, link, rng)
     # 1 Hz: HEARTBEAT (armed ArduCopter in AUTO) and SYSTEM_TIME
     base_mode = (
         mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED

@@ -30,6 +30,13 @@ gps:
   tau_s: 60.0
   white_m: 0.2
   latency_s: 0.1  # GPS_RAW_INT.time_usec is this long after the moment the fix describes
+baro:
+  bias_m: 0.0  # GLOBAL_POSITION_INT.relative_alt reads the height above ground plus this
+rangefinder:
+  # a downward rangefinder (DISTANCE_SENSOR, orientation PITCH_270); 0 Hz: none
+  rate_hz: 0.0
+  max_m: 130.0  # beyond this it reports out of range
+  sigma_m: 0.05
 spoof:
   # GPS after the onset: each displacement is the true one turned clockwise by `rotation_deg`
   # (plus `bends` and `rate_deg_per_step`) and scaled by `speed_ratio`. onset_s: null is a clean flight.
