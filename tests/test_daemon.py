@@ -114,12 +114,44 @@ def test_ekf_source_set_command(attack, tmp_path):
     assert len(cmds) == 1 and cmds[0].command == 42007 and cmds[0].param1 == 2
 
 
-def test_nothing_at_all_on_a_clean_flight(clean, tmp_path):
-    run = run_daemon(clean, tmp_path, cfg={"failsafe.action": "mode"}, garbage=True)
+@pytest.fixture(scope="module")
+def clean_run(clean, tmp_path_factory):
+    """A clean flight with the failsafe armed and random bytes sprayed at the daemon's port."""
+    return run_daemon(
+        clean, tmp_path_factory.mktemp("clean_run"), cfg={"failsafe.action": "mode"}, garbage=True
+    )
+
+
+def test_nothing_at_all_on_a_clean_flight(clean_run):
+    run = clean_run
     assert [c for c in run.seen_commands if c.command != 511] == []
     assert [t for s, t in run.seen_statustexts if s <= 3] == []
     assert run.stats.declared == 0 and run.stats.windows > 5
     assert run.daemon._reader.bad_data > 0
+
+
+def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
+    """A clean run as the daemon recorded it is all `calibrate` needs."""
+    run_dir = clean_run.daemon.recorder.run_dir
+    out = tmp_path / "airframe.yaml"
+    config = run_dir / "config.yaml"
+    assert main(["calibrate", str(run_dir), "--config", str(config), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "1 clean flight(s)" in text and "declarations on these flights with it: 0" in text
+    assert (
+        main(
+            [
+                "replay",
+                str(run_dir),
+                "--config",
+                str(config),
+                "--out",
+                str(tmp_path / "r"),
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
 
 
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
