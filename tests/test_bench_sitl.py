@@ -27,7 +27,7 @@ def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     )
     cfg = load_config(
         f.out_dir / "replay.yaml",
-        {"gps.latency_s": 0.1 / SPEED, "log.tlog_dir": str(tmp_path / "tlogs"), "log.statustext_rate_hz": 20},
+        {"gps.latency_s": 0.1 / SPEED, "record.dir": str(tmp_path / "runs"), "log.statustext_rate_hz": 20},
     )
     o = BenchOptions(
         connect=f"tcp:127.0.0.1:{gcs_port}",

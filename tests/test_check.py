@@ -48,8 +48,8 @@ def check(f, tmp_path, video=None, edit_records=None, **overrides):
             "mavlink.connect": f"tcp:127.0.0.1:{port}",
             "camera.source": f"file:{video or f.video}",
             "gps.latency_s": 0.1 / SPEED,
-            "log.tlog_dir": str(tmp_path / "tlogs"),
-            "log.min_free_mb": 1.0,
+            "record.dir": str(tmp_path / "runs"),
+            "record.min_free_mb": 1.0,
             **overrides,
         },
     )
@@ -136,5 +136,5 @@ def test_no_gps_fix(good, tmp_path):
 
 
 def test_disk_below_the_quota(good, tmp_path):
-    r = check(good, tmp_path, **{"log.min_free_mb": 1e12})
-    assert "below log.min_free_mb" in failing(r)["disk"]
+    r = check(good, tmp_path, **{"record.min_free_mb": 1e12})
+    assert "below record.min_free_mb" in failing(r)["disk"]

@@ -2,6 +2,7 @@
 replaying a simulated flight's tlog (4x faster) and answering commands; the daemon reads the same
 flight's video as a live camera."""
 
+import json
 import socket
 import threading
 import time
@@ -78,9 +79,9 @@ def test_exactly_one_mode_command_confirmed(failsafe_run):
 
 
 def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
-    tlogs = list((Path(failsafe_run.daemon.settings.mavlink.tlog_dir)).glob("vospoof-*.tlog"))
-    assert len(tlogs) == 1
-    kinds = {m.get_type() for _, m in read_tlog(tlogs[0])}
+    run_dir = failsafe_run.daemon.recorder.run_dir
+    assert run_dir is not None and run_dir.parent == Path(failsafe_run.daemon.settings.record.dir)
+    kinds = {m.get_type() for _, m in read_tlog(run_dir / "flight.tlog")}
     assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
@@ -110,12 +111,44 @@ def test_ekf_source_set_command(attack, tmp_path):
     assert len(cmds) == 1 and cmds[0].command == 42007 and cmds[0].param1 == 2
 
 
-def test_nothing_at_all_on_a_clean_flight(clean, tmp_path):
-    run = run_daemon(clean, tmp_path, cfg={"failsafe.action": "mode"}, garbage=True)
+@pytest.fixture(scope="module")
+def clean_run(clean, tmp_path_factory):
+    """A clean flight with the failsafe armed and random bytes sprayed at the daemon's port."""
+    return run_daemon(
+        clean, tmp_path_factory.mktemp("clean_run"), cfg={"failsafe.action": "mode"}, garbage=True
+    )
+
+
+def test_nothing_at_all_on_a_clean_flight(clean_run):
+    run = clean_run
     assert [c for c in run.seen_commands if c.command != 511] == []
     assert [t for s, t in run.seen_statustexts if s <= 3] == []
     assert run.stats.declared == 0 and run.stats.windows > 5
     assert run.daemon._reader.bad_data > 0
+
+
+def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
+    """A clean run as the daemon recorded it is all `calibrate` needs."""
+    run_dir = clean_run.daemon.recorder.run_dir
+    out = tmp_path / "airframe.yaml"
+    config = run_dir / "config.yaml"
+    assert main(["calibrate", str(run_dir), "--config", str(config), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "1 clean flight(s)" in text and "declarations on these flights with it: 0" in text
+    assert (
+        main(
+            [
+                "replay",
+                str(run_dir),
+                "--config",
+                str(config),
+                "--out",
+                str(tmp_path / "r"),
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
 
 
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
@@ -174,3 +207,43 @@ def test_the_daemon_does_not_start_half_configured(tmp_path, caplog, text, needl
     assert main(["run", "--config", str(f)]) == 2
     assert needle in caplog.text and str(f) in caplog.text
 
+
+def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path):
+    """The daemon's recording (tlog, MJPG segments as the camera delivered them, frame times, config)
+    replayed with no other argument: the live declarations again, at the same keyframes."""
+    run_dir = failsafe_run.daemon.recorder.run_dir
+    assert run_dir is not None and failsafe_run.daemon.recorder.stats.failure == ""
+    names = {p.name for p in run_dir.iterdir()}
+    assert names >= {"run.json", "config.yaml", "flight.tlog", "windows.csv", "events.jsonl"}
+    assert {"video-0000.avi", "video-0000.times.csv"} <= names
+    live = [e.payload.change for e in failsafe_run.stats.events if e.type == "spoofing_declared"]
+    assert live
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    replayed = [
+        json.loads(line)
+        for line in (tmp_path / "r" / "events.jsonl").read_text().splitlines()
+        if '"spoofing_declared"' in line
+    ]
+    assert [d["center_index"] for d in replayed] == [c.center_index for c in live]
+    recorded = [
+        json.loads(line)
+        for line in (run_dir / "events.jsonl").read_text().splitlines()
+        if '"spoofing_declared"' in line
+    ]
+    assert [d["center_index"] for d in recorded] == [c.center_index for c in live]
+
+
+def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
+    """Three 90 degree turns: the daemon matches the camera's rotation against ATTITUDE yaw and tells
+    the ground station the camera's offset (small here: camera and autopilot share the companion's
+    clock, as on a real companion, where it is the camera's latency)."""
+    survey = small_flight(
+        tmp_path / "f",
+        "survey",
+        **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
+    )
+    run = run_daemon(survey, tmp_path)
+    clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
+    assert len(clock) == 1 and clock[0].observable, clock
+    assert abs(clock[0].offset_s) < 0.15
+    assert any("camera clock" in t for _, t in run.seen_statustexts)

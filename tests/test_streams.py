@@ -22,6 +22,14 @@ def test_rates_as_asked_are_asked_for_again_every_time():
         assert [r.name for r in s.due()] == list(RATES)
 
 
+def test_a_stream_the_vehicle_does_not_have_is_no_override():
+    s = StreamRequests({**RATES, "DISTANCE_SENSOR": 10.0})
+    counts: dict[str, int] = {}
+    s.measure(0.0, counts)
+    assert s.review(counted(s, 10.0, RATES, counts)) is None
+    assert [r.name for r in s.due()] == [*RATES, "DISTANCE_SENSOR"]
+
+
 def test_faster_than_asked_is_no_override():
     s = StreamRequests(RATES)
     counts: dict[str, int] = {}

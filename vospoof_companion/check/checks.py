@@ -36,6 +36,7 @@ MIN_STEP_M = 5.0  # GPS displacement for a keyframe step's course to count
 COURSE_OFF_DEG = 30.0
 STABILIZED_BETTER = 0.6  # the other `stabilized` setting fits the GPS with this fraction of the residual
 CLOCK_WARN_S = 1.0
+OPTIONAL_STREAMS = ("DISTANCE_SENSOR",)  # asked for, but only a vehicle with a rangefinder sends it
 
 
 def camera_lines(r: Report, s: Settings, cam: CameraRecord, nominal_lens: bool) -> None:
@@ -128,6 +129,8 @@ def link_lines(r: Report, s: Settings, link: LinkRecord, seconds: float) -> None
         f"MAV_TYPE {hb.mav_type}, {'armed' if hb.armed else 'disarmed'}",
     )
     for name, asked in link.requested.items():
+        if name in OPTIONAL_STREAMS:
+            continue  # said by its own line
         rate = link.counts.get(name, 0) / max(link.counted_s, 1e-6)
         if rate < STREAM_FAIL * asked:
             r.add(
@@ -315,11 +318,11 @@ def stabilized_line(r: Report, stabilized: bool, configured: float | None, other
         )
 
 
-def disk_line(r: Report, tlog_dir: str, min_free_mb: float) -> None:
-    if not tlog_dir:
-        r.add("disk", "warn", "log.tlog_dir is empty: nothing is recorded, so a flight cannot be replayed")
+def disk_line(r: Report, record_dir: str, min_free_mb: float) -> None:
+    if not record_dir:
+        r.add("disk", "warn", "record.enabled is false: nothing is recorded, so a flight cannot be replayed")
         return
-    path = Path(tlog_dir)
+    path = Path(record_dir)
     while not path.exists() and path != path.parent:
         path = path.parent
     free_mb = shutil.disk_usage(path).free / 1e6
@@ -327,11 +330,11 @@ def disk_line(r: Report, tlog_dir: str, min_free_mb: float) -> None:
         r.add(
             "disk",
             "fail",
-            f"{free_mb:.0f} MB free for {tlog_dir}, below log.min_free_mb ({min_free_mb:g}): "
-            "delete old recordings or point log.tlog_dir at a larger disk",
+            f"{free_mb:.0f} MB free for {record_dir}, below record.min_free_mb ({min_free_mb:g}): "
+            "delete old recordings or point record.dir at a larger disk",
         )
     else:
-        r.add("disk", "ok", f"{free_mb:.0f} MB free for {tlog_dir}")
+        r.add("disk", "ok", f"{free_mb:.0f} MB free for {record_dir}")
 
 
 def failsafe_line(r: Report, s: Settings, link: LinkRecord) -> None:

@@ -44,7 +44,7 @@ def run_check(
         checks.link_lines(report, s, link, seconds)
         if cam.video is not None and cam.size == (s.intrinsics.width, s.intrinsics.height):
             _camera_against_telemetry(report, s, cam, link.tlog)
-    checks.disk_line(report, s.mavlink.tlog_dir, float(cfg["log"]["min_free_mb"]))
+    checks.disk_line(report, s.record.dir if s.record.enabled else "", float(cfg["record"]["min_free_mb"]))
     checks.failsafe_line(report, s, link)
     return report
 

@@ -29,12 +29,12 @@ from vospoof_companion.mavlink.messages import (
     MAV_TYPE_ONBOARD_CONTROLLER,
     Heartbeat,
     autopilot_heartbeat,
+    rangefinder_sample,
     system_time_unix_s,
 )
 from vospoof_companion.mavlink.tlog import TlogWriter
 
 SETTLE_S = 1.0  # rates are counted from this long after the stream requests
-RANGEFINDERS = ("DISTANCE_SENSOR", "RANGEFINDER")
 
 
 @dataclass
@@ -189,9 +189,7 @@ def _note(rec: LinkRecord, msg: Any, rx: float) -> None:
     rec.counts[kind] += 1
     if kind == "GPS_RAW_INT":
         rec.gps = msg
-    elif kind == "DISTANCE_SENSOR":
-        rec.rangefinder_m = msg.current_distance / 100.0
-    elif kind == "RANGEFINDER":
-        rec.rangefinder_m = float(msg.distance)
+    elif kind == "DISTANCE_SENSOR" and (h := rangefinder_sample(msg, rx)) is not None:
+        rec.rangefinder_m = h.agl_m
     elif kind == "SYSTEM_TIME" and (unix := system_time_unix_s(msg)) is not None:
         rec.clock_offsets_s.append(rx - unix)

@@ -22,12 +22,12 @@ stall, systemd READY / WATCHDOG / STATUS).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from vospoof_companion.camera.frames import Frame
@@ -38,6 +38,7 @@ from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.daemon.failsafe import FailsafePolicy
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
+from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
@@ -56,15 +57,17 @@ from vospoof_companion.mavlink.messages import (
     attitude_sample,
     boot_time_s,
     gps_sample,
+    rangefinder_sample,
 )
 from vospoof_companion.mavlink.timebase import LiveTimeBase
-from vospoof_companion.mavlink.tlog import TlogWriter
-from vospoof_companion.pipeline.events import Event, SpoofingCleared, SpoofingDeclared
+from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
+from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 
 log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
+CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")  # boot-stamped, frequent
 
 
@@ -95,6 +98,7 @@ class Daemon:
     ) -> None:
         s: Settings = settings(cfg, source)
         self.settings = s
+        self.cfg = cfg
         self.clock = clock
         self.pipeline = Pipeline(s.intrinsics, s.detector, s.vo, s.pipeline)
         self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock)
@@ -112,6 +116,11 @@ class Daemon:
         )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
+        # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
+        # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
+        self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
+            ClockParams(max_offset_s=2.0)
+        )
         self._first_frame = False
         self._ready = False
         self._declared = False
@@ -119,7 +128,15 @@ class Daemon:
         self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
         self._link: Link | None = None
         self._reader: Reader | None = None
-        self._tlog: TlogWriter | None = None
+        self.recorder = Recorder(
+            s.record,
+            cfg,
+            (s.mavlink.system_id or 1, s.mavlink.component_id),
+            (self.camera.name, s.intrinsics.width, s.intrinsics.height, s.camera.fps),
+            self._recording_failed,
+            clock,
+        )
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._stop = asyncio.Event()
 
     # -- life cycle ---------------------------------------------------------------------------------
@@ -129,7 +146,8 @@ class Daemon:
         m = self.settings.mavlink
         self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id)
         self.gcs.mav = self.failsafe.mav = self._link.mav
-        self._open_tlog()
+        self._loop = loop
+        self.recorder.start()
         self._reader = Reader(self._link, loop, self._on_message, clock=self.clock)
         self._reader.start()
         self.camera.start(loop, self._on_frame)
@@ -162,25 +180,19 @@ class Daemon:
                 self._link.close()
             except (OSError, AttributeError):  # pymavlink's TCP close after a failed reconnect
                 pass
-            if self._tlog:
-                self._tlog.close()
+            self.recorder.close()
         return self.stats
 
     def stop(self) -> None:
         self._stop.set()
 
-    def _open_tlog(self) -> None:
-        m = self.settings.mavlink
-        if not m.tlog_dir:
-            return
-        try:
-            path = Path(m.tlog_dir)
-            path.mkdir(parents=True, exist_ok=True)
-            name = time.strftime("vospoof-%Y%m%d-%H%M%S.tlog", time.gmtime(self.clock()))
-            self._tlog = TlogWriter(path / name, m.system_id or 1, m.component_id)
-            log.info("recording the link to %s", path / name)
-        except OSError as e:
-            log.warning("cannot record a tlog in %s: %s (continuing without)", m.tlog_dir, e)
+    def _recording_failed(self, why: str) -> None:
+        """From the recorder, on any thread: said once to the ground station; detection goes on."""
+        line = f"VOSPOOF recording stopped: {why}"
+        if self._loop is not None and self._loop.is_running():
+            self._loop.call_soon_threadsafe(self.gcs.say, MAV_SEVERITY_WARNING, line)
+        else:
+            self.gcs.say(MAV_SEVERITY_WARNING, line)
 
     # -- sending ------------------------------------------------------------------------------------
 
@@ -196,8 +208,7 @@ class Daemon:
             log.debug("send %s failed: %s", msg.get_type(), e)
             return
         self.stats.sent[msg.get_type()] += 1
-        if self._tlog is not None:
-            self._tlog.write_raw(self.clock(), bytes(msg.get_msgbuf()))
+        self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
 
     def _status(self) -> int:
         if self._declared:
@@ -261,6 +272,7 @@ class Daemon:
             if change is not None:
                 self._link_change(change)
             self._check_camera(now)
+            self._check_clock(now)
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
@@ -286,6 +298,19 @@ class Daemon:
             self._camera_stalled = False
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF camera back")
 
+    def _check_clock(self, now: float) -> None:
+        """Once the camera has turned enough: the estimated camera clock offset, reported once."""
+        est = self.clock_estimator
+        if est is None or est.turn_deg < CLOCK_TURN_DEG:
+            return
+        self.clock_estimator = None
+        c = est.estimate()
+        if self.settings.camera.clock_offset_s is not None:
+            why = f"configured {self.settings.camera.clock_offset_s:+.3f} s is in use"
+            c = dataclasses.replace(c, why=why)
+        payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
+        self._handle(PipelineOutput(events=[Event(now, None, None, payload)]))
+
     def _link_change(self, c: LinkChange) -> None:
         self._link_changes += 1
         v = self.tracker.vehicle
@@ -309,8 +334,7 @@ class Daemon:
     def _on_message(self, rx: float, msg: Any) -> None:
         kind = msg.get_type()
         self.stats.received[kind] += 1
-        if self._tlog is not None:
-            self._tlog.write_raw(rx, bytes(msg.get_msgbuf()))
+        self.recorder.message(rx, bytes(msg.get_msgbuf()))
         if kind == "HEARTBEAT":
             change = self.tracker.heartbeat(rx, msg)
             if change is not None:
@@ -330,18 +354,34 @@ class Daemon:
         if kind == "GPS_RAW_INT":
             self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
         elif kind == "ATTITUDE":
-            self._handle(self.pipeline.attitude(attitude_sample(msg, t), rx))
+            a = attitude_sample(msg, t)
+            if self.clock_estimator is not None:
+                self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
+            self._handle(self.pipeline.attitude(a, rx))
         elif kind == "GLOBAL_POSITION_INT":
             self._handle(self.pipeline.altitude(altitude_sample(msg, t), rx))
+        elif kind == "DISTANCE_SENSOR":
+            r = rangefinder_sample(msg, t)
+            if r is not None:
+                self._handle(self.pipeline.rangefinder(r, rx))
 
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
+        offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
+        self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
+        configured = self.settings.camera.clock_offset_s
+        if configured:
+            frame = dataclasses.replace(frame, time_s=frame.time_s + configured)
         self._handle(self.pipeline.frame(frame, self.clock()))
 
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _handle(self, out: PipelineOutput) -> None:
+        if self.clock_estimator is not None:
+            for r in out.tracks:
+                self.clock_estimator.add_frame(r.time_s, r.heading_rad, r.chain)
+        self.recorder.outputs(out.windows, out.events)
         now = self.clock()
         for w in out.windows:
             self.stats.windows += 1

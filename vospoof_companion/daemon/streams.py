@@ -69,7 +69,8 @@ class StreamRequests:
         """Note the measured `rates`; the streams slower than asked the first time any is (else None)."""
         self._measured.update(rates)
         asked = self.rates_hz
-        slow = [(n, rates[n], hz) for n, hz in asked.items() if rates.get(n, hz) < (1 - TOLERANCE) * hz]
+        # a stream that does not arrive at all is not on this vehicle (a rangefinder it lacks), not overridden
+        slow = [(n, rates[n], hz) for n, hz in asked.items() if 0 < rates.get(n, hz) < (1 - TOLERANCE) * hz]
         if not slow or self.overridden:
             return None
         self.overridden = True

@@ -11,6 +11,7 @@ from typing import Any, TextIO
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.pipeline.events import (
+    ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
@@ -87,6 +88,9 @@ class WindowsCsv:
         for w in windows:
             self._w.writerow(window_row(w))
 
+    def flush(self) -> None:
+        self._f.flush()
+
     def close(self) -> None:
         self._f.close()
 
@@ -98,6 +102,9 @@ class EventsJsonl:
     def write(self, events: Iterable[Event]) -> None:
         for e in events:
             self._f.write(json.dumps(event_json(e)) + "\n")
+
+    def flush(self) -> None:
+        self._f.flush()
 
     def close(self) -> None:
         self._f.close()
@@ -142,6 +149,15 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
             "at_configured_m": round(p.at_configured_m, 3),
             "windows": p.windows,
+        }
+    if isinstance(p, ClockAligned):
+        return {
+            "offset_s": round(p.offset_s, 4),
+            "source": p.source,
+            "observable": p.observable,
+            "turn_deg": round(p.turn_deg, 1),
+            "residual_deg": round(p.residual_deg, 3),
+            "why": p.why,
         }
     assert isinstance(p, ReferencesLearned)
     return {k: round(v, 6) for k, v in p.references.items()}
