@@ -18,7 +18,7 @@ from typing import Any
 
 from vospoof_companion.camera.files import VideoWriter
 from vospoof_companion.camera.frames import FrameSourceError
-from vospoof_companion.camera.live import ThreadedCamera
+from vospoof_companion.camera.live import Grab, ThreadedCamera
 from vospoof_companion.config.build import Settings
 from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.mavlink.connection import open_link
@@ -92,7 +92,8 @@ def _grab(camera: ThreadedCamera, rec: CameraRecord, workdir: Path, deadline: fl
     try:
         camera.open()
         while clock() < deadline:
-            img = camera.grab()
+            got = camera.grab()
+            img = got.image if isinstance(got, Grab) else got
             if img is None:
                 break  # a file played to its end
             t = clock()
