@@ -100,17 +100,28 @@ def test_wrong_size(good, tmp_path):
     assert "set camera.width: 240 and camera.height: 240" in failing(r)["camera.size"]
 
 
-def test_a_camera_turned_90_deg(good, tmp_path):
-    src = VideoFileSource(good.video)
-    turned = tmp_path / "turned.avi"
-    w = VideoWriter(turned, SIDE, SIDE, 10.0)
+def transformed(f, tmp_path, transform):
+    """The flight's video with every frame transformed, at the same frame times."""
+    src = VideoFileSource(f.video)
+    out = tmp_path / "transformed.avi"
+    w = VideoWriter(out, SIDE, SIDE, 10.0)
     for fr in src.frames():
-        w.write(cv2().rotate(fr.image, cv2().ROTATE_90_CLOCKWISE), fr.time_s)
+        w.write(transform(fr.image), fr.time_s)
     w.close()
     src.close()
+    return out
+
+
+def test_a_camera_turned_90_deg(good, tmp_path):
+    turned = transformed(good, tmp_path, lambda im: cv2().rotate(im, cv2().ROTATE_90_CLOCKWISE))
     r = check(good, tmp_path, video=turned)
     fix = failing(r)["camera.heading"]
     assert "turned about" in fix and "90 deg on its mount" in fix and "toward the nose" in fix
+
+
+def test_a_mirrored_image(good, tmp_path):
+    r = check(good, tmp_path, video=transformed(good, tmp_path, lambda im: cv2().flip(im, 1)))
+    assert "mirrored" in failing(r)["camera.rotation"]
 
 
 def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
