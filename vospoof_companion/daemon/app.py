@@ -58,7 +58,7 @@ from vospoof_companion.mavlink.messages import (
     gps_sample,
     rangefinder_sample,
 )
-from vospoof_companion.mavlink.timebase import LiveTimeBase
+from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
@@ -67,7 +67,6 @@ log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
-TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")  # boot-stamped, frequent
 
 
 @dataclass
@@ -333,7 +332,7 @@ class Daemon:
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
         boot = boot_time_s(msg)
-        if boot is not None and kind in TIMEBASE_TYPES:
+        if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)
         if kind == "GPS_RAW_INT":

@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import select
 import threading
 import time
+from collections import Counter, deque
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 
@@ -26,9 +30,9 @@ log = logging.getLogger(__name__)
 class Link(Protocol):
     """What the daemon needs of a MAVLink connection."""
 
-    mav: Any  # the encoder (srcSystem/srcComponent, *_encode, send)
+    mav: Any  # the encoder (srcSystem/srcComponent, *_encode, send) and the parser (parse_buffer)
 
-    def recv_match(self, blocking: bool = ..., timeout: float | None = ...) -> Any: ...
+    def recv(self, n: int | None = ...) -> Any: ...
 
     def close(self) -> None: ...
 
@@ -53,9 +57,31 @@ def open_link(device: str, baud: int = 921600, system_id: int = 1, component_id:
     return conn
 
 
+@dataclass
+class LinkStats:
+    """What the reader saw; counters are per known message type only (never per unknown id)."""
+
+    bad_data: int = 0  # BAD_DATA: corrupt bytes, bad CRCs
+    unknown: int = 0  # frames of message ids this dialect does not know (their CRC cannot be checked)
+    received: int = 0
+    shed: Counter[str] = field(default_factory=Counter)  # telemetry dropped, oldest first, under a flood
+
+
 class Reader:
-    """One thread reads the link and calls `deliver(rx_time, msg)` on the asyncio loop, for every
-    message; bad bytes are counted, not delivered. `rx_time` is the wall clock at reception."""
+    """One thread reads the link and hands every known message to the asyncio loop as
+    `deliver(rx_time, msg)`, `rx_time` being the wall clock at reception.
+
+    - Each UDP datagram is parsed on its own (the parser is reset at every datagram), so junk in one
+      datagram never eats a valid frame in the next; TCP and serial are parsed as the streams they are.
+    - Messages go through pymavlink's parser only, never its `recv_msg`/`post_message`, whose per-system
+      and per-type dictionaries grow with every new (forged) message id and source.
+    - Between the thread and the loop each message type has a bounded queue: a flood sheds the oldest
+      messages of the flooding type (counted in `stats.shed`), HEARTBEAT and COMMAND_ACK have room for
+      thousands; the loop takes them in arrival order in slices of `slice_s`, so its own tasks (the
+      1 Hz HEARTBEAT) run whatever comes in.
+    """
+
+    PRIORITY = frozenset({"HEARTBEAT", "COMMAND_ACK"})
 
     def __init__(
         self,
@@ -63,14 +89,27 @@ class Reader:
         loop: asyncio.AbstractEventLoop,
         deliver: Callable[[float, Any], None],
         clock: Callable[[], float] = time.time,
+        per_type: int = 256,
+        slice_s: float = 0.02,
     ) -> None:
         self.link = link
         self.loop = loop
         self.deliver = deliver
         self.clock = clock
-        self.bad_data = 0
+        self.stats = LinkStats()
+        self.per_type, self.slice_s = per_type, slice_s
+        self.datagrams = isinstance(link, (mavutil.mavudp, mavutil.mavmcast))
+        self._queues: dict[str, deque[tuple[int, float, Any]]] = {}
+        self._lock = threading.Lock()
+        self._seq = 0
+        self._scheduled = False
+        self._pending: deque[tuple[int, float, Any]] = deque()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mavlink-reader", daemon=True)
+
+    @property
+    def bad_data(self) -> int:
+        return self.stats.bad_data
 
     def start(self) -> None:
         self._thread.start()
@@ -79,20 +118,116 @@ class Reader:
         self._stop.set()
         self._thread.join(timeout=2.0)
 
+    # -- the reader thread ----------------------------------------------------------------------------
+
     def _run(self) -> None:
         while not self._stop.is_set():
             try:
-                msg = self.link.recv_match(blocking=True, timeout=0.2)
+                data = self._read()
             except (OSError, ValueError) as e:  # a serial device unplugged, a socket error
                 log.warning("MAVLink link read failed: %s; retrying", e)
                 self._stop.wait(1.0)
                 continue
-            if msg is None:
+            if not data:
                 continue
-            if msg.get_type() == "BAD_DATA":
-                self.bad_data += 1
-                continue
-            try:
-                self.loop.call_soon_threadsafe(self.deliver, self.clock(), msg)
-            except RuntimeError:  # the loop has closed: we are shutting down
+            rx = self.clock()
+            for msg in self._parse(data):
+                self._offer(rx, msg)
+
+    def _read(self) -> bytes:
+        fd = _fileno(self.link)
+        if fd is not None:
+            ready, _, _ = select.select([fd], [], [], 0.2)
+            if not ready:
+                return b""
+        else:
+            self._stop.wait(0.01)
+        data = self.link.recv() if self.datagrams else self.link.recv(4096)
+        if self.datagrams:
+            _bound_clients(self.link)
+        return bytes(data) if data else b""
+
+    def _parse(self, data: bytes) -> list[Any]:
+        mav = self.link.mav
+        if self.datagrams:  # a datagram is a unit: nothing carries over from the previous one
+            mav.buf, mav.buf_index = bytearray(), 0
+            mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+            mav.have_prefix_error = False
+        try:
+            return mav.parse_buffer(data) or []
+        except mavlink.MAVError:
+            self.stats.bad_data += 1
+            return []
+
+    def _offer(self, rx: float, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.stats.bad_data += 1
+            return
+        if msg.get_msgId() < 0 or kind.startswith("UNKNOWN"):
+            self.stats.unknown += 1
+            return
+        self.stats.received += 1
+        with self._lock:
+            q = self._queues.get(kind)
+            if q is None:
+                q = self._queues[kind] = deque(maxlen=self.per_type * (16 if kind in self.PRIORITY else 1))
+            if len(q) == q.maxlen:
+                self.stats.shed[kind] += 1
+            self._seq += 1
+            q.append((self._seq, rx, msg))
+            if self._scheduled:
                 return
+            self._scheduled = True
+        try:
+            self.loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop has closed: we are shutting down
+            self._stop.set()
+
+    # -- on the loop --------------------------------------------------------------------------------
+
+    def _drain(self) -> None:
+        """Deliver in arrival order for at most `slice_s`, then let the loop's other tasks run."""
+        if not self._pending:
+            with self._lock:
+                items = [i for q in self._queues.values() for i in q]
+                for q in self._queues.values():
+                    q.clear()
+                self._scheduled = False
+            items.sort(key=lambda i: i[0])
+            self._pending.extend(items)
+        end = time.monotonic() + self.slice_s
+        while self._pending and time.monotonic() < end:
+            _, rx, msg = self._pending.popleft()
+            self.deliver(rx, msg)
+        if self._pending:
+            self.loop.call_soon(self._drain)
+        else:
+            with self._lock:
+                more = any(self._queues.values()) and not self._scheduled
+                if more:
+                    self._scheduled = True
+            if more:
+                self.loop.call_soon(self._drain)
+
+
+MAX_UDP_CLIENTS = 4  # pymavlink's udpin replies to every address it ever heard; we keep the newest few
+
+
+def _bound_clients(link: Any) -> None:
+    clients = getattr(link, "clients", None)
+    if clients is None or len(clients) <= MAX_UDP_CLIENTS:
+        return
+    alive = getattr(link, "clients_last_alive", {})
+    newest = sorted(clients, key=lambda a: alive.get(a, 0.0), reverse=True)[:MAX_UDP_CLIENTS]
+    for a in set(clients) - set(newest):
+        clients.discard(a)
+        alive.pop(a, None)
+
+
+def _fileno(link: Any) -> int | None:
+    port = getattr(link, "port", None)
+    try:
+        return int(port.fileno()) if port is not None and hasattr(port, "fileno") else None
+    except (OSError, ValueError):  # a closed socket, a TCP link between reconnects
+        return None

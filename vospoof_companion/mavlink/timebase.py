@@ -76,6 +76,10 @@ class TimeBase:
         return (t_boot if t_boot is not None else self.boot_from_rx(t_rx)) + self.offset_s
 
 
+# the frequent boot-stamped messages the live time base learns its offset from
+LIVE_TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")
+
+
 class LiveTimeBase:
     """The autopilot's boot time -> the companion's wall clock, within the link's minimum delay."""
 

@@ -17,7 +17,7 @@ from vospoof_companion.mavlink.messages import (
     rangefinder_sample,
     system_time_unix_s,
 )
-from vospoof_companion.mavlink.timebase import TimeBase
+from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase, TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
 from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
 
@@ -62,10 +62,15 @@ class LogData:
         return [g for _, g in self.gps if g.fix_type >= 3 and math.isfinite(g.lat_deg)]
 
 
-def load_log(path: str | Path, system_id: int | None = None) -> LogData:
+def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = False) -> LogData:
     """Read a whole tlog. Messages from other systems (a GCS, a second vehicle) are left out; without
     `system_id`, the first system that sends an autopilot HEARTBEAT is the vehicle (the daemon's rule:
-    `autopilot_heartbeat`)."""
+    `autopilot_heartbeat`).
+
+    `live_clock`: the tlog was recorded by the daemon itself, its reception stamps on the companion's
+    clock, and its samples are stamped as the live daemon stamped them (`LiveTimeBase` over the
+    messages in the order they arrived), arriving when they arrived: a replay of the recording then
+    sees exactly the times the live run saw."""
     stats = TlogStats()
     raw: list[tuple[float, Any]] = []
     vehicle: Heartbeat | None = None
@@ -95,25 +100,31 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
     data = LogData(Path(path), stats, tb, vehicle=vehicle)
     # A message's arrival is taken as its own time stamp where it has one (link delay is not in the data,
     # and reception times in old logs pause, jump and run fast); others are interpolated from reception.
+    live = LiveTimeBase() if live_clock else None
     for rx, m in raw:
         kind = m.get_type()
+        boot = boot_time_s(m)
+        if live is not None:
+            if boot is not None and kind in LIVE_TIMEBASE_TYPES:
+                live.observe(rx, boot)
+            t, arrival = live.to_wall(boot, rx), rx
+        else:
+            t = tb.to_unix(rx, boot)
+            arrival = t
         if kind == "GPS_RAW_INT":
-            s = gps_sample(m, tb.to_unix(rx, boot_time_s(m)))
-            data.gps.append((s.time_s, s))
+            data.gps.append((arrival, gps_sample(m, t)))
         elif kind == "ATTITUDE":
-            a = attitude_sample(m, tb.to_unix(rx, boot_time_s(m)))
-            data.attitude.append((a.time_s, a))
+            data.attitude.append((arrival, attitude_sample(m, t)))
         elif kind == "GLOBAL_POSITION_INT":
-            h = altitude_sample(m, tb.to_unix(rx, boot_time_s(m)))
-            data.altitude.append((h.time_s, h))
+            data.altitude.append((arrival, altitude_sample(m, t)))
         elif kind == "DISTANCE_SENSOR":
-            r = rangefinder_sample(m, tb.to_unix(rx, boot_time_s(m)))
+            r = rangefinder_sample(m, t)
             if r is not None:
-                data.rangefinder.append((r.time_s, r))
+                data.rangefinder.append((arrival, r))
         elif kind == "SIMSTATE":
             data.simstate.append(
                 TruthSample(
-                    tb.to_unix(rx),
+                    t,
                     m.lat / 1e7,
                     m.lng / 1e7,
                     math.degrees(m.roll),

@@ -36,7 +36,7 @@ from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.render_video import synthetic_camera_source
-from vospoof_companion.replay.run_dir import RecordedRun, RecordedVideo, clock_offset, is_run_dir, load_run
+from vospoof_companion.replay.run_dir import RecordedVideo, is_run_dir, load_run
 from vospoof_companion.replay.truth import truth_motion
 from vospoof_companion.vo.odometry import VoParams
 
@@ -85,7 +85,7 @@ def replay(
         tlog = run.tlog
     s = settings(cfg, source)
     det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
-    data = load_log(tlog)
+    data = load_log(tlog, live_clock=run is not None)
     result = ReplayResult("ok", "", out, data)
     windows_csv, events_jsonl = WindowsCsv(out / "windows.csv"), EventsJsonl(out / "events.jsonl")
     try:
@@ -102,7 +102,7 @@ def replay(
         elif run is not None:
             frames_src = RecordedVideo(run)  # decoded in full, as the live daemon did: an exact replay
             result.camera = f"recorded video {run.path.name} ({len(run.segments)} segments)"
-            result.clock = _recorded_clock(s.camera.clock_offset_s, run, data)
+            result.clock = _recorded_clock(s.camera.clock_offset_s, data)
             events_jsonl.write([result.clock])
             result.events.append(result.clock)
         elif video is not None:
@@ -172,19 +172,11 @@ def _clock(
     return Event(first, None, None, payload)
 
 
-def _recorded_clock(forced: float | None, run: RecordedRun, data: LogData) -> Event[ClockAligned]:
-    """A recording maps its frames to the autopilot's time itself; a configured offset (which the live
-    daemon applied to the frames) comes on top, as it did live."""
+def _recorded_clock(forced: float | None, data: LogData) -> Event[ClockAligned]:
+    """A recording is replayed on the daemon's own clock (frames as captured, telemetry as the live time
+    base stamped it); a configured offset, which the live daemon applied to the frames, is applied again."""
     first = next(iter(data.attitude), (0.0, None))[0]
-    offset = clock_offset(run, data.timebase)
-    if offset is None:
-        why = "no frame of the recording was mapped to the autopilot's time"
-        return Event(
-            first, None, None, ClockAligned(forced or 0.0, "recorded", False, math.nan, math.nan, why)
-        )
-    return Event(
-        first, None, None, ClockAligned(offset + (forced or 0.0), "recorded", True, math.nan, math.nan)
-    )
+    return Event(first, None, None, ClockAligned(forced or 0.0, "recorded", True, math.nan, math.nan))
 
 
 def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
@@ -293,8 +285,8 @@ def summary(r: ReplayResult) -> str:
 def clock_line(c: ClockAligned) -> str:
     if c.source == "configured":
         return f"camera clock: {c.offset_s:+.3f} s added to the frame times (configured)"
-    if c.source == "recorded" and c.observable:
-        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (as the recording mapped them)"
+    if c.source == "recorded":
+        return "camera clock: the recording's own (frames and telemetry replayed on the companion's clock)"
     if not c.observable:
         return f"camera clock: not estimated, frames taken as on the telemetry's clock ({c.why})"
     return (

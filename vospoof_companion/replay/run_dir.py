@@ -1,24 +1,20 @@
 """A run directory the daemon recorded (`daemon/recording.py`), read back for replay and calibrate.
 
-Its video segments play as one video. Each frame was stamped by the companion's clock and, once the
-autopilot's time was known, with the autopilot boot time it mapped to; the offset between the two
-(the median over the frames that have both) puts every frame on the replayed tlog's time base, so no
-estimate is needed.
+Its video segments play as one video, its frames at their capture times on the companion's clock; the
+tlog's telemetry is stamped as the live daemon stamped it (`load_log(live_clock=True)`), so the replay
+sees what the live run saw and no clock estimate is needed.
 """
 
 from __future__ import annotations
 
-import csv
 import json
-import statistics
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vospoof_companion.camera.files import VideoFileSource, default_times_path
+from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSourceError
-from vospoof_companion.mavlink.timebase import TimeBase
 
 MANIFEST = "run.json"  # as daemon/recording.py writes it
 
@@ -49,16 +45,6 @@ def load_run(path: str | Path) -> RecordedRun:
     return RecordedRun(p, tlog, p / "config.yaml", segments, manifest)
 
 
-def clock_offset(run: RecordedRun, timebase: TimeBase) -> float | None:
-    """Seconds to add to the companion's capture times to put the frames on the tlog's time base."""
-    gaps = []
-    for seg in run.segments:
-        for row in _rows(default_times_path(seg)):
-            if len(row) >= 3 and row[2]:
-                gaps.append(timebase.to_unix(0.0, float(row[2])) - float(row[1]))
-    return statistics.median(gaps) if gaps else None
-
-
 class RecordedVideo:
     """The run's segments as one frame source (frame indices run on across segments)."""
 
@@ -87,10 +73,3 @@ class RecordedVideo:
     def close(self) -> None:
         if self._current is not None:
             self._current.close()
-
-
-def _rows(path: Path) -> list[list[str]]:
-    try:
-        return list(csv.reader(path.read_text().splitlines()))[1:]
-    except OSError:
-        return []
