@@ -18,9 +18,11 @@ class Counting(ThreadedCamera):
         super().__init__()
         self.n = 0
         self.opened = 0
+        self.error_at_open: list[str] = []
 
     def open(self) -> None:
         self.opened += 1
+        self.error_at_open.append(self.error)  # what the daemon reports while the device is down
 
     def grab(self):  # type: ignore[no-untyped-def]
         time.sleep(0.001)
@@ -39,8 +41,9 @@ def test_a_busy_loop_gets_the_newest_frame_and_a_failed_device_is_reopened():
         time.sleep(0.3)  # the loop is busy: frames pile up in the thread, not in the loop
         await asyncio.sleep(1.2)
         cam.stop()
-        assert cam.dropped > 10 and cam.failures == 1 and cam.opened >= 2
-        assert "unplugged" in cam.error or cam.error == ""
+        assert cam.dropped > 10 and cam.failures == 1 and cam.opened == 2
+        # down: the error names the failure; reopened: it is cleared
+        assert cam.error_at_open == ["", "unplugged"] and cam.error == ""
 
     asyncio.run(main())
     assert got and all(b.index > a.index for a, b in itertools.pairwise(got))

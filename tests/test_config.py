@@ -1,12 +1,16 @@
 """Configuration files are real YAML files; errors name the file, the key and the value."""
 
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
-from vospoof_companion.cli import main
 from vospoof_companion.config import ConfigError, load_config
 from vospoof_companion.config.build import detector_params, pipeline_params, settings
 from vospoof_companion.detection.params import PAPER_MEASURES
+
+CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
 def write(tmp_path, text, name="config.yaml"):
@@ -87,15 +91,19 @@ def test_missing_file_is_a_clear_error(tmp_path):
         load_config(tmp_path / "nope.yaml")
 
 
-def test_cli_reports_config_errors_and_exits_2(tmp_path, capsys):
+def test_cli_reports_config_errors_and_exits_2(tmp_path):
+    """What the operator sees: exit status 2 and, on stderr, the file and the key at fault."""
     f = write(tmp_path, "detector:\n  bogus: 1\n")
-    assert main(["scenarios", "clean", "--config", str(f), "--windows", "9"]) == 2
+    cli = [sys.executable, "-m", "vospoof_companion", "scenarios", "clean", "--windows", "9"]
+    r = subprocess.run([*cli, "--config", str(f)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert f"configuration: {f}: unknown key 'detector.bogus'" in r.stderr
 
 
-def test_shipped_example_configs_load(tmp_path):
-    from pathlib import Path
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.name)
+def test_shipped_example_configs_are_valid_in_every_section(path):
+    settings(load_config(path), str(path))
 
-    configs = sorted((Path(__file__).parent.parent / "configs").glob("*.yaml"))
-    assert configs
-    for c in configs:
-        detector_params(load_config(c), str(c))
+
+def test_the_example_configs_are_there_to_check():
+    assert list(CONFIGS.glob("*.yaml"))

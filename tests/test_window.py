@@ -1,6 +1,7 @@
 """Camera trajectory chaining (Eq. 4), unjudgeable windows, and units."""
 
 import cmath
+import dataclasses
 import math
 
 import numpy as np
@@ -66,25 +67,55 @@ def test_the_step_into_the_first_keyframe_is_not_needed():
     assert w.judged
 
 
-def test_hover_and_closed_loop_are_not_judgeable_never_nan():
-    kfs = flight()
-    hover = [
-        Keyframe(k.index, k.time_s, VoStep(0.001j * (j > 0)), kfs[0].gps, 60.0) for j, k in enumerate(kfs)
+def no_nan(w):
+    """The names of the result's fields (or measures) that hold a NaN."""
+    bad = []
+    for f in dataclasses.fields(w):
+        v = getattr(w, f.name)
+        for key, x in v.items() if isinstance(v, dict) else [(f.name, v)]:
+            if isinstance(x, float) and math.isnan(x):
+                bad.append(key)
+    return bad
+
+
+def still_camera(kfs, step=0j, gps_step_m=0.0):
+    """The camera sees no motion, or a jitter (a hover); GPS stays put or, spoofed, drifts north."""
+    north = gps_step_m / 111_000.0
+    return [
+        Keyframe(k.index, k.time_s, VoStep(step), GpsFix(k.gps.lat_deg + j * north, k.gps.lon_deg), 60.0)
+        for j, k in enumerate(kfs)
     ]
-    w = judge_window(to_arrays(hover), DetectorParams())
-    assert not w.judged and w.reason == "first_step_too_short"
-    # a square loop: the camera moves, but the window's ends coincide
-    sq = tr.PointScenario(
-        "loop",
-        9,
-        np.array([0, 0, 0, 90, 90, 180, 180, 270, 270.0]),
-        np.full(9, 25.0),
-        np.array([0, 0, 0, 90, 90, 180, 180, 270, 270.0]),
-        np.full(9, 25.0),
+
+
+def square_loop():
+    """The camera moves, but the window's ends coincide."""
+    h = np.array([0, 0, 0, 90, 90, 180, 180, 270, 270.0])
+    return keyframes_from_scenario(
+        tr.PointScenario("loop", 9, h, np.full(9, 25.0), h, np.full(9, 25.0)), NoiseModel.none()
     )
-    w = judge_window(to_arrays(keyframes_from_scenario(sq, NoiseModel.none())), DetectorParams())
-    assert not w.judged and w.reason == "vo_span_too_short"
-    assert all(math.isfinite(v) for v in w.measures.values())
+
+
+@pytest.mark.parametrize("fit", ["endpoints", "least_squares"])
+@pytest.mark.parametrize(
+    "make,reason",
+    [
+        (lambda: still_camera(flight()), "first_step_too_short"),
+        (lambda: still_camera(flight(), step=0.001j), "first_step_too_short"),
+        (lambda: still_camera(flight(), gps_step_m=10.0), "first_step_too_short"),
+        (square_loop, "vo_span_too_short"),
+    ],
+    ids=["hover", "hover_jitter", "hover_gps_drifting", "closed_loop"],
+)
+def test_hover_and_closed_loop_are_not_judgeable_never_nan(make, reason, fit):
+    w = judge_window(to_arrays(make()), DetectorParams(fit=fit))
+    assert no_nan(w) == []
+    assert not w.judged and w.reason == reason and w.measures == {} and not w.flagged
+    assert w.lat_deg is not None and w.lon_deg is not None
+
+
+def test_a_window_without_a_fix_at_its_centre_has_no_position_not_nan():
+    w = judge_window(to_arrays(replace(flight(), 4, gps=None)), DetectorParams())
+    assert no_nan(w) == [] and w.reason == "no_gps" and w.lat_deg is None and w.lon_deg is None
 
 
 def test_measures_do_not_depend_on_heading_scale_or_where_on_earth():
@@ -116,12 +147,15 @@ def test_least_squares_fit_is_available():
     assert ls.judged and 0 < ls.measures["sedcp"] < ends.measures["sedcp"]
 
 
-def test_rotation_of_the_fit_is_the_angle_between_gps_and_camera_frames():
-    kfs = keyframes_from_scenario(tr.straight(n=9, heading_deg=40.0), NoiseModel.none())
+@pytest.mark.parametrize("heading,expected", [(40.0, 40.0), (200.0, -160.0), (300.0, -60.0)])
+def test_rotation_of_the_fit_is_the_angle_between_gps_and_camera_frames(heading, expected):
+    kfs = keyframes_from_scenario(tr.straight(n=9, heading_deg=heading), NoiseModel.none())
     w = judge_window(to_arrays(kfs), DetectorParams())
-    # the camera's nose is the flight direction: north-referenced GPS is rotated by +40 deg into it
-    assert w.fit_rotation_deg == pytest.approx(40.0)
-    assert cmath.isclose(1, 1)
+    # the camera's nose is the flight direction: north-referenced GPS is rotated by the heading into it
+    assert w.fit_rotation_deg == pytest.approx(expected)
+    # the rotation takes the GPS direction of flight (east + i north) onto the camera's forward (+y)
+    gps_direction = cmath.rect(1.0, math.radians(90.0 - heading))
+    assert cmath.isclose(cmath.rect(1.0, math.radians(w.fit_rotation_deg)) * gps_direction, 1j, abs_tol=1e-9)
 
 
 @pytest.mark.parametrize("fit", ["endpoints", "least_squares"])
