@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from vospoof_companion.cli import main
 from vospoof_companion.config import load_config
+from vospoof_companion.config.build import detector_params, settings
+from vospoof_companion.config.loader import load_layers
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
 from vospoof_companion.pipeline.events import LatencyEstimated
 from vospoof_companion.replay.outputs import WINDOW_COLUMNS
@@ -311,9 +313,11 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
     assert r.declarations == []
 
 
-def test_calibrate_writes_a_fragment_the_daemon_loads(tmp_path_factory, caplog):
+def test_calibrate_writes_a_fragment_the_daemon_loads(attack, tmp_path_factory, caplog):
     """Calibrated on a clean flight: a YAML fragment with thresholds, references and the margin found,
-    that loads over the defaults and raises no alarm on the flight it came from."""
+    that loads over the defaults, passes the daemon's checks and, loaded over another flight's config,
+    still declares that flight's attack near its onset (thresholds that no clean window reaches hold by
+    construction on the flight they came from; these must also stay low enough to catch a spoof)."""
     clean = sim(tmp_path_factory, "clean", **{"flight.legs": [[0.0, 500.0]]})
     out = tmp_path_factory.mktemp("cal") / "airframe.yaml"
     args = ["calibrate", str(clean.tlog), "--video", str(clean.video), "--out", str(out)]
@@ -321,9 +325,28 @@ def test_calibrate_writes_a_fragment_the_daemon_loads(tmp_path_factory, caplog):
     text = out.read_text()
     assert "margin found" in text and "declarations on these flights with it: 0" in text
     cfg = load_config(out)
+    settings(cfg, str(out))
     for m in ("sedcp", "course", "course_cusum", "speed", "speed_cusum"):
         assert cfg["detector"]["thresholds"][m] > 0
     assert abs(cfg["detector"]["course"]["offset_deg"]) < 1.0
     assert abs(cfg["detector"]["speed"]["log_scale"]) < 0.02
+    # each threshold is the margin (1.25) x the largest value of its measure over the clean flight's windows
+    seen = run(clean, tmp_path_factory.mktemp("cal_clean"), plots=False).windows
+    for m in ("sedcp", "hod_td"):
+        largest = max(w.measures[m] for w in seen if w.judged)
+        assert cfg["detector"]["thresholds"][m] == pytest.approx(1.25 * largest, rel=1e-3)
+    calibrated = load_layers(load_config(attack.out_dir / "replay.yaml"), out)
+    assert detector_params(calibrated).thresholds["sedcp"] == cfg["detector"]["thresholds"]["sedcp"]
+    r = replay(
+        attack.tlog,
+        calibrated,
+        tmp_path_factory.mktemp("cal_attack"),
+        video=attack.video,
+        show_progress=False,
+        plots=False,
+    )
+    assert r.declarations, "the calibrated thresholds miss a 20 deg redirection"
+    kf_dt = np.median(np.diff([k.time_s for k in r.keyframes]))
+    assert attack.onset_unix_s <= r.declarations[0].time_s <= attack.onset_unix_s + (4 + 3) * kf_dt
     assert main(["calibrate", str(clean.tlog), "--out", str(out)]) == 2  # no video, no synthetic camera
     assert "one --video per tlog" in caplog.text
