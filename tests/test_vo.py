@@ -14,24 +14,32 @@ from vospoof_companion.vo.odometry import VisualOdometry
 from synthetic import INTR, T0, straight_flight, water_flight
 
 
-@pytest.mark.parametrize("stabilized,sway", [(True, 0.0), (False, 3.0)], ids=["gimbal", "strapdown-sway3"])
-def test_keyframe_steps_are_accurate(stabilized, sway):
+# Measured (opencv-python-headless 4.x, these seeds): median |heading error| 0.0060 deg gimbal, 0.0086 deg
+# strapdown; median |length error| 0.054 % and 0.015 %. The bounds are 2-3x that, so a tenfold
+# regression fails.
+@pytest.mark.parametrize(
+    "stabilized,sway,heading_deg,length_pct",
+    [(True, 0.0, 0.015, 0.15), (False, 3.0, 0.02, 0.04)],
+    ids=["gimbal", "strapdown-sway3"],
+)
+def test_keyframe_steps_are_accurate(stabilized, sway, heading_deg, length_pct):
     """640x480, 60 m above ground, 10 m/s, sensor noise; the strapdown camera sways +-3 deg."""
     run = straight_flight(stabilized, sway)
     heading, length = run.step_errors()
-    assert len(heading) >= 15
-    assert np.median(np.abs(heading)) <= 0.3
-    assert np.median(np.abs(length)) <= 1.0
+    assert len(heading) >= 30
+    assert np.median(np.abs(heading)) <= heading_deg
+    assert np.median(np.abs(length)) <= length_pct
 
 
 def test_sway_without_compensation_is_far_worse():
-    """The same strapdown flight with roll/pitch ignored: the compensation is what makes it accurate."""
+    """The same strapdown flight with roll/pitch ignored: the compensation is what makes it accurate.
+    Measured: median |heading error| 13 deg without, 0.0086 deg with; RMS 26 deg against 0.012 deg."""
     good = straight_flight(False, 3.0)
     bad = straight_flight(False, 3.0, compensate=False)
     h_good, _ = good.step_errors()
     h_bad, _ = bad.step_errors()
-    assert np.median(np.abs(h_bad)) > 0.3 > np.median(np.abs(h_good))
-    assert np.sqrt(np.mean(h_bad**2)) > 5 * np.sqrt(np.mean(h_good**2))
+    assert np.median(np.abs(h_bad)) > 5.0 > 0.02 > np.median(np.abs(h_good))
+    assert np.sqrt(np.mean(h_bad**2)) > 500 * np.sqrt(np.mean(h_good**2))
 
 
 def test_keyframes_are_taken_by_image_overlap():
