@@ -28,7 +28,7 @@ from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.decision import Declarer
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import Keyframe
+from vospoof_companion.detection.types import DetectorOutput, Keyframe, StateChange, WindowResult
 from vospoof_companion.replay.replay import replay
 
 from paper_tables import flight_keyframes
@@ -85,26 +85,43 @@ def log_job(args: tuple[str, dict, str]) -> tuple[str, list[Keyframe], int]:
     return name, r.keyframes, len(r.declarations)
 
 
+def first_declaration(outs: list[DetectorOutput]) -> tuple[WindowResult, StateChange] | None:
+    """The window whose end declared spoofing first, and the declaration."""
+    return next(
+        (
+            (o.window, o.change)
+            for o in outs
+            if o.window and o.change and o.change.kind == "spoofing_declared"
+        ),
+        None,
+    )
+
+
 def judge(kfs: list[Keyframe], onset: float | None, p: DetectorParams) -> dict:
     outs = detect_flight(kfs, p)
     voter = Declarer(p)
-    fake = [o.window for o in outs if onset is not None and o.window.center_time_s >= onset]
+    fake = [o.window for o in outs if o.window and onset is not None and o.window.center_time_s >= onset]
     detected = sum(voter.vote(w) for w in fake)
-    decl = [o for o in outs if o.change and o.change.kind == "spoofing_declared"]
+    # the windows that declared, and the declarations
+    decl = [
+        (o.window, o.change) for o in outs if o.window and o.change and o.change.kind == "spoofing_declared"
+    ]
     first = decl[0] if decl else None
-    delay_s = delay_kf = None
-    if first is not None and onset is not None and first.window.end_time_s >= onset:
-        delay_s = first.window.end_time_s - onset
-        delay_kf = sum(1 for k in kfs if onset <= k.time_s <= first.window.end_time_s)
+    delay_s: float | None = None
+    delay_kf: int | None = None
+    if first is not None and onset is not None and first[0].end_time_s >= onset:
+        t_decl = first[0].end_time_s  # when the declaration is known
+        delay_s = t_decl - onset
+        delay_kf = sum(1 for k in kfs if onset <= k.time_s <= t_decl)
     return {
         "fake": len(fake),
         "detected": detected,
         "pct": round(100 * detected / len(fake), 1) if fake else None,
         "declarations": len(decl),
-        "early": sum(1 for o in decl if onset is not None and o.window.end_time_s < onset),
+        "early": sum(1 for w, _ in decl if onset is not None and w.end_time_s < onset),
         "delay_s": delay_s,
         "delay_kf": delay_kf,
-        "by": "/".join(first.change.measures) if first and first.change else "",
+        "by": "/".join(first[1].measures) if first else "",
     }
 
 
@@ -156,25 +173,23 @@ def main() -> None:
     clean_sets += [(f"{n} (recorded)", logs[n][0]) for n in CLEAN_LOGS]
     for label, kfs in clean_sets:
         outs = detect_flight(kfs, ours)
-        ws = [o.window for o in outs]
-        decl = sum(1 for o in outs if o.change and o.change.kind == "spoofing_declared")
-        false_total += decl
+        ws = [o.window for o in outs if o.window]
+        false_decl = sum(1 for o in outs if o.change and o.change.kind == "spoofing_declared")
+        false_total += false_decl
         lines.append(
             f"| {label} | {sum(w.judged for w in ws)} | {sum('course' in w.measures for w in ws)} "
-            f"| {sum('speed' in w.measures for w in ws)} | {decl} |"
+            f"| {sum('speed' in w.measures for w in ws)} | {false_decl} |"
         )
     events = json.loads((SHARED / (JUMP_LOG + ".events.json")).read_text())["events"]
     jump_t = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")
     outs = detect_flight(jump_kfs, ours)
-    decl = next((o for o in outs if o.change and o.change.kind == "spoofing_declared"), None)
-    jump_delay = None if decl is None else round(decl.window.end_time_s - jump_t, 2)
-    paper_decl = next(
-        (o for o in detect_flight(jump_kfs, paper) if o.change and o.change.kind == "spoofing_declared"), None
-    )
-    paper_delay = None if paper_decl is None else round(paper_decl.window.end_time_s - jump_t, 2)
+    decl = first_declaration(outs)
+    jump_delay = None if decl is None else round(decl[0].end_time_s - jump_t, 2)
+    paper_decl = first_declaration(detect_flight(jump_kfs, paper))
+    paper_delay = None if paper_decl is None else round(paper_decl[0].end_time_s - jump_t, 2)
     lines.append("\n### SITL 50 m GPS jump\n")
     lines.append(
-        f"Declared {jump_delay} s after the jump by {'/'.join(decl.change.measures) if decl else '-'} "
+        f"Declared {jump_delay} s after the jump by {'/'.join(decl[1].measures) if decl else '-'} "
         f"(the paper's method on the same keyframes: {paper_delay} s)."
     )
     lines.append("\n### Targets\n")

@@ -65,13 +65,13 @@ def flight_keyframes(name: str, tmp: Path, seed: int | None = None) -> tuple[lis
 
 def count(kfs: list[Keyframe], onset: float | None, params: DetectorParams) -> dict:
     outs = detect_flight(kfs, params)
-    fake = [o.window for o in outs if onset is not None and o.window.center_time_s >= onset]
+    fake = [o.window for o in outs if o.window and onset is not None and o.window.center_time_s >= onset]
     detected = {m: sum(w.flags.get(m, False) for w in fake) for m in MEASURES}
     decl = [o for o in outs if o.change and o.change.kind == "spoofing_declared"]
-    first = decl[0] if decl else None
+    first = decl[0].window if decl else None
     delay_s = delay_kf = None
     if first is not None and onset is not None:
-        t_decl = first.window.end_time_s  # when the declaration is known
+        t_decl = first.end_time_s  # when the declaration is known
         delay_s = t_decl - onset
         delay_kf = sum(1 for k in kfs if onset <= k.time_s <= t_decl)
     return {
@@ -80,7 +80,7 @@ def count(kfs: list[Keyframe], onset: float | None, params: DetectorParams) -> d
         "declarations": len(decl),
         "delay_s": delay_s,
         "delay_kf": delay_kf,
-        "early": first is not None and onset is not None and first.window.end_time_s < onset,
+        "early": first is not None and onset is not None and first.end_time_s < onset,
     }
 
 
@@ -102,7 +102,7 @@ def main() -> None:
         calibrated = {}
         for k in (9, 15, 21):
             p = dataclasses.replace(paper_params, window=k)
-            windows = [o.window for kfs in clean.values() for o in detect_flight(kfs, p)]
+            windows = [o.window for kfs in clean.values() for o in detect_flight(kfs, p) if o.window]
             calibrated[k] = dataclasses.replace(
                 p, thresholds=thresholds_from_clean(windows, 1.25, quantile=0.95)
             )
@@ -154,7 +154,9 @@ def main() -> None:
     for seed, flights in ((CAL_SEED, clean), (1, clean_same_seed)):
         for n, kfs in flights.items():
             judged = sum(
-                o.window.judged for o in detect_flight(kfs, dataclasses.replace(paper_params, window=9))
+                o.window.judged
+                for o in detect_flight(kfs, dataclasses.replace(paper_params, window=9))
+                if o.window
             )
             a = [
                 count(kfs, None, dataclasses.replace(paper_params, window=k))["declarations"]

@@ -17,6 +17,7 @@ import time
 
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.detection.types import StepQuality
 from vospoof_companion.sim.ground import make_ground
@@ -59,8 +60,15 @@ def errors(motion, kfs):
     return float(np.sqrt(np.mean(np.square(h)))), float(np.sqrt(np.mean(np.square(n)))), len(h)
 
 
+def decode(jpeg: bytes) -> NDArray[np.uint8]:
+    img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ValueError("a rendered frame did not decode")
+    return np.asarray(img, dtype=np.uint8)
+
+
 def run_ours(intr, frames, src, stabilized):
-    decoded = [(t, cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR)) for t, b in frames]
+    decoded = [(t, decode(b)) for t, b in frames]
     vo = VisualOdometry(intr, stabilized=stabilized)
     kfs = []
     t0 = time.perf_counter()
@@ -81,7 +89,7 @@ def run_ours(intr, frames, src, stabilized):
 def run_floor(frames, work_width=320):
     t0 = time.perf_counter()
     for _, b in frames:
-        g = cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2GRAY)
+        g = cv2.cvtColor(decode(b), cv2.COLOR_BGR2GRAY)
         cv2.resize(g, (work_width, g.shape[0] * work_width // g.shape[1]), interpolation=cv2.INTER_AREA)
     return (time.perf_counter() - t0) / len(frames) * 1000
 
@@ -89,19 +97,20 @@ def run_floor(frames, work_width=320):
 def run_feature_frontend(intr, frames, kind):
     """Detect and describe every frame, match it against the current keyframe, RANSAC homography;
     a new keyframe when the homography says the overlap fell below 80 %."""
+    det: cv2.Feature2D
     if kind == "sift":
-        det = cv2.SIFT_create()
+        det = cv2.SIFT.create()
         matcher = cv2.BFMatcher(cv2.NORM_L2)
     else:
-        det = cv2.ORB_create(1000)
+        det = cv2.ORB.create(1000)
         matcher = cv2.BFMatcher(cv2.NORM_HAMMING)
     k = intr.matrix()
     k_inv = np.linalg.inv(k)
     w, h = intr.width, intr.height
     corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float32).reshape(-1, 1, 2)
-    decoded = [(t, cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR)) for t, b in frames]
+    decoded = [(t, decode(b)) for t, b in frames]
     kf = None
-    kfs = []
+    kfs: list[tuple[float, complex | None]] = []
     t0 = time.perf_counter()
     for t, img in decoded:
         gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
@@ -116,8 +125,8 @@ def run_feature_frontend(intr, frames, kind):
             kf = (kp, des)
             kfs.append((t, None))
             continue
-        src_pts = np.float32([kf[0][m.queryIdx].pt for m in good]).reshape(-1, 1, 2)
-        dst_pts = np.float32([kp[m.trainIdx].pt for m in good]).reshape(-1, 1, 2)
+        src_pts = np.array([kf[0][m.queryIdx].pt for m in good], dtype=np.float32).reshape(-1, 1, 2)
+        dst_pts = np.array([kp[m.trainIdx].pt for m in good], dtype=np.float32).reshape(-1, 1, 2)
         hmg, _ = cv2.findHomography(src_pts, dst_pts, cv2.RANSAC, 2.0)
         if hmg is None:
             continue

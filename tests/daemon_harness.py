@@ -8,6 +8,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config import load_config
@@ -26,7 +27,7 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
         return int(s.getsockname()[1])
 
 
-def small_flight(out: Path, name: str, **overrides) -> SimulatedFlight:  # type: ignore[no-untyped-def]
+def small_flight(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
     return simulate(load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides}), out)
 
 
@@ -42,7 +43,7 @@ class Run:
         return [s for p in self.peers for s in p.seen.statustexts]
 
     @property
-    def seen_commands(self):  # type: ignore[no-untyped-def]
+    def seen_commands(self) -> list[Any]:  # COMMAND_LONG messages, as pymavlink decoded them
         return [c for p in self.peers for c in p.seen.commands]
 
 

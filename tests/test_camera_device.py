@@ -4,6 +4,7 @@ import asyncio
 from pathlib import Path
 
 import pytest
+from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.live import OpenCvCamera
 
 DEVICE = Path("/dev/video0")
@@ -11,7 +12,7 @@ DEVICE = Path("/dev/video0")
 
 @pytest.mark.skipif(not DEVICE.exists(), reason="no /dev/video0 on this machine")
 def test_v4l2_camera_delivers_frames():
-    frames = []
+    frames: list[Frame] = []
 
     async def main() -> None:
         cam = OpenCvCamera(f"v4l2:{DEVICE}", 640, 480, 30.0)

@@ -5,7 +5,8 @@ import itertools
 import time
 
 import numpy as np
-from vospoof_companion.camera.frames import FrameSourceError
+from numpy.typing import NDArray
+from vospoof_companion.camera.frames import Frame, FrameSourceError
 from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
 
 
@@ -24,7 +25,7 @@ class Counting(ThreadedCamera):
         self.opened += 1
         self.error_at_open.append(self.error)  # what the daemon reports while the device is down
 
-    def grab(self):  # type: ignore[no-untyped-def]
+    def grab(self) -> NDArray[np.uint8]:
         time.sleep(0.001)
         self.n += 1
         if self.n == 50:
@@ -33,7 +34,7 @@ class Counting(ThreadedCamera):
 
 
 def test_a_busy_loop_gets_the_newest_frame_and_a_failed_device_is_reopened():
-    got = []
+    got: list[Frame] = []
 
     async def main() -> None:
         cam = Counting()

@@ -26,6 +26,7 @@ def test_endpoints_fit_maps_the_first_and_last_points_exactly_even_with_a_bent_m
     src = np.array([0, 10, 20 + 8j, 30])
     dst = np.array([1 + 1j, 2 + 1j, 3 + 1j, 4 + 1j])
     sim = fit_endpoints(src, dst, min_span=1.0)
+    assert sim is not None
     out = sim.apply(src)
     assert out[0] == pytest.approx(dst[0]) and out[-1] == pytest.approx(dst[-1])
     assert abs(out[2] - dst[2]) > 0.5

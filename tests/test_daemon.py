@@ -118,7 +118,7 @@ def test_nothing_at_all_on_a_clean_flight(clean, tmp_path):
     assert [c for c in run.seen_commands if c.command != 511] == []
     assert [t for s, t in run.seen_statustexts if s <= 3] == []
     assert run.stats.declared == 0 and run.stats.windows > 5
-    assert run.daemon._reader.bad_data > 0
+    assert run.daemon._reader is not None and run.daemon._reader.bad_data > 0
 
 
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):

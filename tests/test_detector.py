@@ -28,7 +28,8 @@ def test_windows_come_out_half_a_window_late():
     kfs = keyframes_from_scenario(tr.straight(n=12), NoiseModel.none())
     outs = [det.update(kf) for kf in kfs]
     assert [o.window is None for o in outs[:8]] == [True] * 8
-    assert outs[8].window.center_index == 4 and outs[11].window.center_index == 7
+    w8, w11 = outs[8].window, outs[11].window
+    assert w8 is not None and w11 is not None and w8.center_index == 4 and w11.center_index == 7
 
 
 def test_keyframes_out_of_time_order_are_refused():
@@ -58,6 +59,7 @@ def test_declared_at_ceil_half_of_k_and_reports_the_onset():
     changes = [dec.update(window(i, f)) for i, f in enumerate(pattern)]
     assert changes[:6] == [None] * 6
     c = changes[6]
+    assert c is not None
     assert c.kind == "spoofing_declared" and c.votes == 5 and c.of == 7
     assert c.center_index == 6 and c.time_s == 106.0
     assert c.onset_index == 1 and c.onset_time_s == 101.0 and c.onset_lat_deg == 1.0
@@ -67,12 +69,14 @@ def test_unjudged_windows_neither_vote_nor_clear():
     dec = Declarer(DetectorParams(window=3, clear_after=2))
     assert dec.update(window(0, True)) is None
     assert dec.update(window(1, False, judged=False)) is None
-    assert dec.update(window(2, True)).kind == "spoofing_declared"
+    declared = dec.update(window(2, True))
+    assert declared is not None and declared.kind == "spoofing_declared"
     for i in range(3, 20):
         assert dec.update(window(i, False, judged=False)) is None
     assert dec.declared
     assert dec.update(window(20, False)) is None
-    assert dec.update(window(21, False)).kind == "spoofing_cleared"
+    cleared = dec.update(window(21, False))
+    assert cleared is not None and cleared.kind == "spoofing_cleared"
     assert not dec.declared
 
 

@@ -75,33 +75,33 @@ def test_zero_displacement_adds_nothing():
 
 
 def test_hod_ad_range_and_edge_cases():
-    a = np.array([1.0, 2, 0, 0])
+    a = [1.0, 2, 0, 0]
     assert hod_ad(a, a) == 0.0
-    assert hod_ad(a, 3 * a) == pytest.approx(0.0, abs=1e-12)
-    assert hod_ad(np.array([1.0, 0]), np.array([0, 1.0])) == pytest.approx(0.5)
-    assert hod_ad(np.zeros(4), np.zeros(4)) == 0.0
-    assert hod_ad(np.zeros(4), a) == 0.5
+    assert hod_ad(a, [3 * x for x in a]) == pytest.approx(0.0, abs=1e-12)
+    assert hod_ad([1.0, 0], [0, 1.0]) == pytest.approx(0.5)
+    assert hod_ad([0.0] * 4, [0.0] * 4) == 0.0
+    assert hod_ad([0.0] * 4, a) == 0.5
     rng = np.random.default_rng(0)
     for _ in range(100):
-        v = hod_ad(rng.uniform(0, 1, 8), rng.uniform(0, 1, 8))
+        v = hod_ad(rng.uniform(0, 1, 8).tolist(), rng.uniform(0, 1, 8).tolist())
         assert 0.0 <= v <= 1.0
 
 
 def test_hod_ad_keeps_precision_for_tiny_angles():
     """0.002 is the paper's threshold; acos would lose the digits around 1e-6."""
-    a = np.array([1.0, 0.0])
+    a = [1.0, 0.0]
     eps = 1e-9
-    b = np.array([1.0, eps])
+    b = [1.0, eps]
     assert hod_ad(a, b) == pytest.approx(eps / math.pi, rel=1e-6)
 
 
 def test_hod_ad_matches_the_papers_formula_away_from_zero():
-    a = np.array([86.67, 193.33, 130, 100, 0, 0, 0, 120])
-    b = np.array([80.0, 200, 120, 110, 5, 0, 0, 115])
+    a = [86.67, 193.33, 130, 100, 0, 0, 0, 120]
+    b = [80.0, 200, 120, 110, 5, 0, 0, 115]
     ref = math.acos(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))) / math.pi
     assert hod_ad(a, b) == pytest.approx(ref, rel=1e-9)
 
 
 def test_hod_td_and_sedcp():
-    assert hod_td(np.array([1.0, 2, 3]), np.array([2.0, 2, 0])) == 4.0
+    assert hod_td([1.0, 2, 3], [2.0, 2, 0]) == 4.0
     assert sedcp(np.array([0, 1, 2 + 0j]), np.array([0, 1 + 1j, 5 + 4j])) == pytest.approx(6.0)

@@ -29,8 +29,9 @@ def calibrated(k: int) -> DetectorParams:
 def series(sc, k, seed=None, measure="sedcp"):
     noise = NoiseModel.none() if seed is None else NOISE
     out = detect_flight(keyframes_from_scenario(sc, noise, seed=seed or 0), DetectorParams(window=k))
-    idx = np.array([o.window.center_index for o in out])
-    return idx, np.array([o.window.measures[measure] for o in out])
+    windows = [o.window for o in out if o.window is not None]
+    assert len(windows) == len(out)  # the batch path yields one window per output
+    return np.array([w.center_index for w in windows]), np.array([w.measures[measure] for w in windows])
 
 
 @pytest.mark.parametrize("k", [9, 15, 21])
@@ -55,10 +56,14 @@ def test_redirection_is_declared_at_its_onset(seed):
     assert r.declared_at is not None and 31 <= r.declared_at <= 35
 
 
+def nearest(values, target):
+    return min(values, key=lambda v: abs(v - target))
+
+
 def test_sedcp_peaks_at_each_bend():
     idx, v = series(tr.bends(), 9)
     peaks = [int(idx[j]) for j in range(1, len(v) - 1) if v[j] > v[j - 1] and v[j] >= v[j + 1] and v[j] > 1.0]
-    assert [min(peaks, key=lambda p, b=b: abs(p - b)) for b in (33, 55, 76)] == [32, 54, 75] or all(
+    assert [nearest(peaks, b) for b in (33, 55, 76)] == [32, 54, 75] or all(
         min(abs(p - b) for p in peaks) <= 1 for b in (33, 55, 76)
     )
 

@@ -29,8 +29,9 @@ def track(n=10, dt=0.2, v_north_m_s=10.0):
 
 
 def test_interpolation_needs_a_fix_on_each_side():
+    g = interpolate_gps(track(), T0 + 0.5, 1.5)
+    assert g is not None and g.lat_deg == pytest.approx(-35.0 + 5.0 / 111_000.0)
     s = track()
-    assert interpolate_gps(s, T0 + 0.5, 1.5).lat_deg == pytest.approx(-35.0 + 5.0 / 111_000.0)
     assert interpolate_gps(s, T0 + 5.0, 1.5) is None  # after the last fix: not extrapolated
 
 
@@ -45,7 +46,8 @@ def test_late_samples_are_inserted_in_order():
     s = track(3)
     s.add(GpsSample(T0 + 0.1, -35.0, 149.0, 500.0, 3))
     assert [round(x.time_s - T0, 1) for x in s._items] == [0.0, 0.1, 0.2, 0.4]
-    assert math.isfinite(interpolate_gps(s, T0 + 0.15, 1.5).lat_deg)
+    g = interpolate_gps(s, T0 + 0.15, 1.5)
+    assert g is not None and math.isfinite(g.lat_deg)
 
 
 def test_gps_loss_is_debounced_and_reported_once():

@@ -67,7 +67,7 @@ def test_textureless_water_degrades_vo_and_no_window_is_judged_there():
     assert all(r.problem for r in over_water)
     kfs = run.keyframes
     degraded = [k for k in kfs if k.step is not None and k.step.quality.degraded]
-    assert len(degraded) == 1
+    assert len(degraded) == 1 and degraded[0].step is not None
     assert degraded[0].step.quality.reason in ("textureless", "too_few_features", "tracking_lost")
     # feed the detector true GPS: windows across the lake are not judged, and nothing is flagged
     plane = LocalTangentPlane(-35.36, 149.16)

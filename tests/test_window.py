@@ -136,6 +136,7 @@ def test_first_step_units_match_the_paper_and_mean_step_is_an_option():
     first = judge_window(to_arrays(kfs), DetectorParams())
     mean = judge_window(to_arrays(kfs), DetectorParams(units="mean_step"))
     # same shapes, same metric SEDCP; only the unit differs
+    assert first.unit_m is not None and mean.unit_m is not None
     assert first.sedcp_m == pytest.approx(mean.sedcp_m)
     assert first.measures["sedcp"] == pytest.approx(mean.measures["sedcp"] * mean.unit_m / first.unit_m)
 
@@ -152,7 +153,7 @@ def test_rotation_of_the_fit_is_the_angle_between_gps_and_camera_frames(heading,
     kfs = keyframes_from_scenario(tr.straight(n=9, heading_deg=heading), NoiseModel.none())
     w = judge_window(to_arrays(kfs), DetectorParams())
     # the camera's nose is the flight direction: north-referenced GPS is rotated by the heading into it
-    assert w.fit_rotation_deg == pytest.approx(expected)
+    assert w.fit_rotation_deg is not None and w.fit_rotation_deg == pytest.approx(expected)
     # the rotation takes the GPS direction of flight (east + i north) onto the camera's forward (+y)
     gps_direction = cmath.rect(1.0, math.radians(90.0 - heading))
     assert cmath.isclose(cmath.rect(1.0, math.radians(w.fit_rotation_deg)) * gps_direction, 1j, abs_tol=1e-9)
@@ -175,10 +176,12 @@ def test_fast_path_equals_the_textbook_measures(fit, seed):
     en = LocalTangentPlane(w.lat[0], w.lon[0]).to_en(w.lat, w.lon)
     gt = en[:, 0] + 1j * en[:, 1]
     sim = (fit_endpoints if fit == "endpoints" else fit_least_squares)(gt, ct, 5.0)
+    assert sim is not None
     tgt = sim.apply(gt)
+    h_ct, h_tgt = hod(ct).tolist(), hod(tgt).tolist()
     assert got.measures["sedcp"] == pytest.approx(sedcp(ct, tgt), rel=1e-9)
-    assert got.measures["hod_ad"] == pytest.approx(hod_ad(hod(ct), hod(tgt)), rel=1e-6, abs=1e-12)
-    assert got.measures["hod_td"] == pytest.approx(hod_td(hod(ct), hod(tgt)), rel=1e-9)
+    assert got.measures["hod_ad"] == pytest.approx(hod_ad(h_ct, h_tgt), rel=1e-6, abs=1e-12)
+    assert got.measures["hod_td"] == pytest.approx(hod_td(h_ct, h_tgt), rel=1e-9)
     assert got.fit_scale == pytest.approx(sim.scale, rel=1e-9)
     assert got.measures["sedcp"] > 0.1
 
