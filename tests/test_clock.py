@@ -30,7 +30,7 @@ OFFSETS = (-3.0, -1.24, 0.0, 0.7, 3.0)  # camera clock minus telemetry clock, se
 TURNS = ((10.0, 90.0), (27.0, 90.0), (51.0, -90.0), (62.0, -45.0), (90.0, 120.0), (104.0, 90.0))
 
 
-def yaw_profile(t: np.ndarray, turns=TURNS) -> np.ndarray:  # type: ignore[no-untyped-def]
+def yaw_profile(t: np.ndarray, turns=TURNS) -> np.ndarray:
     """Straight legs of different lengths and turns of 4 s, unwrapped (the compass wraps it)."""
     return 350.0 + sum(angle * np.clip((t - start) / 4.0, 0.0, 1.0) for start, angle in turns)
 
@@ -132,7 +132,8 @@ def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
     assert '"type": "clock_offset_estimated"' in lines[0]
     forced = load_config(flight.out_dir / "replay.yaml", {"camera.clock_offset_s": 0.0})
     r0 = replay(flight.tlog, forced, tmp_path_factory.mktemp("r0"), video=flight.video, show_progress=False)
-    assert isinstance(r0.clock.payload, ClockAligned) and r0.clock.payload.source == "configured"
+    assert r0.clock is not None and isinstance(r0.clock.payload, ClockAligned)
+    assert r0.clock.payload.source == "configured"
     assert r0.declarations, "unaligned frames 1.24 s late should look like spoofing at the turns"
 
 
@@ -140,7 +141,7 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "tlogs" / "sitl"
 needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/tlogs/sitl is not here")
 
 
-def sitl_with_recorded_camera(name: str, tmp: Path):  # type: ignore[no-untyped-def]
+def sitl_with_recorded_camera(name: str, tmp: Path):
     """A SITL flight as a companion would bring it home: the camera (rendered along SIMSTATE) stamped
     on the recording machine's clock, 1-2 s off the autopilot's SYSTEM_TIME; no clock offset given."""
     tlog = SHARED / name

@@ -57,7 +57,7 @@ def test_sustained_redirection_is_flagged_for_as_long_as_it_lasts():
     cs = CourseSpeed(P)
     out = [cs.update(window(i, course=0.3 * (-1) ** i)) for i in range(20)]  # trusted: +-0.3 deg
     assert not any(w.flags.get("course_cusum") for w in out)
-    assert abs(cs.course.value) <= 0.31
+    assert cs.course.value is not None and abs(cs.course.value) <= 0.31
     spoofed = [cs.update(window(20 + i, course=1.0)) for i in range(40)]  # a 1 deg redirection
     assert not any(w.flags["course"] for w in spoofed)  # below the per-window threshold...
     first = next(i for i, w in enumerate(spoofed) if w.flags["course_cusum"])

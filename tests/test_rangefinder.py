@@ -11,14 +11,15 @@ from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
 
-def distance_sensor(cm: int, orientation: int = mavlink.MAV_SENSOR_ROTATION_PITCH_270, max_cm: int = 4000):  # type: ignore[no-untyped-def]
+def distance_sensor(cm: int, orientation: int = mavlink.MAV_SENSOR_ROTATION_PITCH_270, max_cm: int = 4000):
     return mavlink.MAVLink_distance_sensor_message(
         1000, 20, max_cm, cm, mavlink.MAV_DISTANCE_SENSOR_LASER, 0, orientation, 0
     )
 
 
 def test_only_a_downward_rangefinder_in_range_is_read():
-    assert rangefinder_sample(distance_sensor(1234), 5.0).agl_m == pytest.approx(12.34)
+    got = rangefinder_sample(distance_sensor(1234), 5.0)
+    assert got is not None and got.agl_m == pytest.approx(12.34)
     assert rangefinder_sample(distance_sensor(1234, mavlink.MAV_SENSOR_ROTATION_NONE), 5.0) is None  # forward
     assert rangefinder_sample(distance_sensor(4001), 5.0) is None  # out of range: max + 1
     assert rangefinder_sample(distance_sensor(5), 5.0) is None  # below its minimum

@@ -18,16 +18,16 @@ from vospoof_companion.mavlink.tlog import read_tlog
 from daemon_harness import run_daemon, small_flight
 
 
-def settings(root: Path, **kw) -> RecordSettings:  # type: ignore[no-untyped-def]
+def settings(root: Path, **kw) -> RecordSettings:
     base = {"enabled": True, "dir": str(root), "video": True, "every_n": 1, "segment_s": 180.0, "max_mb": 0.0}
     return RecordSettings(**{**base, **kw})
 
 
-def recorder(root: Path, failures: list[str], clock=lambda: 1.8e9, **kw) -> Recorder:  # type: ignore[no-untyped-def]
+def recorder(root: Path, failures: list[str], clock=lambda: 1.8e9, **kw) -> Recorder:
     return Recorder(settings(root, **kw), {"k": 1}, (1, 191), ("test", 64, 48, 10.0), failures.append, clock)
 
 
-def frames(n: int, t0: float = 1.8e9):  # type: ignore[no-untyped-def]
+def frames(n: int, t0: float = 1.8e9):
     rng = np.random.default_rng(0)
     for i in range(n):
         yield Frame(i, t0 + i * 0.1, rng.integers(0, 255, (48, 64, 3), dtype=np.uint8))
@@ -71,6 +71,7 @@ def test_two_starts_in_the_same_second_never_overwrite(tmp_path):
         runs.append(r.start())
         r.close()
     assert runs[0] != runs[1] and len(run_dirs(tmp_path)) == 2
+    assert runs[0] is not None and runs[1] is not None
     assert runs[0].name < runs[1].name  # counted, not dated: the order survives a clock that repeats
 
 
@@ -96,7 +97,7 @@ def test_the_quota_deletes_the_oldest_runs_first(tmp_path):
 
 
 @contextlib.contextmanager
-def tmpfs(path: Path, size: str, read_only: bool = False):  # type: ignore[no-untyped-def]
+def tmpfs(path: Path, size: str, read_only: bool = False):
     path.mkdir()
     opts = f"size={size}" + (",ro" if read_only else "")
     if (
