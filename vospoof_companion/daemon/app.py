@@ -80,6 +80,7 @@ class DaemonStats:
     declared: int = 0
     frames: int = 0
     verdict_latency_s: list[float] = field(default_factory=list)  # window's last keyframe capture -> verdict
+    refused: Counter[str] = field(default_factory=Counter)  # telemetry refused, by why
 
 
 class Daemon:
@@ -306,6 +307,12 @@ class Daemon:
                 v.mav_type,
                 v.autopilot,
             )
+        elif c.kind == "other_vehicle":
+            ours = f"system {v.system_id}" if v.seen else f"system {self.settings.mavlink.system_id}"
+            self.gcs.say(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF another autopilot on the link: system {c.system_id}; staying on {ours}",
+            )
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
             log.warning("autopilot link lost: no HEARTBEAT for %.1f s", c.silent_s)
@@ -339,6 +346,9 @@ class Daemon:
             self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
         elif kind == "ATTITUDE":
             a = attitude_sample(msg, t)
+            if a is None:
+                self.stats.refused["ATTITUDE out of range"] += 1
+                return
             if self.clock_estimator is not None:
                 self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
             self._handle(self.pipeline.attitude(a, rx))

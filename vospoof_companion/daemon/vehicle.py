@@ -14,13 +14,16 @@ from vospoof_companion.mavlink.messages import autopilot_heartbeat
 class LinkChange:
     """The autopilot came into view, went silent, or came back."""
 
-    kind: str  # "found" | "lost" | "recovered"
+    kind: str  # "found" | "lost" | "recovered" | "other_vehicle"
     silent_s: float = 0.0  # how long it had been silent ("lost")
+    system_id: int = 0  # the other vehicle's ("other_vehicle")
 
 
 class VehicleTracker:
-    """The vehicle is `system_id` when configured, else the first system whose autopilot HEARTBEAT is
-    heard (the rule replay applies to a tlog too: `messages.autopilot_heartbeat`)."""
+    """The vehicle is `system_id` when configured, else the first system whose autopilot (component 1)
+    HEARTBEAT is heard: the rule replay applies to a tlog too (`messages.autopilot_heartbeat`). Once
+    locked, it never changes: another vehicle's autopilot is reported once (`other_vehicle`), and
+    another component claiming to be ours is not an autopilot at all."""
 
     def __init__(self, system_id: int = 0, link_timeout_s: float = 3.0) -> None:
         self.system_id = system_id
@@ -28,16 +31,19 @@ class VehicleTracker:
         self.vehicle = Vehicle()
         self.last_heartbeat: float | None = None
         self.lost = False
+        self.others: set[int] = set()  # other vehicles heard (reported once each)
 
     def heartbeat(self, rx: float, msg: Any) -> LinkChange | None:
         """Feed any HEARTBEAT; returns what changed for our vehicle, if anything."""
         hb = autopilot_heartbeat(msg)
         if hb is None:
             return None  # a GCS, a companion, a gimbal: not an autopilot
-        if self.vehicle.seen and hb.system_id != self.vehicle.system_id:
-            return None
-        if self.system_id and hb.system_id != self.system_id:
-            return None
+        ours = self.system_id or (self.vehicle.system_id if self.vehicle.seen else hb.system_id)
+        if hb.system_id != ours:
+            if hb.system_id in self.others:
+                return None
+            self.others.add(hb.system_id)
+            return LinkChange("other_vehicle", system_id=hb.system_id)
         first = not self.vehicle.seen
         self.vehicle = Vehicle(
             True, hb.system_id, hb.component_id, hb.mav_type, hb.autopilot, hb.armed, hb.custom_mode

@@ -71,9 +71,16 @@ class Heartbeat:
     custom_mode: int
 
 
+MAV_COMP_ID_AUTOPILOT1 = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+
 def autopilot_heartbeat(msg: Any) -> Heartbeat | None:
-    """The HEARTBEAT of an autopilot, or None for a ground station, a companion, a gimbal and the like."""
+    """The HEARTBEAT of a vehicle's autopilot: component 1 (MAV_COMP_ID_AUTOPILOT1), an autopilot type.
+    None for a ground station, a companion, a gimbal, and another component of the vehicle claiming to
+    be its autopilot. Live and replay take the vehicle by this one rule."""
     if msg.autopilot == MAV_AUTOPILOT_INVALID or msg.type in NOT_AUTOPILOT_TYPES:
+        return None
+    if msg.get_srcComponent() != MAV_COMP_ID_AUTOPILOT1:
         return None
     return Heartbeat(
         msg.get_srcSystem(),
@@ -105,17 +112,24 @@ def system_time_unix_s(msg: Any) -> float | None:
 
 
 def gps_sample(msg: Any, time_s: float) -> GpsSample:
-    """GPS_RAW_INT (the receiver's own fix, not the EKF's estimate that follows a spoofer)."""
-    if msg.lat == 0 and msg.lon == 0:
+    """GPS_RAW_INT (the receiver's own fix, not the EKF's estimate that follows a spoofer). A position
+    off the globe (0/0, or beyond +-90/+-180 degrees, as INT32_MAX) is no fix, not a jump."""
+    lat, lon = msg.lat / 1e7, msg.lon / 1e7
+    if (msg.lat == 0 and msg.lon == 0) or not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
         return GpsSample(time_s, math.nan, math.nan, math.nan, 0)
     eph = None if msg.eph in (0, 65535) else msg.eph / 100.0
-    return GpsSample(time_s, msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1e3, int(msg.fix_type), eph)
+    return GpsSample(time_s, lat, lon, msg.alt / 1e3, int(msg.fix_type), eph)
 
 
-def attitude_sample(msg: Any, time_s: float) -> AttitudeSample:
-    return AttitudeSample(
-        time_s, math.degrees(msg.roll), math.degrees(msg.pitch), math.degrees(msg.yaw) % 360.0
-    )
+def attitude_sample(msg: Any, time_s: float) -> AttitudeSample | None:
+    """ATTITUDE, or None when it is not an attitude (not finite, |roll| or |yaw| beyond pi, |pitch|
+    beyond pi/2): refused, never interpolated into a keyframe."""
+    roll, pitch, yaw = float(msg.roll), float(msg.pitch), float(msg.yaw)
+    if not all(math.isfinite(v) for v in (roll, pitch, yaw)):
+        return None
+    if abs(roll) > math.pi + 1e-6 or abs(pitch) > math.pi / 2 + 1e-6 or abs(yaw) > math.pi + 1e-6:
+        return None
+    return AttitudeSample(time_s, math.degrees(roll), math.degrees(pitch), math.degrees(yaw) % 360.0)
 
 
 def rangefinder_sample(msg: Any, time_s: float) -> AltitudeSample | None:

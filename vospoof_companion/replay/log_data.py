@@ -114,7 +114,9 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
         if kind == "GPS_RAW_INT":
             data.gps.append((arrival, gps_sample(m, t)))
         elif kind == "ATTITUDE":
-            data.attitude.append((arrival, attitude_sample(m, t)))
+            a = attitude_sample(m, t)
+            if a is not None:
+                data.attitude.append((arrival, a))
         elif kind == "GLOBAL_POSITION_INT":
             data.altitude.append((arrival, altitude_sample(m, t)))
         elif kind == "DISTANCE_SENSOR":
