@@ -208,6 +208,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from vospoof_companion.sim.scenario import shipped_scenarios
+
     p = argparse.ArgumentParser(prog="vospoof-companion", description=__doc__)
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
@@ -237,7 +239,11 @@ def build_parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=cmd_scenarios)
 
     sim = sub.add_parser("simulate", help="write a simulated flight: flight.tlog, camera.avi, truth.csv")
-    sim.add_argument("scenario", help="a shipped scenario (see docs/simulate.md) or a scenario YAML file")
+    sim.add_argument(
+        "scenario",
+        help=f'a shipped scenario ({", ".join(shipped_scenarios())}; README.md, "Simulate and replay") '
+        "or a scenario YAML file with the keys of vospoof_companion/sim/scenarios/defaults.yaml",
+    )
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--angle", type=float, help="spoof.rotation_deg: GPS course turned clockwise by this")
     sim.add_argument("--speed-ratio", type=float, help="spoof.speed_ratio: GPS speed / true speed")

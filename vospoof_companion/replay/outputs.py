@@ -1,4 +1,10 @@
-"""What replay writes: windows.csv (one row per window) and events.jsonl (one event per line)."""
+"""What replay writes: windows.csv (one row per window) and events.jsonl (one event per line).
+
+Each column and each event key is described here, beside the code that writes it, and docs/replay.md's
+tables are generated from these descriptions, so the docs cannot drift from the files:
+`python -m vospoof_companion.replay.outputs --doc docs/replay.md` rewrites them (tests/test_docs.py
+fails when they differ).
+"""
 
 from __future__ import annotations
 
@@ -23,28 +29,119 @@ from vospoof_companion.pipeline.events import (
     VoRecovered,
 )
 
-WINDOW_COLUMNS = [
-    "keyframe",
-    "center_time_unix_s",
-    "start_time_unix_s",
-    "end_time_unix_s",
-    "lat",
-    "lon",
-    *MEASURES,
-    *(f"flag_{m}" for m in MEASURES),
-    "vo_ok",
-    "judged",
-    "reason",
-    "sedcp_m",
-    "unit_m",
-    "unit_source",
-    "fit_scale",
-    "fit_rotation_deg",
-    "course_offset_deg",
-    "gps_span_m",
-    "log_scale",
-    "level_mismatch",
-]
+# What each measure's column holds (docs/replay.md's tables are generated from these descriptions)
+MEASURE_TEXT = {
+    "sedcp": "SEDCP (Eq. 7): the summed distance between the fitted GPS and the camera trajectories, "
+    "first-step units; empty when not judged",
+    "hod_ad": "HOD_AD (Eq. 13): the angle between the GPS and camera HODs over pi, in [0, 0.5]; empty when "
+    "not judged",
+    "hod_td": "HOD_TD (Eq. 14): the taxicab distance between the GPS and camera HODs; empty when not judged",
+    "course": "|course_offset_deg - its reference| x the span weight, degrees; empty where course is not "
+    "judged (a turn, a short span, no compass yaw, too few windows yet)",
+    "course_cusum": "the CUSUM of the signed course departures, degrees; empty where course is not judged",
+    "speed": "|log_scale - its reference| x the span weight; empty where speed is not judged (no height, "
+    "ground not level, a short span, too few windows yet)",
+    "speed_cusum": "the CUSUM of the signed speed departures; empty where speed is not judged",
+}
+METRIC_FLOOR = ("sedcp", "hod_td")  # these flag only above detector.distance_floor_m per point too
+
+
+def _flag_text(m: str) -> str:
+    floor = (
+        " and the mean deviation per point exceeded `detector.distance_floor_m`" if m in METRIC_FLOOR else ""
+    )
+    return f"1 when {m} exceeded its threshold{floor}, else 0"
+
+
+# windows.csv, one row per window: (column, what it holds), in the order written
+WINDOW_FIELDS: tuple[tuple[str, str], ...] = (
+    ("keyframe", "the index of the window's centre keyframe"),
+    ("center_time_unix_s", "the centre keyframe's time, Unix seconds"),
+    ("start_time_unix_s", "the window's first keyframe's time"),
+    ("end_time_unix_s", "the window's last keyframe's time: when the window could be judged"),
+    ("lat", "the centre keyframe's GPS latitude, degrees (the position flagged as fake)"),
+    ("lon", "the centre keyframe's GPS longitude, degrees"),
+    *((m, MEASURE_TEXT[m]) for m in MEASURES),
+    *((f"flag_{m}", _flag_text(m)) for m in MEASURES),
+    ("vo_ok", "0 when a VO step in the window is missing or degraded, else 1"),
+    ("judged", "1 when the window was judged, 0 when not (no measures, never flagged)"),
+    ("reason", "why the window was not judged (`docs/method.md`), empty when judged"),
+    ("sedcp_m", "SEDCP in metres: sedcp x unit_m"),
+    ("unit_m", "metres per first-step unit"),
+    ("unit_source", "where unit_m comes from: altitude (the height above ground) or gps (the fit's scale)"),
+    ("fit_scale", "the scale of the conformal fit of the GPS trajectory onto the camera's (units per metre)"),
+    ("fit_rotation_deg", "the rotation of that fit, degrees counter-clockwise"),
+    (
+        "course_offset_deg",
+        "the angle from the GPS course to the camera's less the compass yaw (ATTITUDE), degrees clockwise: "
+        "about constant while GPS is genuine, turned by a redirection for as long as it lasts",
+    ),
+    ("gps_span_m", "the GPS distance between the window's first and last fixes, metres"),
+    ("log_scale", "log(GPS distance / VO distance in metres): about 0 while GPS is genuine"),
+    ("level_mismatch", "VO's log height ratio across the window less the altitude's: 0 over level ground"),
+)
+WINDOW_COLUMNS = [name for name, _ in WINDOW_FIELDS]
+
+# events.jsonl, one event per line: the keys every event has, then each type's own (event_json writes
+# exactly these; a test holds them together)
+EVENT_COMMON_FIELDS: tuple[tuple[str, str], ...] = (
+    ("type", "the event type, one of those below"),
+    ("time_unix_s", "when it became known, Unix seconds (data time, on the time base above)"),
+    ("lat", "the GPS latitude then, degrees (null without a fix)"),
+    ("lon", "the GPS longitude then, degrees"),
+)
+_CHANGE_FIELDS: tuple[tuple[str, str], ...] = (
+    ("center_index", "the centre keyframe of the window that declared or cleared"),
+    ("center_time_unix_s", "that window's centre time"),
+    ("votes", "voting windows among the last ones judged (0 on a clear)"),
+    ("of", "how many judged windows were counted"),
+    ("measures", "the declaring measures that flagged that window"),
+    ("fired", "for each of them: value, threshold and their ratio"),
+)
+# type -> (when, its own keys)
+EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
+    SpoofingDeclared.kind: (
+        "ceil(k/2) of the last k judged windows voted, or a sequential test (CUSUM) fired",
+        (
+            *_CHANGE_FIELDS,
+            ("onset_time_unix_s", "the centre time of the first voting window: when spoofing began"),
+            ("onset_lat", "its GPS latitude: where spoofing began"),
+            ("onset_lon", "its GPS longitude"),
+            ("onset_index", "its centre keyframe"),
+            ("immediate", "true when a sequential test declared before the votes were in"),
+            ("values", "every measure of the window that declared: measure -> value"),
+        ),
+    ),
+    SpoofingCleared.kind: (
+        "`detector.declare.clear_after` (0: k) clean judged windows in a row",
+        _CHANGE_FIELDS,
+    ),
+    VoDegraded.kind: (
+        "VO's steps stop being trustworthy",
+        (("reason", "why: no_attitude, too_few_features, tracking_lost, frozen, dark, textureless, ..."),),
+    ),
+    VoRecovered.kind: ("good frames again", (("after", "the problem it recovered from"),)),
+    GpsLost.kind: ("no 3D fix for `gps.lost_after_s`", (("reason", "for how long there was no 3D fix"),)),
+    GpsRecovered.kind: ("a 3D fix after a loss", (("fix_type", "GPS_RAW_INT.fix_type of that fix"),)),
+    LatencyEstimated.kind: (
+        "the trusted period gave (or could not give) a GPS latency",
+        (
+            ("latency_s", "the GPS latency in use from then on, seconds"),
+            ("configured_s", "`gps.latency_s`"),
+            ("observable", "false when the flight so far could not tell (the configured latency stays)"),
+            ("sedcp_per_point_m", "the mean GPS-to-camera deviation per point at latency_s, metres"),
+            ("at_configured_m", "the same at the configured latency"),
+            ("windows", "windows of the trusted period it was judged on"),
+        ),
+    ),
+    ReferencesLearned.kind: (
+        "the trusted period fixed a course or speed reference (one key each, those just learned)",
+        (
+            ("course_offset_deg", "the GPS-to-camera course offset while GPS is genuine, degrees"),
+            ("speed_log_scale", "log(GPS distance / VO distance) while GPS is genuine"),
+        ),
+    ),
+}
 
 
 def _num(v: float | None, digits: int = 6) -> str:
@@ -160,3 +257,58 @@ def _change_json(c: StateChange) -> dict[str, Any]:
             for m, (v, thr) in c.fired.items()
         },
     }
+
+
+GENERATED_END = "<!-- end generated -->"
+
+
+def _table(header: tuple[str, ...], rows: Iterable[tuple[str, ...]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def doc_blocks() -> dict[str, str]:
+    """The tables of docs/replay.md made from the code: marker name -> Markdown."""
+    windows = _table(("column", "what it holds"), ((f"`{n}`", d) for n, d in WINDOW_FIELDS))
+    rows = [("every event" if i == 0 else "", f"`{n}`", d) for i, (n, d) in enumerate(EVENT_COMMON_FIELDS)]
+    for kind, (when, fields) in EVENT_FIELDS.items():
+        rows.append((f"`{kind}`", "", f"*when* {when}"))
+        rows += [("", f"`{n}`", d) for n, d in fields]
+    events = _table(("type", "key", "what it holds"), rows)
+    return {"windows.csv": windows, "events.jsonl": events}
+
+
+def render_doc(text: str) -> str:
+    """`text` with each `<!-- generated: NAME -->` ... `<!-- end generated -->` block made anew."""
+    for name, block in doc_blocks().items():
+        start = f"<!-- generated: {name} -->"
+        if start not in text:
+            raise ValueError(f"no {start} marker")
+        head, rest = text.split(start, 1)
+        if GENERATED_END not in rest:
+            raise ValueError(f"{start} has no {GENERATED_END}")
+        tail = rest.split(GENERATED_END, 1)[1]
+        text = f"{head}{start}\n{block}\n{GENERATED_END}{tail}"
+    return text
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(
+        prog="python -m vospoof_companion.replay.outputs",
+        description="Regenerate the windows.csv and events.jsonl tables of docs/replay.md from the code.",
+    )
+    ap.add_argument("--doc", default="docs/replay.md", type=Path, help="the file to rewrite in place")
+    args = ap.parse_args(argv)
+    text = args.doc.read_text()
+    new = render_doc(text)
+    if new != text:
+        args.doc.write_text(new)
+    print(f"{args.doc}: {'updated' if new != text else 'already current'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
