@@ -31,8 +31,8 @@ from vospoof_companion.pipeline.events import (
 
 # What each measure's column holds (docs/replay.md's tables are generated from these descriptions)
 MEASURE_TEXT = {
-    "sedcp": "SEDCP (Eq. 7): the summed distance between the fitted GPS and the camera trajectories, "
-    "first-step units; empty when not judged",
+    "sedcp": "SEDCP (Eq. 7): the summed distance between the fitted GPS and the camera trajectories, in "
+    "units of the first VO step (`detector.units`); empty when not judged",
     "hod_ad": "HOD_AD (Eq. 13): the angle between the GPS and camera HODs over pi, in [0, 0.5]; empty when "
     "not judged",
     "hod_td": "HOD_TD (Eq. 14): the taxicab distance between the GPS and camera HODs; empty when not judged",
@@ -67,14 +67,14 @@ WINDOW_FIELDS: tuple[tuple[str, str], ...] = (
     ("judged", "1 when the window was judged, 0 when not (no measures, never flagged)"),
     ("reason", "why the window was not judged (`docs/method.md`), empty when judged"),
     ("sedcp_m", "SEDCP in metres: sedcp x unit_m"),
-    ("unit_m", "metres per first-step unit"),
+    ("unit_m", "metres per distance unit (the window's first VO step, or its mean step: `detector.units`)"),
     ("unit_source", "where unit_m comes from: altitude (the height above ground) or gps (the fit's scale)"),
     ("fit_scale", "the scale of the conformal fit of the GPS trajectory onto the camera's (units per metre)"),
     ("fit_rotation_deg", "the rotation of that fit, degrees counter-clockwise"),
     (
         "course_offset_deg",
-        "the angle from the GPS course to the camera's less the compass yaw (ATTITUDE), degrees clockwise: "
-        "about constant while GPS is genuine, turned by a redirection for as long as it lasts",
+        "the angle from the GPS course to the camera's, north-referenced by the compass yaw (ATTITUDE), "
+        "degrees clockwise: about constant while GPS is genuine, turned by a redirection while it lasts",
     ),
     ("gps_span_m", "the GPS distance between the window's first and last fixes, metres"),
     ("log_scale", "log(GPS distance / VO distance in metres): about 0 while GPS is genuine"),
