@@ -17,6 +17,7 @@ from vospoof_companion.daemon.ground_station import COURSE_OFFSET, NAMED_VALUES
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.pipeline.events import (
     EVENT_TYPES,
+    ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
@@ -191,6 +192,7 @@ SAMPLES: list[Payload] = [
     GpsLost("no 3D fix for 2.1 s"),
     GpsRecovered(3),
     LatencyEstimated(0.2, 0.1, True, 0.3, 0.9, 20),
+    ClockAligned(-1.24, "estimated", True, 240.0, 0.3),
     ReferencesLearned({"course_offset_deg": 1.0, "speed_log_scale": 0.01}),
 ]
 

@@ -135,6 +135,20 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("windows", "windows of the trusted period it was judged on"),
         ),
     ),
+    ClockAligned.kind: (
+        "replay aligned the camera clock to the telemetry's (first in the file); or the daemon estimated it",
+        (
+            ("offset_s", "seconds added to the frame times: the camera's clock onto the telemetry's"),
+            (
+                "source",
+                "estimated (rotation against ATTITUDE yaw), configured, or recorded (a run directory)",
+            ),
+            ("observable", "false when it could not be estimated (then offset_s is 0): see why"),
+            ("turn_deg", "how much the camera turned over the frames it was estimated on"),
+            ("residual_deg", "RMS heading disagreement at offset_s, degrees"),
+            ("why", "why it could not be estimated, or what overrides it; empty otherwise"),
+        ),
+    ),
     ReferencesLearned.kind: (
         "the trusted period fixed a course or speed reference (one key each, those just learned)",
         (
