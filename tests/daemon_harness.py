@@ -6,6 +6,7 @@ import asyncio
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,6 +59,7 @@ def run_daemon(
     gap_s: float = 4.0,
     notifier: SystemdNotifier | None = None,
     garbage: bool = False,
+    intruder: Callable[[int, threading.Event], None] | None = None,
 ) -> Run:
     """Fly `flight` at SPEED x real time; optionally stop the autopilot at `restart_at_s` of flight time
     and start a new one `gap_s` (wall) later, from where the flight then is."""
@@ -97,6 +99,8 @@ def run_daemon(
         peers[0].start()
     if garbage:
         threading.Thread(target=_spray, args=(port, stop_garbage), daemon=True).start()
+    if intruder is not None:  # another sender on the daemon's port: gets the port and a stop event
+        threading.Thread(target=intruder, args=(port, stop_garbage), daemon=True).start()
     if restart_at_s is not None:
 
         def restart() -> None:

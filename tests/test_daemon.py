@@ -155,8 +155,9 @@ def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
 
 
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
-    # the autopilot goes away for 1.2 s (5 s of flight) early on, longer than the link timeout
-    run = run_daemon(attack, tmp_path, restart_at_s=1.0, gap_s=1.2, cfg={"mavlink.link_timeout_s": 1.0})
+    # the autopilot goes away for 2.5 s (10 s of flight) early on: 1.5 s beyond the 1 s link timeout,
+    # three of the daemon's 0.5 s supervision ticks, so the loss is seen however the ticks fall
+    run = run_daemon(attack, tmp_path, restart_at_s=1.0, gap_s=2.5, cfg={"mavlink.link_timeout_s": 1.0})
     assert len(run.peers) == 2
     assert any("recovered" in t for _, t in run.peers[1].seen.statustexts)
     assert run.peers[1].seen.heartbeats  # the daemon kept beating to the new autopilot

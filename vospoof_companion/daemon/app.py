@@ -40,6 +40,7 @@ from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import StreamRequests
+from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult
 from vospoof_companion.mavlink.connection import Link, Reader, open_link
@@ -66,6 +67,7 @@ from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
+GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
 
@@ -111,10 +113,16 @@ class Daemon:
         self.gcs = GroundStation(self.send, s.mavlink.statustext_rate_hz, clock)
         self.acks = AckWaiter()
         self.failsafe = FailsafeAction(
-            FailsafePolicy(s.failsafe), self.gcs, self.acks, self.send, lambda: self.tracker.vehicle
+            FailsafePolicy(s.failsafe),
+            self.gcs,
+            self.acks,
+            self.send,
+            lambda: self.tracker.vehicle,
+            lambda: self._declared,
         )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
+        self.guard = StreamGuard()
         # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
         # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
         self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
@@ -339,6 +347,8 @@ class Daemon:
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
         boot = boot_time_s(msg)
+        if kind in GUARDED and not self.guard.accept(kind, boot, rx):
+            return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)

@@ -21,6 +21,7 @@ from vospoof_companion.mavlink.messages import MAV_SEVERITY_CRITICAL
 log = logging.getLogger(__name__)
 
 CONFIRM_S = 3.0  # a mode change must show in a HEARTBEAT within this long
+RETRY_FIRST_S, RETRY_MAX_S = 2.0, 30.0  # between rounds of a command that got no ACK
 
 
 class FailsafeAction:
@@ -31,8 +32,10 @@ class FailsafeAction:
         acks: AckWaiter,
         send: Callable[[Any], None],
         vehicle: Callable[[], Vehicle],
+        still_declared: Callable[[], bool] = lambda: True,
     ) -> None:
         self.policy, self.gcs, self.acks, self.send, self.vehicle = policy, gcs, acks, send, vehicle
+        self.still_declared = still_declared
         self.mav: Any = None  # set when the link is open
         self.results: list[CommandResult] = []
 
@@ -49,16 +52,29 @@ class FailsafeAction:
         self.policy.on_cleared()
 
     async def run(self, cmd: Command) -> None:
+        """Send until acknowledged or refused, while spoofing stays declared: after a round of retries
+        with no ACK, wait (2 s, doubling to 30 s) and try again. Each outcome is reported once."""
         self.gcs.say(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe: {cmd.why}")
-        v = self.vehicle()
-        result = await command_long(
-            self.send, self.mav, self.acks, v.system_id, v.component_id, cmd.command, cmd.params
-        )
-        self.results.append(result)
-        log.warning("command %d: %s after %d attempt(s)", cmd.command, result.result, result.attempts)
-        if not result.ok:
-            self.gcs.say(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe command {result.result}")
-            return
+        wait, reported = RETRY_FIRST_S, ""
+        while True:
+            v = self.vehicle()
+            result = await command_long(
+                self.send, self.mav, self.acks, v.system_id, v.component_id, cmd.command, cmd.params
+            )
+            self.results.append(result)
+            log.warning("command %d: %s after %d attempt(s)", cmd.command, result.result, result.attempts)
+            if result.ok:
+                break
+            if result.result != reported:
+                reported = result.result
+                more = f"; trying again every {RETRY_MAX_S:g} s at most" if result.result == "NO_ACK" else ""
+                self.gcs.say(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe command {result.result}{more}")
+            if result.result != "NO_ACK" or not self.still_declared():
+                return  # the autopilot said no (final), or spoofing is over
+            await asyncio.sleep(wait)
+            wait = min(2 * wait, RETRY_MAX_S)
+            if not self.still_declared():
+                return
         if cmd.expect_custom_mode is not None:
             confirmed = await self._mode_shown(cmd.expect_custom_mode)
             self.gcs.say(

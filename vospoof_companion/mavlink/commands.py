@@ -32,23 +32,38 @@ class CommandResult:
 
 
 class AckWaiter:
-    """Routes COMMAND_ACKs (fed by the link's dispatcher) to whoever waits for that command."""
+    """Routes COMMAND_ACKs (fed by the link's dispatcher) to whoever waits for that command.
+
+    An ACK counts only when it comes from the component the command was sent to and, where it names
+    its addressee (MAVLink 2's target_system/target_component, 0 when absent), is addressed to us:
+    behind a router the link carries the ACKs of every ground station's commands, and anyone on the
+    link can forge one. Others are counted in `refused`."""
 
     def __init__(self) -> None:
-        self._queues: dict[int, asyncio.Queue[Any]] = {}
+        self._waiting: dict[int, tuple[asyncio.Queue[Any], tuple[int, int], tuple[int, int]]] = {}
+        self.refused = 0
 
     def feed(self, msg: Any) -> None:
-        q = self._queues.get(int(msg.command))
-        if q is not None:
-            q.put_nowait(msg)
+        w = self._waiting.get(int(msg.command))
+        if w is None:
+            return
+        q, (sysid, compid), (our_sys, our_comp) = w
+        to_sys, to_comp = int(getattr(msg, "target_system", 0)), int(getattr(msg, "target_component", 0))
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != (sysid, compid) or (
+            (to_sys or to_comp) and (to_sys, to_comp) != (our_sys, our_comp)
+        ):
+            self.refused += 1
+            return
+        q.put_nowait(msg)
 
-    def open(self, command: int) -> asyncio.Queue[Any]:
+    def open(self, command: int, target: tuple[int, int], us: tuple[int, int]) -> asyncio.Queue[Any]:
+        """Wait for `command`'s ACK from `target` (system, component) to `us`."""
         q: asyncio.Queue[Any] = asyncio.Queue()
-        self._queues[command] = q
+        self._waiting[command] = (q, target, us)
         return q
 
     def close(self, command: int) -> None:
-        self._queues.pop(command, None)
+        self._waiting.pop(command, None)
 
 
 async def command_long(
@@ -64,7 +79,7 @@ async def command_long(
     in_progress_timeout_s: float = 5.0,
 ) -> CommandResult:
     p = list(params) + [0.0] * (7 - len(params))
-    q = acks.open(command)
+    q = acks.open(command, (target_system, target_component), (int(mav.srcSystem), int(mav.srcComponent)))
     try:
         for attempt in range(retries + 1):
             send(mav.command_long_encode(target_system, target_component, command, attempt, *p))

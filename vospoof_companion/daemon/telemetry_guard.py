@@ -1,0 +1,62 @@
+"""Telemetry that cannot be the vehicle's stream: stale copies, replays, time stamps that jump.
+
+Anyone who reaches the port can send valid MAVLink with the vehicle's system id: old GPS_RAW_INT frames
+recorded earlier (or carried inside halves of other frames) parse and pass the CRC. Each message type's
+autopilot time stamps must move on with the stream: a stamp not after the last accepted one, or one
+further ahead of the stream's own clock mapping (the smallest reception-less-stamp of the last minute)
+than `max_lead_s`, is refused and counted; copies sent faster than real time are caught as their lead
+builds up. (A forged stream that is there before the vehicle's cannot be told by time alone: that is
+what MAVLink 2 signing is for.)
+If nothing at all has been accepted for `reset_after_s` (the autopilot rebooted, its clock restarted),
+the guard accepts the new stream. Pure: given the reception time.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+
+
+@dataclass
+class _Stream:
+    boot_s: float  # the last accepted stamp
+    rx: float  # when it came
+    offsets: deque[tuple[float, float]] = field(default_factory=deque)  # (rx, rx - boot), the last minute
+
+    def fastest(self, now: float, settle_s: float) -> float:
+        """The smallest reception-less-stamp of the last minute but the last `settle_s` (all while the
+        stream is younger): the stream's own clock mapping, which a burst of faster-than-real copies
+        cannot drag along with it."""
+        settled = [d for t, d in self.offsets if t <= now - settle_s]
+        return min(settled) if settled else min(d for _, d in self.offsets)
+
+
+@dataclass
+class StreamGuard:
+    # a genuine message is never ahead of the fastest mapping but by the jitter of the first messages
+    max_lead_s: float = 0.25
+    reset_after_s: float = 3.0
+    window_s: float = 60.0
+    settle_s: float = 5.0
+    refused: Counter[str] = field(default_factory=Counter)
+    _streams: dict[str, _Stream] = field(default_factory=dict)
+
+    def accept(self, kind: str, boot_s: float | None, rx: float) -> bool:
+        if boot_s is None:
+            return True  # nothing to judge it by (a stamp-less message)
+        st = self._streams.get(kind)
+        if st is None or rx - st.rx >= self.reset_after_s:
+            st = self._streams[kind] = _Stream(boot_s, rx)  # a new stream, or the autopilot rebooted
+            st.offsets.append((rx, rx - boot_s))
+            return True
+        elif boot_s <= st.boot_s:
+            self.refused[f"{kind} stale"] += 1
+            return False
+        elif st.fastest(rx, self.settle_s) - (rx - boot_s) > self.max_lead_s:
+            self.refused[f"{kind} ahead of the stream"] += 1  # stamped ahead of the stream's own clock
+            return False
+        st.boot_s, st.rx = boot_s, rx
+        st.offsets.append((rx, rx - boot_s))
+        while st.offsets[0][0] < rx - self.window_s:
+            st.offsets.popleft()
+        return True
