@@ -6,6 +6,11 @@ The daemon runs in this process (its reader and camera threads included in the C
 simulated autopilot in a child process on 127.0.0.1, with the simulated flight's video as a live
 camera paced at 30 fps (decoding included: a USB camera's MJPG needs it too).
 
+CPU share and frame rate are measured over the steady state only: from the camera grabbing its first
+frame to the camera reaching the end of the video, by process CPU time (`time.process_time`: all
+threads of this process, not the autopilot's) and wall time snapshots taken on the camera's thread.
+Start-up (imports, config, link) and the 3 s the daemon waits for the last telemetry are outside it.
+
 Run: python benchmarks/daemon.py [--seconds S]
 Last line: one JSON object with the figures.
 """
@@ -15,12 +20,12 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from vospoof_companion.camera.live import PacedFileCamera
@@ -43,6 +48,26 @@ def rss_mb() -> float:
         if line.startswith("VmRSS:"):
             return int(line.split()[1]) / 1024
     return float("nan")
+
+
+class SteadyStateCamera(PacedFileCamera):
+    """The benchmark's camera: the paced video, with (wall, process CPU) snapshots at its first frame
+    and when it reaches the end of the video, the steady state between them."""
+
+    def __init__(self, *a: Any, **kw: Any) -> None:
+        super().__init__(*a, **kw)
+        self.first: tuple[float, float] | None = None
+        self.last: tuple[float, float] | None = None
+        self.frames_before_last = 0
+
+    def grab(self) -> Any:
+        img = super().grab()
+        if img is not None and self.first is None:
+            self.first = (time.perf_counter(), time.process_time())
+        elif img is None and self.last is None and self.finished:
+            self.last = (time.perf_counter(), time.process_time())
+            self.frames_before_last = self.frames
+        return img
 
 
 def main() -> None:
@@ -73,15 +98,16 @@ def main() -> None:
         peer = subprocess.Popen(
             [sys.executable, "-c", PEER, str(flight.tlog), f"udpout:127.0.0.1:{port}", str(start_wall)]
         )
+        camera = SteadyStateCamera(flight.video, start_wall=start_wall)
         daemon = Daemon(
             cfg,
             "benchmark",
-            camera=PacedFileCamera(flight.video, start_wall=start_wall),
+            camera=camera,
             stop_when_camera_done=True,
             run_for_s=flight.duration_s + 30,
         )
-        wall0, cpu0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
         peak = [rss_mb()]
+        whole0 = (time.perf_counter(), time.process_time())  # for comparison: the whole run, as before
 
         async def run() -> None:
             async def sample() -> None:
@@ -94,25 +120,32 @@ def main() -> None:
             t.cancel()
 
         asyncio.run(run())
-        wall = time.perf_counter() - wall0
-        cpu1 = resource.getrusage(resource.RUSAGE_SELF)
+        whole = (time.perf_counter() - whole0[0], time.process_time() - whole0[1])
         peer.wait(timeout=30)
-    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    if camera.first is None or camera.last is None:
+        sys.exit("the camera did not play the video to its end: no steady state to measure")
+    wall = camera.last[0] - camera.first[0]
+    cpu = camera.last[1] - camera.first[1]
+    frames = camera.frames_before_last - 1  # frame intervals between the two snapshots
     lat = np.array(daemon.stats.verdict_latency_s) * 1000
     fig = {
         "cpu_core_share_30fps": round(cpu / wall, 3),
+        "cpu_core_share_whole_run": round(whole[1] / whole[0], 3),
         "rss_mb": round(max(peak), 1),
         "rss_mb_before_start": round(rss_before, 1),
         "verdict_latency_ms_p50": round(float(np.percentile(lat, 50)), 1) if len(lat) else None,
         "verdict_latency_ms_p99": round(float(np.percentile(lat, 99)), 1) if len(lat) else None,
         "frames": daemon.stats.frames,
-        "fps": round(daemon.stats.frames / wall, 1),
+        "steady_state_s": round(wall, 1),
+        "fps": round(frames / wall, 1),
         "windows": daemon.stats.windows,
         "gps_extrapolate_s": args.gps_extrapolate,
     }
     print(
-        f"{fig['frames']} frames of 640x480 in {wall:.1f} s ({fig['fps']} fps): CPU {cpu:.1f} s = "
-        f"{fig['cpu_core_share_30fps']:.0%} of one core; RSS {fig['rss_mb']} MB "
+        f"{fig['frames']} frames of 640x480; steady state (first frame to end of video) {wall:.1f} s at "
+        f"{fig['fps']} fps: CPU {cpu:.1f} s = "
+        f"{fig['cpu_core_share_30fps']:.1%} of one core (over the whole run, start-up and tail included: "
+        f"{fig['cpu_core_share_whole_run']:.1%}); RSS {fig['rss_mb']} MB "
         f"(the process before the daemon started: {fig['rss_mb_before_start']} MB)"
     )
     print(

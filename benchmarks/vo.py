@@ -2,6 +2,10 @@
 (JPEG decode + grayscale + resize alone), the paper's SIFT front end (SIFT + ratio test + RANSAC
 homography) and ORB (1000) + RANSAC homography, on the same rendered frames, one core.
 
+Ours works on a 320 px wide image whatever the camera gives it, so SIFT and ORB run twice: on the full
+640x480 frame and on the frame reduced to ours' working size (grey + INTER_AREA resize, timed, as ours
+does), and the speed-ups are given against both, so that they do not rest on resolution alone.
+
 Run: python benchmarks/vo.py [--seconds-of-flight S]
 Prints a table and the ratios, then, last, one JSON object with the figures.
 """
@@ -15,21 +19,26 @@ import json
 import math
 import time
 
-import cv2
 import numpy as np
 from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.cvcompat import cv2 as opencv
 from vospoof_companion.detection.types import StepQuality
 from vospoof_companion.sim.ground import make_ground
-from vospoof_companion.sim.motion import Leg, simulate_motion
+from vospoof_companion.sim.motion import Leg, Motion, simulate_motion
 from vospoof_companion.sim.render import SyntheticCamera
 from vospoof_companion.sim.synthetic_source import SyntheticSource, true_step
 from vospoof_companion.vo.motion_model import similarity_y_up, step_from_similarity
 from vospoof_companion.vo.odometry import VisualOdometry
 
 T0 = 1.8e9
+cv2 = opencv()
+Jpegs = list[tuple[float, bytes]]  # (time, JPEG) per frame
+Keyframes = list[tuple[float, complex | None]]  # (time, step into it; None when none or degraded)
 
 
-def render_jpegs(width: int, height: int, seconds: float, stabilized: bool, sway: float):
+def render_jpegs(
+    width: int, height: int, seconds: float, stabilized: bool, sway: float
+) -> tuple[Intrinsics, Motion, SyntheticSource, Jpegs]:
     intr = Intrinsics.nominal(width, height)
     motion = simulate_motion([Leg(400, 150, 10.0)], agl=60.0, t0=T0, sway_deg=sway, seed=4)
     ground = make_ground((-80, 480), (-80, 230), seed=3)
@@ -47,9 +56,10 @@ def render_jpegs(width: int, height: int, seconds: float, stabilized: bool, sway
     return intr, motion, src, frames
 
 
-def errors(motion, kfs):
+def errors(motion: Motion, kfs: Keyframes) -> tuple[float, float, int]:
     """RMS heading error (deg) and RMS step-length error (%) of consecutive keyframe steps."""
-    h, n = [], []
+    h: list[float] = []
+    n: list[float] = []
     for (ta, _), (tb, step) in itertools.pairwise(kfs):
         truth = true_step(motion, ta, tb)
         if step is None or abs(truth) < 0.05:
@@ -59,10 +69,12 @@ def errors(motion, kfs):
     return float(np.sqrt(np.mean(np.square(h)))), float(np.sqrt(np.mean(np.square(n)))), len(h)
 
 
-def run_ours(intr, frames, src, stabilized):
+def run_ours(
+    intr: Intrinsics, frames: Jpegs, src: SyntheticSource, stabilized: bool
+) -> tuple[float, Keyframes]:
     decoded = [(t, cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR)) for t, b in frames]
     vo = VisualOdometry(intr, stabilized=stabilized)
-    kfs = []
+    kfs: Keyframes = []
     t0 = time.perf_counter()
     for t, img in decoded:
         r = vo.track(img, t, src.attitude(t))
@@ -78,7 +90,7 @@ def run_ours(intr, frames, src, stabilized):
     return (time.perf_counter() - t0) / len(decoded) * 1000, kfs
 
 
-def run_floor(frames, work_width=320):
+def run_floor(frames: Jpegs, work_width: int) -> float:
     t0 = time.perf_counter()
     for _, b in frames:
         g = cv2.cvtColor(cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2GRAY)
@@ -86,9 +98,14 @@ def run_floor(frames, work_width=320):
     return (time.perf_counter() - t0) / len(frames) * 1000
 
 
-def run_feature_frontend(intr, frames, kind):
+def run_feature_frontend(
+    intr: Intrinsics, frames: Jpegs, kind: str, work_width: int | None = None
+) -> tuple[float, Keyframes]:
     """Detect and describe every frame, match it against the current keyframe, RANSAC homography;
-    a new keyframe when the homography says the overlap fell below 80 %."""
+    a new keyframe when the homography says the overlap fell below 80 %. With `work_width`, each frame
+    is first reduced to that width as ours reduces it (timed, like ours)."""
+    if work_width is not None:
+        intr = intr.scaled(work_width / intr.width)
     if kind == "sift":
         det = cv2.SIFT_create()
         matcher = cv2.BFMatcher(cv2.NORM_L2)
@@ -101,10 +118,12 @@ def run_feature_frontend(intr, frames, kind):
     corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float32).reshape(-1, 1, 2)
     decoded = [(t, cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR)) for t, b in frames]
     kf = None
-    kfs = []
+    kfs: Keyframes = []
     t0 = time.perf_counter()
     for t, img in decoded:
         gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        if work_width is not None:
+            gray = cv2.resize(gray, (w, h), interpolation=cv2.INTER_AREA)
         kp, des = det.detectAndCompute(gray, None)
         if kf is None:
             kf = (kp, des)
@@ -116,8 +135,8 @@ def run_feature_frontend(intr, frames, kind):
             kf = (kp, des)
             kfs.append((t, None))
             continue
-        src_pts = np.float32([kf[0][m.queryIdx].pt for m in good]).reshape(-1, 1, 2)
-        dst_pts = np.float32([kp[m.trainIdx].pt for m in good]).reshape(-1, 1, 2)
+        src_pts = np.array([kf[0][m.queryIdx].pt for m in good], np.float32).reshape(-1, 1, 2)
+        dst_pts = np.array([kp[m.trainIdx].pt for m in good], np.float32).reshape(-1, 1, 2)
         hmg, _ = cv2.findHomography(src_pts, dst_pts, cv2.RANSAC, 2.0)
         if hmg is None:
             continue
@@ -141,39 +160,45 @@ def main() -> None:
     cv2.setNumThreads(1)
     fig: dict[str, float] = {}
     rows = []
+    work = VisualOdometry(Intrinsics.nominal()).work  # ours' working image of a 640x480 camera
+    small = f"{work.width}x{work.height}"
     for w, h in ((640, 480), (1280, 720)):
         intr, motion, src, frames = render_jpegs(w, h, args.seconds_of_flight, True, 0.0)
-        floor = run_floor(frames)
+        floor = run_floor(frames, work.width)
         ours_ms, kfs = run_ours(intr, frames, src, True)
         he, le, n = errors(motion, kfs)
-        rows.append((f"ours {w}x{h} (gimbal)", ours_ms, he, le, n))
+        rows.append((f"ours {w}x{h} (gimbal; works at {work.width} px)", ours_ms, he, le, n))
         rows.append((f"floor {w}x{h} (decode+gray+resize)", floor, math.nan, math.nan, 0))
         fig[f"ms_per_frame_{w}x{h}"] = round(ours_ms, 3)
         fig[f"floor_ms_{w}x{h}"] = round(floor, 3)
-        if w == 640:
-            fig["heading_err_deg_rms"], fig["step_len_err_pct_rms"] = round(he, 4), round(le, 4)
-            for kind in ("sift", "orb"):
-                ms, kk = run_feature_frontend(intr, frames, kind)
+        if w != 640:
+            continue
+        fig["heading_err_deg_rms"], fig["step_len_err_pct_rms"] = round(he, 4), round(le, 4)
+        for kind in ("sift", "orb"):
+            for size, work_width in ((f"{w}x{h}", None), (small, work.width)):
+                ms, kk = run_feature_frontend(intr, frames, kind, work_width)
                 khe, kle, kn = errors(motion, kk)
-                rows.append((f"{kind} + RANSAC homography {w}x{h}", ms, khe, kle, kn))
-                fig[f"{kind}_ms_per_frame_{w}x{h}"] = round(ms, 3)
-                fig[f"{kind}_heading_err_deg_rms"] = round(khe, 4)
-                fig[f"{kind}_step_len_err_pct_rms"] = round(kle, 4)
-            intr_s, motion_s, src_s, frames_s = render_jpegs(w, h, args.seconds_of_flight, False, 3.0)
-            ms, kk = run_ours(intr_s, frames_s, src_s, False)
-            she, sle, sn = errors(motion_s, kk)
-            rows.append((f"ours {w}x{h} (strapdown, +-3 deg sway)", ms, she, sle, sn))
-            fig["strapdown_ms_per_frame_640x480"] = round(ms, 3)
-            fig["strapdown_heading_err_deg_rms"] = round(she, 4)
-    fig["speedup_vs_sift"] = round(fig["sift_ms_per_frame_640x480"] / fig["ms_per_frame_640x480"], 2)
-    fig["speedup_vs_orb"] = round(fig["orb_ms_per_frame_640x480"] / fig["ms_per_frame_640x480"], 2)
-    print(f"{'front end':44s} {'ms/frame':>9s} {'heading rms deg':>16s} {'length rms %':>13s} {'steps':>6s}")
+                how = "full frame" if work_width is None else f"{w}x{h} reduced like ours"
+                rows.append((f"{kind} + RANSAC homography {size} ({how})", ms, khe, kle, kn))
+                fig[f"{kind}_ms_per_frame_{size}"] = round(ms, 3)
+                fig[f"{kind}_heading_err_deg_rms_{size}"] = round(khe, 4)
+                fig[f"{kind}_step_len_err_pct_rms_{size}"] = round(kle, 4)
+                fig[f"speedup_vs_{kind}_{size}"] = round(ms / ours_ms, 2)
+        intr_s, motion_s, src_s, frames_s = render_jpegs(w, h, args.seconds_of_flight, False, 3.0)
+        ms, kk = run_ours(intr_s, frames_s, src_s, False)
+        she, sle, sn = errors(motion_s, kk)
+        rows.append((f"ours {w}x{h} (strapdown, +-3 deg sway)", ms, she, sle, sn))
+        fig["strapdown_ms_per_frame_640x480"] = round(ms, 3)
+        fig["strapdown_heading_err_deg_rms"] = round(she, 4)
+    print(f"{'front end':58s} {'ms/frame':>9s} {'heading rms deg':>16s} {'length rms %':>13s} {'steps':>6s}")
     for name, ms, he, le, n in rows:
-        print(f"{name:44s} {ms:9.2f} {he:16.3f} {le:13.3f} {n:6d}")
-    print(
-        f"speed-up vs SIFT: {fig['speedup_vs_sift']:.1f}x   vs ORB: {fig['speedup_vs_orb']:.1f}x   "
-        f"(ours / floor at 640x480: {fig['ms_per_frame_640x480'] / fig['floor_ms_640x480']:.1f}x)"
-    )
+        print(f"{name:58s} {ms:9.2f} {he:16.3f} {le:13.3f} {n:6d}")
+    for size in ("640x480", small):
+        print(
+            f"ours (640x480 in) vs SIFT at {size}: {fig[f'speedup_vs_sift_{size}']:.1f}x   "
+            f"vs ORB at {size}: {fig[f'speedup_vs_orb_{size}']:.1f}x"
+        )
+    print(f"ours / floor at 640x480: {fig['ms_per_frame_640x480'] / fig['floor_ms_640x480']:.1f}x")
     print(json.dumps(fig))
 
 
