@@ -346,17 +346,17 @@ def main() -> None:
 
 HEADER = """# The paper's tables on simulated flights
 
-Made by `python benchmarks/paper_tables.py --markdown docs/paper_tables.md` (about 10 minutes on one
-core). Each scenario (`vospoof_companion/sim/scenarios/`) is simulated at 640x480, 100 m above ground,
-10 m/s, GPS with Gauss-Markov error (sigma 0.75 m, tau 60 s) plus 0.2 m white noise and 0.1 s latency,
-and replayed once through the daemon's pipeline; its keyframes (about 20 m apart) are then judged for
-each window size k and threshold set. "fake" counts windows centred on a fake GPS position (on or after
-the onset); a fake position is detected when its window is flagged. "paper" is `configs/paper.yaml`
-(the published thresholds 0.31 / 0.002 / 0.13, no metric floor); "calibrated" uses 1.25 x the 95th
-percentile of each measure over four clean flights of another seed (clean line, survey with stops and
-turns on the spot, swaying strapdown camera, lake). "declared after" is the time (and the
-keyframes) from the onset to the moment the declaration is known: the window centred on the first fake
-position needs (k-1)/2 more keyframes.
+Made by `python benchmarks/paper_tables.py --markdown docs/paper_tables.md` (6 minutes of CPU on one
+core; 12 minutes on a busy shared 2-core machine). Each scenario (`vospoof_companion/sim/scenarios/`) is
+simulated at 640x480, 100 m above ground, 10 m/s, GPS with Gauss-Markov error (sigma 0.75 m, tau 60 s)
+plus 0.2 m white noise and 0.1 s latency, and replayed once through the daemon's pipeline; its keyframes
+(about 20 m apart) are then judged for each window size k and threshold set. "fake" counts windows
+centred on a fake GPS position (on or after the onset); a fake position is detected when its window is
+flagged. "paper" is `configs/paper.yaml` (the published thresholds 0.31 / 0.002 / 0.13, no metric floor);
+"calibrated" uses 1.25 x the 95th percentile of each measure over four clean flights of another seed
+(clean line, survey with stops and turns on the spot, swaying strapdown camera, lake). "declared after"
+is the time (and the keyframes) from the onset to the moment the declaration is known: the window centred
+on the first fake position needs (k-1)/2 more keyframes.
 
 Context for the figures: the published method fits away any rotation and scale that is constant inside
 the window, so it is expected to see a redirection or a speed change only while it is inside the window

@@ -6,7 +6,10 @@ Ours works on a 320 px wide image whatever the camera gives it, so SIFT and ORB 
 640x480 frame and on the frame reduced to ours' working size (grey + INTER_AREA resize, timed, as ours
 does), and the speed-ups are given against both, so that they do not rest on resolution alone.
 
-Run: python benchmarks/vo.py [--seconds-of-flight S]
+Each front end makes --repeats passes over the frames, round robin with the others, and its fastest
+pass is kept: the machines this runs on are shared, and a burst of load should not decide a ratio.
+
+Run: python benchmarks/vo.py [--seconds-of-flight S] [--repeats N]
 Prints a table and the ratios, then, last, one JSON object with the figures.
 """
 
@@ -14,10 +17,12 @@ from __future__ import annotations
 
 import argparse
 import cmath
+import functools
 import itertools
 import json
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from vospoof_companion.camera.intrinsics import Intrinsics
@@ -34,6 +39,7 @@ T0 = 1.8e9
 cv2 = opencv()
 Jpegs = list[tuple[float, bytes]]  # (time, JPEG) per frame
 Keyframes = list[tuple[float, complex | None]]  # (time, step into it; None when none or degraded)
+Run = Callable[[], tuple[float, Keyframes]]  # one timed pass of a front end: ms per frame, keyframes
 
 
 def render_jpegs(
@@ -153,9 +159,28 @@ def run_feature_frontend(
     return (time.perf_counter() - t0) / len(decoded) * 1000, kfs
 
 
+def run_floor_only(frames: Jpegs, work_width: int) -> tuple[float, Keyframes]:
+    return run_floor(frames, work_width), []
+
+
+def best_of(repeats: int, runs: dict[str, Run]) -> dict[str, tuple[float, Keyframes]]:
+    """Each run `repeats` times, round robin, keeping its fastest pass: on a shared machine a burst of
+    load then slows one pass of one front end instead of skewing the ratios."""
+    best: dict[str, tuple[float, Keyframes]] = {}
+    for _ in range(repeats):
+        for name, run in runs.items():
+            ms, kfs = run()
+            if name not in best or ms < best[name][0]:
+                best[name] = (ms, kfs)
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds-of-flight", type=float, default=25.0)
+    ap.add_argument(
+        "--repeats", type=int, default=3, help="passes of each front end, round robin; the fastest is kept"
+    )
     args = ap.parse_args()
     cv2.setNumThreads(1)
     fig: dict[str, float] = {}
@@ -164,35 +189,49 @@ def main() -> None:
     small = f"{work.width}x{work.height}"
     for w, h in ((640, 480), (1280, 720)):
         intr, motion, src, frames = render_jpegs(w, h, args.seconds_of_flight, True, 0.0)
-        floor = run_floor(frames, work.width)
-        ours_ms, kfs = run_ours(intr, frames, src, True)
+        runs: dict[str, Run] = {
+            "ours": functools.partial(run_ours, intr, frames, src, True),
+            "floor": functools.partial(run_floor_only, frames, work.width),
+        }
+        features = [
+            (k, size, ww) for k in ("sift", "orb") for size, ww in ((f"{w}x{h}", None), (small, work.width))
+        ]
+        if w == 640:
+            intr_s, motion_s, src_s, frames_s = render_jpegs(w, h, args.seconds_of_flight, False, 3.0)
+            runs["strapdown"] = functools.partial(run_ours, intr_s, frames_s, src_s, False)
+            for kind, size, work_width in features:
+                runs[f"{kind} {size}"] = functools.partial(
+                    run_feature_frontend, intr, frames, kind, work_width
+                )
+        best = best_of(args.repeats, runs)
+        ours_ms, kfs = best["ours"]
         he, le, n = errors(motion, kfs)
         rows.append((f"ours {w}x{h} (gimbal; works at {work.width} px)", ours_ms, he, le, n))
-        rows.append((f"floor {w}x{h} (decode+gray+resize)", floor, math.nan, math.nan, 0))
+        rows.append((f"floor {w}x{h} (decode+gray+resize)", best["floor"][0], math.nan, math.nan, 0))
         fig[f"ms_per_frame_{w}x{h}"] = round(ours_ms, 3)
-        fig[f"floor_ms_{w}x{h}"] = round(floor, 3)
+        fig[f"floor_ms_{w}x{h}"] = round(best["floor"][0], 3)
         if w != 640:
             continue
         fig["heading_err_deg_rms"], fig["step_len_err_pct_rms"] = round(he, 4), round(le, 4)
-        for kind in ("sift", "orb"):
-            for size, work_width in ((f"{w}x{h}", None), (small, work.width)):
-                ms, kk = run_feature_frontend(intr, frames, kind, work_width)
-                khe, kle, kn = errors(motion, kk)
-                how = "full frame" if work_width is None else f"{w}x{h} reduced like ours"
-                rows.append((f"{kind} + RANSAC homography {size} ({how})", ms, khe, kle, kn))
-                fig[f"{kind}_ms_per_frame_{size}"] = round(ms, 3)
-                fig[f"{kind}_heading_err_deg_rms_{size}"] = round(khe, 4)
-                fig[f"{kind}_step_len_err_pct_rms_{size}"] = round(kle, 4)
-                fig[f"speedup_vs_{kind}_{size}"] = round(ms / ours_ms, 2)
-        intr_s, motion_s, src_s, frames_s = render_jpegs(w, h, args.seconds_of_flight, False, 3.0)
-        ms, kk = run_ours(intr_s, frames_s, src_s, False)
+        for kind, size, work_width in features:
+            ms, kk = best[f"{kind} {size}"]
+            khe, kle, kn = errors(motion, kk)
+            how = "full frame" if work_width is None else f"{w}x{h} reduced like ours"
+            rows.append((f"{kind} + RANSAC homography {size} ({how})", ms, khe, kle, kn))
+            fig[f"{kind}_ms_per_frame_{size}"] = round(ms, 3)
+            fig[f"{kind}_heading_err_deg_rms_{size}"] = round(khe, 4)
+            fig[f"{kind}_step_len_err_pct_rms_{size}"] = round(kle, 4)
+            fig[f"speedup_vs_{kind}_{size}"] = round(ms / ours_ms, 2)
+        ms, kk = best["strapdown"]
         she, sle, sn = errors(motion_s, kk)
         rows.append((f"ours {w}x{h} (strapdown, +-3 deg sway)", ms, she, sle, sn))
         fig["strapdown_ms_per_frame_640x480"] = round(ms, 3)
         fig["strapdown_heading_err_deg_rms"] = round(she, 4)
+    fig["repeats"] = args.repeats
     print(f"{'front end':58s} {'ms/frame':>9s} {'heading rms deg':>16s} {'length rms %':>13s} {'steps':>6s}")
     for name, ms, he, le, n in rows:
         print(f"{name:58s} {ms:9.2f} {he:16.3f} {le:13.3f} {n:6d}")
+    print(f"(ms/frame: the fastest of {args.repeats} passes, taken round robin)")
     for size in ("640x480", small):
         print(
             f"ours (640x480 in) vs SIFT at {size}: {fig[f'speedup_vs_sift_{size}']:.1f}x   "
