@@ -11,7 +11,10 @@ frame to the camera reaching the end of the video, by process CPU time (`time.pr
 threads of this process, not the autopilot's) and wall time snapshots taken on the camera's thread.
 Start-up (imports, config, link) and the 3 s the daemon waits for the last telemetry are outside it.
 
-Run: python benchmarks/daemon.py [--seconds S]
+The recording's cost is the difference between runs with and without it (`record.enabled`),
+alternated in the same command, and the run directory's size a minute.
+
+Run: python benchmarks/daemon.py [--seconds S] [--repeats N]
 Last line: one JSON object with the figures.
 """
 
@@ -24,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -70,9 +74,78 @@ class SteadyStateCamera(PacedFileCamera):
         return img
 
 
+@dataclass
+class Measured:
+    cpu_share: float  # steady state, of one core
+    whole_share: float
+    wall_s: float
+    fps: float
+    rss_peak_mb: float
+    latency_ms: Any  # np.ndarray of verdict delays
+    frames: int
+    windows: int
+    record_bytes: int  # the run directory's size (0 without recording)
+
+
+def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float) -> Measured:
+    port = free_udp_port()
+    runs = tmp / f"runs-{time.monotonic_ns()}"
+    cfg = load_config(
+        flight.out_dir / "replay.yaml",
+        {
+            "mavlink.connect": f"udpin:127.0.0.1:{port}",
+            "camera.source": f"file:{flight.video}",
+            "record.enabled": record,
+            "record.dir": str(runs),
+            "pipeline.gps_extrapolate_s": gps_extrapolate,
+        },
+    )
+    start_wall = time.time() + 3.0  # the autopilot and the camera start their timelines together
+    peer = subprocess.Popen(
+        [sys.executable, "-c", PEER, str(flight.tlog), f"udpout:127.0.0.1:{port}", str(start_wall)]
+    )
+    camera = SteadyStateCamera(flight.video, start_wall=start_wall)
+    daemon = Daemon(
+        cfg, "benchmark", camera=camera, stop_when_camera_done=True, run_for_s=flight.duration_s + 30
+    )
+    peak = [rss_mb()]
+    whole0 = (time.perf_counter(), time.process_time())  # for comparison: the whole run, as before
+
+    async def run() -> None:
+        async def sample() -> None:
+            while True:
+                peak.append(rss_mb())
+                await asyncio.sleep(1.0)
+
+        t = asyncio.create_task(sample())
+        await daemon.run()
+        t.cancel()
+
+    asyncio.run(run())
+    whole = (time.perf_counter() - whole0[0], time.process_time() - whole0[1])
+    peer.wait(timeout=30)
+    if camera.first is None or camera.last is None:
+        sys.exit("the camera did not play the video to its end: no steady state to measure")
+    wall = camera.last[0] - camera.first[0]
+    cpu = camera.last[1] - camera.first[1]
+    size = sum(f.stat().st_size for f in runs.rglob("*") if f.is_file()) if runs.exists() else 0
+    return Measured(
+        cpu / wall,
+        whole[1] / whole[0],
+        wall,
+        (camera.frames_before_last - 1) / wall,
+        max(peak),
+        np.array(daemon.stats.verdict_latency_s) * 1000,
+        daemon.stats.frames,
+        daemon.stats.windows,
+        size,
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--seconds", type=float, default=40.0)
+    ap.add_argument("--repeats", type=int, default=2, help="runs with and without recording, alternated")
     ap.add_argument(
         "--gps-extrapolate",
         type=float,
@@ -84,69 +157,44 @@ def main() -> None:
         sc = load_scenario("clean", {"flight.legs": [[0.0, 10.0 * args.seconds]], "camera.fps": 30.0})
         flight = simulate(sc, Path(tmp) / "flight")
         rss_before = rss_mb()
-        port = free_udp_port()
-        cfg = load_config(
-            flight.out_dir / "replay.yaml",
-            {
-                "mavlink.connect": f"udpin:127.0.0.1:{port}",
-                "camera.source": f"file:{flight.video}",
-                "record.dir": str(Path(tmp) / "runs"),
-                "pipeline.gps_extrapolate_s": args.gps_extrapolate,
-            },
-        )
-        start_wall = time.time() + 3.0  # the autopilot and the camera start their timelines together
-        peer = subprocess.Popen(
-            [sys.executable, "-c", PEER, str(flight.tlog), f"udpout:127.0.0.1:{port}", str(start_wall)]
-        )
-        camera = SteadyStateCamera(flight.video, start_wall=start_wall)
-        daemon = Daemon(
-            cfg,
-            "benchmark",
-            camera=camera,
-            stop_when_camera_done=True,
-            run_for_s=flight.duration_s + 30,
-        )
-        peak = [rss_mb()]
-        whole0 = (time.perf_counter(), time.process_time())  # for comparison: the whole run, as before
-
-        async def run() -> None:
-            async def sample() -> None:
-                while True:
-                    peak.append(rss_mb())
-                    await asyncio.sleep(1.0)
-
-            t = asyncio.create_task(sample())
-            await daemon.run()
-            t.cancel()
-
-        asyncio.run(run())
-        whole = (time.perf_counter() - whole0[0], time.process_time() - whole0[1])
-        peer.wait(timeout=30)
-    if camera.first is None or camera.last is None:
-        sys.exit("the camera did not play the video to its end: no steady state to measure")
-    wall = camera.last[0] - camera.first[0]
-    cpu = camera.last[1] - camera.first[1]
-    frames = camera.frames_before_last - 1  # frame intervals between the two snapshots
-    lat = np.array(daemon.stats.verdict_latency_s) * 1000
+        off: list[Measured] = []
+        on: list[Measured] = []
+        for _ in range(args.repeats):  # alternated, so a load burst on the machine hits both alike
+            off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate))
+            on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate))
+    base = off[0]
+    lat = np.concatenate([m.latency_ms for m in off])
+    share_off = float(np.mean([m.cpu_share for m in off]))
+    share_on = float(np.mean([m.cpu_share for m in on]))
+    mb_per_min = float(np.mean([m.record_bytes / 1e6 / (m.wall_s / 60.0) for m in on]))
     fig = {
-        "cpu_core_share_30fps": round(cpu / wall, 3),
-        "cpu_core_share_whole_run": round(whole[1] / whole[0], 3),
-        "rss_mb": round(max(peak), 1),
+        "cpu_core_share_30fps": round(share_off, 3),
+        "cpu_core_share_whole_run": round(float(np.mean([m.whole_share for m in off])), 3),
+        "record_cpu_core_share_30fps": round(share_on - share_off, 3),
+        "record_mb_per_min": round(mb_per_min, 1),
+        "rss_mb": round(max(m.rss_peak_mb for m in off), 1),
+        "rss_mb_recording": round(max(m.rss_peak_mb for m in on), 1),
         "rss_mb_before_start": round(rss_before, 1),
         "verdict_latency_ms_p50": round(float(np.percentile(lat, 50)), 1) if len(lat) else None,
         "verdict_latency_ms_p99": round(float(np.percentile(lat, 99)), 1) if len(lat) else None,
-        "frames": daemon.stats.frames,
-        "steady_state_s": round(wall, 1),
-        "fps": round(frames / wall, 1),
-        "windows": daemon.stats.windows,
+        "frames": base.frames,
+        "steady_state_s": round(base.wall_s, 1),
+        "fps": round(base.fps, 1),
+        "windows": base.windows,
+        "runs_each": args.repeats,
         "gps_extrapolate_s": args.gps_extrapolate,
     }
     print(
-        f"{fig['frames']} frames of 640x480; steady state (first frame to end of video) {wall:.1f} s at "
-        f"{fig['fps']} fps: CPU {cpu:.1f} s = "
-        f"{fig['cpu_core_share_30fps']:.1%} of one core (over the whole run, start-up and tail included: "
+        f"{fig['frames']} frames of 640x480 per run; steady state (first frame to end of video) "
+        f"{base.wall_s:.1f} s at {fig['fps']} fps: CPU {fig['cpu_core_share_30fps']:.1%} of one core "
+        f"without recording (over the whole run, start-up and tail included: "
         f"{fig['cpu_core_share_whole_run']:.1%}); RSS {fig['rss_mb']} MB "
         f"(the process before the daemon started: {fig['rss_mb_before_start']} MB)"
+    )
+    print(
+        f"recording (MJPG passed through, tlog, outputs): +{fig['record_cpu_core_share_30fps']:.1%} of one "
+        f"core ({share_on:.1%} against {share_off:.1%}, {args.repeats} runs each, alternated), "
+        f"{fig['record_mb_per_min']} MB a minute, RSS {fig['rss_mb_recording']} MB"
     )
     print(
         f"verdict delay over {len(lat)} windows: p50 {fig['verdict_latency_ms_p50']} ms, "

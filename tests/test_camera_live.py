@@ -58,3 +58,32 @@ def test_paced_file_camera_refuses_a_missing_file_at_start_up(tmp_path):
         assert "no such video" in str(e)
     else:
         raise AssertionError("a missing video must fail at start-up")
+
+
+class Raising(Counting):
+    """A driver that raises what drivers raise (RuntimeError, cv2.error), not FrameSourceError."""
+
+    name = "raising"
+
+    def grab(self) -> NDArray[np.uint8]:
+        time.sleep(0.001)
+        self.n += 1
+        if self.n in (30, 60):
+            raise RuntimeError("VIDIOC_DQBUF: No such device")
+        return np.full((4, 4), self.n % 256, np.uint8)
+
+
+def test_a_camera_that_raises_is_reopened_and_its_thread_stays_alive():
+    got: list[Frame] = []
+
+    async def main() -> None:
+        cam = Raising()
+        cam.start(asyncio.get_running_loop(), got.append)
+        await asyncio.sleep(2.5)  # two failures: reopened after 0.5 s, then 1 s
+        assert cam.alive and cam.failures == 2 and cam.opened == 3
+        assert cam.error_at_open[1] == "RuntimeError: VIDIOC_DQBUF: No such device"
+        cam.stop()
+        assert not cam.alive
+
+    asyncio.run(main())
+    assert got[-1].index > 60  # frames came again after each failure

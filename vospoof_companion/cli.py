@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,14 +20,38 @@ log = logging.getLogger("vospoof_companion")
 
 def setup_logging(verbose: bool) -> None:
     """Log to stderr; no timestamps under systemd (journald adds its own)."""
-    import os
-
     fmt = (
         "%(levelname)s %(name)s: %(message)s"
         if os.environ.get("JOURNAL_STREAM")
         else "%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format=fmt, stream=sys.stderr)
+
+
+def output_dir(path: str | Path, flag: str) -> Path:
+    """A directory to write into, made if needed; a clear error (not a traceback) when it cannot be."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{flag} {p}: exists and is not a directory")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ConfigError(f"{flag} {p}: cannot make this directory: {e.strerror or e}") from e
+    if not os.access(p, os.W_OK):
+        raise ConfigError(f"{flag} {p}: not writable")
+    return p
+
+
+def output_file(path: str | Path, flag: str) -> Path:
+    """A file to write at the end of a long run: its directory checked first."""
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"{flag} {p}: is a directory; give a file name")
+    if not p.parent.is_dir():
+        raise ConfigError(f"{flag} {p}: the directory {p.parent} does not exist")
+    if not os.access(p.parent, os.W_OK):
+        raise ConfigError(f"{flag} {p}: {p.parent} is not writable")
+    return p
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -80,6 +105,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if value is not None:
             overrides[key] = value
     sc = load_scenario(args.scenario, overrides)
+    output_dir(args.out, "--out")
     progress = Progress(f"simulate {sc['name']}")
     flight = simulate(sc, args.out, progress.update)
     progress.done()
@@ -111,7 +137,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         overrides["camera.clock_offset_s"] = args.clock_offset
     cfg = load_config(config, overrides)
     settings(cfg, source)  # every part checked before anything runs
-    out = Path(args.out) if args.out else Path(f"replay-{Path(args.tlog).stem}")
+    out = output_dir(args.out or f"replay-{Path(args.tlog).stem}", "--out")
     try:
         result = replay(
             args.tlog,
@@ -128,6 +154,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         log.error("%s", e)
         return 2
     print(summary(result))
+    if result.status == "nothing_judged":
+        return 1
     if result.status == "ok":
         print(
             f"wrote {out / 'windows.csv'}, {out / 'events.jsonl'}"
@@ -155,6 +183,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     source = args.config or "defaults"
     cfg = load_config(args.config, parse_set(args.set or []))
     settings(cfg, source)  # every part checked before anything runs
+    output_file(args.out, "--out")  # before the whole calibration has run, not after
     try:
         with tempfile.TemporaryDirectory() as tmp:
             c = calibrate(

@@ -87,6 +87,11 @@ class ThreadedCamera:
         """A file source that has played to its end."""
         return False
 
+    @property
+    def alive(self) -> bool:
+        """The grabbing thread runs (it ends only when stopped or at the end of a file)."""
+        return self._thread is not None and self._thread.is_alive()
+
     def _offer(self, loop: asyncio.AbstractEventLoop, deliver: Deliver, frame: Frame) -> bool:
         """Put `frame` in the one-frame slot; a frame the loop has not taken yet is replaced (and counted
         as dropped), so the pipeline only ever gets the newest frame. False when the loop has closed."""
@@ -130,10 +135,12 @@ class ThreadedCamera:
                     self.last_frame_wall = t
                     if not self._offer(loop, deliver, frame):
                         return
-            except (FrameSourceError, OSError) as e:
+            except Exception as e:  # a driver's RuntimeError or cv2.error too: never a dead thread
                 self.failures += 1
-                self.error = str(e)
-                log.warning("camera %s: %s; reopening in %.1f s", self.name, e, backoff)
+                self.error = (
+                    str(e) if isinstance(e, (FrameSourceError, OSError)) else f"{type(e).__name__}: {e}"
+                )
+                log.warning("camera %s: %s; reopening in %.1f s", self.name, self.error, backoff)
             finally:
                 try:
                     self.release()

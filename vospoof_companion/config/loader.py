@@ -48,6 +48,8 @@ def load_layers(
             loaded = yaml.safe_load(Path(path).read_text())
         except OSError as e:
             raise ConfigError(f"{source}: cannot read: {e.strerror or e}") from e
+        except UnicodeDecodeError as e:
+            raise ConfigError(f"{source}: not a text (YAML) file: {e.reason} at byte {e.start}") from e
         except yaml.YAMLError as e:
             raise ConfigError(f"{source}: not valid YAML: {e}") from e
         if loaded is not None:

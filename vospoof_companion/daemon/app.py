@@ -270,8 +270,10 @@ class Daemon:
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
-            if self._ready:
-                self.notifier.watchdog()  # only while this loop runs: a hung loop gets restarted
+            if self._ready and self._threads_alive():
+                # only while this loop, the camera's thread and the link's reader all run: systemd
+                # restarts a daemon any of them has died in
+                self.notifier.watchdog()
                 self.notifier.status(
                     f"{self.stats.frames} frames, {self.stats.windows} windows, "
                     f"{'SPOOFING' if self._declared else 'no spoofing'}"
@@ -281,6 +283,10 @@ class Daemon:
                 self.stop()
                 return
             await asyncio.sleep(0.5)
+
+    def _threads_alive(self) -> bool:
+        camera_ok = self.camera.alive or self.camera.finished
+        return camera_ok and self._reader is not None and self._reader.alive
 
     def _check_camera(self, now: float) -> None:
         last = self.camera.last_frame_wall

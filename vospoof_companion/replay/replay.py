@@ -45,7 +45,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class ReplayResult:
-    status: str  # "ok" | "no_gps_fix" | "no_flight"
+    status: str  # "ok" | "no_gps_fix" | "no_flight" | "nothing_judged"
     message: str
     out_dir: Path
     data: LogData
@@ -144,6 +144,13 @@ def replay(
             result.message = (
                 f"no flight to judge: {len(result.keyframes)} keyframes, and a window needs "
                 f"{det.window} (the vehicle hardly moved, or not for long)"
+            )
+        elif not any(w.judged for w in result.windows):
+            reasons = Counter(w.reason for w in result.windows)
+            result.status = "nothing_judged"
+            result.message = (
+                f"nothing was judged: 0 of {len(result.windows)} windows "
+                f"({', '.join(f'{k} {v}' for k, v in reasons.most_common())}); no verdict either way"
             )
     finally:
         windows_csv.close()

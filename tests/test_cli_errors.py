@@ -1,0 +1,151 @@
+"""Bad input on the command line: a clear line and a non-zero exit, never a traceback; a daemon stopped
+by SIGTERM stops cleanly."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+from daemon_harness import free_port
+
+
+def cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "vospoof_companion", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    sc = load_scenario("clean", {"camera.width": 320, "camera.height": 240, "flight.legs": [[0.0, 200.0]]})
+    return simulate(sc, tmp_path_factory.mktemp("flight"))
+
+
+def replay_args(flight, *extra: str) -> list[str]:
+    return [
+        "replay",
+        str(flight.tlog),
+        "--video",
+        str(flight.video),
+        "--config",
+        str(flight.out_dir / "replay.yaml"),
+        *extra,
+    ]
+
+
+def assert_clean_error(r: subprocess.CompletedProcess, code: int, needle: str) -> None:
+    assert r.returncode == code, r.stderr
+    assert "Traceback" not in r.stderr and needle in r.stderr, r.stderr
+
+
+def test_a_binary_config_file(tmp_path, flight):
+    bad = tmp_path / "config.yaml"
+    bad.write_bytes(os.urandom(200) + b"\xa1\xff")
+    r = cli(
+        "replay",
+        str(flight.tlog),
+        "--video",
+        str(flight.video),
+        "--config",
+        str(bad),
+        "--out",
+        str(tmp_path / "o"),
+    )
+    assert_clean_error(r, 2, "not a text (YAML) file")
+
+
+def test_replay_out_naming_a_file(tmp_path, flight):
+    f = tmp_path / "afile"
+    f.write_text("")
+    assert_clean_error(cli(*replay_args(flight, "--out", str(f))), 2, "exists and is not a directory")
+
+
+def test_calibrate_out_in_a_missing_directory_fails_before_calibrating(tmp_path, flight):
+    out = tmp_path / "nodir" / "airframe.yaml"
+    r = cli(
+        "calibrate",
+        str(flight.tlog),
+        "--video",
+        str(flight.video),
+        "--config",
+        str(flight.out_dir / "replay.yaml"),
+        "--out",
+        str(out),
+    )
+    assert_clean_error(r, 2, "does not exist")
+    assert "replay" not in r.stdout  # nothing was replayed first
+
+
+def test_simulate_out_unwritable():
+    assert_clean_error(
+        cli("simulate", "clean", "--out", "/proc/vospoof-test"), 2, "cannot make this directory"
+    )
+
+
+def test_connect_to_a_bogus_device():
+    r = cli(
+        "--connect",
+        "bogus:thing",
+        "--set",
+        "camera.source=synthetic",
+        "--set",
+        "record.enabled=false",
+        timeout=30,
+    )
+    assert r.returncode != 0 and "Traceback" not in r.stderr and "bogus:thing" in r.stderr
+
+
+def test_a_truncated_tlog_judges_nothing_and_says_so(tmp_path, flight):
+    cut = tmp_path / "cut.tlog"
+    cut.write_bytes(flight.tlog.read_bytes()[:8000])  # telemetry ends seconds into the video
+    r = cli(
+        "replay",
+        str(cut),
+        "--video",
+        str(flight.video),
+        "--config",
+        str(flight.out_dir / "replay.yaml"),
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plots",
+    )
+    assert r.returncode == 1 and "nothing was judged: 0 of" in r.stdout and "VERDICT" not in r.stdout
+
+
+def test_sigterm_stops_the_daemon_cleanly(tmp_path, flight):
+    """Under systemd the daemon is stopped by SIGTERM: it closes its recording and exits 0, quietly."""
+    port = free_port()
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "vospoof_companion",
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--set",
+            f"camera.source=file:{flight.video}",
+            "--set",
+            "camera.width=320",
+            "--set",
+            "camera.height=240",
+            "--set",
+            f"record.dir={tmp_path / 'runs'}",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        time.sleep(4.0)
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=20)
+    finally:
+        p.kill()
+    assert p.returncode == 0, err
+    assert "Traceback" not in err and "closed file" not in err, err
+    runs = list((tmp_path / "runs").glob("run-*"))
+    assert len(runs) == 1 and (runs[0] / "flight.tlog").is_file() and (runs[0] / "run.json").is_file()
