@@ -29,7 +29,7 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
         return int(s.getsockname()[1])
 
 
-def small_flight(out: Path, name: str, **overrides) -> SimulatedFlight:  # type: ignore[no-untyped-def]
+def small_flight(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
     return simulate(load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides}), out)
 
 
@@ -54,7 +54,7 @@ class Run:
         return [s for p in self.peers for s in p.seen.statustexts]
 
     @property
-    def seen_commands(self):  # type: ignore[no-untyped-def]
+    def seen_commands(self) -> list[Any]:  # COMMAND_LONG messages, as pymavlink decoded them
         return [c for p in self.peers for c in p.seen.commands]
 
 
@@ -69,6 +69,7 @@ def run_daemon(
     gap_s: float = 4.0,
     notifier: SystemdNotifier | None = None,
     garbage: bool = False,
+    intruder: Callable[[int, threading.Event], None] | None = None,
     links: Links | None = None,
     ground: Callable[[], AbstractContextManager[Any]] | None = None,
 ) -> Run:
@@ -116,6 +117,8 @@ def run_daemon(
         peers[0].start()
     if garbage:
         threading.Thread(target=_spray, args=(port, stop_garbage), daemon=True).start()
+    if intruder is not None:  # another sender on the daemon's port: gets the port and a stop event
+        threading.Thread(target=intruder, args=(port, stop_garbage), daemon=True).start()
     if restart_at_s is not None:
 
         def restart() -> None:

@@ -74,7 +74,9 @@ def test_install_writes_the_unit_config_state_dir_and_user(root, capsys):
     assert mode(root / STATE) == 0o750
     assert not (root / DROPIN).exists()  # not a Jetson
     if IS_ROOT:
-        uid, gid = lookup_user(root, "vospoof")
+        ids = lookup_user(root, "vospoof")
+        assert ids is not None
+        uid, gid = ids
         assert (root / STATE).stat().st_uid == uid and (root / STATE).stat().st_gid == gid
         assert (root / UNIT).stat().st_uid == 0 and (root / CONFIG).stat().st_uid == 0
         assert {"video", "dialout"} == {g for g, members in groups(root).items() if "vospoof" in members}

@@ -120,7 +120,8 @@ def _listen(s: Settings, tlog: Path, deadline: float, clock: Callable[[], float]
     m = s.mavlink
     rec = LinkRecord(m.connect, tlog)
     try:
-        link = open_link(m.connect, m.baud, m.system_id or 1, m.component_id)
+        # the pymavlink connection itself: a few seconds, read here message by message (recv_match)
+        link: Any = open_link(m.connect, m.baud, m.system_id or 1, m.component_id)
     except ConnectionError as e:
         rec.error = str(e)
         return rec

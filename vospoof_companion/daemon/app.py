@@ -41,6 +41,7 @@ from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import StreamRequests
+from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult
 from vospoof_companion.mavlink.connection import Link, Reader, open_link
@@ -59,7 +60,7 @@ from vospoof_companion.mavlink.messages import (
     gps_sample,
     rangefinder_sample,
 )
-from vospoof_companion.mavlink.timebase import LiveTimeBase
+from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
@@ -67,8 +68,8 @@ from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
+GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
-TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")  # boot-stamped, frequent
 
 
 @dataclass
@@ -82,6 +83,7 @@ class DaemonStats:
     declared: int = 0
     frames: int = 0
     verdict_latency_s: list[float] = field(default_factory=list)  # window's last keyframe capture -> verdict
+    refused: Counter[str] = field(default_factory=Counter)  # telemetry refused, by why
 
 
 class Daemon:
@@ -112,10 +114,16 @@ class Daemon:
         self.gcs = GroundStation(self.send, s.mavlink.statustext_rate_hz, clock)
         self.acks = AckWaiter()
         self.failsafe = FailsafeAction(
-            FailsafePolicy(s.failsafe), self.gcs, self.acks, self.send, lambda: self.tracker.vehicle
+            FailsafePolicy(s.failsafe),
+            self.gcs,
+            self.acks,
+            self.send,
+            lambda: self.tracker.vehicle,
+            lambda: self._declared,
         )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
+        self.guard = StreamGuard()
         # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
         # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
         self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
@@ -276,8 +284,10 @@ class Daemon:
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
-            if self._ready:
-                self.notifier.watchdog()  # only while this loop runs: a hung loop gets restarted
+            if self._ready and self._threads_alive():
+                # only while this loop, the camera's thread and the link's reader all run: systemd
+                # restarts a daemon any of them has died in
+                self.notifier.watchdog()
                 self.notifier.status(
                     f"{self.stats.frames} frames, {self.stats.windows} windows, "
                     f"{'SPOOFING' if self._declared else 'no spoofing'}"
@@ -287,6 +297,10 @@ class Daemon:
                 self.stop()
                 return
             await asyncio.sleep(0.5)
+
+    def _threads_alive(self) -> bool:
+        camera_ok = self.camera.alive or self.camera.finished
+        return camera_ok and self._reader is not None and self._reader.alive
 
     def _check_camera(self, now: float) -> None:
         last = self.camera.last_frame_wall
@@ -322,6 +336,12 @@ class Daemon:
                 v.mav_type,
                 v.autopilot,
             )
+        elif c.kind == "other_vehicle":
+            ours = f"system {v.system_id}" if v.seen else f"system {self.settings.mavlink.system_id}"
+            self.gcs.say(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF another autopilot on the link: system {c.system_id}; staying on {ours}",
+            )
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
             log.warning("autopilot link lost: no HEARTBEAT for %.1f s", c.silent_s)
@@ -348,13 +368,18 @@ class Daemon:
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
         boot = boot_time_s(msg)
-        if boot is not None and kind in TIMEBASE_TYPES:
+        if kind in GUARDED and not self.guard.accept(kind, boot, rx):
+            return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
+        if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)
         if kind == "GPS_RAW_INT":
             self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
         elif kind == "ATTITUDE":
             a = attitude_sample(msg, t)
+            if a is None:
+                self.stats.refused["ATTITUDE out of range"] += 1
+                return
             if self.clock_estimator is not None:
                 self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
             self._handle(self.pipeline.attitude(a, rx))
