@@ -1,5 +1,5 @@
-# Jetson (Orin/Xavier) with a CSI camera through GStreamer/Argus (install the Jetson drop-in, see
-# systemd/vospoof-companion.service.d/jetson-argus.conf) and the autopilot on /dev/ttyTHS1.
+# Jetson (Orin/Xavier) with a CSI camera through GStreamer/Argus (`vospoof-companion install` adds the
+# Jetson drop-in, vospoof_companion/install/jetson-argus.conf) and the autopilot on /dev/ttyTHS1.
 # Create the venv with --system-site-packages so the system OpenCV (with GStreamer) is used.
 mavlink:
   connect: /dev/ttyTHS1,921600
