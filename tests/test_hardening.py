@@ -9,9 +9,13 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from vospoof_companion.config import load_config
 from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.mavlink.messages import attitude_sample, autopilot_heartbeat, gps_sample
 from vospoof_companion.mavlink.tlog import read_tlog
+from vospoof_companion.replay.replay import replay
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
 
 from daemon_harness import SPEED, run_daemon, small_flight
 
@@ -159,3 +163,28 @@ def test_the_stream_guard_refuses_stale_and_leaping_stamps_and_follows_a_reboot(
     assert g.accept("GPS_RAW_INT", 100.4, t0 + 0.4)
     assert g.accept("GPS_RAW_INT", 2.0, t0 + 4.0)  # nothing for 3.6 s: the autopilot rebooted
     assert g.refused == {"GPS_RAW_INT stale": 1, "GPS_RAW_INT ahead of the stream": 1}
+
+
+def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(tmp_path):
+    """ATTITUDE yaw steps 30 degrees mid-flight (an EKF yaw reset) while the vehicle flies straight:
+    reported as a heading fault, the heading corrected by the step, no declaration. Without the check
+    the same flight declares spoofing on course."""
+    sc = load_scenario(
+        "clean",
+        {
+            "camera.width": 320,
+            "camera.height": 240,
+            "flight.legs": [[0.0, 900.0]],
+            "compass.step_at_s": 50.0,
+            "compass.step_deg": 30.0,
+        },
+    )
+    flight = simulate(sc, tmp_path / "sim")
+    cfg = load_config(flight.out_dir / "replay.yaml")
+    r = replay(flight.tlog, cfg, tmp_path / "r", video=flight.video, show_progress=False, plots=False)
+    faults = [e.payload for e in r.events if e.type == "heading_fault"]
+    assert len(faults) == 1 and abs(faults[0].step_deg - 30.0) < 2.0
+    assert r.declarations == []
+    unchecked = load_config(flight.out_dir / "replay.yaml", {"pipeline.heading_step_deg": 360.0})
+    r2 = replay(flight.tlog, unchecked, tmp_path / "r2", video=flight.video, show_progress=False, plots=False)
+    assert r2.declarations and "course" in "".join(r2.declarations[0].payload.change.fired)

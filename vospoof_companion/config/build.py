@@ -102,6 +102,7 @@ def pipeline_params(cfg: Config, source: str = "config") -> PipelineParams:
             attitude_wait_s=float(p["attitude_wait_s"]),
             gps_wait_s=float(p["gps_wait_s"]),
             gps_extrapolate_s=float(p["gps_extrapolate_s"]),
+            heading_step_deg=float(p["heading_step_deg"]),
             lag=LagParams(
                 enabled=bool(e["enabled"]),
                 min_s=float(e["min_s"]),

@@ -124,6 +124,10 @@ pipeline:
   # line fitted to the last second of fixes, instead of waiting 100-300 ms for the next fix: a faster
   # verdict for a little more noise. 0: always interpolate between fixes (exact, the default).
   gps_extrapolate_s: 0.0
+  # a compass yaw change between keyframes more than this unlike the camera's own rotation is a heading
+  # fault (an EKF yaw reset, a compass switch): reported, that keyframe's heading abstains, and later
+  # headings are corrected by the step, so the course keeps its reference
+  heading_step_deg: 10.0
 
 mavlink:
   # pymavlink connection string: udp:0.0.0.0:14550 / udpin: listen (replies go to the last sender),

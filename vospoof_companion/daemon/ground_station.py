@@ -25,6 +25,7 @@ from vospoof_companion.pipeline.events import (
     Event,
     GpsLost,
     GpsRecovered,
+    HeadingFault,
     LatencyEstimated,
     ReferencesLearned,
     SpoofingCleared,
@@ -76,6 +77,11 @@ def event_text(e: Event) -> StatusLine | None:
         return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF vo recovered")
     if isinstance(p, GpsRecovered):
         return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF gps recovered")
+    if isinstance(p, HeadingFault):
+        return StatusLine(
+            MAV_SEVERITY_WARNING,
+            f"VOSPOOF heading fault: compass yaw stepped {p.step_deg:+.0f} deg, the camera saw no turn",
+        )
     if isinstance(p, LatencyEstimated):
         note = "" if p.observable else " (configured; not observable yet)"
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")

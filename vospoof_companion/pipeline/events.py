@@ -12,6 +12,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `vo_recovered`          | `VoRecovered`       | good frames again                                   |
 | `gps_lost`              | `GpsLost`           | no 3D fix for `gps.lost_after_s`                    |
 | `gps_recovered`         | `GpsRecovered`      | a 3D fix after a loss                               |
+| `heading_fault`         | `HeadingFault`      | the compass's yaw stepped, the camera saw no turn  |
 | `gps_latency_estimated` | `LatencyEstimated`  | the trusted period gave (or could not give) a latency |
 | `clock_offset_estimated`| `ClockAligned`      | the camera clock's offset: estimated, set or recorded |
 | `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
@@ -63,6 +64,14 @@ class GpsRecovered:
 
 
 @dataclass(frozen=True)
+class HeadingFault:
+    kind: ClassVar[str] = "heading_fault"
+    step_deg: float  # the compass yaw change the camera did not see (later headings are corrected by it)
+    compass_deg: float  # the compass's yaw change between the two keyframes
+    camera_deg: float  # the camera's own rotation between them
+
+
+@dataclass(frozen=True)
 class LatencyEstimated:
     kind: ClassVar[str] = "gps_latency_estimated"
     latency_s: float  # in use from now on
@@ -99,6 +108,7 @@ Payload = (
     | VoRecovered
     | GpsLost
     | GpsRecovered
+    | HeadingFault
     | LatencyEstimated
     | ClockAligned
     | ReferencesLearned
@@ -113,6 +123,7 @@ EVENT_TYPES = tuple(
         VoRecovered,
         GpsLost,
         GpsRecovered,
+        HeadingFault,
         LatencyEstimated,
         ClockAligned,
         ReferencesLearned,

@@ -19,10 +19,12 @@ from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.detection.detector import Detector
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
+from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.pipeline.events import (
     Event,
     GpsLost,
     GpsRecovered,
+    HeadingFault,
     LatencyEstimated,
     Payload,
     ReferencesLearned,
@@ -57,6 +59,9 @@ class PipelineParams:
     gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
     vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
     rangefinder_fresh_s: float = 0.5  # a downward rangefinder this recent gives the height above ground
+    # a compass yaw change between keyframes that differs from the camera's own rotation by more than this
+    # is a heading fault (an EKF yaw reset, a compass switch), not a turn
+    heading_step_deg: float = 10.0
     lag: LagParams = field(default_factory=LagParams)  # the GPS latency, estimated over the trusted period
 
 
@@ -113,6 +118,8 @@ class Pipeline:
         self._seen_loss = False
         self._vo_problem = ""
         self._good_run = 0
+        self._last_yaw: float | None = None
+        self._yaw_correction = 0.0  # the heading faults so far: compass yaw steps the camera did not see
         self.counts = PipelineCounts()
 
     # -- inputs -------------------------------------------------------------------------------------
@@ -243,7 +250,8 @@ class Pipeline:
             )
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
             agl = self._height(k.time_s, att)
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, None if att is None else att.yaw_deg)
+            yaw = self._heading(k, att, out)
+            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw)
             self._kf_index += 1
             self.counts.keyframes += 1
             out.keyframes.append(kf)
@@ -251,6 +259,27 @@ class Pipeline:
             estimate = self.lag.add_keyframe(dataclasses.replace(kf, gps=None))
             if estimate is not None:
                 self._apply_lag(estimate, kf.time_s, out)
+
+    def _heading(self, k: KeyframeStep, att: AttitudeSample | None, out: PipelineOutput) -> float | None:
+        """The keyframe's compass heading, checked against what the camera saw turn: a yaw change the
+        images do not show (an EKF yaw reset, a compass switch) is a heading-source fault, not a turn of
+        the GPS course. That keyframe's heading abstains, the step is reported, and later headings are
+        corrected by it, so the course goes on against the same reference."""
+        if att is None:
+            self._last_yaw = None
+            return None
+        yaw, last = att.yaw_deg, self._last_yaw
+        self._last_yaw = yaw
+        step = k.step
+        if last is None or step is None or step.quality.degraded:
+            return (yaw - self._yaw_correction) % 360.0
+        seen = -math.degrees(step.rotation_rad)  # VO turns counter-clockwise positive, the compass clockwise
+        unexplained = wrap_deg(yaw - last - seen)
+        if abs(unexplained) <= self.p.heading_step_deg:
+            return (yaw - self._yaw_correction) % 360.0
+        self._yaw_correction += unexplained
+        out.events.append(self._event(k.time_s, HeadingFault(unexplained, yaw - last, seen)))
+        return None
 
     def _height(self, t: float, att: AttitudeSample | None) -> float | None:
         """Height above ground at `t`: the rangefinder's range levelled by the attitude while it is fresh

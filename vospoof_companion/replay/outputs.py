@@ -21,6 +21,7 @@ from vospoof_companion.pipeline.events import (
     Event,
     GpsLost,
     GpsRecovered,
+    HeadingFault,
     LatencyEstimated,
     Payload,
     ReferencesLearned,
@@ -124,6 +125,14 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
     VoRecovered.kind: ("good frames again", (("after", "the problem it recovered from"),)),
     GpsLost.kind: ("no 3D fix for `gps.lost_after_s`", (("reason", "for how long there was no 3D fix"),)),
     GpsRecovered.kind: ("a 3D fix after a loss", (("fix_type", "GPS_RAW_INT.fix_type of that fix"),)),
+    HeadingFault.kind: (
+        "the compass's yaw changed between two keyframes by more than the camera turned (10+ degrees)",
+        (
+            ("step_deg", "the change the camera did not see; later headings are corrected by it"),
+            ("compass_deg", "the compass's yaw change between the keyframes"),
+            ("camera_deg", "the camera's own rotation between them"),
+        ),
+    ),
     LatencyEstimated.kind: (
         "the trusted period gave (or could not give) a GPS latency",
         (
@@ -252,6 +261,12 @@ def _payload_json(p: Payload) -> dict[str, Any]:
         return {"after": p.after}
     if isinstance(p, GpsRecovered):
         return {"fix_type": p.fix_type}
+    if isinstance(p, HeadingFault):
+        return {
+            "step_deg": round(p.step_deg, 2),
+            "compass_deg": round(p.compass_deg, 2),
+            "camera_deg": round(p.camera_deg, 2),
+        }
     if isinstance(p, LatencyEstimated):
         return {
             "latency_s": round(p.latency_s, 3),

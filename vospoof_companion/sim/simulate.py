@@ -246,6 +246,13 @@ def _write_tlog(
     # 10 Hz: ATTITUDE (true), GLOBAL_POSITION_INT (the EKF: follows the GPS, height from the baro)
     t10 = np.arange(t0, t1, 0.1)
     s = motion.at(t10)
+    cs = sc["compass"]
+    if cs["step_at_s"] is not None:  # the compass's yaw, not the vehicle's: the camera sees no turn
+        s = {
+            **s,
+            "yaw_deg": s["yaw_deg"]
+            + np.where(t10 - t0 >= float(cs["step_at_s"]), float(cs["step_deg"]), 0.0),
+        }
     err10 = gauss_markov_noise(t10, float(g["sigma_m"]), float(g["tau_s"]), 0.0, int(sc["seed"]))
     e_ekf = np.interp(t10, motion.time_s, gps_e) + err10.real
     n_ekf = np.interp(t10, motion.time_s, gps_n) + err10.imag

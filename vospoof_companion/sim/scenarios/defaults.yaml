@@ -30,6 +30,11 @@ gps:
   tau_s: 60.0
   white_m: 0.2
   latency_s: 0.1  # GPS_RAW_INT.time_usec is this long after the moment the fix describes
+compass:
+  # the autopilot's yaw (ATTITUDE, GLOBAL_POSITION_INT.hdg) steps by step_deg at step_at_s (an EKF yaw
+  # reset, a compass switch) while the vehicle and its camera do not turn; null: never
+  step_at_s: null
+  step_deg: 0.0
 baro:
   bias_m: 0.0  # GLOBAL_POSITION_INT.relative_alt reads the height above ground plus this
 rangefinder:
