@@ -163,7 +163,7 @@ record:
   video: true  # false: the tlog, config and outputs only
   every_n: 1  # record every n-th frame (the pipeline still gets every frame; 1 keeps replays exact)
   segment_s: 180.0  # a new video segment this often: a crash loses at most the open one's last second
-  max_mb: 4000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
+  max_mb: 16000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
 
 log:
   statustext_rate_hz: 1.0  # at most this many STATUSTEXTs a second after a burst of 5

@@ -12,6 +12,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import select
+import socket
 import threading
 import time
 from collections import Counter, deque
@@ -25,6 +26,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 
 log = logging.getLogger(__name__)
+
+
+UDP_RECEIVE_BUFFER = 4 << 20
 
 
 class Link(Protocol):
@@ -54,6 +58,8 @@ def open_link(device: str, baud: int = 921600, system_id: int = 1, component_id:
     except (OSError, ValueError) as e:
         raise ConnectionError(f"{device}: {e}") from e
     conn.mav.robust_parsing = True
+    if isinstance(conn, mavutil.mavudp):  # room for a burst while the reader is busy (capped by rmem_max)
+        conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RECEIVE_BUFFER)
     return conn
 
 

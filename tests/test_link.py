@@ -1,0 +1,150 @@
+"""The link reader over real UDP sockets on 127.0.0.1: junk between datagrams, frames of unknown ids,
+and a flood that must not starve the loop or lose the autopilot's HEARTBEATs and ACKs."""
+
+import asyncio
+import os
+import socket
+import struct
+import threading
+import time
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from vospoof_companion.mavlink.connection import Reader, open_link
+
+from daemon_harness import free_port
+
+
+def gps(mav, i: int) -> bytes:
+    m = mavlink.MAVLink_gps_raw_int_message(
+        i * 200_000, 3, -353_632_620, 1_491_652_370, 584_000, 70, 120, 0, 0, 14
+    )
+    return bytes(m.pack(mav))
+
+
+def unknown_frame(msgid: int, seq: int) -> bytes:
+    """A MAVLink 2 frame of an id no dialect has: pymavlink cannot check its CRC."""
+    payload = os.urandom(8)
+    header = struct.pack("<BBBBBBB", 0xFD, len(payload), 0, 0, seq & 255, 1, 1) + msgid.to_bytes(3, "little")
+    return header + payload + b"\x00\x00"
+
+
+def collect(port: int, send, seconds: float, tick=None):
+    """Run a Reader on udpin:127.0.0.1:port while `send` runs on a thread; returns (reader, messages)."""
+    got: list = []
+
+    async def main() -> Reader:
+        link = open_link(f"udpin:127.0.0.1:{port}", system_id=1, component_id=191)
+        reader = Reader(link, asyncio.get_running_loop(), lambda rx, m: got.append(m))
+        reader.start()
+        t = threading.Thread(target=send, daemon=True)
+        t.start()
+        ticker = asyncio.create_task(tick()) if tick else None
+        await asyncio.sleep(seconds)
+        t.join(timeout=5)
+        await asyncio.sleep(0.5)
+        if ticker:
+            ticker.cancel()
+        reader.stop()
+        link.close()
+        return reader
+
+    return asyncio.run(main()), got
+
+
+def test_junk_between_datagrams_never_eats_a_frame():
+    """Each datagram is parsed on its own: 2000 GPS frames, each after a datagram of random bytes and
+    one after a truncated half frame, all arrive."""
+    port = free_port()
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def send() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for i in range(2000):
+                s.sendto(os.urandom(37), ("127.0.0.1", port))
+                s.sendto(gps(mav, i)[:20] if i % 2 else os.urandom(5), ("127.0.0.1", port))
+                s.sendto(gps(mav, i), ("127.0.0.1", port))
+                if i % 20 == 0:
+                    time.sleep(0.005)  # a radio's pace: what is measured is the parser, not the kernel
+
+    reader, got = collect(port, send, 3.0)
+    fixes = [m for m in got if m.get_type() == "GPS_RAW_INT"]
+    assert len(fixes) >= 0.99 * 2000, len(fixes)
+    assert reader.stats.bad_data > 2000
+
+
+def test_unknown_ids_are_counted_in_one_bucket_and_grow_nothing():
+    port = free_port()
+
+    def send() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for i in range(20_000):
+                s.sendto(unknown_frame(100_000 + i, i), ("127.0.0.1", port))
+                if i % 100 == 0:
+                    time.sleep(0.002)
+
+    reader, got = collect(port, send, 3.0)
+    assert got == [] and reader.stats.unknown > 10_000
+    assert len(reader._queues) == 0  # per-type state only for known types
+    assert len(reader.link.sysid_state) <= 1  # pymavlink's per-system, per-type dictionaries untouched
+
+
+def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
+    """20 000 ATTITUDE in a few seconds, more than the loop can take at 0.2 ms each, with the autopilot's
+    HEARTBEATs and a COMMAND_ACK among them: the loop keeps ticking, every HEARTBEAT and the ACK arrive,
+    the shed ATTITUDEs are counted."""
+    port = free_port()
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    attitude = bytes(mavlink.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0).pack(mav))
+    heartbeat = bytes(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(mav))
+    ack = bytes(mavlink.MAVLink_command_ack_message(176, 0, 0, 0, 1, 191).pack(mav))
+    ticks: list[float] = []
+
+    def send() -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+            for i in range(20_000):  # ~6000 a second, 60 times the vehicle's ATTITUDE rate
+                s.sendto(attitude, ("127.0.0.1", port))
+                if i % 500 == 0:
+                    s.sendto(heartbeat, ("127.0.0.1", port))
+                if i == 10_000:
+                    s.sendto(ack, ("127.0.0.1", port))
+                if i % 6 == 0:
+                    time.sleep(0.001)
+
+    async def tick() -> None:
+        while True:
+            ticks.append(time.monotonic())
+            await asyncio.sleep(0.05)
+
+    # a slow consumer: every message costs the loop 0.2 ms, as pipeline work would
+    def slow(*_: object) -> None:
+        time.sleep(0.0002)
+
+    got_kinds: list[str] = []
+
+    async def main() -> Reader:
+        link = open_link(f"udpin:127.0.0.1:{port}", system_id=1, component_id=191)
+        loop = asyncio.get_running_loop()
+
+        def deliver(rx: float, m) -> None:
+            got_kinds.append(m.get_type())
+            slow()
+
+        reader = Reader(link, loop, deliver)
+        reader.start()
+        t = threading.Thread(target=send, daemon=True)
+        t.start()
+        ticker = asyncio.create_task(tick())
+        await asyncio.sleep(6.0)
+        ticker.cancel()
+        reader.stop()
+        link.close()
+        return reader
+
+    reader = asyncio.run(main())
+    gaps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
+    assert max(gaps) < 0.5, max(gaps)
+    assert got_kinds.count("HEARTBEAT") == 40 and got_kinds.count("COMMAND_ACK") == 1
+    assert reader.stats.shed["HEARTBEAT"] == 0 and reader.stats.shed["COMMAND_ACK"] == 0
+    received = got_kinds.count("ATTITUDE")
+    assert reader.stats.shed["ATTITUDE"] > 0 and received + reader.stats.shed["ATTITUDE"] <= 20_000
