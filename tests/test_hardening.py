@@ -188,3 +188,23 @@ def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(t
     unchecked = load_config(flight.out_dir / "replay.yaml", {"pipeline.heading_step_deg": 360.0})
     r2 = replay(flight.tlog, unchecked, tmp_path / "r2", video=flight.video, show_progress=False, plots=False)
     assert r2.declarations and "course" in "".join(r2.declarations[0].payload.change.fired)
+
+
+def test_signing_a_locked_down_autopilot_takes_the_mode_change_only_with_the_key(attack, tmp_path):
+    """The simulated autopilot signs everything and refuses unsigned messages. With the passphrase the
+    daemon's DO_SET_MODE is accepted and confirmed; without it the autopilot hears nothing from it."""
+    from vospoof_companion.mavlink.signing import key_from_passphrase
+
+    key = key_from_passphrase("vospoof test key")
+    failsafe = {"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"}
+    signed = run_daemon(
+        attack,
+        tmp_path / "signed",
+        cfg={**failsafe, "mavlink.signing_passphrase": "vospoof test key", "mavlink.require_signed": True},
+        peer_kw={"signing_key": key},
+    )
+    assert [c.result for c in signed.stats.commands][-1] == "ACCEPTED"
+    assert any("confirmed by heartbeat" in t for _, t in signed.seen_statustexts)
+    unsigned = run_daemon(attack, tmp_path / "unsigned", cfg=failsafe, peer_kw={"signing_key": key})
+    assert unsigned.peers[0].seen.heartbeats == [] and unsigned.peers[0].seen.commands == []
+    assert unsigned.peers[0].custom_mode is None  # nothing it sent was taken

@@ -2,6 +2,7 @@
 and a flood that must not starve the loop or lose the autopilot's HEARTBEATs and ACKs."""
 
 import asyncio
+import itertools
 import os
 import socket
 import struct
@@ -142,7 +143,7 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
         return reader
 
     reader = asyncio.run(main())
-    gaps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
+    gaps = [b - a for a, b in itertools.pairwise(ticks)]
     assert max(gaps) < 0.5, max(gaps)
     assert got_kinds.count("HEARTBEAT") == 40 and got_kinds.count("COMMAND_ACK") == 1
     assert reader.stats.shed["HEARTBEAT"] == 0 and reader.stats.shed["COMMAND_ACK"] == 0

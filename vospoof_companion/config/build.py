@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
@@ -11,6 +12,7 @@ from vospoof_companion.config.loader import Config, ConfigError
 from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
 from vospoof_companion.daemon.recording import RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
+from vospoof_companion.mavlink.signing import Signing, key_from_passphrase
 from vospoof_companion.pipeline.lag import LagParams
 from vospoof_companion.pipeline.pipeline import PipelineParams
 from vospoof_companion.vo.odometry import VoParams
@@ -132,6 +134,7 @@ class MavlinkSettings:
     stream_rates_hz: dict[str, float]
     link_timeout_s: float
     statustext_rate_hz: float
+    signing: Signing | None = None
 
 
 @dataclass(frozen=True)
@@ -188,6 +191,7 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
                 message_id(name)
             except KeyError as e:
                 raise ConfigError(f"{source}: 'mavlink.stream_rates_hz.{name}': {e.args[0]}") from e
+        signing = signing_settings(m, source)
         return MavlinkSettings(
             str(m["connect"]),
             int(m["baud"]),
@@ -196,9 +200,42 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
             {str(n): float(hz) for n, hz in m["stream_rates_hz"].items()},
             float(m["link_timeout_s"]),
             float(cfg["log"]["statustext_rate_hz"]),
+            signing,
         )
 
     return _build(source, "mavlink", make)
+
+
+def signing_settings(m: dict[str, Any], source: str) -> Signing | None:
+    path, phrase, required = (
+        str(m["signing_key_file"]),
+        str(m["signing_passphrase"]),
+        bool(m["require_signed"]),
+    )
+    if path and phrase:
+        raise ConfigError(
+            f"{source}: give 'mavlink.signing_key_file' or 'mavlink.signing_passphrase', not both"
+        )
+    if not path and not phrase:
+        if required:
+            raise ConfigError(
+                f"{source}: 'mavlink.require_signed' needs a signing key (signing_key_file or _passphrase)"
+            )
+        return None
+    if phrase:
+        return Signing(key_from_passphrase(phrase), required)
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as e:
+        raise ConfigError(f"{source}: 'mavlink.signing_key_file' {path}: {e.strerror or e}") from e
+    text = raw.strip()
+    if len(raw) == 32:
+        return Signing(raw, required)
+    if len(text) == 64 and all(c in b"0123456789abcdefABCDEF" for c in text):
+        return Signing(bytes.fromhex(text.decode()), required)
+    raise ConfigError(
+        f"{source}: 'mavlink.signing_key_file' {path}: expected 32 bytes or 64 hex digits, got {len(raw)} bytes"
+    )
 
 
 def record_settings(cfg: Config, source: str = "config") -> RecordSettings:

@@ -143,6 +143,12 @@ mavlink:
     SYSTEM_TIME: 1.0
     DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
+  # MAVLink 2 signing of everything the daemon sends: the 32-byte key in a file (raw bytes, or 64 hex
+  # digits), or a passphrase hashed into the key as MAVProxy and Mission Planner do (SHA-256 of its
+  # UTF-8 text). Both empty: no signing.
+  signing_key_file: ""
+  signing_passphrase: ""
+  require_signed: false  # with a key: refuse every unsigned message (telemetry, HEARTBEATs, ACKs)
 
 failsafe:
   # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon

@@ -150,7 +150,7 @@ class Daemon:
     async def run(self) -> DaemonStats:
         loop = asyncio.get_running_loop()
         m = self.settings.mavlink
-        self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id)
+        self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id, signing=m.signing)
         self.gcs.mav = self.failsafe.mav = self._link.mav
         self._loop = loop
         self.recorder.start()

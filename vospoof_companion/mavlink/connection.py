@@ -24,6 +24,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink.signing import Signing, setup_signing
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +42,13 @@ class Link(Protocol):
     def close(self) -> None: ...
 
 
-def open_link(device: str, baud: int = 921600, system_id: int = 1, component_id: int = 191) -> Link:
+def open_link(
+    device: str,
+    baud: int = 921600,
+    system_id: int = 1,
+    component_id: int = 191,
+    signing: Signing | None = None,
+) -> Link:
     """Open a pymavlink connection; OSError/ValueError become a ConnectionError naming the device."""
     if not device:
         raise ConnectionError("no connection string: give --connect or mavlink.connect")
@@ -58,6 +65,8 @@ def open_link(device: str, baud: int = 921600, system_id: int = 1, component_id:
     except (OSError, ValueError) as e:
         raise ConnectionError(f"{device}: {e}") from e
     conn.mav.robust_parsing = True
+    if signing is not None:
+        setup_signing(conn, signing)
     if isinstance(conn, mavutil.mavudp):  # room for a burst while the reader is busy (capped by rmem_max)
         conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RECEIVE_BUFFER)
     return conn

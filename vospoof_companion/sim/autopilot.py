@@ -48,12 +48,16 @@ class SimAutopilot:
         start_wall: float | None = None,
         say: Callable[[str], None] | None = None,
         clock: Callable[[], float] = time.time,
+        signing_key: bytes | None = None,
     ) -> None:
         self.records = [(t, m) for t, m in read_tlog(tlog) if m.get_type() in TELEMETRY]
         self.connect, self.speed, self.withhold, self.armed = connect, speed, withhold_acks, armed
         self.start_at_s = start_at_s
         self.start_wall = start_wall
         self.say = say or (lambda s: None)
+        self.signing_key = (
+            signing_key  # sign everything, and refuse what is unsigned, as a locked-down autopilot
+        )
         self.clock = clock
         self.seen = Seen()
         self.custom_mode: int | None = None
@@ -76,6 +80,9 @@ class SimAutopilot:
         conn = mavutil.mavlink_connection(
             self.connect, source_system=1, source_component=1, dialect="ardupilotmega"
         )
+        if self.signing_key is not None:
+            conn.setup_signing(self.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
+            conn.mav.robust_parsing = True  # an unsigned message is bad data, not an exception
         try:
             self._replay(conn)
         finally:
