@@ -234,7 +234,8 @@ def signing_settings(m: dict[str, Any], source: str) -> Signing | None:
     if len(text) == 64 and all(c in b"0123456789abcdefABCDEF" for c in text):
         return Signing(bytes.fromhex(text.decode()), required)
     raise ConfigError(
-        f"{source}: 'mavlink.signing_key_file' {path}: expected 32 bytes or 64 hex digits, got {len(raw)} bytes"
+        f"{source}: 'mavlink.signing_key_file' {path}: expected 32 bytes or 64 hex digits, "
+        f"got {len(raw)} bytes"
     )
 
 
