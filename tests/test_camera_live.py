@@ -5,6 +5,7 @@ import itertools
 import time
 
 import numpy as np
+import pytest
 from numpy.typing import NDArray
 from vospoof_companion.camera.frames import Frame, FrameSourceError
 from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
@@ -87,3 +88,64 @@ def test_a_camera_that_raises_is_reopened_and_its_thread_stays_alive():
 
     asyncio.run(main())
     assert got[-1].index > 60  # frames came again after each failure
+
+
+class Stalling(ThreadedCamera):
+    """10 fps, then a 1 s stall, then the queued frames all at once, with no driver time stamps."""
+
+    name = "stalling"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.fps = 10.0
+        self.n = 0
+
+    def grab(self) -> NDArray[np.uint8] | None:
+        self.n += 1
+        if self.n == 10:
+            time.sleep(1.0)
+        elif not 10 < self.n < 16:
+            time.sleep(0.1)
+        if self.n > 25:
+            self._stop.wait(10)
+            return None
+        return np.full((4, 4), self.n, np.uint8)
+
+
+def test_frames_queued_in_a_burst_are_marked_uncertain_and_vo_does_not_use_them():
+    from vospoof_companion.camera.intrinsics import Intrinsics
+    from vospoof_companion.vo.odometry import VisualOdometry
+
+    got: list[Frame] = []
+    cam = Stalling()
+
+    async def main() -> None:
+        cam.start(asyncio.get_running_loop(), got.append)
+        await asyncio.sleep(3.5)
+        cam.stop()
+
+    asyncio.run(main())
+    assert cam.uncertain == 5  # the frames after the stall's first came within 25 ms of each other
+    uncertain = [f.index for f in got if f.time_uncertain]
+    assert (
+        uncertain and set(uncertain) <= {10, 11, 12, 13, 14} and not any(f.time_uncertain for f in got[-5:])
+    )
+    vo = VisualOdometry(Intrinsics.nominal(64, 48, 65.0))
+    r = vo.track(np.zeros((48, 64), np.uint8), 1.0, blind="time_uncertain")
+    assert r.problem == "time_uncertain" and r.heading_rad is None
+
+
+def test_a_paced_file_camera_stamps_frames_when_due_however_late_the_grab(tmp_path):
+    """A loaded CPU grabs late; the frame's time is when it was exposed (its due time), not the grab."""
+    from vospoof_companion.camera.files import VideoWriter
+
+    w = VideoWriter(tmp_path / "v.avi", 64, 48, 10.0)
+    for i in range(10):
+        w.write(np.full((48, 64, 3), i * 20, np.uint8), 100.0 + 0.1 * i)
+    w.close()
+    cam = PacedFileCamera(tmp_path / "v.avi", start_wall=time.time())
+    cam.open()
+    first = cam.grab()
+    time.sleep(0.35)  # the thread was starved for a third of a second
+    late = cam.grab()
+    assert late.exposed_wall - first.exposed_wall == pytest.approx(0.1, abs=1e-6)

@@ -19,6 +19,9 @@ class Frame:
     image: NDArray[np.uint8]  # BGR (h, w, 3) or gray (h, w)
     # the image as the camera encoded it (MJPG), when it did: recorded as it is, never re-encoded
     jpeg: bytes | None = None
+    # the time is only when the frame was grabbed, and frames came in a burst (queued in the driver
+    # after a stall): when it was exposed is unknown, so VO does not use it
+    time_uncertain: bool = False
 
 
 class FrameSource(Protocol):

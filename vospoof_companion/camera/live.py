@@ -32,10 +32,16 @@ Deliver = Callable[[Frame], None]
 
 @dataclass(frozen=True)
 class Grab:
-    """What a `grab()` may return instead of a bare image: the image and the camera's own JPEG of it."""
+    """What a `grab()` may return instead of a bare image: the image, the camera's own JPEG of it, and
+    when it was exposed on the wall clock, from the driver's own time stamp (V4L2's buffer time,
+    GStreamer's PTS, picamera2's SensorTimestamp) where it has one."""
 
     image: Any
     jpeg: bytes | None = None
+    exposed_wall: float | None = None
+
+
+BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
 
 
 class ThreadedCamera:
@@ -55,6 +61,9 @@ class ThreadedCamera:
         self.last_frame_wall: float | None = None
         self.error = ""
         self.dropped = 0  # frames replaced before the loop took them (the loop was busy)
+        self.uncertain = 0  # frames whose exposure time is unknown (a burst without driver stamps)
+        self.fps = 0.0  # the frame rate asked for (0: unknown, no burst detection)
+        self._last_grab: float | None = None
         self._slot: Frame | None = None
         self._slot_lock = threading.Lock()
         self._stop = threading.Event()
@@ -115,6 +124,19 @@ class ThreadedCamera:
             return False
         return True
 
+    def _stamp(self, g: Grab) -> Frame:
+        """The frame at its exposure time where the driver says it; else at the grab, which is uncertain
+        when frames come in a burst (queued after a stall: their exposures were a frame period apart)."""
+        now = self.clock()
+        grabbed_after = None if self._last_grab is None else now - self._last_grab
+        self._last_grab = now
+        if g.exposed_wall is not None:
+            return Frame(self.frames, g.exposed_wall, g.image, g.jpeg)
+        burst = self.fps > 0 and grabbed_after is not None and grabbed_after < BURST_FRACTION / self.fps
+        if burst:
+            self.uncertain += 1
+        return Frame(self.frames, now, g.image, g.jpeg, time_uncertain=burst)
+
     def _run(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
         backoff = 0.5
         while not self._stop.is_set() and not self.finished:
@@ -124,15 +146,14 @@ class ThreadedCamera:
                 backoff = 0.5
                 while not self._stop.is_set():
                     got = self.grab()
-                    img, jpeg = (got.image, got.jpeg) if isinstance(got, Grab) else (got, None)
-                    if img is None:
+                    g = got if isinstance(got, Grab) else Grab(got)
+                    if g.image is None:
                         if self.finished:
                             return
                         raise FrameSourceError(f"{self.name}: no frame")
-                    t = self.clock()
-                    frame = Frame(self.frames, t, img, jpeg)
+                    frame = self._stamp(g)
                     self.frames += 1
-                    self.last_frame_wall = t
+                    self.last_frame_wall = self.clock()
                     if not self._offer(loop, deliver, frame):
                         return
             except Exception as e:  # a driver's RuntimeError or cv2.error too: never a dead thread
@@ -157,6 +178,7 @@ class OpenCvCamera(ThreadedCamera):
         super().__init__(**kw)
         self.spec, self.width, self.height, self.fps = spec, width, height, fps
         self.name = spec
+        self._pts_base: float | None = None  # GStreamer: wall time of PTS 0
         self._cap: Any = None
         self._raw_mjpeg = False
         cv = cv2()
@@ -201,13 +223,28 @@ class OpenCvCamera(ThreadedCamera):
         ok, img = self._cap.read()
         if not ok:
             return None
+        exposed = self._exposure()
         if self._raw_mjpeg and img.ndim == 2 and img.shape[0] == 1:  # one row of JPEG bytes
             jpeg = img.reshape(-1).tobytes()
             decoded = cv2().imdecode(img.reshape(-1), cv2().IMREAD_COLOR)
             if decoded is None:
                 raise FrameSourceError(f"{self.spec}: a frame's JPEG does not decode")
-            return Grab(decoded, jpeg)
-        return img
+            return Grab(decoded, jpeg, exposed)
+        return Grab(img, None, exposed)
+
+    def _exposure(self) -> float | None:
+        """The driver's time stamp of the frame on the wall clock: V4L2's buffer time is CLOCK_MONOTONIC;
+        GStreamer's PTS counts from the pipeline's start (anchored at the first frame). None when the
+        driver gives none, or one that cannot be a recent frame's."""
+        ms = float(self._cap.get(cv2().CAP_PROP_POS_MSEC) or 0.0)
+        if ms <= 0:
+            return None
+        if self.spec.startswith("gst:"):
+            if self._pts_base is None:
+                self._pts_base = self.clock() - ms / 1000.0
+            return self._pts_base + ms / 1000.0
+        age = time.monotonic() - ms / 1000.0
+        return self.clock() - age if 0.0 <= age < 2.0 else None
 
     def release(self) -> None:
         if self._cap is not None:
@@ -247,7 +284,16 @@ class Picamera2Camera(ThreadedCamera):
         self._cam = cam
 
     def grab(self) -> Any:
-        return self._cam.capture_array("main")
+        request = self._cam.capture_request()
+        try:
+            image = request.make_array("main")
+            ns = request.get_metadata().get("SensorTimestamp")  # CLOCK_BOOTTIME, nanoseconds
+        finally:
+            request.release()
+        if not ns:
+            return Grab(image)
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - ns / 1e9
+        return Grab(image, None, self.clock() - age if 0.0 <= age < 2.0 else None)
 
     def release(self) -> None:
         if self._cam is not None:
@@ -296,7 +342,7 @@ class PacedFileCamera(ThreadedCamera):
         wait = due - self.clock()
         if wait > 0:
             self._stop.wait(wait)
-        return Grab(f.image, f.jpeg)
+        return Grab(f.image, f.jpeg, due)  # exposed when due, however late the grab (a loaded CPU)
 
     def release(self) -> None:
         if self._done and self._src is not None:

@@ -209,7 +209,7 @@ class Pipeline:
                 a = interpolate_attitude(self._att, f.time_s, self.p.attitude_max_gap_s)
                 attitude = None if a is None else (a.roll_deg, a.pitch_deg)
             self._frames.popleft()
-            r = self.vo.track(f.image, f.time_s, attitude)
+            r = self.vo.track(f.image, f.time_s, attitude, blind="time_uncertain" if f.time_uncertain else "")
             out.tracks.append(r)
             self._vo_state(r, out)
             if r.keyframe is not None:

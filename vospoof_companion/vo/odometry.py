@@ -110,12 +110,18 @@ class VisualOdometry:
     # -- public -------------------------------------------------------------------------------------
 
     def track(
-        self, image: NDArray[np.uint8], time_s: float, attitude_deg: tuple[float, float] | None = None
+        self,
+        image: NDArray[np.uint8],
+        time_s: float,
+        attitude_deg: tuple[float, float] | None = None,
+        blind: str = "",
     ) -> TrackResult:
-        """`attitude_deg` is (roll, pitch) at the frame's time; needed unless the camera is stabilized."""
+        """`attitude_deg` is (roll, pitch) at the frame's time; needed unless the camera is stabilized.
+        `blind`: a reason not to use this frame at all (its time is uncertain): treated as a bad frame."""
         self._frame += 1
         gray = self._prepare(image)
         problem, self._identical = frame_problem(gray, self._prev, self._identical, self.p.limits)
+        problem = blind or problem
         if not problem and not self.stabilized and attitude_deg is None:
             problem = "no_attitude"
         tracked, overlap, kf = 0, 0.0, None
