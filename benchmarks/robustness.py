@@ -1,0 +1,309 @@
+"""The daemon's footing under a hostile or broken link, on 127.0.0.1 only, in bounded runs:
+
+- memory with 10^6 frames of distinct unknown message ids (the link reader in this process);
+- GPS_RAW_INT lost among 10^6 random bytes, and among 10^5 corrupt frames (bad CRC), one datagram each;
+- the daemon's HEARTBEAT under a flood of the vehicle's own ATTITUDE and GLOBAL_POSITION_INT, 50 times
+  their rate, from another socket (the largest gap between HEARTBEATs the autopilot saw);
+- false declarations over the injected faults (stale copies of the vehicle's fixes, random bytes,
+  the flood, impostor autopilots, forged ACKs) on a clean simulated flight;
+- a soak: the daemon on a long clean flight, resident memory sampled, its slope per minute.
+
+Run: python benchmarks/robustness.py [--soak-minutes 10] [--unknown 1000000]
+Last line: one JSON object with the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import socket
+import struct
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from vospoof_companion.camera.live import PacedFileCamera
+from vospoof_companion.config import load_config
+from vospoof_companion.daemon.app import Daemon
+from vospoof_companion.mavlink.connection import Reader, open_link
+from vospoof_companion.mavlink.tlog import read_tlog
+from vospoof_companion.sim.autopilot import SimAutopilot
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import SimulatedFlight, simulate
+
+SPEED = 4.0
+
+
+def rss_mb() -> float:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def paced(sock: socket.socket, port: int, datagrams: Any, every: int = 50, pause: float = 0.001) -> None:
+    for i, d in enumerate(datagrams):
+        sock.sendto(d, ("127.0.0.1", port))
+        if i % every == 0:
+            time.sleep(pause)  # a fast radio's pace: the kernel's buffer is not what is measured
+
+
+def reader_run(send: Callable[[int], None], seconds_after: float = 1.0) -> tuple[Reader, list[str], float]:
+    """A Reader on udpin while `send(port)` runs; returns it, the kinds delivered and the RSS peak."""
+    port = free_port()
+    kinds: list[str] = []
+    peak = [rss_mb()]
+
+    async def main() -> Reader:
+        link = open_link(f"udpin:127.0.0.1:{port}", system_id=1, component_id=191)
+        reader = Reader(link, asyncio.get_running_loop(), lambda rx, m: kinds.append(m.get_type()))
+        reader.start()
+        t = threading.Thread(target=send, args=(port,), daemon=True)
+        t.start()
+        while t.is_alive():
+            peak.append(rss_mb())
+            await asyncio.sleep(0.5)
+        await asyncio.sleep(seconds_after)
+        reader.stop()
+        link.close()
+        return reader
+
+    return asyncio.run(main()), kinds, max(peak)
+
+
+def unknown_ids(n: int) -> float:
+    def send(port: int) -> None:
+        def frames() -> Any:
+            for i in range(n):
+                payload = os.urandom(8)
+                head = struct.pack("<BBBBBBB", 0xFD, 8, 0, 0, i & 255, 1, 1) + (100_000 + i).to_bytes(
+                    3, "little"
+                )
+                yield head + payload + b"\0\0"
+
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            paced(s, port, frames(), every=200)
+
+    reader, _, peak = reader_run(send)
+    print(f"{n} frames of unknown ids: {reader.stats.unknown} counted as unknown, RSS peak {peak:.1f} MB")
+    return peak
+
+
+def gps_loss(junk: Callable[[int], bytes], n_junk: int, junk_per_fix: int) -> float:
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    n_fix = n_junk // junk_per_fix
+
+    def send(port: int) -> None:
+        def stream() -> Any:
+            for i in range(n_fix):
+                for j in range(junk_per_fix):
+                    yield junk(i * junk_per_fix + j)
+                yield bytes(mavlink.MAVLink_gps_raw_int_message(i, 3, 0, 0, 0, 70, 120, 0, 0, 14).pack(mav))
+
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            paced(s, port, stream(), every=100)
+
+    _, kinds, _ = reader_run(send)
+    got = kinds.count("GPS_RAW_INT")
+    return 100.0 * (n_fix - got) / n_fix
+
+
+def corrupt_frame(i: int) -> bytes:
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    b = bytearray(mavlink.MAVLink_attitude_message(i, 0, 0, 0, 0, 0, 0).pack(mav))
+    b[-1] ^= 0xFF  # a bad CRC
+    return bytes(b)
+
+
+def flight(tmp: Path, legs: list[list[float]], **extra: Any) -> SimulatedFlight:
+    sc = load_scenario("clean", {"camera.width": 320, "camera.height": 240, "flight.legs": legs, **extra})
+    return simulate(sc, tmp)
+
+
+def run_daemon(
+    f: SimulatedFlight,
+    tmp: Path,
+    intruder: Callable[[int, threading.Event], None] | None = None,
+    speed: float = SPEED,
+) -> tuple[Daemon, SimAutopilot, list[float]]:
+    port = free_port()
+    cfg = load_config(
+        f.out_dir / "replay.yaml",
+        {
+            "mavlink.connect": f"udpin:127.0.0.1:{port}",
+            "camera.source": f"file:{f.video}",
+            "gps.latency_s": 0.1 / speed,
+            "record.dir": str(tmp / f"runs-{time.monotonic_ns()}"),
+            "failsafe.action": "mode",
+        },
+    )
+    start_wall = time.time() + 1.0
+    peer = SimAutopilot(f.tlog, f"udpout:127.0.0.1:{port}", speed=speed, start_wall=start_wall)
+    daemon = Daemon(
+        cfg,
+        "robustness",
+        camera=PacedFileCamera(f.video, speed=speed, start_wall=start_wall),
+        stop_when_camera_done=True,
+        run_for_s=f.duration_s / speed + 30,
+    )
+    stop = threading.Event()
+    rss: list[float] = []
+
+    async def main() -> None:
+        async def sample() -> None:
+            while True:
+                rss.append(rss_mb())
+                await asyncio.sleep(5.0)
+
+        t = asyncio.create_task(sample())
+        await daemon.run()
+        t.cancel()
+
+    peer.start()
+    if intruder is not None:
+        threading.Thread(target=intruder, args=(port, stop), daemon=True).start()
+    try:
+        asyncio.run(main())
+    finally:
+        stop.set()
+        peer.stop()
+    return daemon, peer, rss
+
+
+def sender(port: int, system: int = 1, component: int = 1) -> Callable[[Any], None]:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=component)
+
+    def send(m: Any) -> None:
+        sock.sendto(bytes(m.pack(mav)), ("127.0.0.1", port))
+
+    return send
+
+
+def flood_x50(port: int, stop: threading.Event) -> None:
+    """The vehicle's ATTITUDE and GLOBAL_POSITION_INT at about 2000 a second each (their rates x50 and
+    more: ~4000 messages a second in all)."""
+    send = sender(port)
+    i = 0
+    while not stop.is_set():
+        boot = int((time.monotonic() % 1e5) * 1000)
+        send(mavlink.MAVLink_attitude_message(boot, 0, 0, 0, 0, 0, 0))
+        send(mavlink.MAVLink_global_position_int_message(boot, 0, 0, 0, 100_000, 0, 0, 0, 0))
+        i += 1
+        if i % 20 == 0:
+            time.sleep(0.01)
+
+
+def random_bytes(port: int, stop: threading.Event) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        while not stop.wait(0.002):
+            s.sendto(os.urandom(64), ("127.0.0.1", port))
+
+
+def impostors(port: int, stop: threading.Event) -> None:
+    other, gimbal = sender(port, 2, 1), sender(port, 1, 154)
+    hb = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 4, 3
+    )
+    while not stop.wait(0.2):
+        other(hb)
+        gimbal(hb)
+
+
+def forged_acks(port: int, stop: threading.Event) -> None:
+    send = sender(port, 1, 100)
+    while not stop.wait(0.05):
+        send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_DO_SET_MODE, 0, 0, 0, 1, 191))
+
+
+def stale_copies(f: SimulatedFlight) -> Callable[[int, threading.Event], None]:
+    old = [m for _, m in read_tlog(f.tlog) if m.get_type() == "GPS_RAW_INT"][:200]
+    boot0 = next(m.time_boot_ms for _, m in read_tlog(f.tlog) if hasattr(m, "time_boot_ms")) / 1e3
+
+    def run(port: int, stop: threading.Event) -> None:
+        send = sender(port)
+        stop.wait(1.0 + 20.0 / SPEED)
+        for m in old:
+            m.time_usec = int((boot0 + (m.time_usec / 1e6 - boot0) / SPEED) * 1e6)
+            send(m)
+            if stop.wait(0.01):
+                return
+
+    return run
+
+
+def heartbeat_gaps(peer: SimAutopilot) -> float:
+    t = [m._timestamp for m in peer.seen.heartbeats]
+    return float(np.max(np.diff(t))) if len(t) > 1 else float("inf")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--unknown", type=int, default=1_000_000)
+    ap.add_argument("--random-bytes", type=int, default=1_000_000)
+    ap.add_argument("--corrupt", type=int, default=100_000)
+    ap.add_argument("--soak-minutes", type=float, default=10.0)
+    args = ap.parse_args()
+    fig: dict[str, Any] = {}
+    fig["rss_mb_peak_unknown_ids_1e6"] = round(unknown_ids(args.unknown), 1)
+    fig["gps_loss_pct_random_bytes_1e6"] = round(
+        gps_loss(lambda i: os.urandom(40), args.random_bytes // 40, 5), 2
+    )
+    fig["gps_loss_pct_corrupt_frames_1e5"] = round(gps_loss(corrupt_frame, args.corrupt, 5), 2)
+    print(
+        f"GPS_RAW_INT lost: {fig['gps_loss_pct_random_bytes_1e6']} % among {args.random_bytes} random bytes, "
+        f"{fig['gps_loss_pct_corrupt_frames_1e5']} % among {args.corrupt} corrupt frames"
+    )
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        clean = flight(tmp / "clean", [[0.0, 500.0]])
+        declared = {}
+        gaps = {}
+        cases: dict[str, Callable[[int, threading.Event], None]] = {
+            "stale GPS copies": stale_copies(clean),
+            "random bytes": random_bytes,
+            "flood x50": flood_x50,
+            "impostor autopilots": impostors,
+            "forged ACKs": forged_acks,
+        }
+        for name, intruder in cases.items():
+            d, peer, _ = run_daemon(clean, tmp, intruder)
+            declared[name] = d.stats.declared
+            gaps[name] = heartbeat_gaps(peer)
+            print(f"{name}: {d.stats.declared} declarations, largest HEARTBEAT gap {gaps[name]:.2f} s")
+        fig["heartbeat_max_gap_s_flood_x50"] = round(gaps["flood x50"], 2)
+        fig["false_declarations"] = int(sum(declared.values()))
+        # the soak: at real time, a flight as long as asked
+        minutes = args.soak_minutes
+        long = flight(tmp / "long", [[0.0, 10.0 * 60.0 * minutes]])
+        d, peer, rss = run_daemon(long, tmp, None, speed=1.0)
+        t = np.arange(len(rss)) * 5.0 / 60.0
+        half = len(rss) // 4  # after the start-up quarter: the steady state
+        slope = float(np.polyfit(t[half:], rss[half:], 1)[0]) if len(rss) - half > 3 else float("nan")
+        fig["soak_rss_slope_mb_per_min"] = round(slope, 3)
+        fig["soak_minutes"] = minutes
+        fig["soak_heartbeat_max_gap_s"] = round(heartbeat_gaps(peer), 2)
+        fig["soak_declarations"] = d.stats.declared
+        print(
+            f"soak {minutes:g} min at real time: RSS {rss[0]:.1f} -> {rss[-1]:.1f} MB, slope {slope:.3f} MB/min "
+            f"over the steady state, largest HEARTBEAT gap {fig['soak_heartbeat_max_gap_s']} s, "
+            f"{d.stats.declared} declarations"
+        )
+    print(json.dumps(fig))
+
+
+if __name__ == "__main__":
+    main()
