@@ -299,7 +299,8 @@ def main() -> None:
         fig["soak_declarations"] = d.stats.declared
         print(
             f"soak {minutes:g} min at real time: RSS {rss[0]:.1f} -> {rss[-1]:.1f} MB, "
-            f"slope {slope:.3f} MB/min over the steady state, largest HEARTBEAT gap {fig['soak_heartbeat_max_gap_s']} s, "
+            f"slope {slope:.3f} MB/min over the steady state, "
+            f"largest HEARTBEAT gap {fig['soak_heartbeat_max_gap_s']} s, "
             f"{d.stats.declared} declarations"
         )
     print(json.dumps(fig))
