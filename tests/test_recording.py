@@ -144,3 +144,61 @@ def test_the_daemon_keeps_detecting_on_a_full_disk(tmp_path):
     assert sum("recording stopped" in t for t in texts) == 1
     assert any("GPS SPOOFING" in t for t in texts)
     assert run.stats.declared >= 1
+
+
+def test_one_corrupt_frame_in_a_video_is_skipped_and_counted(tmp_path):
+    import cv2
+    from vospoof_companion.camera.files import write_times_csv
+    from vospoof_companion.camera.mjpeg_avi import MjpegAviWriter
+
+    w = MjpegAviWriter(tmp_path / "v.avi", 64, 48, 10.0)
+    for i in range(10):
+        _, jpeg = cv2.imencode(".jpg", np.full((48, 64, 3), i * 20, np.uint8))
+        w.write(os.urandom(300) if i == 4 else bytes(jpeg))  # frame 4 is garbage
+    w.close()
+    write_times_csv(tmp_path / "v.times.csv", [100.0 + 0.1 * i for i in range(10)])
+    src = VideoFileSource(tmp_path / "v.avi")
+    got = list(src.frames())
+    src.close()
+    assert [f.index for f in got] == [0, 1, 2, 3, 5, 6, 7, 8, 9] and src.decode_errors == 1
+
+
+def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
+    """SIGKILL (a crash, a power cut as far as the process knows): the tlog on disk reaches to within
+    about a second of the kill, because it is flushed every second."""
+    import signal
+    import sys
+    import time
+
+    from daemon_harness import free_port
+
+    flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 300.0]]})
+    port = free_port()
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "vospoof_companion",
+            "--connect",
+            f"udpin:127.0.0.1:{port}",
+            "--set",
+            f"camera.source=file:{flight.video}",
+            "--set",
+            "camera.width=320",
+            "--set",
+            "camera.height=240",
+            "--set",
+            f"record.dir={tmp_path / 'runs'}",
+        ],
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        time.sleep(6.0)  # it beats its HEARTBEAT, sends to nobody, and records what it sends
+        killed_at = time.time()
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=10)
+    finally:
+        p.kill()
+    run = run_dirs(tmp_path / "runs")[0]
+    stamps = [t for t, _ in read_tlog(run / "flight.tlog")]
+    assert stamps and killed_at - stamps[-1] < 2.2  # a HEARTBEAT a second, flushed every second
