@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
@@ -38,7 +39,7 @@ from vospoof_companion.sim.synthetic_source import SyntheticSource
 log = logging.getLogger(__name__)
 
 BOOT_BEFORE_START_S = 120.0  # the autopilot booted two minutes before the flight starts
-COPTER_AUTO = 3  # ArduCopter custom mode AUTO
+COPTER_AUTO = mavutil.mode_mapping_byname(mav.MAV_TYPE_QUADROTOR)["AUTO"]  # ArduCopter custom mode
 
 
 @dataclass(frozen=True)
