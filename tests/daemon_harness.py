@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -131,3 +133,12 @@ def _spray(port: int, stop: threading.Event) -> None:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         while not stop.wait(0.05):
             s.sendto(os.urandom(40), ("127.0.0.1", port))
+
+
+def daemon_process(flight: SimulatedFlight, runs: Path, **popen: Any) -> subprocess.Popen:
+    """The daemon as systemd runs it, a process of its own: listening on a free loopback port, the
+    flight's video as its camera, recording under `runs` (320x240 flights, as `small_flight` makes)."""
+    cmd = [sys.executable, "-m", "vospoof_companion", "--connect", f"udpin:127.0.0.1:{free_port()}"]
+    for setting in (f"camera.source=file:{flight.video}", "camera.width=320", "camera.height=240"):
+        cmd += ["--set", setting]
+    return subprocess.Popen([*cmd, "--set", f"record.dir={runs}"], **popen)

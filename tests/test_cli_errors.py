@@ -11,7 +11,7 @@ import pytest
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
-from daemon_harness import free_port
+from daemon_harness import daemon_process
 
 
 def cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
@@ -119,26 +119,7 @@ def test_a_truncated_tlog_judges_nothing_and_says_so(tmp_path, flight):
 
 def test_sigterm_stops_the_daemon_cleanly(tmp_path, flight):
     """Under systemd the daemon is stopped by SIGTERM: it closes its recording and exits 0, quietly."""
-    port = free_port()
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "vospoof_companion",
-            "--connect",
-            f"udpin:127.0.0.1:{port}",
-            "--set",
-            f"camera.source=file:{flight.video}",
-            "--set",
-            "camera.width=320",
-            "--set",
-            "camera.height=240",
-            "--set",
-            f"record.dir={tmp_path / 'runs'}",
-        ],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(4.0)
         p.send_signal(signal.SIGTERM)

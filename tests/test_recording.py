@@ -15,7 +15,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs
 from vospoof_companion.mavlink.tlog import read_tlog
 
-from daemon_harness import run_daemon, small_flight
+from daemon_harness import daemon_process, run_daemon, small_flight
 
 
 def settings(root: Path, **kw) -> RecordSettings:
@@ -167,31 +167,10 @@ def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     """SIGKILL (a crash, a power cut as far as the process knows): the tlog on disk reaches to within
     about a second of the kill, because it is flushed every second."""
     import signal
-    import sys
     import time
 
-    from daemon_harness import free_port
-
     flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 300.0]]})
-    port = free_port()
-    p = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "vospoof_companion",
-            "--connect",
-            f"udpin:127.0.0.1:{port}",
-            "--set",
-            f"camera.source=file:{flight.video}",
-            "--set",
-            "camera.width=320",
-            "--set",
-            "camera.height=240",
-            "--set",
-            f"record.dir={tmp_path / 'runs'}",
-        ],
-        stderr=subprocess.DEVNULL,
-    )
+    p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.DEVNULL)
     try:
         time.sleep(6.0)  # it beats its HEARTBEAT, sends to nobody, and records what it sends
         killed_at = time.time()
