@@ -124,6 +124,10 @@ pipeline:
   # line fitted to the last second of fixes, instead of waiting 100-300 ms for the next fix: a faster
   # verdict for a little more noise. 0: always interpolate between fixes (exact, the default).
   gps_extrapolate_s: 0.0
+  # a compass yaw change between keyframes more than this unlike the camera's own rotation is a heading
+  # fault (an EKF yaw reset, a compass switch): reported, that keyframe's heading abstains, and later
+  # headings are corrected by the step, so the course keeps its reference
+  heading_step_deg: 10.0
 
 mavlink:
   # pymavlink connection string: udp:0.0.0.0:14550 / udpin: listen (replies go to the last sender),
@@ -139,6 +143,12 @@ mavlink:
     SYSTEM_TIME: 1.0
     DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
+  # MAVLink 2 signing of everything the daemon sends: the 32-byte key in a file (raw bytes, or 64 hex
+  # digits), or a passphrase hashed into the key as MAVProxy and Mission Planner do (SHA-256 of its
+  # UTF-8 text). Both empty: no signing.
+  signing_key_file: ""
+  signing_passphrase: ""
+  require_signed: false  # with a key: refuse every unsigned message (telemetry, HEARTBEATs, ACKs)
 
 failsafe:
   # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon
@@ -159,7 +169,7 @@ record:
   video: true  # false: the tlog, config and outputs only
   every_n: 1  # record every n-th frame (the pipeline still gets every frame; 1 keeps replays exact)
   segment_s: 180.0  # a new video segment this often: a crash loses at most the open one's last second
-  max_mb: 4000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
+  max_mb: 16000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
   min_free_mb: 500.0  # `vospoof-companion check` fails with less free space than this for `dir`
 
 log:

@@ -56,6 +56,7 @@ class SimAutopilot:
         start_wall: float | None = None,
         say: Callable[[str], None] | None = None,
         clock: Callable[[], float] = time.time,
+        signing_key: bytes | None = None,
         sitl: SitlSim | None = None,
     ) -> None:
         self.sitl = sitl
@@ -64,6 +65,9 @@ class SimAutopilot:
         self.start_at_s = start_at_s
         self.start_wall = start_wall
         self.say = say or (lambda s: None)
+        self.signing_key = (
+            signing_key  # sign everything, and refuse what is unsigned, as a locked-down autopilot
+        )
         self.clock = clock
         self.seen = Seen()
         self.custom_mode: int | None = None
@@ -89,6 +93,10 @@ class SimAutopilot:
             mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect="ardupilotmega")
             for c in channels
         ]
+        for conn in conns:
+            if self.signing_key is not None:
+                conn.setup_signing(self.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
+                conn.mav.robust_parsing = True  # an unsigned message is bad data, not an exception
         self.router = Router(len(conns))
         try:
             self._replay(conns)
