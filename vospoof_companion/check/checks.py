@@ -14,7 +14,7 @@ import itertools
 import math
 import shutil
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -195,20 +195,23 @@ class StepGeometry:
     gps_en: complex | None
 
 
-def step_geometry(keyframes: Sequence[Keyframe]) -> list[StepGeometry]:
+def step_geometry(keyframes: Sequence[Keyframe], yaw_at: Callable[[float], float]) -> list[StepGeometry]:
+    """`yaw_at` is the compass as ATTITUDE reported it (the pipeline's keyframe yaw is corrected by what
+    the camera saw turn, which would hide a camera that turns the wrong way)."""
     out = []
     for a, b in itertools.pairwise(keyframes):
         st = b.step
-        if st is None or st.quality.degraded or a.yaw_deg is None or b.yaw_deg is None:
+        if st is None or st.quality.degraded:
             continue
+        yaw_a, yaw_b = yaw_at(a.time_s), yaw_at(b.time_s)
         vo = gps = None
         if a.gps is not None and b.gps is not None and a.agl_m:
             e, n = LocalTangentPlane(a.gps.lat_deg, a.gps.lon_deg).to_en(b.gps.lat_deg, b.gps.lon_deg)
             gps = complex(float(e), float(n))
-            bearing = math.radians(a.yaw_deg) + math.atan2(st.translation.real, st.translation.imag)
+            bearing = math.radians(yaw_a) + math.atan2(st.translation.real, st.translation.imag)
             length = abs(st.translation) * a.agl_m
             vo = complex(length * math.sin(bearing), length * math.cos(bearing))
-        out.append(StepGeometry(wrap_deg(b.yaw_deg - a.yaw_deg), math.degrees(st.rotation_rad), vo, gps))
+        out.append(StepGeometry(wrap_deg(yaw_b - yaw_a), math.degrees(st.rotation_rad), vo, gps))
     return out
 
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import tempfile
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+import numpy as np
 
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame
@@ -58,17 +59,21 @@ def _camera_against_telemetry(report: Report, s: Settings, cam: CameraRecord, tl
     checks.image_lines(report, tracks)
     if data is None or not data.attitude:
         return
-    yaws = [a.yaw_deg for _, a in data.attitude]
-    span = _yaw_span(yaws)
-    steps = checks.step_geometry(keyframes)
-    checks.rotation_lines(report, steps, span)
+    times = np.array([a.time_s for _, a in data.attitude])
+    yaws = np.degrees(np.unwrap(np.radians([a.yaw_deg for _, a in data.attitude])))
+
+    def yaw_at(t: float) -> float:
+        return float(np.interp(t, times, yaws))
+
+    steps = checks.step_geometry(keyframes, yaw_at)
+    checks.rotation_lines(report, steps, float(yaws.max() - yaws.min()))
     checks.course_line(report, steps)
     other, _ = _run_pipeline(s, not s.pipeline.stabilized, cam.video, data)
     checks.stabilized_line(
         report,
         s.pipeline.stabilized,
         checks.residual(steps),
-        checks.residual(checks.step_geometry(other)),
+        checks.residual(checks.step_geometry(other, yaw_at)),
     )
 
 
@@ -93,14 +98,3 @@ def _run_pipeline(
     finally:
         src.close()
     return keyframes, tracks
-
-
-def _yaw_span(yaws: list[float]) -> float:
-    """How far the heading swept (unwrapped), degrees."""
-    if not yaws:
-        return 0.0
-    total, lo, hi = 0.0, 0.0, 0.0
-    for a, b in itertools.pairwise(yaws):
-        total += checks.wrap_deg(b - a)
-        lo, hi = min(lo, total), max(hi, total)
-    return hi - lo
