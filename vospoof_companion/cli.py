@@ -74,6 +74,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ("altitude", "flight.agl_m"),
         ("gps_noise", "gps.sigma_m"),
         ("seed", "seed"),
+        ("autopilot", "autopilot"),
     ):
         value = getattr(args, flag)
         if value is not None:
@@ -253,6 +254,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--altitude", type=float, help="flight.agl_m")
     sim.add_argument("--gps-noise", type=float, help="gps.sigma_m (Gauss-Markov)")
     sim.add_argument("--seed", type=int)
+    sim.add_argument(
+        "--autopilot", choices=["ardupilot", "px4"], help="whose HEARTBEAT the tlog carries (ardupilot)"
+    )
     sim.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="any scenario key, e.g. camera.fps=15"
     )

@@ -137,11 +137,14 @@ mavlink:
 
 failsafe:
   # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon
-  # only reports (STATUSTEXT, NAMED_VALUE_FLOAT). LAND, RTL, BRAKE and LOITER still steer by the
-  # spoofed position: prefer ALT_HOLD or GUIDED_NOGPS (copter) unless you have a non-GPS source.
+  # only reports (STATUSTEXT, NAMED_VALUE_FLOAT). LAND, RTL, BRAKE and LOITER (PX4: POSCTL, MISSION,
+  # RTL, LAND) still steer by the spoofed position: prefer ALT_HOLD or GUIDED_NOGPS (copter), ALTCTL
+  # or STABILIZED (PX4) unless you have a non-GPS source. Which mode the connected autopilot has is
+  # checked at its first HEARTBEAT and said then (STATUSTEXT and log).
   action: none
-  mode: ALT_HOLD
-  source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*)
+  mode: ALT_HOLD  # on ArduPilot (a name from its tables for the vehicle type)
+  px4_mode: ALTCTL  # on PX4 (MANUAL, STABILIZED, ACRO, ALTCTL, POSCTL, LOITER, RTL, LAND, ...)
+  source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*); ArduPilot only
   require_armed: true  # never command a disarmed vehicle
 
 log:

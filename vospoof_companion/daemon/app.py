@@ -477,10 +477,10 @@ class Daemon:
         if not result.ok:
             self.statustext(2, f"VOSPOOF failsafe command {result.result}")
             return
-        if cmd.expect_custom_mode is not None:
+        if cmd.mode is not None:
             for _ in range(30):
                 await asyncio.sleep(0.1)
-                if self.vehicle.custom_mode == cmd.expect_custom_mode:
+                if cmd.mode.reached(self.vehicle.custom_mode):
                     self.statustext(2, "VOSPOOF failsafe mode confirmed by heartbeat")
                     return
             self.statustext(2, "VOSPOOF failsafe mode NOT confirmed by heartbeat")

@@ -1,10 +1,16 @@
 """What to command when spoofing is declared: pure rules, each tested.
 
 - `none`: nothing is ever sent.
-- `mode`: switch to a flight mode by name (ALT_HOLD, GUIDED_NOGPS, FLOWHOLD, ...), resolved to the
-  custom mode number of the vehicle type the autopilot's HEARTBEAT reports (pymavlink's ArduPilot mode
-  tables). Note: LAND, RTL, BRAKE, LOITER and AUTO still steer by the (spoofed) position estimate.
-- `ekf_source_set`: ArduPilot's MAV_CMD_SET_EKF_SOURCE_SET (42007) to a source set without GPS.
+- `mode`: switch to a flight mode by name, in the vocabulary of the autopilot that connects
+  (`mavlink/autopilots.py`): `failsafe.mode` on ArduPilot (ALT_HOLD, GUIDED_NOGPS, FLOWHOLD, ...),
+  `failsafe.px4_mode` on PX4 (ALTCTL, STABILIZED, ...). Note: LAND, RTL, BRAKE, LOITER, AUTO (and
+  PX4's POSCTL, MISSION, RTL, LAND) still steer by the (spoofed) position estimate.
+- `ekf_source_set`: ArduPilot's MAV_CMD_SET_EKF_SOURCE_SET to a source set without GPS; PX4 has no
+  source sets, and is refused.
+
+A configured name must be some autopilot's mode name (a typo fails at start-up); whether the connected
+autopilot has it on this vehicle type is known only from its HEARTBEAT, so `check` says at connection
+what would be sent, or that nothing would, long before a declaration.
 
 At most once per declaration (a new declaration after a clear may act again); only while the vehicle is
 armed unless `require_armed` is false; never before the autopilot's HEARTBEAT has been seen.
@@ -18,11 +24,19 @@ from typing import Any
 
 from pymavlink import mavutil
 
-import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink.autopilots import (
+    ARDUPILOT,
+    ARDUPILOT_MODE_NAMES,
+    PX4,
+    PX4_MODE_NAMES,
+    ModeCommand,
+    autopilot_name,
+    mode_command,
+    mode_names,
+    vehicle_name,
+)
 
-MAV_CMD_DO_SET_MODE = 176
-MAV_CMD_SET_EKF_SOURCE_SET = 42007
-MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+mav = mavutil.mavlink
 POSITION_MODES = {
     "LAND",
     "RTL",
@@ -38,6 +52,12 @@ POSITION_MODES = {
     "QLOITER",
     "HOLD",
     "CIRCLE",
+    # PX4
+    "POSCTL",
+    "MISSION",
+    "RTGS",
+    "FOLLOWME",
+    "TAKEOFF",
 }
 
 
@@ -48,24 +68,38 @@ class FailsafeConfigError(ValueError):
 @dataclass(frozen=True)
 class FailsafeConfig:
     action: str = "none"  # none | mode | ekf_source_set
-    mode: str = "ALT_HOLD"
+    mode: str = "ALT_HOLD"  # on ArduPilot
     source_set: int = 2
     require_armed: bool = True
+    px4_mode: str = "ALTCTL"  # on PX4
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any]) -> FailsafeConfig:
-        c = cls(str(m["action"]), str(m["mode"]).upper(), int(m["source_set"]), bool(m["require_armed"]))
+        c = cls(
+            str(m["action"]),
+            str(m["mode"]).upper(),
+            int(m["source_set"]),
+            bool(m["require_armed"]),
+            str(m["px4_mode"]).upper(),
+        )
         if c.action not in ("none", "mode", "ekf_source_set"):
             raise FailsafeConfigError(
                 f"failsafe.action: got {c.action!r}, expected none, mode or ekf_source_set"
             )
         if c.action == "ekf_source_set" and not 1 <= c.source_set <= 3:
             raise FailsafeConfigError(f"failsafe.source_set: got {c.source_set!r}, expected 1, 2 or 3")
-        if c.action == "mode" and not any(
-            c.mode in (mavutil.mode_mapping_byname(t) or {}) for t in (1, 2, 10, 12)
-        ):
-            raise FailsafeConfigError(f"failsafe.mode: {c.mode!r} is not an ArduPilot mode name")
+        if c.action == "mode":
+            for key, name in (("failsafe.mode", c.mode), ("failsafe.px4_mode", c.px4_mode)):
+                if name not in ARDUPILOT_MODE_NAMES | PX4_MODE_NAMES:
+                    raise FailsafeConfigError(
+                        f"{key}: {name!r} is not an ArduPilot mode name, nor a PX4 one "
+                        f"(PX4: {', '.join(sorted(PX4_MODE_NAMES))})"
+                    )
         return c
+
+    def mode_for(self, autopilot: int) -> tuple[str, str]:
+        """The mode name used on this autopilot, and the key it comes from."""
+        return (self.px4_mode, "failsafe.px4_mode") if autopilot == PX4 else (self.mode, "failsafe.mode")
 
 
 @dataclass(frozen=True)
@@ -84,7 +118,7 @@ class Command:
     command: int
     params: tuple[float, ...]
     why: str
-    expect_custom_mode: int | None = None  # checked in the next HEARTBEAT
+    mode: ModeCommand | None = None  # a mode switch, confirmed by the next HEARTBEAT's custom_mode
 
 
 @dataclass(frozen=True)
@@ -93,10 +127,12 @@ class Decision:
     reason: str  # what was decided and why, for the log and the ground station
 
 
-def mode_number(mav_type: int, name: str) -> int | None:
-    table = mavutil.mode_mapping_byname(mav_type) or {}
-    value = table.get(name)
-    return None if value is None else int(value)
+@dataclass(frozen=True)
+class Readiness:
+    """What the failsafe would do on this vehicle, said once at connection."""
+
+    ok: bool  # False: the configured action cannot be sent to this autopilot
+    text: str
 
 
 class FailsafePolicy:
@@ -106,6 +142,17 @@ class FailsafePolicy:
 
     def on_cleared(self) -> None:
         self._acted = False
+
+    def check(self, vehicle: Vehicle) -> Readiness:
+        """At the first HEARTBEAT: can the configured action be sent to this autopilot?"""
+        c = self.config
+        what = vehicle_name(vehicle.autopilot, vehicle.mav_type)
+        if c.action == "none":
+            return Readiness(True, f"{what}: failsafe none (report only)")
+        command, problem = self._command(vehicle)
+        if command is None:
+            return Readiness(False, f"{what}: failsafe refused: {problem}")
+        return Readiness(True, f"{what}: failsafe {command.why.removeprefix('spoofing declared: ')}")
 
     def decide(self, vehicle: Vehicle) -> Decision:
         """Called once per spoofing declaration."""
@@ -118,29 +165,34 @@ class FailsafePolicy:
             return Decision(None, "no autopilot heartbeat yet: nothing sent")
         if c.require_armed and not vehicle.armed:
             return Decision(None, "vehicle disarmed: nothing sent (failsafe.require_armed)")
-        if c.action == "mode":
-            number = mode_number(vehicle.mav_type, c.mode)
-            if number is None:
-                return Decision(
-                    None, f"mode {c.mode} does not exist for MAV_TYPE {vehicle.mav_type}: nothing sent"
-                )
-            self._acted = True
-            note = " (it still steers by the spoofed position)" if c.mode in POSITION_MODES else ""
-            return Decision(
-                Command(
-                    MAV_CMD_DO_SET_MODE,
-                    (MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number),
-                    f"spoofing declared: mode {c.mode}{note}",
-                    number,
-                ),
-                f"commanding mode {c.mode} ({number}){note}",
-            )
+        command, problem = self._command(vehicle)
+        if command is None:
+            return Decision(None, f"{problem}: nothing sent")
         self._acted = True
-        return Decision(
-            Command(
-                MAV_CMD_SET_EKF_SOURCE_SET,
-                (float(c.source_set),),
-                f"spoofing declared: EKF source set {c.source_set}",
-            ),
-            f"commanding EKF source set {c.source_set}",
-        )
+        return Decision(command, f"commanding {command.why.removeprefix('spoofing declared: ')}")
+
+    def _command(self, vehicle: Vehicle) -> tuple[Command | None, str]:
+        """The command for this vehicle, or None and why not."""
+        c = self.config
+        ap = vehicle.autopilot
+        if c.action == "ekf_source_set":
+            if ap != ARDUPILOT:
+                return None, f"ekf_source_set is ArduPilot's; {autopilot_name(ap)} has no EKF source sets"
+            return (
+                Command(
+                    mav.MAV_CMD_SET_EKF_SOURCE_SET,
+                    (float(c.source_set),),
+                    f"spoofing declared: EKF source set {c.source_set}",
+                ),
+                "",
+            )
+        name, key = c.mode_for(ap)
+        if not mode_names(ap, vehicle.mav_type):
+            return None, f"no mode table for {vehicle_name(ap, vehicle.mav_type)}"
+        mode = mode_command(ap, vehicle.mav_type, name)
+        if mode is None:
+            return None, f"{name} is not a {vehicle_name(ap, vehicle.mav_type)} mode ({key})"
+        note = " (it still steers by the spoofed position)" if name in POSITION_MODES else ""
+        return Command(
+            mav.MAV_CMD_DO_SET_MODE, mode.params, f"spoofing declared: mode {name}{note}", mode
+        ), ""

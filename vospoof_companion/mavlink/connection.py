@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 from pymavlink import mavutil
 
-import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +43,7 @@ def open_link(device: str, baud: int = 921600, system_id: int = 1, component_id:
             baud=baud,
             source_system=system_id,
             source_component=component_id,
-            dialect="ardupilotmega",
+            dialect=DIALECT,
             autoreconnect=True,
             robust_parsing=True,
         )

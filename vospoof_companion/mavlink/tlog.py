@@ -10,9 +10,9 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+from pymavlink.dialects.v20 import all as mavlink2
 
-import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 
 
 @dataclass
@@ -28,7 +28,7 @@ def read_tlog(path: str | Path, stats: TlogStats | None = None) -> Iterator[tupl
     if not p.is_file():
         raise FileNotFoundError(f"{p}: no such tlog")
     stats = stats if stats is not None else TlogStats()
-    conn = mavutil.mavlink_connection(str(p), dialect="ardupilotmega", robust_parsing=True)
+    conn = mavutil.mavlink_connection(str(p), dialect=DIALECT, robust_parsing=True)
     try:
         while True:
             msg = conn.recv_msg()

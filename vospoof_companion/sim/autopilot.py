@@ -1,6 +1,13 @@
 """A simulated autopilot on a real MAVLink link: it replays a (simulated or recorded) tlog's telemetry
 in time, `speed` times faster if asked (re-stamping every time field so the flight stays consistent),
-and answers commands as ArduPilot would: COMMAND_ACK, and a DO_SET_MODE shows in its next HEARTBEAT.
+and answers commands as the autopilot of the tlog's HEARTBEATs would:
+
+- ArduPilot: COMMAND_ACK ACCEPTED; DO_SET_MODE's param2 is the next HEARTBEAT's custom_mode.
+- PX4: DO_SET_MODE is read as PX4's commander reads it (param1 base mode with
+  MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode, each cast to uint8), and a known
+  main/sub mode shows in the next HEARTBEAT as main << 16 | sub << 24; an unknown one is ACCEPTED and
+  changes nothing, as PX4 does (only the HEARTBEAT tells). SET_MESSAGE_INTERVAL for a message it does
+  not stream (ArduPilot's SIMSTATE, say) is FAILED, as PX4's MavlinkReceiver answers.
 
 Used by `vospoof-companion demo` and by the daemon's end-to-end tests; it prints (or records) what a
 ground station on the link would see from the companion.
@@ -17,11 +24,22 @@ from typing import Any
 
 from pymavlink import mavutil
 
-import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
 from vospoof_companion.mavlink.tlog import read_tlog
 
-MAV_CMD_DO_SET_MODE = 176
-TELEMETRY = {"HEARTBEAT", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE"}
+TELEMETRY = {
+    "HEARTBEAT",
+    "GPS_RAW_INT",
+    "GLOBAL_POSITION_INT",
+    "ATTITUDE",
+    "SYSTEM_TIME",
+    "SIMSTATE",
+    "GNSS_INTEGRITY",
+}
+mav = mavutil.mavlink
+PX4_MAIN_MODES = {main for _, main, _ in mavutil.px4_map.values()}
+PX4_MODES = {(main, sub) for _, main, sub in mavutil.px4_map.values()}
 
 
 @dataclass
@@ -57,6 +75,10 @@ class SimAutopilot:
         self.clock = clock
         self.seen = Seen()
         self.custom_mode: int | None = None
+        heartbeats = [m for _, m in self.records if m.get_type() == "HEARTBEAT"]
+        self.autopilot = int(heartbeats[0].autopilot) if heartbeats else mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+        self.mav_type = int(heartbeats[0].type) if heartbeats else mav.MAV_TYPE_QUADROTOR
+        self.streams = {int(m.get_msgId()) for _, m in self.records}
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.finished = threading.Event()
@@ -73,9 +95,7 @@ class SimAutopilot:
             self._thread.join(timeout=5.0)
 
     def _run(self) -> None:
-        conn = mavutil.mavlink_connection(
-            self.connect, source_system=1, source_component=1, dialect="ardupilotmega"
-        )
+        conn = mavutil.mavlink_connection(self.connect, source_system=1, source_component=1, dialect=DIALECT)
         try:
             self._replay(conn)
         finally:
@@ -124,7 +144,8 @@ class SimAutopilot:
             if self.custom_mode is not None:
                 msg.custom_mode = self.custom_mode
             if self.armed is not None:
-                msg.base_mode = (msg.base_mode | 128) if self.armed else (msg.base_mode & ~128)
+                armed = mav.MAV_MODE_FLAG_SAFETY_ARMED
+                msg.base_mode = (msg.base_mode | armed) if self.armed else (msg.base_mode & ~armed)
         try:
             conn.mav.send(msg)
         except OSError:
@@ -161,9 +182,10 @@ class SimAutopilot:
 
     def _command(self, conn: Any, m: Any) -> None:
         self.seen.commands.append(m)
-        if m.command == 511:  # SET_MESSAGE_INTERVAL
+        if m.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             self.seen.message_intervals.append((int(m.param1), float(m.param2)))
-            self._ack(conn, m, 0)
+            refused = self.autopilot == mav.MAV_AUTOPILOT_PX4 and int(m.param1) not in self.streams
+            self._ack(conn, m, mav.MAV_RESULT_FAILED if refused else mav.MAV_RESULT_ACCEPTED)
             return
         self.say(
             f"GCS sees  COMMAND_LONG {m.command} params {m.param1:g},{m.param2:g} "
@@ -173,12 +195,26 @@ class SimAutopilot:
             self.withhold -= 1
             self.say("          (the autopilot withholds this ACK)")
             return
-        if m.command == MAV_CMD_DO_SET_MODE:
-            self.custom_mode = int(m.param2)
-            self._ack(conn, m, 0)
-            self.say(f"autopilot COMMAND_ACK ACCEPTED; mode {self.custom_mode} in the next HEARTBEAT")
+        if m.command == mav.MAV_CMD_DO_SET_MODE:
+            mode = self._set_mode(m)
+            self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
+            shown = "no change" if mode is None else f"{mode_name(self.autopilot, self.mav_type, mode)}"
+            self.say(f"autopilot COMMAND_ACK ACCEPTED; next HEARTBEAT: {shown}")
         else:
-            self._ack(conn, m, 0)
+            self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
+
+    def _set_mode(self, m: Any) -> int | None:
+        """The HEARTBEAT custom_mode DO_SET_MODE leads to, or None when the mode stays as it was."""
+        if self.autopilot != mav.MAV_AUTOPILOT_PX4:
+            self.custom_mode = int(m.param2)
+            return self.custom_mode
+        base, main, sub = (int(p) & 0xFF for p in (m.param1, m.param2, m.param3))
+        if not base & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or main not in PX4_MAIN_MODES:
+            return None
+        if main == mavutil.PX4_CUSTOM_MAIN_MODE_AUTO and (main, sub) not in PX4_MODES:
+            return None
+        self.custom_mode = px4_custom_mode(main, sub if main == mavutil.PX4_CUSTOM_MAIN_MODE_AUTO else 0)
+        return self.custom_mode
 
     def _ack(self, conn: Any, m: Any, result: int) -> None:
         self.seen.acks_sent.append((int(m.command), result))

@@ -13,10 +13,15 @@ from typing import Any
 import numpy as np
 import yaml
 from numpy.typing import NDArray
+from pymavlink.dialects.v20 import all as mav
 
 from vospoof_companion.config.loader import ConfigError, load_layers
 
 FloatArray = NDArray[np.float64]
+AUTOPILOTS = ("ardupilot", "px4")
+SPOOFING_STATES = {
+    e.name for e in mav.enums["GPS_SPOOFING_STATE"].values() if not e.name.endswith("ENUM_END")
+}
 
 
 @cache
@@ -71,6 +76,12 @@ def _validate(sc: dict[str, Any], source: str) -> None:
     need(s["speed_ratio"] > 0, "spoof.speed_ratio", "> 0")
     need(s["step_m"] > 0, "spoof.step_m", "> 0")
     need(all(len(b) == 2 for b in s["bends"]), "spoof.bends", "a list of [seconds after onset, degrees]")
+    need(sc["autopilot"] in AUTOPILOTS, "autopilot", f"one of {', '.join(AUTOPILOTS)}")
+    need(
+        all(len(e) == 2 and f"GPS_SPOOFING_STATE_{e[1]}" in SPOOFING_STATES for e in g["integrity"]),
+        "gps.integrity",
+        "a list of [seconds after the start, UNKNOWN | NOT_SPOOFED | MITIGATED | DETECTED]",
+    )
 
 
 def spoofed_track(

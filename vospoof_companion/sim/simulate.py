@@ -1,9 +1,10 @@
 """`vospoof-companion simulate`: write what a real flight would leave behind.
 
-- flight.tlog: MAVLink 2 as ArduPilot/MAVProxy log it: HEARTBEAT (an armed ArduCopter in AUTO),
-  SYSTEM_TIME, GPS_RAW_INT at `gps.rate_hz` and GLOBAL_POSITION_INT at 10 Hz (both follow the spoofed
-  track after the onset, as a receiver and its EKF would), ATTITUDE at 10 Hz and the barometric
-  relative altitude (true: a GPS spoofer moves neither the compass nor the baro);
+- flight.tlog: MAVLink 2 as a ground station logs it: HEARTBEAT (an armed ArduCopter in AUTO, or with
+  `autopilot: px4` a PX4 multicopter in MISSION), SYSTEM_TIME, GNSS_INTEGRITY where `gps.integrity`
+  sets the receiver's spoofing state, GPS_RAW_INT at `gps.rate_hz` and GLOBAL_POSITION_INT at 10 Hz
+  (both follow the spoofed track after the onset, as a receiver and its EKF would), ATTITUDE at 10 Hz
+  and the barometric relative altitude (true: a GPS spoofer moves neither the compass nor the baro);
 - camera.avi + camera.times.csv: the synthetic nadir camera along the TRUE track;
 - truth.csv (the true track at 10 Hz) and scenario.yaml (every parameter, resolved).
 """
@@ -20,12 +21,14 @@ from typing import Any
 
 import numpy as np
 import yaml
-from pymavlink.dialects.v20 import ardupilotmega as mav
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import all as mav
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 from vospoof_companion.camera.files import VideoWriter
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.mavlink.autopilots import px4_custom_mode
 from vospoof_companion.mavlink.tlog import TlogWriter
 from vospoof_companion.sim.gps_noise import gauss_markov_noise
 from vospoof_companion.sim.ground import GroundMap, make_ground
@@ -167,6 +170,52 @@ def _write_video(
     return len(writer.times)
 
 
+def _heartbeat(autopilot: str) -> Any:
+    armed = mav.MAV_MODE_FLAG_SAFETY_ARMED
+    if autopilot == "px4":
+        base, main, sub = mavutil.px4_map["MISSION"]
+        return mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_QUADROTOR,
+            mav.MAV_AUTOPILOT_PX4,
+            base | armed,
+            px4_custom_mode(main, sub),
+            mav.MAV_STATE_ACTIVE,
+            3,
+        )
+    base_mode = (
+        mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        | armed
+        | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
+        | mav.MAV_MODE_FLAG_GUIDED_ENABLED
+    )
+    return mav.MAVLink_heartbeat_message(
+        mav.MAV_TYPE_QUADROTOR,
+        mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        base_mode,
+        COPTER_AUTO,
+        mav.MAV_STATE_ACTIVE,
+        3,
+    )
+
+
+def _gnss_integrity(spoofing: str) -> Any:
+    """GNSS_INTEGRITY of receiver 0: only the spoofing state is simulated; the rest says "unknown"."""
+    return mav.MAVLink_gnss_integrity_message(
+        id=0,
+        system_errors=0,
+        authentication_state=mav.GPS_AUTHENTICATION_STATE_UNKNOWN,
+        jamming_state=mav.GPS_JAMMING_STATE_NOT_JAMMED,
+        spoofing_state=getattr(mav, f"GPS_SPOOFING_STATE_{spoofing}"),
+        raim_state=mav.GPS_RAIM_STATE_UNKNOWN,
+        raim_hfom=65535,
+        raim_vfom=65535,
+        corrections_quality=255,
+        system_status_summary=255,
+        gnss_signal_quality=255,
+        post_processing_quality=255,
+    )
+
+
 def _write_tlog(
     path: Path,
     sc: dict[str, Any],
@@ -250,28 +299,16 @@ def _write_tlog(
                 ),
             )
         )
-    # 1 Hz: HEARTBEAT (armed ArduCopter in AUTO) and SYSTEM_TIME
-    base_mode = (
-        mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        | mav.MAV_MODE_FLAG_SAFETY_ARMED
-        | mav.MAV_MODE_FLAG_STABILIZE_ENABLED
-        | mav.MAV_MODE_FLAG_GUIDED_ENABLED
-    )
+    # 1 Hz: HEARTBEAT (an armed ArduCopter in AUTO, or PX4 multicopter in MISSION), SYSTEM_TIME and,
+    # if the scenario has them, the receiver's GNSS_INTEGRITY
+    heartbeat = _heartbeat(str(sc["autopilot"]))
+    integrity = sorted((float(t), str(state)) for t, state in g["integrity"])
     for t in np.arange(t0, t1, 1.0):
-        records.append(
-            (
-                t + link(),
-                mav.MAVLink_heartbeat_message(
-                    mav.MAV_TYPE_QUADROTOR,
-                    mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                    base_mode,
-                    COPTER_AUTO,
-                    mav.MAV_STATE_ACTIVE,
-                    3,
-                ),
-            )
-        )
+        records.append((t + link(), heartbeat))
         records.append((t + link(), mav.MAVLink_system_time_message(int(round(t * 1e6)), boot_ms(t))))
+        state = [s for at, s in integrity if t - t0 >= at]
+        if state:
+            records.append((t + link(), _gnss_integrity(state[-1])))
     records.sort(key=lambda r: r[0])
     with TlogWriter(path, system_id=1, component_id=1) as w:
         for t, msg in records:

@@ -6,6 +6,9 @@ seed: 1
 start_unix_s: 1780308000.0  # 2026-06-01 10:00 UTC: simulated flights have a fixed, reproducible date
 home: [-35.363262, 149.165237]  # ArduPilot SITL's default home
 home_alt_m: 584.0
+# Whose HEARTBEAT the tlog carries: ardupilot (ArduCopter in AUTO) or px4 (a PX4 multicopter in
+# MISSION: MAV_AUTOPILOT_PX4, custom_mode main mode << 16 | sub mode << 24).
+autopilot: ardupilot
 flight:
   agl_m: 100.0
   speed_mps: 10.0
@@ -29,6 +32,10 @@ gps:
   tau_s: 60.0
   white_m: 0.2
   latency_s: 0.1  # GPS_RAW_INT.time_usec is this long after the moment the fix describes
+  # The receiver's own spoofing flag: GNSS_INTEGRITY at 1 Hz with spoofing_state set from each
+  # [seconds after the start, state] on (state: UNKNOWN, NOT_SPOOFED, MITIGATED or DETECTED, the
+  # GPS_SPOOFING_STATE names). Empty: the receiver sends no GNSS_INTEGRITY (most do not).
+  integrity: []
 spoof:
   # GPS after the onset: each displacement is the true one turned clockwise by `rotation_deg`
   # (plus `bends` and `rate_deg_per_step`) and scaled by `speed_ratio`. onset_s: null is a clean flight.
