@@ -28,8 +28,13 @@ detector:
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
     speed_cusum: 0.15
+    # The GNSS receiver's own flag (GNSS_INTEGRITY.spoofing_state, the worst over the window: 1
+    # NOT_SPOOFED, 2 MITIGATED, 3 DETECTED) flags above this: 2 counts DETECTED, 1 MITIGATED too. It
+    # votes only where declare.measures names it (add gnss_spoofing there), in judged windows.
+    gnss_spoofing: 2
   declare:
-    # Measures whose flags vote for a declaration, and whether a window votes when any or all flag.
+    # Measures whose flags vote for a declaration, and whether a window votes when any or all flag
+    # (any: either the camera's measures or the receiver; all: every one named, receiver included).
     measures: [sedcp, course, speed]
     # Sequential tests: any of these over its threshold declares at once (it has already accumulated
     # its evidence over many windows).

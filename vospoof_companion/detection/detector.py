@@ -6,11 +6,13 @@ out when keyframe i + (k-1)/2 is fed: that delay is inherent to the method (pape
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Sequence
 
 from vospoof_companion.detection.course_speed import CourseSpeed
 from vospoof_companion.detection.decision import Declarer
 from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.receiver import with_receiver_vote
 from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
 from vospoof_companion.detection.window import RingArrays, judge_window, to_arrays
 
@@ -24,6 +26,8 @@ class Detector:
         self._declarer = Declarer(self.params)
         self._course_speed = CourseSpeed(self.params)
         self._last_time: float | None = None
+        self._receiver: deque[int | None] = deque(maxlen=self.params.window)
+        self._receiver_seen = False
 
     @property
     def declared(self) -> bool:
@@ -37,9 +41,14 @@ class Detector:
             )
         self._last_time = kf.time_s
         self._ring.push(kf)
+        self._receiver.append(kf.gnss_spoofing)
+        self._receiver_seen |= kf.gnss_spoofing is not None
         if not self._ring.full():
             return DetectorOutput()
-        return _decide(judge_window(self._ring.window(), self.params), self._course_speed, self._declarer)
+        w = judge_window(self._ring.window(), self.params)
+        if self._receiver_seen:
+            w = with_receiver_vote(w, self._receiver, self.params)
+        return _decide(w, self._course_speed, self._declarer)
 
 
 def detect_flight(
@@ -54,10 +63,15 @@ def detect_flight(
     kfs: Sequence[Keyframe] = list(keyframes)
     arrays = to_arrays(kfs)
     declarer, course_speed = Declarer(p), CourseSpeed(p)
-    return [
-        _decide(judge_window(arrays.window(start, start + p.window), p), course_speed, declarer)
-        for start in range(len(kfs) - p.window + 1)
-    ]
+    receiver = [kf.gnss_spoofing for kf in kfs]
+    seen = any(s is not None for s in receiver)
+    out = []
+    for start in range(len(kfs) - p.window + 1):
+        w = judge_window(arrays.window(start, start + p.window), p)
+        if seen:
+            w = with_receiver_vote(w, receiver[start : start + p.window], p)
+        out.append(_decide(w, course_speed, declarer))
+    return out
 
 
 def _decide(w: WindowResult, course_speed: CourseSpeed, declarer: Declarer) -> DetectorOutput:

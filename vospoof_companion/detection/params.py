@@ -16,6 +16,9 @@ PAPER_MEASURES = ("sedcp", "hod_ad", "hod_td")
 # accumulated by a CUSUM: see detection/course_speed.py
 ABSOLUTE_MEASURES = ("course", "course_cusum", "speed", "speed_cusum")
 MEASURES = PAPER_MEASURES + ABSOLUTE_MEASURES
+# the GNSS receiver's own spoofing flag, the worst GNSS_INTEGRITY.spoofing_state over the window's
+# keyframes (detection/receiver.py): a vote, not a measure of ours, so never calibrated
+RECEIVER_MEASURES = ("gnss_spoofing",)
 PAPER_THRESHOLDS = {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
 
 
@@ -68,7 +71,8 @@ class DetectorParams:
             "'first_step' or 'mean_step'",
         )
         for name, value in self.thresholds.items():
-            _check(name in MEASURES, f"detector.thresholds.{name}", value, f"one of {', '.join(MEASURES)}")
+            known = MEASURES + RECEIVER_MEASURES
+            _check(name in known, f"detector.thresholds.{name}", value, f"one of {', '.join(known)}")
             _check(
                 isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
                 f"detector.thresholds.{name}",

@@ -54,6 +54,9 @@ class Keyframe:
     gps: GpsFix | None
     agl_m: float | None = None  # height above ground, when known: gives VO a metric scale
     yaw_deg: float | None = None  # compass heading of the camera's top edge (ATTITUDE yaw), when known
+    # the worst GNSS_INTEGRITY.spoofing_state any receiver reported since the keyframe before (held
+    # from earlier when none came in between); None without GNSS_INTEGRITY (detection/receiver.py)
+    gnss_spoofing: int | None = None
 
 
 @dataclass(frozen=True)

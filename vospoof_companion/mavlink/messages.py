@@ -6,7 +6,7 @@ import math
 from typing import Any
 
 from vospoof_companion.mavlink.timebase import UNIX_VALID_US
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
+from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
 
 
 def boot_time_s(msg: Any) -> float | None:
@@ -45,3 +45,8 @@ def attitude_sample(msg: Any, time_s: float) -> AttitudeSample:
 def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
     """GLOBAL_POSITION_INT.relative_alt: height above home, barometric on ArduPilot by default."""
     return AltitudeSample(time_s, msg.relative_alt / 1e3)
+
+
+def integrity_sample(msg: Any, time_s: float) -> IntegritySample:
+    """GNSS_INTEGRITY (development dialect): the receiver's own spoofing and jamming states."""
+    return IntegritySample(time_s, int(msg.id), int(msg.spoofing_state), int(msg.jamming_state))

@@ -8,7 +8,9 @@ from typing import Any
 
 @dataclass(frozen=True)
 class Event:
-    """`type`: spoofing_declared, spoofing_cleared, vo_degraded, vo_recovered, gps_lost, gps_recovered."""
+    """`type`: spoofing_declared, spoofing_cleared, vo_degraded, vo_recovered, gps_lost, gps_recovered,
+    gps_latency_estimated, references_learned, gnss_spoofing_state (a receiver's GNSS_INTEGRITY
+    spoofing_state changed: receiver, state, was)."""
 
     type: str
     time_s: float

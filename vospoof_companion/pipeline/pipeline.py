@@ -20,10 +20,12 @@ from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, GpsFix, Keyframe, WindowResult
 from vospoof_companion.pipeline.events import Event
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
+from vospoof_companion.pipeline.receiver import ReceiverFlags, spoofing_state_name
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
     AttitudeSample,
     GpsSample,
+    IntegritySample,
     Series,
     extrapolate_gps,
     interpolate_altitude,
@@ -83,6 +85,8 @@ class Pipeline:
         self._frames: deque[Frame] = deque()
         self._keyframes: deque[KeyframeStep] = deque()
         self._kf_index = 0
+        self._last_kf_time: float | None = None
+        self.receiver = ReceiverFlags()
         self.now = float("-inf")  # the newest input's time
         self._last_3d: float | None = None
         self._gps_ok = False
@@ -130,6 +134,20 @@ class Pipeline:
     def altitude(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
         self._alt.add(s)
         out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        return out
+
+    def integrity(self, s: IntegritySample, arrival_s: float | None = None) -> PipelineOutput:
+        """GNSS_INTEGRITY: a change of a receiver's spoofing state is an event; keyframes carry it."""
+        out = PipelineOutput()
+        t = self.receiver.add(s)
+        if t is not None:
+            details = {
+                "receiver": t.receiver,
+                "state": spoofing_state_name(t.state),
+                "was": None if t.was is None else spoofing_state_name(t.was),
+            }
+            out.events.append(self._event("gnss_spoofing_state", t.time_s, details))
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
 
@@ -222,7 +240,11 @@ class Pipeline:
             fix = None if g is None else GpsFix(g.lat_deg, g.lon_deg, g.alt_m, g.fix_type)
             agl = interpolate_altitude(self._alt, k.time_s, 1.0)
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, None if att is None else att.yaw_deg)
+            receiver = self.receiver.worst(self._last_kf_time, k.time_s) if self.receiver.seen else None
+            kf = Keyframe(
+                self._kf_index, k.time_s, k.step, fix, agl, None if att is None else att.yaw_deg, receiver
+            )
+            self._last_kf_time = k.time_s
             self._kf_index += 1
             self.counts["keyframes"] += 1
             out.keyframes.append(kf)

@@ -39,6 +39,16 @@ class AltitudeSample:
     agl_m: float
 
 
+@dataclass(frozen=True)
+class IntegritySample:
+    """GNSS_INTEGRITY: the receiver's own view of its signal (no time field: stamped at arrival)."""
+
+    time_s: float
+    receiver: int  # GNSS_INTEGRITY.id
+    spoofing_state: int  # GPS_SPOOFING_STATE: UNKNOWN 0, NOT_SPOOFED 1, MITIGATED 2, DETECTED 3
+    jamming_state: int  # GPS_JAMMING_STATE: UNKNOWN 0, NOT_JAMMED 1, MITIGATED 2, DETECTED 3
+
+
 S = TypeVar("S", GpsSample, AttitudeSample, AltitudeSample)
 
 

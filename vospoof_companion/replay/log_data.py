@@ -13,12 +13,21 @@ from vospoof_companion.mavlink.messages import (
     boot_time_s,
     gps_sample,
     gps_time_s,
+    integrity_sample,
 )
 from vospoof_companion.mavlink.timebase import TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
+from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
 
-WANTED = {"GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE", "HEARTBEAT"}
+WANTED = {
+    "GPS_RAW_INT",
+    "GLOBAL_POSITION_INT",
+    "ATTITUDE",
+    "SYSTEM_TIME",
+    "SIMSTATE",
+    "HEARTBEAT",
+    "GNSS_INTEGRITY",
+}
 
 
 @dataclass(frozen=True)
@@ -43,6 +52,7 @@ class LogData:
     attitude: list[tuple[float, AttitudeSample]] = field(default_factory=list)
     altitude: list[tuple[float, AltitudeSample]] = field(default_factory=list)
     simstate: list[TruthSample] = field(default_factory=list)
+    integrity: list[tuple[float, IntegritySample]] = field(default_factory=list)  # GNSS_INTEGRITY
     vehicle: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -103,6 +113,9 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
         elif kind == "GLOBAL_POSITION_INT":
             h = altitude_sample(m, tb.to_unix(rx, boot_time_s(m)))
             data.altitude.append((h.time_s, h))
+        elif kind == "GNSS_INTEGRITY":  # no time of its own: stamped at reception, on the boot base
+            g = integrity_sample(m, tb.to_unix(rx))
+            data.integrity.append((g.time_s, g))
         elif kind == "SIMSTATE":
             data.simstate.append(
                 TruthSample(
@@ -114,6 +127,6 @@ def load_log(path: str | Path, system_id: int | None = None) -> LogData:
                     math.degrees(m.yaw) % 360.0,
                 )
             )
-    for series in (data.gps, data.attitude, data.altitude):
+    for series in (data.gps, data.attitude, data.altitude, data.integrity):
         series.sort(key=lambda r: r[0])
     return data

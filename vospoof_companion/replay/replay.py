@@ -23,6 +23,7 @@ from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.pipeline.events import Event
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.pipeline.receiver import spoofing_state_name
 from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv
 from vospoof_companion.replay.progress import Progress
@@ -195,6 +196,7 @@ def _merged(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str
         ((t, "gps", s) for t, s in data.gps),
         ((t, "attitude", s) for t, s in data.attitude),
         ((t, "altitude", s) for t, s in data.altitude),
+        ((t, "integrity", s) for t, s in data.integrity),
         ((f.time_s, "frame", f) for f in frames),
     ]
     return heapq.merge(*streams, key=lambda r: r[0])
@@ -207,6 +209,8 @@ def _feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
         return p.attitude(item, arrival)
     if kind == "altitude":
         return p.altitude(item, arrival)
+    if kind == "integrity":
+        return p.integrity(item, arrival)
     return p.frame(item, arrival)
 
 
@@ -226,6 +230,7 @@ def summary(r: ReplayResult) -> str:
         f"{d.path.name}: {d.stats.messages} messages, {d.stats.bad_data} bad bytes skipped, "
         f"{len(d.fixes_3d)} 3D GPS fixes, time base: {d.timebase.source}"
     ]
+    lines.append(receiver_summary(r))
     if r.status != "ok":
         lines.append(r.message)
         return "\n".join(lines)
@@ -250,9 +255,24 @@ def summary(r: ReplayResult) -> str:
             f"{e.details.get('center_time_unix_s', 0):.1f}); first flagged window centred at "
             f"{e.details.get('onset_time_unix_s', 0):.1f} (keyframe {e.details.get('onset_index')})"
         )
-    notes = [e for e in r.events if e.type in ("spoofing_cleared", "vo_degraded", "gps_lost")]
+    noted = ("spoofing_cleared", "vo_degraded", "gps_lost", "gnss_spoofing_state")
+    notes = [e for e in r.events if e.type in noted]
     for e in notes[:8]:
         lines.append(f"  {e.type} at {e.time_s:.1f}: {e.details}")
     if len(notes) > 8:
         lines.append(f"  ... and {len(notes) - 8} more in events.jsonl")
     return "\n".join(lines)
+
+
+def receiver_summary(r: ReplayResult) -> str:
+    """Whether the log has the receiver's own spoofing flag, and what it said."""
+    d = r.data
+    if not d.integrity:
+        return "GNSS receiver's spoofing flag: no GNSS_INTEGRITY in the log"
+    states = Counter(spoofing_state_name(s.spoofing_state) for _, s in d.integrity)
+    receivers = sorted({s.receiver for _, s in d.integrity})
+    changes = sum(1 for e in r.events if e.type == "gnss_spoofing_state" and e.details.get("was"))
+    return (
+        f"GNSS receiver's spoofing flag: GNSS_INTEGRITY from receiver {', '.join(map(str, receivers))}, "
+        f"{', '.join(f'{k} {v}' for k, v in states.most_common())}; {changes} transitions"
+    )
