@@ -138,6 +138,7 @@ mavlink:
     GLOBAL_POSITION_INT: 10.0
     ATTITUDE: 10.0
     SYSTEM_TIME: 1.0
+    GNSS_INTEGRITY: 1.0  # the receiver's own spoofing flag, where the autopilot has it (else refused)
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
 
 failsafe:

@@ -33,7 +33,13 @@ from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.timebase import LiveTimeBase
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
 from vospoof_companion.mavlink.connection import Link, Reader, open_link
-from vospoof_companion.mavlink.messages import altitude_sample, attitude_sample, boot_time_s, gps_sample
+from vospoof_companion.mavlink.messages import (
+    altitude_sample,
+    attitude_sample,
+    boot_time_s,
+    gps_sample,
+    integrity_sample,
+)
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.mavlink.tlog import TlogWriter
 from vospoof_companion.pipeline.events import Event
@@ -51,6 +57,7 @@ MESSAGE_IDS = {
     "ATTITUDE": 30,
     "SYSTEM_TIME": 2,
     "SIMSTATE": 164,
+    "GNSS_INTEGRITY": 441,
 }
 SEVERITY = {
     "spoofing_declared": 2,
@@ -64,6 +71,7 @@ SEVERITY = {
     "camera": 4,
 }
 GCS_TYPES = {6}  # MAV_TYPE_GCS
+INTEGRITY_WAIT_S = 5.0  # GNSS_INTEGRITY (1 Hz where sent) not seen this long after the first HEARTBEAT
 
 
 # NAMED_VALUE_FLOAT names (10 characters at most) of the window measures sent after each judged window
@@ -128,6 +136,8 @@ class Daemon:
         self.limiter = RateLimiter(float(cfg["log"]["statustext_rate_hz"]), 5)
         self._text_id = 0
         self._last_autopilot_hb: float | None = None
+        self._first_autopilot_hb: float | None = None
+        self._integrity_said = False
         self._link_lost = False
         self._first_frame = False
         self._ready = False
@@ -302,6 +312,7 @@ class Daemon:
             elif not stalled and self._camera_stalled:
                 self._camera_stalled = False
                 self.statustext(6, "VOSPOOF camera back")
+            self._say_integrity(now)
             if not self._ready and self.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
@@ -316,6 +327,18 @@ class Daemon:
                 self.stop()
                 return
             await asyncio.sleep(0.5)
+
+    def _say_integrity(self, now: float) -> None:
+        """Once, at connection: whether the receiver's own spoofing flag (GNSS_INTEGRITY) comes at all.
+        Its first message says so itself (a gnss_spoofing_state event); its absence is said here."""
+        first = self._first_autopilot_hb
+        if self._integrity_said or first is None:
+            return
+        if self.pipeline.receiver.seen:
+            self._integrity_said = True
+        elif now - first > INTEGRITY_WAIT_S:
+            self._integrity_said = True
+            self.statustext(6, "VOSPOOF no GNSS_INTEGRITY: no receiver spoofing flag")
 
     # -- receiving ----------------------------------------------------------------------------------
 
@@ -345,6 +368,8 @@ class Daemon:
             a = altitude_sample(msg, self.timebase.to_wall(boot or 0.0, rx))
             self._last_alt_agl = a.agl_m
             self._flush(self.pipeline.altitude(a, rx))
+        elif kind == "GNSS_INTEGRITY":
+            self._flush(self.pipeline.integrity(integrity_sample(msg, rx), rx))
         elif kind == "COMMAND_ACK":
             self.acks.feed(msg)
         elif kind == "SIMSTATE" and isinstance(self.camera, SyntheticLiveCamera):
@@ -388,6 +413,9 @@ class Daemon:
                 msg.type,
                 msg.autopilot,
             )
+            self._first_autopilot_hb = rx
+            ready = self.failsafe.check(self.vehicle)
+            self.statustext(6 if ready.ok else 3, f"VOSPOOF {ready.text}")
         if self._link_lost:
             self._link_lost = False
             log.info("autopilot link recovered")
@@ -457,6 +485,11 @@ class Daemon:
             )
         elif e.type == "references_learned":
             self.statustext(6, "VOSPOOF learned " + ", ".join(f"{k} {v:.3g}" for k, v in e.details.items()))
+        elif e.type == "gnss_spoofing_state":
+            d = e.details
+            severity = {"DETECTED": 2, "MITIGATED": 4}.get(d["state"], 6)
+            was = "" if d["was"] is None else f" (was {d['was']})"
+            self.statustext(severity, f"VOSPOOF GNSS receiver {d['receiver']}: spoofing {d['state']}{was}")
         elif e.type in ("vo_recovered", "gps_recovered"):
             self.statustext(SEVERITY[e.type], f"VOSPOOF {e.type.replace('_', ' ')}")
 

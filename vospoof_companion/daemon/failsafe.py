@@ -22,7 +22,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from pymavlink import mavutil
+from pymavlink.dialects.v20 import all as mav
 
 from vospoof_companion.mavlink.autopilots import (
     ARDUPILOT,
@@ -36,7 +36,6 @@ from vospoof_companion.mavlink.autopilots import (
     vehicle_name,
 )
 
-mav = mavutil.mavlink
 POSITION_MODES = {
     "LAND",
     "RTL",
@@ -191,7 +190,7 @@ class FailsafePolicy:
             return None, f"no mode table for {vehicle_name(ap, vehicle.mav_type)}"
         mode = mode_command(ap, vehicle.mav_type, name)
         if mode is None:
-            return None, f"{name} is not a {vehicle_name(ap, vehicle.mav_type)} mode ({key})"
+            return None, f"{name} is not a mode of {vehicle_name(ap, vehicle.mav_type)} ({key})"
         note = " (it still steers by the spoofed position)" if name in POSITION_MODES else ""
         return Command(
             mav.MAV_CMD_DO_SET_MODE, mode.params, f"spoofing declared: mode {name}{note}", mode

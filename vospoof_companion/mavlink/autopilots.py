@@ -16,10 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import all as mav
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 
-mav = mavutil.mavlink
 ARDUPILOT = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
 PX4 = mav.MAV_AUTOPILOT_PX4
 PX4_MAIN_SHIFT, PX4_SUB_SHIFT = 16, 24

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import all as mav
 
 from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
@@ -37,7 +38,7 @@ TELEMETRY = {
     "SIMSTATE",
     "GNSS_INTEGRITY",
 }
-mav = mavutil.mavlink
+
 PX4_MAIN_MODES = {main for _, main, _ in mavutil.px4_map.values()}
 PX4_MODES = {(main, sub) for _, main, sub in mavutil.px4_map.values()}
 
