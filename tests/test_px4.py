@@ -74,7 +74,7 @@ def test_replay_shows_the_receivers_transitions_in_events_jsonl(px4_attack, tmp_
     assert abs(detected["time_unix_s"] - (px4_attack.onset_unix_s + 2.0)) < 0.2  # 20 s into the flight
     assert "GNSS_INTEGRITY from receiver 0" in summary(r) and "1 transitions" in summary(r)
     assert len(r.declarations) == 1  # the camera declares by itself: the vote is off by default
-    assert "gnss_spoofing" not in r.declarations[0].details["measures"]
+    assert "gnss_spoofing" not in r.declarations[0].payload.change.measures
 
 
 @pytest.mark.parametrize(
