@@ -10,8 +10,10 @@ import yaml
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.config import load_config
+from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.mavlink import DIALECT
 from vospoof_companion.mavlink.autopilots import PX4, mode_command, mode_name
+from vospoof_companion.mavlink.commands import CommandResult
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.replay.replay import replay, summary
 from vospoof_companion.sim.autopilot import SimAutopilot
@@ -205,3 +207,15 @@ def test_what_px4_cannot_do_is_refused_at_connection(px4_short, tmp_path, cfg, l
     assert (mav.MAV_SEVERITY_ERROR, line[:50]) in run.seen_statustexts
     assert [c for c in run.seen_commands if c.command != mav.MAV_CMD_SET_MESSAGE_INTERVAL] == []
     assert "VOSPOOF no GNSS_INTEGRITY: no receiver spoofing flag" in told(run)
+    # this PX4 streams no GNSS_INTEGRITY, and says so: FAILED, noted once, without a STATUSTEXT
+    assert run.daemon.streams.refused == {"GNSS_INTEGRITY": "FAILED"}
+    assert "refused stream" not in told(run)
+
+
+def test_a_refused_stream_is_reported_once_and_no_ack_is_no_refusal():
+    s = StreamRequests({"GPS_RAW_INT": 5.0, "GNSS_INTEGRITY": 1.0})
+    failed = CommandResult(mav.MAV_CMD_SET_MESSAGE_INTERVAL, False, "FAILED", 1)
+    assert s.answered("GNSS_INTEGRITY", failed) and not s.answered("GNSS_INTEGRITY", failed)
+    assert not s.answered("GPS_RAW_INT", CommandResult(mav.MAV_CMD_SET_MESSAGE_INTERVAL, False, "NO_ACK", 1))
+    assert not s.answered("GPS_RAW_INT", CommandResult(mav.MAV_CMD_SET_MESSAGE_INTERVAL, True, "ACCEPTED", 1))
+    assert s.refused == {"GNSS_INTEGRITY": "FAILED"}

@@ -4,10 +4,12 @@ import dataclasses
 
 import pytest
 from pymavlink.dialects.v20 import all as mav
+from vospoof_companion.daemon.ground_station import event_text
 from vospoof_companion.detection import Detector, detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.receiver import with_receiver_vote
 from vospoof_companion.detection.types import WindowResult
+from vospoof_companion.pipeline.events import Event, ReceiverSpoofing
 from vospoof_companion.pipeline.receiver import ReceiverFlags, spoofing_state_name
 from vospoof_companion.pipeline.telemetry import IntegritySample
 from vospoof_companion.sim import trajectories as tr
@@ -103,3 +105,16 @@ def test_the_receiver_votes_only_where_declare_measures_names_it(measures, combi
         c = changes[0]
         assert c.measures == ("gnss_spoofing",) and c.fired["gnss_spoofing"] == (3.0, 2.0)
         assert c.onset_index >= 15 - p.half  # the first window that holds a DETECTED keyframe
+
+
+@pytest.mark.parametrize(
+    "state,was,severity,text",
+    [
+        ("NOT_SPOOFED", None, mav.MAV_SEVERITY_INFO, "VOSPOOF GNSS receiver 0: spoofing NOT_SPOOFED"),
+        ("MITIGATED", "NOT_SPOOFED", mav.MAV_SEVERITY_WARNING, "spoofing MITIGATED (was NOT_SPOOFED)"),
+        ("DETECTED", "MITIGATED", mav.MAV_SEVERITY_CRITICAL, "spoofing DETECTED (was MITIGATED)"),
+    ],
+)
+def test_the_ground_station_is_told_each_transition(state, was, severity, text):
+    line = event_text(Event(0.0, None, None, ReceiverSpoofing(0, state, was)))
+    assert line.severity == severity and line.text.endswith(text)
