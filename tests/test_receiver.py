@@ -9,8 +9,9 @@ from vospoof_companion.detection import Detector, detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.receiver import with_receiver_vote
 from vospoof_companion.detection.types import WindowResult
+from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import Event, ReceiverSpoofing
-from vospoof_companion.pipeline.receiver import ReceiverFlags, spoofing_state_name
+from vospoof_companion.pipeline.receiver import ReceiverFlags
 from vospoof_companion.pipeline.telemetry import IntegritySample
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
@@ -110,9 +111,9 @@ def test_the_receiver_votes_only_where_declare_measures_names_it(measures, combi
 @pytest.mark.parametrize(
     "state,was,severity,text",
     [
-        ("NOT_SPOOFED", None, mav.MAV_SEVERITY_INFO, "VOSPOOF GNSS receiver 0: spoofing NOT_SPOOFED"),
-        ("MITIGATED", "NOT_SPOOFED", mav.MAV_SEVERITY_WARNING, "spoofing MITIGATED (was NOT_SPOOFED)"),
-        ("DETECTED", "MITIGATED", mav.MAV_SEVERITY_CRITICAL, "spoofing DETECTED (was MITIGATED)"),
+        (NOT_SPOOFED, None, mav.MAV_SEVERITY_INFO, "VOSPOOF GNSS receiver 0: spoofing NOT_SPOOFED"),
+        (MITIGATED, NOT_SPOOFED, mav.MAV_SEVERITY_WARNING, "spoofing MITIGATED (was NOT_SPOOFED)"),
+        (DETECTED, MITIGATED, mav.MAV_SEVERITY_CRITICAL, "spoofing DETECTED (was MITIGATED)"),
     ],
 )
 def test_the_ground_station_is_told_each_transition(state, was, severity, text):

@@ -15,9 +15,12 @@ from typing import Any
 
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.mavlink.messages import (
+    GPS_SPOOFING_STATE_DETECTED,
+    GPS_SPOOFING_STATE_MITIGATED,
     MAV_SEVERITY_CRITICAL,
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_WARNING,
+    spoofing_state_name,
 )
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.pipeline.events import (
@@ -81,11 +84,13 @@ def event_text(e: Event) -> StatusLine | None:
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
     if isinstance(p, ReceiverSpoofing):
         # the receiver's own flag: a DETECTED is as loud as our declaration (it is not ours, and says so)
-        severity = {"DETECTED": MAV_SEVERITY_CRITICAL, "MITIGATED": MAV_SEVERITY_WARNING}.get(
-            p.state, MAV_SEVERITY_INFO
-        )
-        was = "" if p.was is None else f" (was {p.was})"
-        return StatusLine(severity, f"VOSPOOF GNSS receiver {p.receiver}: spoofing {p.state}{was}")
+        severity = {
+            GPS_SPOOFING_STATE_DETECTED: MAV_SEVERITY_CRITICAL,
+            GPS_SPOOFING_STATE_MITIGATED: MAV_SEVERITY_WARNING,
+        }.get(p.state, MAV_SEVERITY_INFO)
+        was = "" if p.was is None else f" (was {spoofing_state_name(p.was)})"
+        state = spoofing_state_name(p.state)
+        return StatusLine(severity, f"VOSPOOF GNSS receiver {p.receiver}: spoofing {state}{was}")
     if isinstance(p, ReferencesLearned):
         learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")

@@ -19,6 +19,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mav
 
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink.messages import enum_name
 
 ARDUPILOT = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
 PX4 = mav.MAV_AUTOPILOT_PX4
@@ -48,15 +49,12 @@ class ModeCommand:
 def autopilot_name(autopilot: int) -> str:
     if autopilot in (ARDUPILOT, PX4):
         return "ArduPilot" if autopilot == ARDUPILOT else "PX4"
-    entry = mav.enums["MAV_AUTOPILOT"].get(autopilot)
-    return entry.name if entry is not None else f"MAV_AUTOPILOT {autopilot}"
+    return f"MAV_AUTOPILOT_{enum_name('MAV_AUTOPILOT', autopilot)}"
 
 
 def vehicle_name(autopilot: int, mav_type: int) -> str:
     """'PX4 QUADROTOR', 'ArduPilot FIXED_WING': for the log and the ground station."""
-    entry = mav.enums["MAV_TYPE"].get(mav_type)
-    kind = entry.name.removeprefix("MAV_TYPE_") if entry is not None else f"MAV_TYPE {mav_type}"
-    return f"{autopilot_name(autopilot)} {kind}"
+    return f"{autopilot_name(autopilot)} {enum_name('MAV_TYPE', mav_type)}"
 
 
 def mode_names(autopilot: int, mav_type: int) -> frozenset[str]:

@@ -12,15 +12,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from pymavlink.dialects.v20 import all as mavlink
-
-from vospoof_companion.mavlink.messages import MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS
+from vospoof_companion.mavlink.messages import MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS, enum_name
 
 
 def result_name(code: int) -> str:
     """MAV_RESULT's name without its prefix (ACCEPTED, DENIED, ...), from pymavlink's enum table."""
-    entry = mavlink.enums["MAV_RESULT"].get(code)
-    return entry.name.removeprefix("MAV_RESULT_") if entry is not None else f"RESULT_{code}"
+    return enum_name("MAV_RESULT", code)
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,8 @@ MAV_SEVERITY_WARNING = mavlink.MAV_SEVERITY_WARNING
 MAV_SEVERITY_INFO = mavlink.MAV_SEVERITY_INFO
 MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 MAV_RESULT_IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
+GPS_SPOOFING_STATE_MITIGATED = mavlink.GPS_SPOOFING_STATE_MITIGATED
+GPS_SPOOFING_STATE_DETECTED = mavlink.GPS_SPOOFING_STATE_DETECTED
 
 # MAV_TYPEs that are never the vehicle's autopilot, even when they send a HEARTBEAT with an autopilot
 # field: ground stations, companions, gimbals, cameras, ADS-B receivers, antenna trackers, servos.
@@ -50,6 +52,18 @@ NOT_AUTOPILOT_TYPES = frozenset(
 
 # boot-relative GPS_RAW_INT.time_usec values are below this; above it is a Unix time (2001-09-09 on)
 UNIX_VALID_US = 1_000_000_000 * 1_000_000
+
+
+def enum_name(enum: str, value: int) -> str:
+    """A MAVLink enum value's name without its prefix (`enum_name("GPS_SPOOFING_STATE", 3)` is
+    "DETECTED"), from pymavlink's tables; `ENUM_value` when the dialect does not know it."""
+    entry = mavlink.enums[enum].get(value)
+    return entry.name.removeprefix(f"{enum}_") if entry is not None else f"{enum}_{value}"
+
+
+def spoofing_state_name(state: int) -> str:
+    """GPS_SPOOFING_STATE (GNSS_INTEGRITY.spoofing_state) by name: UNKNOWN, NOT_SPOOFED, MITIGATED, ..."""
+    return enum_name("GPS_SPOOFING_STATE", state)
 
 
 def message_id(name: str) -> int:

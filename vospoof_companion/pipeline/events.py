@@ -83,8 +83,8 @@ class ReferencesLearned:
 class ReceiverSpoofing:
     kind: ClassVar[str] = "gnss_spoofing_state"
     receiver: int  # GNSS_INTEGRITY.id
-    state: str  # GPS_SPOOFING_STATE name: UNKNOWN, NOT_SPOOFED, MITIGATED, DETECTED
-    was: str | None  # None: the receiver's first report (GNSS_INTEGRITY is there at all)
+    state: int  # GPS_SPOOFING_STATE: UNKNOWN 0, NOT_SPOOFED 1, MITIGATED 2, DETECTED 3
+    was: int | None  # None: the receiver's first report (GNSS_INTEGRITY is there at all)
 
 
 Payload = (

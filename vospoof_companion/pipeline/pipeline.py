@@ -32,7 +32,7 @@ from vospoof_companion.pipeline.events import (
     VoRecovered,
 )
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
-from vospoof_companion.pipeline.receiver import ReceiverFlags, spoofing_state_name
+from vospoof_companion.pipeline.receiver import ReceiverFlags
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
     AttitudeSample,
@@ -161,10 +161,7 @@ class Pipeline:
         out = PipelineOutput()
         t = self.receiver.add(s)
         if t is not None:
-            was = None if t.was is None else spoofing_state_name(t.was)
-            out.events.append(
-                self._event(t.time_s, ReceiverSpoofing(t.receiver, spoofing_state_name(t.state), was))
-            )
+            out.events.append(self._event(t.time_s, ReceiverSpoofing(t.receiver, t.state, t.was)))
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
 

@@ -11,16 +11,9 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-from pymavlink.dialects.v20 import all as mav
-
 from vospoof_companion.pipeline.telemetry import IntegritySample
 
 SPAN_S = 60.0  # samples kept: keyframes are seconds apart, never a minute
-
-
-def spoofing_state_name(state: int) -> str:
-    entry = mav.enums["GPS_SPOOFING_STATE"].get(state)
-    return entry.name.removeprefix("GPS_SPOOFING_STATE_") if entry is not None else f"STATE_{state}"
 
 
 @dataclass(frozen=True)

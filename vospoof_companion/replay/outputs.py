@@ -10,6 +10,7 @@ from typing import Any, TextIO
 
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import StateChange, WindowResult
+from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import (
     Event,
     GpsLost,
@@ -145,7 +146,8 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "windows": p.windows,
         }
     if isinstance(p, ReceiverSpoofing):
-        return {"receiver": p.receiver, "state": p.state, "was": p.was}
+        was = None if p.was is None else spoofing_state_name(p.was)
+        return {"receiver": p.receiver, "state": spoofing_state_name(p.state), "was": was}
     assert isinstance(p, ReferencesLearned)
     return {k: round(v, 6) for k, v in p.references.items()}
 

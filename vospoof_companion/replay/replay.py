@@ -21,6 +21,7 @@ from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
 from vospoof_companion.config.build import detector_params, intrinsics, pipeline_params, vo_params
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
+from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import (
     Event,
     GpsLost,
@@ -31,7 +32,6 @@ from vospoof_companion.pipeline.events import (
     VoDegraded,
 )
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
-from vospoof_companion.pipeline.receiver import spoofing_state_name
 from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
@@ -282,7 +282,9 @@ def receiver_summary(r: ReplayResult) -> str:
         return "GNSS receiver's spoofing flag: no GNSS_INTEGRITY in the log"
     states = Counter(spoofing_state_name(s.spoofing_state) for _, s in d.integrity)
     receivers = sorted({s.receiver for _, s in d.integrity})
-    changes = sum(1 for e in r.events if isinstance(e.payload, ReceiverSpoofing) and e.payload.was)
+    changes = sum(
+        1 for e in r.events if isinstance(e.payload, ReceiverSpoofing) and e.payload.was is not None
+    )
     return (
         f"GNSS receiver's spoofing flag: GNSS_INTEGRITY from receiver {', '.join(map(str, receivers))}, "
         f"{', '.join(f'{k} {v}' for k, v in states.most_common())}; {changes} transitions"
