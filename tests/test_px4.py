@@ -174,7 +174,7 @@ def test_the_receivers_transitions_reach_the_ground_station(px4_run):
     assert (6, "VOSPOOF GNSS receiver 0: spoofing NOT_SPOOFED") in seen
     assert "VOSPOOF GNSS receiver 0: spoofing DETECTED (was NOT_SPOOFED)" in told(px4_run)
     assert any(s == mav.MAV_SEVERITY_CRITICAL and "spoofing DETECTED" in t for s, t in seen)
-    assert "no GNSS_INTEGRITY" not in told(px4_run)
+    assert "no receiver spoofing flag" not in told(px4_run)
     requested = {m for m, _ in px4_run.peers[0].seen.message_intervals}
     assert mav.MAVLINK_MSG_ID_GNSS_INTEGRITY in requested
 
@@ -206,7 +206,10 @@ def test_what_px4_cannot_do_is_refused_at_connection(px4_short, tmp_path, cfg, l
     assert line in told(run)
     assert (mav.MAV_SEVERITY_ERROR, line[:50]) in run.seen_statustexts
     assert [c for c in run.seen_commands if c.command != mav.MAV_CMD_SET_MESSAGE_INTERVAL] == []
-    assert "VOSPOOF no GNSS_INTEGRITY: no receiver spoofing flag" in told(run)
+    assert (
+        mav.MAV_SEVERITY_INFO,
+        "VOSPOOF no receiver spoofing flag (GNSS_INTEGRITY)",
+    ) in run.seen_statustexts
     # this PX4 streams no GNSS_INTEGRITY, and says so: FAILED, noted once, without a STATUSTEXT
     assert run.daemon.streams.refused == {"GNSS_INTEGRITY": "FAILED"}
     assert "refused stream" not in told(run)

@@ -299,7 +299,7 @@ class Daemon:
             self._receiver_said = True  # its first message was said, as a gnss_spoofing_state event
         elif now - found > RECEIVER_WAIT_S:
             self._receiver_said = True
-            self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF no GNSS_INTEGRITY: no receiver spoofing flag")
+            self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF no receiver spoofing flag (GNSS_INTEGRITY)")
 
     def _link_change(self, c: LinkChange) -> None:
         v = self.tracker.vehicle
