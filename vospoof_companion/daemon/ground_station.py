@@ -24,6 +24,7 @@ from vospoof_companion.mavlink.messages import (
 )
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.pipeline.events import (
+    ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
@@ -91,6 +92,11 @@ def event_text(e: Event) -> StatusLine | None:
         was = "" if p.was is None else f" (was {spoofing_state_name(p.was)})"
         state = spoofing_state_name(p.state)
         return StatusLine(severity, f"VOSPOOF GNSS receiver {p.receiver}: spoofing {state}{was}")
+    if isinstance(p, ClockAligned):
+        if not p.observable:
+            return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")
+        how = f"from {p.turn_deg:.0f} deg of turns" if p.source == "estimated" else p.source
+        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera clock {p.offset_s:+.3f} s ({how})")
     if isinstance(p, ReferencesLearned):
         learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")

@@ -12,6 +12,7 @@ from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import (
+    ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
@@ -89,6 +90,9 @@ class WindowsCsv:
         for w in windows:
             self._w.writerow(window_row(w))
 
+    def flush(self) -> None:
+        self._f.flush()
+
     def close(self) -> None:
         self._f.close()
 
@@ -100,6 +104,9 @@ class EventsJsonl:
     def write(self, events: Iterable[Event]) -> None:
         for e in events:
             self._f.write(json.dumps(event_json(e)) + "\n")
+
+    def flush(self) -> None:
+        self._f.flush()
 
     def close(self) -> None:
         self._f.close()
@@ -148,6 +155,15 @@ def _payload_json(p: Payload) -> dict[str, Any]:
     if isinstance(p, ReceiverSpoofing):
         was = None if p.was is None else spoofing_state_name(p.was)
         return {"receiver": p.receiver, "state": spoofing_state_name(p.state), "was": was}
+    if isinstance(p, ClockAligned):
+        return {
+            "offset_s": round(p.offset_s, 4),
+            "source": p.source,
+            "observable": p.observable,
+            "turn_deg": round(p.turn_deg, 1),
+            "residual_deg": round(p.residual_deg, 3),
+            "why": p.why,
+        }
     assert isinstance(p, ReferencesLearned)
     return {k: round(v, 6) for k, v in p.references.items()}
 
