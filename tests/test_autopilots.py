@@ -8,6 +8,7 @@ from vospoof_companion.mavlink.autopilots import (
     ARDUPILOT,
     PX4,
     PX4_MODE_NAMES,
+    ModeCommand,
     mode_command,
     mode_name,
     px4_custom_mode,
@@ -28,12 +29,18 @@ def config(**kw):
     return FailsafeConfig.from_mapping({**base, **kw})
 
 
+def mode(autopilot, mav_type, name) -> ModeCommand:
+    m = mode_command(autopilot, mav_type, name)
+    assert m is not None
+    return m
+
+
 def vehicle(autopilot, mav_type=QUAD, armed=True):
     return Vehicle(True, 1, 1, mav_type, autopilot, armed, 0)
 
 
 def test_px4_altctl_is_sent_as_px4_reads_it_and_confirmed_from_bits_16_to_31():
-    m = mode_command(PX4, QUAD, "ALTCTL")
+    m = mode(PX4, QUAD, "ALTCTL")
     base, main, sub = m.params
     assert int(base) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert (main, sub) == (mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL, 0)
@@ -43,7 +50,7 @@ def test_px4_altctl_is_sent_as_px4_reads_it_and_confirmed_from_bits_16_to_31():
 
 
 def test_px4_auto_modes_carry_their_sub_mode():
-    m = mode_command(PX4, QUAD, "LAND")
+    m = mode(PX4, QUAD, "LAND")
     assert m.params[1:] == (mavutil.PX4_CUSTOM_MAIN_MODE_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND)
     assert not m.reached(
         px4_custom_mode(mavutil.PX4_CUSTOM_MAIN_MODE_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL)
@@ -53,11 +60,11 @@ def test_px4_auto_modes_carry_their_sub_mode():
 
 @pytest.mark.parametrize("name", sorted(PX4_MODE_NAMES))
 def test_every_px4_mode_name_round_trips_through_the_heartbeat(name):
-    assert mode_name(PX4, QUAD, mode_command(PX4, QUAD, name).custom_mode) == name
+    assert mode_name(PX4, QUAD, mode(PX4, QUAD, name).custom_mode) == name
 
 
 def test_ardupilot_modes_depend_on_the_vehicle_type():
-    m = mode_command(ARDUPILOT, QUAD, "ALT_HOLD")
+    m = mode(ARDUPILOT, QUAD, "ALT_HOLD")
     assert m.params == (mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2) and m.reached(2) and not m.reached(3)
     assert mode_command(ARDUPILOT, QUAD, "FLOWHOLD") is not None
     assert mode_command(ARDUPILOT, PLANE, "FLOWHOLD") is None
@@ -87,10 +94,10 @@ def test_px4_connection_says_the_mode_and_declaration_sends_px4_do_set_mode():
     policy = FailsafePolicy(config(px4_mode="altctl"))
     r = policy.check(vehicle(PX4))
     assert r.ok and r.text == "PX4 QUADROTOR: failsafe mode ALTCTL"
-    d = policy.decide(vehicle(PX4))
-    assert d.command.command == mav.MAV_CMD_DO_SET_MODE
-    assert d.command.params[1:] == (mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL, 0)
-    assert d.command.why == "spoofing declared: mode ALTCTL"
+    cmd = policy.decide(vehicle(PX4)).command
+    assert cmd is not None and cmd.command == mav.MAV_CMD_DO_SET_MODE
+    assert cmd.params[1:] == (mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL, 0)
+    assert cmd.why == "spoofing declared: mode ALTCTL"
     assert policy.decide(vehicle(PX4)).command is None  # once per declaration
     policy.on_cleared()
     assert policy.decide(vehicle(PX4)).command is not None
@@ -99,7 +106,8 @@ def test_px4_connection_says_the_mode_and_declaration_sends_px4_do_set_mode():
 def test_ardupilot_still_gets_failsafe_mode():
     policy = FailsafePolicy(config())
     assert policy.check(vehicle(ARDUPILOT)).text == "ArduPilot QUADROTOR: failsafe mode ALT_HOLD"
-    assert policy.decide(vehicle(ARDUPILOT)).command.params == (1.0, 2.0)
+    cmd = policy.decide(vehicle(ARDUPILOT)).command
+    assert cmd is not None and cmd.params == (1.0, 2.0)
 
 
 @pytest.mark.parametrize(

@@ -114,12 +114,44 @@ def test_ekf_source_set_command(attack, tmp_path):
     assert len(cmds) == 1 and cmds[0].command == 42007 and cmds[0].param1 == 2
 
 
-def test_nothing_at_all_on_a_clean_flight(clean, tmp_path):
-    run = run_daemon(clean, tmp_path, cfg={"failsafe.action": "mode"}, garbage=True)
+@pytest.fixture(scope="module")
+def clean_run(clean, tmp_path_factory):
+    """A clean flight with the failsafe armed and random bytes sprayed at the daemon's port."""
+    return run_daemon(
+        clean, tmp_path_factory.mktemp("clean_run"), cfg={"failsafe.action": "mode"}, garbage=True
+    )
+
+
+def test_nothing_at_all_on_a_clean_flight(clean_run):
+    run = clean_run
     assert [c for c in run.seen_commands if c.command != 511] == []
     assert [t for s, t in run.seen_statustexts if s <= 3] == []
     assert run.stats.declared == 0 and run.stats.windows > 5
-    assert run.daemon._reader.bad_data > 0
+    assert run.daemon._reader is not None and run.daemon._reader.bad_data > 0
+
+
+def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
+    """A clean run as the daemon recorded it is all `calibrate` needs."""
+    run_dir = clean_run.daemon.recorder.run_dir
+    out = tmp_path / "airframe.yaml"
+    config = run_dir / "config.yaml"
+    assert main(["calibrate", str(run_dir), "--config", str(config), "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "1 clean flight(s)" in text and "declarations on these flights with it: 0" in text
+    assert (
+        main(
+            [
+                "replay",
+                str(run_dir),
+                "--config",
+                str(config),
+                "--out",
+                str(tmp_path / "r"),
+                "--no-plots",
+            ]
+        )
+        == 0
+    )
 
 
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
@@ -223,3 +255,19 @@ def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path)
         if '"spoofing_declared"' in line
     ]
     assert [d["center_index"] for d in recorded] == [c.center_index for c in live]
+
+
+def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
+    """Three 90 degree turns: the daemon matches the camera's rotation against ATTITUDE yaw and tells
+    the ground station the camera's offset (small here: camera and autopilot share the companion's
+    clock, as on a real companion, where it is the camera's latency)."""
+    survey = small_flight(
+        tmp_path / "f",
+        "survey",
+        **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
+    )
+    run = run_daemon(survey, tmp_path)
+    clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
+    assert len(clock) == 1 and clock[0].observable, clock
+    assert abs(clock[0].offset_s) < 0.15
+    assert any("camera clock" in t for _, t in run.seen_statustexts)

@@ -133,6 +133,7 @@ def test_the_simulated_px4_answers_as_px4(px4_attack):
 
         assert peer.recv_match(type="HEARTBEAT", blocking=True, timeout=5) is not None
         altctl = mode_command(PX4, mav.MAV_TYPE_QUADROTOR, "ALTCTL")
+        assert altctl is not None
         assert command(mav.MAV_CMD_DO_SET_MODE, *altctl.params) == mav.MAV_RESULT_ACCEPTED
         assert heartbeat_mode() == ALTCTL and mode_name(PX4, 2, ALTCTL) == "ALTCTL"
         # ArduPilot's GUIDED_NOGPS (custom mode 20): PX4 acknowledges it, and nothing changes

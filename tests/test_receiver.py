@@ -105,7 +105,9 @@ def test_the_receiver_votes_only_where_declare_measures_names_it(measures, combi
     if declared:
         c = changes[0]
         assert c.measures == ("gnss_spoofing",) and c.fired["gnss_spoofing"] == (3.0, 2.0)
-        assert c.onset_index >= 15 - p.half  # the first window that holds a DETECTED keyframe
+        assert (
+            c.onset_index is not None and c.onset_index >= 15 - p.half
+        )  # the first window that holds a DETECTED keyframe
 
 
 @pytest.mark.parametrize(
@@ -118,4 +120,4 @@ def test_the_receiver_votes_only_where_declare_measures_names_it(measures, combi
 )
 def test_the_ground_station_is_told_each_transition(state, was, severity, text):
     line = event_text(Event(0.0, None, None, ReceiverSpoofing(0, state, was)))
-    assert line.severity == severity and line.text.endswith(text)
+    assert line is not None and line.severity == severity and line.text.endswith(text)

@@ -143,6 +143,7 @@ mavlink:
     ATTITUDE: 10.0
     SYSTEM_TIME: 1.0
     GNSS_INTEGRITY: 1.0  # the receiver's own spoofing flag, where the autopilot has it (else refused)
+    DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
 
 failsafe:

@@ -25,6 +25,7 @@ stall, systemd READY / WATCHDOG / STATUS).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import time
 from collections import Counter
@@ -61,9 +62,11 @@ from vospoof_companion.mavlink.messages import (
     boot_time_s,
     gps_sample,
     integrity_sample,
+    rangefinder_sample,
 )
-from vospoof_companion.mavlink.timebase import LiveTimeBase
-from vospoof_companion.pipeline.events import Event, SpoofingCleared, SpoofingDeclared
+from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
+from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
+from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 
 log = logging.getLogger("vospoof_companion.daemon")
@@ -71,7 +74,7 @@ log = logging.getLogger("vospoof_companion.daemon")
 STALL_S = 2.0  # no frame for this long: the camera has stalled
 RECEIVER_WAIT_S = 5.0  # no GNSS_INTEGRITY (1 Hz where sent) this long after the first HEARTBEAT: none
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
-TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")  # boot-stamped, frequent
+CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
 
 @dataclass
@@ -85,6 +88,7 @@ class DaemonStats:
     declared: int = 0
     frames: int = 0
     verdict_latency_s: list[float] = field(default_factory=list)  # window's last keyframe capture -> verdict
+    refused: Counter[str] = field(default_factory=Counter)  # telemetry refused, by why
 
 
 class Daemon:
@@ -119,6 +123,11 @@ class Daemon:
         )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
+        # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
+        # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
+        self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
+            ClockParams(max_offset_s=2.0)
+        )
         self._first_frame = False
         self._ready = False
         self._declared = False
@@ -267,6 +276,7 @@ class Daemon:
                 self._link_change(change)
             self._check_camera(now)
             self._check_receiver(now)
+            self._check_clock(now)
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
@@ -303,6 +313,19 @@ class Daemon:
             self._receiver_said = True
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF no receiver spoofing flag (GNSS_INTEGRITY)")
 
+    def _check_clock(self, now: float) -> None:
+        """Once the camera has turned enough: the estimated camera clock offset, reported once."""
+        est = self.clock_estimator
+        if est is None or est.turn_deg < CLOCK_TURN_DEG:
+            return
+        self.clock_estimator = None
+        c = est.estimate()
+        if self.settings.camera.clock_offset_s is not None:
+            why = f"configured {self.settings.camera.clock_offset_s:+.3f} s is in use"
+            c = dataclasses.replace(c, why=why)
+        payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
+        self._handle(PipelineOutput(events=[Event(now, None, None, payload)]))
+
     def _link_change(self, c: LinkChange) -> None:
         v = self.tracker.vehicle
         if c.kind == "found":
@@ -314,6 +337,12 @@ class Daemon:
                 v.autopilot,
             )
             self.failsafe.connected()
+        elif c.kind == "other_vehicle":
+            ours = f"system {v.system_id}" if v.seen else f"system {self.settings.mavlink.system_id}"
+            self.gcs.say(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF another autopilot on the link: system {c.system_id}; staying on {ours}",
+            )
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
             log.warning("autopilot link lost: no HEARTBEAT for %.1f s", c.silent_s)
@@ -340,28 +369,44 @@ class Daemon:
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
         boot = boot_time_s(msg)
-        if boot is not None and kind in TIMEBASE_TYPES:
+        if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)
         if kind == "GPS_RAW_INT":
             self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
         elif kind == "ATTITUDE":
-            self._handle(self.pipeline.attitude(attitude_sample(msg, t), rx))
+            a = attitude_sample(msg, t)
+            if a is None:
+                self.stats.refused["ATTITUDE out of range"] += 1
+                return
+            if self.clock_estimator is not None:
+                self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
+            self._handle(self.pipeline.attitude(a, rx))
         elif kind == "GLOBAL_POSITION_INT":
             self._handle(self.pipeline.altitude(altitude_sample(msg, t), rx))
         elif kind == "GNSS_INTEGRITY":  # no time of its own: stamped at arrival
-            self._handle(self.pipeline.integrity(integrity_sample(msg, rx), rx))
+            self._handle(self.pipeline.integrity(integrity_sample(msg, t), rx))
+        elif kind == "DISTANCE_SENSOR":
+            r = rangefinder_sample(msg, t)
+            if r is not None:
+                self._handle(self.pipeline.rangefinder(r, rx))
 
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
         offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
         self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
+        configured = self.settings.camera.clock_offset_s
+        if configured:
+            frame = dataclasses.replace(frame, time_s=frame.time_s + configured)
         self._handle(self.pipeline.frame(frame, self.clock()))
 
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _handle(self, out: PipelineOutput) -> None:
+        if self.clock_estimator is not None:
+            for r in out.tracks:
+                self.clock_estimator.add_frame(r.time_s, r.heading_rad, r.chain)
         self.recorder.outputs(out.windows, out.events)
         now = self.clock()
         for w in out.windows:
