@@ -15,8 +15,9 @@ from dataclasses import dataclass
 from vospoof_companion.mavlink.commands import CommandResult
 from vospoof_companion.mavlink.messages import message_id
 
-# streams the daemon asks for where the autopilot has them, and does without otherwise
-OPTIONAL = frozenset({"GNSS_INTEGRITY"})
+# streams the daemon asks for where the autopilot has them, and does without otherwise: the receiver's
+# own spoofing flag, a downward rangefinder
+OPTIONAL = frozenset({"GNSS_INTEGRITY", "DISTANCE_SENSOR"})
 
 
 @dataclass(frozen=True)

@@ -6,8 +6,9 @@ and answers commands as the autopilot of the tlog's HEARTBEATs would:
 - PX4: DO_SET_MODE is read as PX4's commander reads it (param1 base mode with
   MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode, each cast to uint8), and a known
   main/sub mode shows in the next HEARTBEAT as main << 16 | sub << 24; an unknown one is ACCEPTED and
-  changes nothing, as PX4 does (only the HEARTBEAT tells). SET_MESSAGE_INTERVAL for a message it does
-  not stream (ArduPilot's SIMSTATE, say) is FAILED, as PX4's MavlinkReceiver answers.
+  changes nothing, as PX4 does (only the HEARTBEAT tells). SET_MESSAGE_INTERVAL for a message it has
+  no stream for (ArduPilot's own, such as SIMSTATE; development-dialect ones such as GNSS_INTEGRITY
+  unless the tlog carries them) is FAILED, as PX4's MavlinkReceiver answers.
 
 Used by `vospoof-companion demo` and by the daemon's end-to-end tests; it prints (or records) what a
 ground station on the link would see from the companion.
@@ -24,6 +25,7 @@ from typing import Any
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mav
+from pymavlink.dialects.v20 import ardupilotmega, common, development
 
 from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
@@ -40,6 +42,10 @@ TELEMETRY = {
 }
 
 PX4_MAIN_MODES = {main for _, main, _ in mavutil.px4_map.values()}
+# messages PX4 has no stream for: ArduPilot's own, and the development dialect's unless this build (the
+# tlog replayed) sends them
+ARDUPILOT_ONLY = frozenset(ardupilotmega.mavlink_map) - frozenset(common.mavlink_map)
+DEVELOPMENT_ONLY = frozenset(development.mavlink_map) - frozenset(common.mavlink_map)
 PX4_MODES = {(main, sub) for _, main, sub in mavutil.px4_map.values()}
 
 
@@ -79,7 +85,9 @@ class SimAutopilot:
         heartbeats = [m for _, m in self.records if m.get_type() == "HEARTBEAT"]
         self.autopilot = int(heartbeats[0].autopilot) if heartbeats else mav.MAV_AUTOPILOT_ARDUPILOTMEGA
         self.mav_type = int(heartbeats[0].type) if heartbeats else mav.MAV_TYPE_QUADROTOR
-        self.streams = {int(m.get_msgId()) for _, m in self.records}
+        sent = {int(m.get_msgId()) for _, m in self.records}
+        px4 = self.autopilot == mav.MAV_AUTOPILOT_PX4
+        self.no_stream = (ARDUPILOT_ONLY | (DEVELOPMENT_ONLY - sent)) if px4 else frozenset()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.finished = threading.Event()
@@ -185,7 +193,7 @@ class SimAutopilot:
         self.seen.commands.append(m)
         if m.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             self.seen.message_intervals.append((int(m.param1), float(m.param2)))
-            refused = self.autopilot == mav.MAV_AUTOPILOT_PX4 and int(m.param1) not in self.streams
+            refused = int(m.param1) in self.no_stream
             self._ack(conn, m, mav.MAV_RESULT_FAILED if refused else mav.MAV_RESULT_ACCEPTED)
             return
         self.say(
