@@ -44,6 +44,7 @@ from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import OPTIONAL, StreamRequests
+from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
 from vospoof_companion.mavlink.autopilots import autopilot_name
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
@@ -74,6 +75,7 @@ log = logging.getLogger("vospoof_companion.daemon")
 STALL_S = 2.0  # no frame for this long: the camera has stalled
 RECEIVER_WAIT_S = 5.0  # no GNSS_INTEGRITY (1 Hz where sent) this long after the first HEARTBEAT: none
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
+GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
 
@@ -119,10 +121,16 @@ class Daemon:
         self.gcs = GroundStation(self.send, s.mavlink.statustext_rate_hz, clock)
         self.acks = AckWaiter()
         self.failsafe = FailsafeAction(
-            FailsafePolicy(s.failsafe), self.gcs, self.acks, self.send, lambda: self.tracker.vehicle
+            FailsafePolicy(s.failsafe),
+            self.gcs,
+            self.acks,
+            self.send,
+            lambda: self.tracker.vehicle,
+            lambda: self._declared,
         )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
+        self.guard = StreamGuard()
         # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
         # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
         self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
@@ -280,8 +288,10 @@ class Daemon:
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
-            if self._ready:
-                self.notifier.watchdog()  # only while this loop runs: a hung loop gets restarted
+            if self._ready and self._threads_alive():
+                # only while this loop, the camera's thread and the link's reader all run: systemd
+                # restarts a daemon any of them has died in
+                self.notifier.watchdog()
                 self.notifier.status(
                     f"{self.stats.frames} frames, {self.stats.windows} windows, "
                     f"{'SPOOFING' if self._declared else 'no spoofing'}"
@@ -291,6 +301,10 @@ class Daemon:
                 self.stop()
                 return
             await asyncio.sleep(0.5)
+
+    def _threads_alive(self) -> bool:
+        camera_ok = self.camera.alive or self.camera.finished
+        return camera_ok and self._reader is not None and self._reader.alive
 
     def _check_camera(self, now: float) -> None:
         last = self.camera.last_frame_wall
@@ -369,6 +383,8 @@ class Daemon:
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
         boot = boot_time_s(msg)
+        if kind in GUARDED and not self.guard.accept(kind, boot, rx):
+            return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)

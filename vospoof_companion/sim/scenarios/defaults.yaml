@@ -37,6 +37,11 @@ gps:
   # [seconds after the start, state] on (state: UNKNOWN, NOT_SPOOFED, MITIGATED or DETECTED, the
   # GPS_SPOOFING_STATE names). Empty: the receiver sends no GNSS_INTEGRITY (most do not).
   integrity: []
+compass:
+  # the autopilot's yaw (ATTITUDE, GLOBAL_POSITION_INT.hdg) steps by step_deg at step_at_s (an EKF yaw
+  # reset, a compass switch) while the vehicle and its camera do not turn; null: never
+  step_at_s: null
+  step_deg: 0.0
 baro:
   bias_m: 0.0  # GLOBAL_POSITION_INT.relative_alt reads the height above ground plus this
 rangefinder:
