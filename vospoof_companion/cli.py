@@ -263,7 +263,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_demo(args: argparse.Namespace) -> int:
     from vospoof_companion.daemon.demo import run_demo
 
-    stats = run_demo(args.workdir)
+    stats = run_demo(args.workdir, autopilot=args.autopilot)
     return 0 if stats.declared else 1
 
 
@@ -283,6 +283,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="the daemon, live, against a built-in simulated autopilot (a minute)")
     demo.add_argument("--workdir", help="keep the simulated flight and the daemon's tlog here")
+    demo.add_argument(
+        "--autopilot",
+        choices=["ardupilot", "px4"],
+        default="ardupilot",
+        help="whose autopilot the simulated one plays (px4: its receiver also flags the spoofing)",
+    )
     demo.set_defaults(func=cmd_demo)
 
     sc = sub.add_parser("scenarios", help="run the paper's scenarios on point trajectories through the core")

@@ -2,7 +2,9 @@
 
 A redirection attack is simulated (tlog + camera video), a `SimAutopilot` replays it over UDP on
 127.0.0.1 at twice real time, the daemon reads the video as a live camera at the same pace, and every
-line the simulated autopilot's ground station would see from the companion is printed.
+line the simulated autopilot's ground station would see from the companion is printed. With
+`autopilot="px4"` the flight is a PX4 multicopter's whose receiver also reports the spoofing itself
+(GNSS_INTEGRITY DETECTED 3 s after the onset), and the failsafe is PX4's ALTCTL.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config.loader import load_config
 from vospoof_companion.daemon.app import Daemon, DaemonStats
+from vospoof_companion.mavlink.autopilots import mode_name
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
@@ -29,13 +32,15 @@ def free_udp_port() -> int:
         return int(s.getsockname()[1])
 
 
-def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ignore[no-untyped-def]
+def run_demo(workdir: str | None = None, say=print, autopilot: str = "ardupilot") -> DaemonStats:  # type: ignore[no-untyped-def]
     tmp = tempfile.TemporaryDirectory() if workdir is None else None
     root = Path(workdir or tmp.name)  # type: ignore[union-attr]
     say("1/3 simulating a flight with a GPS spoofing attack (a 20 deg redirection after 35 s) ...")
-    flight = simulate(
-        load_scenario("redirection", {"flight.legs": [[0.0, 700.0]], "spoof.onset_s": 35.0}), root / "flight"
-    )
+    scenario = {"flight.legs": [[0.0, 700.0]], "spoof.onset_s": 35.0, "autopilot": autopilot}
+    if autopilot == "px4":
+        scenario["gps.integrity"] = [[0.0, "NOT_SPOOFED"], [38.0, "DETECTED"]]
+    flight = simulate(load_scenario("redirection", scenario), root / "flight")
+    mode = "ALTCTL" if autopilot == "px4" else "ALT_HOLD"
     port = free_udp_port()
     cfg = load_config(
         flight.out_dir / "replay.yaml",
@@ -45,18 +50,17 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
             "gps.latency_s": 0.1 / SPEED,
             "failsafe.action": "mode",
             "failsafe.mode": "ALT_HOLD",
+            "failsafe.px4_mode": "ALTCTL",
             "record.dir": str(root / "runs"),
         },
     )
     say(
         f"2/3 the simulated autopilot replays it on udp 127.0.0.1:{port} at {SPEED:g}x; "
         "the daemon listens there "
-        "with failsafe 'mode ALT_HOLD'"
+        f"with failsafe 'mode {mode}'"
     )
     start_wall = time.time() + 1.0  # the autopilot and the camera start their timelines together
-    autopilot = SimAutopilot(
-        flight.tlog, f"udpout:127.0.0.1:{port}", speed=SPEED, say=say, start_wall=start_wall
-    )
+    ap = SimAutopilot(flight.tlog, f"udpout:127.0.0.1:{port}", speed=SPEED, say=say, start_wall=start_wall)
     daemon = Daemon(
         cfg,
         "demo",
@@ -64,11 +68,11 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
         stop_when_camera_done=True,
         run_for_s=flight.duration_s / SPEED + 30,
     )
-    autopilot.start()
+    ap.start()
     try:
         stats = asyncio.run(daemon.run())
     finally:
-        autopilot.stop()
+        ap.stop()
     say("3/3 summary")
     say("  the attack began 35 s into the flight")
     say(
@@ -81,10 +85,11 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
     )
     for c in stats.commands:
         say(f"  command {c.command}: {c.result} after {c.attempts} attempt(s)")
+    now = "unchanged" if ap.custom_mode is None else mode_name(ap.autopilot, ap.mav_type, ap.custom_mode)
     say(
-        f"  the autopilot saw {len(autopilot.seen.heartbeats)} companion heartbeats, "
-        f"{len(autopilot.seen.message_intervals)} SET_MESSAGE_INTERVAL requests, "
-        f"mode now {autopilot.custom_mode if autopilot.custom_mode is not None else 'unchanged'}"
+        f"  the autopilot saw {len(ap.seen.heartbeats)} companion heartbeats, "
+        f"{len(ap.seen.message_intervals)} SET_MESSAGE_INTERVAL requests, "
+        f"mode now {now}"
     )
     if tmp is not None:
         tmp.cleanup()

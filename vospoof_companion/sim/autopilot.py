@@ -197,7 +197,7 @@ class SimAutopilot:
             self._ack(conn, m, mav.MAV_RESULT_FAILED if refused else mav.MAV_RESULT_ACCEPTED)
             return
         self.say(
-            f"GCS sees  COMMAND_LONG {m.command} params {m.param1:g},{m.param2:g} "
+            f"GCS sees  COMMAND_LONG {m.command} params {m.param1:g},{m.param2:g},{m.param3:g} "
             f"confirmation {m.confirmation}"
         )
         if self.withhold > 0:
