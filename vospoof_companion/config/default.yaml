@@ -149,6 +149,12 @@ mavlink:
     GNSS_INTEGRITY: 1.0  # the receiver's own spoofing flag, where the autopilot has it (else refused)
     DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
+  # MAVLink 2 signing of everything the daemon sends: the 32-byte key in a file (raw bytes, or 64 hex
+  # digits), or a passphrase hashed into the key as MAVProxy and Mission Planner do (SHA-256 of its
+  # UTF-8 text). Both empty: no signing.
+  signing_key_file: ""
+  signing_passphrase: ""
+  require_signed: false  # with a key: refuse every unsigned message (telemetry, HEARTBEATs, ACKs)
 
 failsafe:
   # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon
@@ -172,7 +178,7 @@ record:
   video: true  # false: the tlog, config and outputs only
   every_n: 1  # record every n-th frame (the pipeline still gets every frame; 1 keeps replays exact)
   segment_s: 180.0  # a new video segment this often: a crash loses at most the open one's last second
-  max_mb: 4000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
+  max_mb: 16000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
 
 log:
   statustext_rate_hz: 1.0  # at most this many STATUSTEXTs a second after a burst of 5

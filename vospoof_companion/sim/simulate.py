@@ -41,7 +41,7 @@ from vospoof_companion.sim.synthetic_source import SyntheticSource
 log = logging.getLogger(__name__)
 
 BOOT_BEFORE_START_S = 120.0  # the autopilot booted two minutes before the flight starts
-COPTER_AUTO = 3  # ArduCopter custom mode AUTO
+COPTER_AUTO = mavutil.mode_mapping_byname(mav.MAV_TYPE_QUADROTOR)["AUTO"]  # ArduCopter custom mode
 
 
 @dataclass(frozen=True)
