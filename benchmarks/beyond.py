@@ -1,6 +1,8 @@
 """Beyond the paper: course and speed against the compass and the altitude, on the simulator's scenarios
-at k = 9, beside the paper's method on the same keyframes; then the clean flights (simulated and
-recorded) for false declarations, and the SITL 50 m GPS jump.
+at k = 9, beside the paper's method on the same keyframes; surveys at 120 m whose legs are shorter than
+a window, over several seeds (ground textures and noise); then the clean flights (simulated and
+recorded) for false declarations and the largest value of each CUSUM as a share of its threshold, and
+the SITL 50 m GPS jump.
 
 Each scenario is simulated (640x480, 100 m, 10 m/s) and replayed once through the daemon's pipeline with
 the shipped defaults (course and speed references learned in flight, GPS latency estimated); the same
@@ -8,6 +10,9 @@ keyframes are judged again with configs/paper.yaml for the paper's columns. A fa
 when the window centred on it votes for a declaration (flagged by a declaring measure).
 
 Run: python benchmarks/beyond.py [--markdown docs/beyond_tables.md] [--jobs 2]
+         [--only ROW,ROW] [--seeds 1,11] [--cache DIR]
+--only runs the named rows (scenarios, clean flights, "logs", "jump"); --cache keeps each flight's
+keyframes (they do not depend on the detector's course and speed settings) to re-judge them quickly.
 Last line: one JSON object with the figures.
 """
 
@@ -15,11 +20,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from pathlib import Path
+from typing import Any, TypeVar, cast
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -30,8 +39,8 @@ from vospoof_companion.detection.decision import Declarer
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.replay.replay import replay
-
-from paper_tables import flight_keyframes
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "tlogs"
@@ -50,13 +59,24 @@ PAPER_PCT = {  # the paper's best measure at k = 9 (Tables 3-6), for the same ki
     "incremental": "97 % (SEDCP)",
     "bends": "84 % (SEDCP)",
 }
-CLEAN_SIM = ["clean", "survey", "strapdown", "water"]
+# surveys at 120 m, legs 150-250 m (every k = 9 window holds a turn), over these seeds
+SURVEYS = {
+    "survey_redirection_3": ("survey_redirection", {"spoof.rotation_deg": 3.0}),
+    "survey_redirection_5": ("survey_redirection", {}),
+    "survey_velocity_1_1": ("survey_velocity", {}),
+}
+SURVEY_SEEDS = (1, 11, 21)
+SURVEY_DEADLINE_S = 15.0
+CLEAN_SIM = ["clean", "survey", "strapdown", "water", "survey_mapping", "orbit", "corridor"]
+CLEAN_SEEDS = (1, 11)
+CUSUM_SHARE_GOAL = 0.6  # the largest clean value of each CUSUM, as a share of its threshold
 CLEAN_LOGS = {
     "sitl/copter_square_clean.tlog": {},
     "uavlogviewer_vtol.tlog": {},
     "dronekit_flight_replay_flight.tlog": {"camera.fps": 5.0},
 }
 JUMP_LOG = "sitl/copter_square_gps_jump50m_east.tlog"
+T = TypeVar("T")
 TARGETS = {
     "velocity_1_1": 90,
     "velocity_1_2": 95,
@@ -67,9 +87,34 @@ TARGETS = {
 
 
 def sim_job(args: tuple[str, int | None, str]) -> tuple[str, list[Keyframe], float | None]:
-    name, seed, tmp = args
-    kfs, onset = flight_keyframes(name, Path(tmp), seed)
-    return f"{name}:{seed}", kfs, onset
+    """Simulate a row (a shipped scenario, or one of SURVEYS) and replay it through the pipeline."""
+    row, seed, tmp = args
+    name, overrides = SURVEYS.get(row, (row, {}))
+    if seed is not None:
+        overrides = {**overrides, "seed": seed, "ground.seed": seed}
+    out = Path(tmp) / f"{row}-{seed}"
+    flight = simulate(load_scenario(name, overrides), out)
+    r = replay(
+        flight.tlog,
+        load_config(flight.out_dir / "replay.yaml"),
+        out.with_name(out.name + "-replay"),
+        video=flight.video,
+        show_progress=False,
+        plots=False,
+    )
+    return f"{row}:{seed}", r.keyframes, flight.onset_unix_s
+
+
+def cached(cache: Path | None, job: Callable[[Any], T], args: tuple[Any, ...]) -> T:
+    """`job(args)`, or its result saved under `cache` by an earlier run."""
+    if cache is None:
+        return job(args)
+    path = cache / (f"{args[0]}-{args[1]}".replace("/", "_") + ".pkl")
+    if path.exists():
+        return cast(T, pickle.loads(path.read_bytes()))
+    result = job(args)
+    path.write_bytes(pickle.dumps(result))
+    return result
 
 
 def log_job(args: tuple[str, dict, str]) -> tuple[str, list[Keyframe], int]:
@@ -83,6 +128,16 @@ def log_job(args: tuple[str, dict, str]) -> tuple[str, list[Keyframe], int]:
         plots=False,
     )
     return name, r.keyframes, len(r.declarations)
+
+
+def cusum_peaks(kfs: list[Keyframe], p: DetectorParams) -> dict[str, float]:
+    """The largest value of each CUSUM over a flight, as a share of its threshold."""
+    outs = detect_flight(kfs, p)
+    return {
+        m: max((o.window.measures.get(m, 0.0) for o in outs if o.window), default=0.0) / p.thresholds[m]
+        for m in ("course_cusum", "speed_cusum")
+        if m in p.thresholds
+    }
 
 
 def judge(kfs: list[Keyframe], onset: float | None, p: DetectorParams) -> dict:
@@ -105,6 +160,10 @@ def judge(kfs: list[Keyframe], onset: float | None, p: DetectorParams) -> dict:
         "delay_s": delay_s,
         "delay_kf": delay_kf,
         "by": "/".join(first.change.measures) if first and first.change else "",
+        # the declaration's onset, from the true one: a CUSUM's change point, or the first voting window
+        "onset": "-"
+        if first is None or first.change is None or first.change.onset_time_s is None or onset is None
+        else f"{first.change.onset_time_s - onset:+.1f} s ({first.change.onset_source})",
     }
 
 
@@ -112,26 +171,43 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--markdown", help="also write the tables to this Markdown file")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", help="comma-separated rows to run (scenarios, clean flights, logs, jump)")
+    ap.add_argument("--seeds", help="comma-separated seeds for the surveys and clean simulated flights")
+    ap.add_argument("--cache", type=Path, help="keep each flight's keyframes here, and reuse them")
     args = ap.parse_args()
     t0 = time.time()
+    only = set(args.only.split(",")) if args.only else None
+
+    def want(row: str) -> bool:
+        return only is None or row in only
+
+    seeds = tuple(int(x) for x in args.seeds.split(",")) if args.seeds else None
+    survey_seeds, clean_seeds = seeds or SURVEY_SEEDS, seeds or CLEAN_SEEDS
+    if args.cache:
+        args.cache.mkdir(parents=True, exist_ok=True)
     ours = detector_params(load_config(None), "defaults")
     paper = detector_params(load_config(ROOT / "configs/paper.yaml"), "configs/paper.yaml")
-    attacks = [n for names in FAMILIES.values() for n in names]
+    families = {f: [n for n in names if want(n)] for f, names in FAMILIES.items()}
+    surveys = [r for r in SURVEYS if want(r)]
+    clean_sim = [n for n in CLEAN_SIM if want(n)]
     with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(args.jobs) as pool:
+        sim_args = [(n, None, tmp) for names in families.values() for n in names]
+        sim_args += [(r, s, tmp) for r in surveys for s in survey_seeds]
+        sim_args += [(n, s, tmp) for n in clean_sim for s in clean_seeds]
         sims = {
-            key: (kfs, onset)
-            for key, kfs, onset in pool.map(
-                sim_job, [(n, None, tmp) for n in attacks] + [(n, s, tmp) for n in CLEAN_SIM for s in (1, 11)]
-            )
+            key: (kfs, onset) for key, kfs, onset in pool.map(partial(cached, args.cache, sim_job), sim_args)
         }
-        logs = {
-            name: (kfs, n) for name, kfs, n in pool.map(log_job, [(n, o, tmp) for n, o in CLEAN_LOGS.items()])
-        }
-        _, jump_kfs, _ = log_job((JUMP_LOG, {}, tmp))
+        log_args = [(n, o, tmp) for n, o in CLEAN_LOGS.items()] if want("logs") else []
+        logs = {name: kfs for name, kfs, _ in pool.map(partial(cached, args.cache, log_job), log_args)}
+        jump_kfs = cached(args.cache, log_job, (JUMP_LOG, {}, tmp))[1] if want("jump") else None
     lines: list[str] = []
     fig: dict[str, float | int | None] = {}
-    for family, names in FAMILIES.items():
-        lines.append(f"\n### {family} (k = 9)\n")
+    checks: list[tuple[str, bool]] = []
+    k = ours.window
+    for family, names in families.items():
+        if not names:
+            continue
+        lines.append(f"\n### {family} (k = {k})\n")
         lines.append(
             "| scenario | fake | ours: detected | declared after | by | paper method here | paper reported |"
         )
@@ -139,75 +215,116 @@ def main() -> None:
         for n in names:
             kfs, onset = sims[f"{n}:None"]
             a, b = judge(kfs, onset, ours), judge(kfs, onset, paper)
-            after = "not declared" if a["delay_s"] is None else f"{a['delay_s']:.1f} s / {a['delay_kf']} kf"
             lines.append(
-                f"| {n} | {a['fake']} | {a['detected']} ({a['pct']:.0f} %) | {after} | {a['by']} "
+                f"| {n} | {a['fake']} | {a['detected']} ({a['pct']:.0f} %) | {_after(a)} | {a['by']} "
                 f"| {b['detected']} ({b['pct']:.0f} %) | {PAPER_PCT.get(n, '-')} |"
             )
             fig[f"{n}_detected_pct"] = a["pct"]
             fig[f"{n}_paper_method_pct"] = b["pct"]
             fig[f"{n}_delay_kf"] = a["delay_kf"]
             fig[f"{n}_early_declarations"] = a["early"]
-    lines.append("\n### Clean flights: false declarations (shipped defaults)\n")
-    lines.append("| flight | windows judged | course judged | speed judged | declarations |")
-    lines.append("|---|---|---|---|---|")
+            if n in TARGETS:
+                checks.append((f"{n} >= {TARGETS[n]} %", (a["pct"] or 0) >= TARGETS[n]))
+            if n == "drift_1":
+                checks.append(("drift_1 (1 deg) declared", a["delay_kf"] is not None))
+            if n in ("drift_2", "drift_3", "drift_5", "redirection"):
+                d = a["delay_kf"]
+                checks.append(
+                    (
+                        f"{n} declared within (k-1)/2 + 2 = {(k - 1) // 2 + 2} kf",
+                        d is not None and d <= (k - 1) // 2 + 2,
+                    )
+                )
+    if surveys:
+        lines.append(f"\n### Surveys at 120 m, legs 150-250 m (k = {k}: every window holds a turn)\n")
+        lines.append(
+            "| scenario | seed | fake | ours: detected | declared after | by | onset reported "
+            "| paper method here |"
+        )
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for r in surveys:
+            for seed in survey_seeds:
+                kfs, onset = sims[f"{r}:{seed}"]
+                a, b = judge(kfs, onset, ours), judge(kfs, onset, paper)
+                lines.append(
+                    f"| {r} | {seed} | {a['fake']} | {a['detected']} ({a['pct']:.0f} %) | {_after(a)} "
+                    f"| {a['by']} | {a['onset']} | {b['detected']} ({b['pct']:.0f} %) |"
+                )
+                fig[f"{r}_seed{seed}_detected_pct"] = a["pct"]
+                fig[f"{r}_seed{seed}_delay_s"] = None if a["delay_s"] is None else round(a["delay_s"], 1)
+                checks.append(
+                    (
+                        f"{r} (seed {seed}) declared within {SURVEY_DEADLINE_S:.0f} s",
+                        a["delay_s"] is not None and a["delay_s"] <= SURVEY_DEADLINE_S and a["early"] == 0,
+                    )
+                )
+    clean_sets = [(f"{n} (sim, seed {s})", sims[f"{n}:{s}"][0]) for n in clean_sim for s in clean_seeds]
+    clean_sets += [(f"{n} (recorded)", logs[n]) for n in logs]
     false_total = 0
-    clean_sets = [(f"{n} (sim, seed {s})", sims[f"{n}:{s}"][0]) for n in CLEAN_SIM for s in (1, 11)]
-    clean_sets += [(f"{n} (recorded)", logs[n][0]) for n in CLEAN_LOGS]
+    peaks = {"course_cusum": 0.0, "speed_cusum": 0.0}
+    if clean_sets:
+        lines.append("\n### Clean flights: false declarations and CUSUM margins (shipped defaults)\n")
+        lines.append(
+            "| flight | windows judged | course judged | speed judged | declarations "
+            "| course_cusum peak / threshold | speed_cusum peak / threshold |"
+        )
+        lines.append("|---|---|---|---|---|---|---|")
     for label, kfs in clean_sets:
         outs = detect_flight(kfs, ours)
-        ws = [o.window for o in outs]
+        ws = [o.window for o in outs if o.window]
         decl = sum(1 for o in outs if o.change and o.change.kind == "spoofing_declared")
         false_total += decl
+        peak = cusum_peaks(kfs, ours)
+        for m, v in peak.items():
+            peaks[m] = max(peaks[m], v)
         lines.append(
             f"| {label} | {sum(w.judged for w in ws)} | {sum('course' in w.measures for w in ws)} "
-            f"| {sum('speed' in w.measures for w in ws)} | {decl} |"
+            f"| {sum('speed' in w.measures for w in ws)} | {decl} "
+            f"| {100 * peak.get('course_cusum', 0):.0f} % | {100 * peak.get('speed_cusum', 0):.0f} % |"
         )
-    events = json.loads((SHARED / (JUMP_LOG + ".events.json")).read_text())["events"]
-    jump_t = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")
-    outs = detect_flight(jump_kfs, ours)
-    decl = next((o for o in outs if o.change and o.change.kind == "spoofing_declared"), None)
-    jump_delay = None if decl is None else round(decl.window.end_time_s - jump_t, 2)
-    paper_decl = next(
-        (o for o in detect_flight(jump_kfs, paper) if o.change and o.change.kind == "spoofing_declared"), None
-    )
-    paper_delay = None if paper_decl is None else round(paper_decl.window.end_time_s - jump_t, 2)
-    lines.append("\n### SITL 50 m GPS jump\n")
-    lines.append(
-        f"Declared {jump_delay} s after the jump by {'/'.join(decl.change.measures) if decl else '-'} "
-        f"(the paper's method on the same keyframes: {paper_delay} s)."
-    )
-    lines.append("\n### Targets\n")
-    k = ours.window
-    checks = [(f"{n} >= {t} %", (fig[f"{n}_detected_pct"] or 0) >= t) for n, t in TARGETS.items()]
-    checks.append(("drift_1 (1 deg) declared", fig["drift_1_delay_kf"] is not None))
-    for n in ("drift_2", "drift_3", "drift_5", "redirection"):
-        d = fig[f"{n}_delay_kf"]
-        checks.append(
-            (
-                f"{n} declared within (k-1)/2 + 2 = {(k - 1) // 2 + 2} kf",
-                d is not None and d <= (k - 1) // 2 + 2,
+    if clean_sets:
+        checks.append(("zero false declarations on clean flights", false_total == 0))
+        for m, v in peaks.items():
+            checks.append(
+                (f"largest clean {m} < {100 * CUSUM_SHARE_GOAL:.0f} % of its threshold", v < CUSUM_SHARE_GOAL)
             )
+            fig[f"clean_{m}_peak_share"] = round(v, 3)
+        fig["false_declarations_clean"] = false_total
+    if jump_kfs is not None:
+        events = json.loads((SHARED / (JUMP_LOG + ".events.json")).read_text())["events"]
+        jump_t = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")
+        decl = next(
+            (o for o in detect_flight(jump_kfs, ours) if o.change and o.change.kind == "spoofing_declared"),
+            None,
         )
-    checks.append(("zero false declarations on clean flights", false_total == 0))
-    checks.append(("SITL jump declared within 3 s", jump_delay is not None and 0 <= jump_delay <= 3.0))
+        jump_delay = None if decl is None else round(decl.window.end_time_s - jump_t, 2)
+        paper_decl = next(
+            (o for o in detect_flight(jump_kfs, paper) if o.change and o.change.kind == "spoofing_declared"),
+            None,
+        )
+        paper_delay = None if paper_decl is None else round(paper_decl.window.end_time_s - jump_t, 2)
+        lines.append("\n### SITL 50 m GPS jump\n")
+        by = "/".join(decl.change.measures) if decl and decl.change else "-"
+        lines.append(
+            f"Declared {jump_delay} s after the jump by {by} "
+            f"(the paper's method on the same keyframes: {paper_delay} s)."
+        )
+        checks.append(("SITL jump declared within 3 s", jump_delay is not None and 0 <= jump_delay <= 3.0))
+        fig.update(sitl_jump_delay_s=jump_delay, sitl_jump_delay_paper_method_s=paper_delay)
+    lines.append("\n### Targets\n")
     lines += [f"- [{'x' if ok else ' '}] {what}" for what, ok in checks]
     text = "\n".join(lines)
     print(text)
     if args.markdown:
         Path(args.markdown).write_text(HEADER + text + "\n")
     fig.update(
-        velocity_1_1_detected_pct=fig["velocity_1_1_detected_pct"],
-        redirect_3_detected_pct=fig["drift_3_detected_pct"],
-        incremental_detected_pct=fig["incremental_detected_pct"],
-        false_declarations_clean=false_total,
-        sitl_jump_delay_s=jump_delay,
-        sitl_jump_delay_paper_method_s=paper_delay,
-        targets_met=sum(ok for _, ok in checks),
-        targets=len(checks),
-        seconds=round(time.time() - t0, 1),
+        targets_met=sum(ok for _, ok in checks), targets=len(checks), seconds=round(time.time() - t0, 1)
     )
     print(json.dumps(fig))
+
+
+def _after(a: dict) -> str:
+    return "not declared" if a["delay_s"] is None else f"{a['delay_s']:.1f} s / {a['delay_kf']} kf"
 
 
 HEADER = """# Beyond the paper, on the simulator's scenarios

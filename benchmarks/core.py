@@ -13,7 +13,7 @@ import json
 import time
 
 from vospoof_companion.detection import Detector
-from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.params import shipped
 from vospoof_companion.detection.window import RingArrays
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
@@ -41,7 +41,7 @@ def main() -> None:
     for k in (9, 15, 21):
 
         def run(k: int = k) -> int:
-            det = Detector(DetectorParams(window=k))
+            det = Detector(shipped(window=k))
             return sum(det.update(kf).window is not None for kf in kfs)
 
         def flatten(k: int = k) -> int:

@@ -13,7 +13,7 @@ from vospoof_companion.detection.types import WindowResult
 P = detector_params(load_config(None))
 
 
-def window(i, course=0.0, log_scale=0.0, span=160.0, turn=2.0, level=0.0):
+def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0):
     return WindowResult(
         center_index=i,
         center_time_s=1000.0 + 2 * i,
@@ -26,7 +26,7 @@ def window(i, course=0.0, log_scale=0.0, span=160.0, turn=2.0, level=0.0):
         flags={"sedcp": False, "hod_ad": False, "hod_td": False},
         course_offset_deg=course,
         gps_span_m=span,
-        track_turn_deg=turn,
+        course_span_m=span if straight is None else straight,
         log_scale=log_scale,
         level_mismatch=level,
     )
@@ -74,8 +74,9 @@ def test_speed_is_judged_only_over_level_ground_and_long_enough_windows():
     assert "speed" not in hill.measures  # VO saw the ground rise: the altitude is not the height
     hover = cs.update(window(22, log_scale=0.5, course=20.0, span=10.0))
     assert "speed" not in hover.measures and "course" not in hover.measures
-    turn = cs.update(window(23, course=5.0, turn=90.0))
-    assert "course" not in turn.measures  # a GPS time offset turns the course in turns
+    turn = cs.update(window(23, course=5.0, straight=20.0))
+    assert "course" not in turn.measures  # too few straight steps: a GPS time offset turns the course
+    assert "speed" in turn.measures  # ... but not the length of steady steps
 
 
 def test_a_cusum_declares_at_once_and_says_what_fired():
@@ -87,3 +88,24 @@ def test_a_cusum_declares_at_once_and_says_what_fired():
     assert len(declared) == 1 and declared[0].kind == "spoofing_declared" and declared[0].immediate
     value, threshold = declared[0].fired["course_cusum"]
     assert value > threshold == P.thresholds["course_cusum"]
+    assert declared[0].onset_source == "cusum" and declared[0].onset_index == 20  # the change point
+
+
+def test_the_cusum_change_point_is_where_its_sum_last_left_zero():
+    c: Cusum[int] = Cusum(0.5, clip=1.5)
+    for t, x in enumerate([1.0, 0.0, 0.0, -0.2, 0.9, 0.8, 1.0]):
+        c.update(x, t)
+    assert c.change_point == 4  # left zero at 0, came back to it, left again at 4
+    assert Cusum(0.5).change_point is None
+
+
+def test_a_reference_that_could_not_be_learned_is_reported_once_with_why():
+    cs = CourseSpeed(P)
+    said = []
+    for i in range(40):
+        cs.update(window(i, straight=0.0))  # never a straight leg long enough: course never learned
+        said.append(cs.not_learned)
+    reports = [s for s in said if s]
+    assert len(reports) == 1 and list(reports[0]) == ["course_offset_deg"]
+    assert "0 of the 8 windows" in reports[0]["course_offset_deg"]
+    assert cs.speed.value is not None

@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 from vospoof_companion.detection import Detector, detect_flight
 from vospoof_companion.detection.decision import Declarer
-from vospoof_companion.detection.params import DetectorParams, ParamError
+from vospoof_companion.detection.params import ParamError, shipped
 from vospoof_companion.detection.types import WindowResult
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
@@ -13,7 +13,7 @@ from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenar
 
 @pytest.mark.parametrize("k", [9, 15, 21])
 def test_one_at_a_time_equals_all_at_once(k):
-    params = DetectorParams(window=k)
+    params = shipped(window=k)
     kfs = keyframes_from_scenario(tr.bends(), NoiseModel(), seed=5)
     batch = detect_flight(kfs, params)
     det = Detector(params)
@@ -24,7 +24,7 @@ def test_one_at_a_time_equals_all_at_once(k):
 
 
 def test_windows_come_out_half_a_window_late():
-    det = Detector(DetectorParams(window=9))
+    det = Detector(shipped(window=9))
     kfs = keyframes_from_scenario(tr.straight(n=12), NoiseModel.none())
     outs = [det.update(kf) for kf in kfs]
     assert [o.window is None for o in outs[:8]] == [True] * 8
@@ -53,7 +53,7 @@ def window(i, flagged, judged=True):
 
 
 def test_declared_at_ceil_half_of_k_and_reports_the_onset():
-    dec = Declarer(DetectorParams(window=9))
+    dec = Declarer(shipped(window=9))
     pattern = [False, True, False, True, True, True, True]
     changes = [dec.update(window(i, f)) for i, f in enumerate(pattern)]
     assert changes[:6] == [None] * 6
@@ -64,7 +64,7 @@ def test_declared_at_ceil_half_of_k_and_reports_the_onset():
 
 
 def test_unjudged_windows_neither_vote_nor_clear():
-    dec = Declarer(DetectorParams(window=3, clear_after=2))
+    dec = Declarer(shipped(window=3, clear_after=2))
     assert dec.update(window(0, True)) is None
     assert dec.update(window(1, False, judged=False)) is None
     assert dec.update(window(2, True)).kind == "spoofing_declared"
@@ -77,7 +77,7 @@ def test_unjudged_windows_neither_vote_nor_clear():
 
 
 def test_a_flag_resets_the_clean_run():
-    dec = Declarer(DetectorParams(window=3, clear_after=3))
+    dec = Declarer(shipped(window=3, clear_after=3))
     dec.update(window(0, True))
     dec.update(window(1, True))
     assert dec.declared
@@ -87,7 +87,7 @@ def test_a_flag_resets_the_clean_run():
 
 
 def test_all_combine_needs_every_declaration_measure():
-    p = DetectorParams(window=3, declare_measures=("sedcp", "hod_ad"), declare_combine="all")
+    p = shipped(window=3, declare_measures=("sedcp", "hod_ad"), declare_combine="all")
     dec = Declarer(p)
     for i in range(5):
         assert dec.update(window(i, True)) is None  # hod_ad never flags
@@ -111,4 +111,4 @@ def test_all_combine_needs_every_declaration_measure():
 )
 def test_bad_parameters_name_the_key_and_value(kw, key):
     with pytest.raises(ParamError, match=key.replace(".", r"\.")):
-        DetectorParams(**kw)
+        shipped(**kw)

@@ -3,11 +3,15 @@ Gauss-Markov process (sigma 0.75 m, tau 60 s) plus 0.2 m white noise, and VO noi
 per keyframe step. What is asserted is what the paper reports, qualitatively; thresholds are calibrated
 on clean flights whose seeds the assertions never use."""
 
+import dataclasses
 import itertools
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
+from vospoof_companion.config import load_config
+from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.sim import trajectories as tr
@@ -18,17 +22,23 @@ NOISE = NoiseModel()
 CAL_SEEDS = range(10)
 TEST_SEEDS = (100, 101, 102)
 HEADINGS = (0.0, 20.0, 45.0, 70.0)
+# the paper's method as published (its thresholds, declared on SEDCP alone)
+PAPER = detector_params(load_config(Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"))
 
 
 @cache
 def calibrated(k: int) -> DetectorParams:
-    thresholds = calibrate_points(DetectorParams(window=k), NOISE, CAL_SEEDS, HEADINGS, margin=1.25)
-    return DetectorParams(window=k, thresholds=thresholds)
+    thresholds = calibrate_points(
+        dataclasses.replace(PAPER, window=k), NOISE, CAL_SEEDS, HEADINGS, margin=1.25
+    )
+    return dataclasses.replace(PAPER, window=k, thresholds=thresholds)
 
 
 def series(sc, k, seed=None, measure="sedcp"):
     noise = NoiseModel.none() if seed is None else NOISE
-    out = detect_flight(keyframes_from_scenario(sc, noise, seed=seed or 0), DetectorParams(window=k))
+    out = detect_flight(
+        keyframes_from_scenario(sc, noise, seed=seed or 0), dataclasses.replace(PAPER, window=k)
+    )
     idx = np.array([o.window.center_index for o in out])
     return idx, np.array([o.window.measures[measure] for o in out])
 

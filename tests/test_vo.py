@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 from vospoof_companion.detection import Detector
-from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.params import shipped
 from vospoof_companion.detection.types import GpsFix, Keyframe
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.sim.motion import Leg, simulate_motion
@@ -63,7 +63,7 @@ def test_textureless_water_degrades_vo_and_no_window_is_judged_there():
     assert degraded[0].step.quality.reason in ("textureless", "too_few_features", "tracking_lost")
     # feed the detector true GPS: windows across the lake are not judged, and nothing is flagged
     plane = LocalTangentPlane(-35.36, 149.16)
-    det = Detector(DetectorParams(window=9))
+    det = Detector(shipped(window=9))
     windows = []
     for i, k in enumerate(kfs):
         s = run.motion.at(k.time_s)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.params import shipped
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
 from vospoof_companion.detection.window import camera_trajectory, judge_window, to_arrays
 from vospoof_companion.sim import trajectories as tr
@@ -29,7 +29,7 @@ def flight(**kw):
 
 
 def test_clean_window_is_judged_with_zero_measures_and_metric_units():
-    w = judge_window(to_arrays(flight()), DetectorParams())
+    w = judge_window(to_arrays(flight()), shipped())
     assert w.judged and w.reason == ""
     assert all(v == pytest.approx(0, abs=1e-6) for v in w.measures.values())
     assert not w.flagged
@@ -57,12 +57,12 @@ def replace(kfs, j, **changes):
     ],
 )
 def test_unjudgeable_windows_say_why_and_are_never_flagged(change, reason):
-    w = judge_window(to_arrays(change(flight())), DetectorParams())
+    w = judge_window(to_arrays(change(flight())), shipped())
     assert not w.judged and w.reason == reason and not w.flagged and w.measures == {}
 
 
 def test_the_step_into_the_first_keyframe_is_not_needed():
-    w = judge_window(to_arrays(replace(flight(), 0, step=None)), DetectorParams())
+    w = judge_window(to_arrays(replace(flight(), 0, step=None)), shipped())
     assert w.judged
 
 
@@ -71,7 +71,7 @@ def test_hover_and_closed_loop_are_not_judgeable_never_nan():
     hover = [
         Keyframe(k.index, k.time_s, VoStep(0.001j * (j > 0)), kfs[0].gps, 60.0) for j, k in enumerate(kfs)
     ]
-    w = judge_window(to_arrays(hover), DetectorParams())
+    w = judge_window(to_arrays(hover), shipped())
     assert not w.judged and w.reason == "first_step_too_short"
     # a square loop: the camera moves, but the window's ends coincide
     sq = tr.PointScenario(
@@ -82,7 +82,7 @@ def test_hover_and_closed_loop_are_not_judgeable_never_nan():
         np.array([0, 0, 0, 90, 90, 180, 180, 270, 270.0]),
         np.full(9, 25.0),
     )
-    w = judge_window(to_arrays(keyframes_from_scenario(sq, NoiseModel.none())), DetectorParams())
+    w = judge_window(to_arrays(keyframes_from_scenario(sq, NoiseModel.none())), shipped())
     assert not w.judged and w.reason == "vo_span_too_short"
     assert all(math.isfinite(v) for v in w.measures.values())
 
@@ -94,7 +94,7 @@ def test_measures_do_not_depend_on_heading_scale_or_where_on_earth():
             kfs = keyframes_from_scenario(
                 tr.redirection(10.0, n=9, onset=4, heading_deg=heading), NoiseModel.none(), agl_m=agl
             )
-            m = judge_window(to_arrays(kfs), DetectorParams()).measures
+            m = judge_window(to_arrays(kfs), shipped()).measures
             base = base or m
             assert m["sedcp"] == pytest.approx(base["sedcp"], rel=1e-6)
 
@@ -102,8 +102,8 @@ def test_measures_do_not_depend_on_heading_scale_or_where_on_earth():
 def test_first_step_units_match_the_paper_and_mean_step_is_an_option():
     sc = tr.velocity(2.0, n=9, onset=4)
     kfs = keyframes_from_scenario(sc, NoiseModel.none())
-    first = judge_window(to_arrays(kfs), DetectorParams())
-    mean = judge_window(to_arrays(kfs), DetectorParams(units="mean_step"))
+    first = judge_window(to_arrays(kfs), shipped())
+    mean = judge_window(to_arrays(kfs), shipped(units="mean_step"))
     # same shapes, same metric SEDCP; only the unit differs
     assert first.sedcp_m == pytest.approx(mean.sedcp_m)
     assert first.measures["sedcp"] == pytest.approx(mean.measures["sedcp"] * mean.unit_m / first.unit_m)
@@ -111,14 +111,14 @@ def test_first_step_units_match_the_paper_and_mean_step_is_an_option():
 
 def test_least_squares_fit_is_available():
     kfs = keyframes_from_scenario(tr.redirection(10.0, n=9, onset=4), NoiseModel.none())
-    ends = judge_window(to_arrays(kfs), DetectorParams())
-    ls = judge_window(to_arrays(kfs), DetectorParams(fit="least_squares"))
+    ends = judge_window(to_arrays(kfs), shipped())
+    ls = judge_window(to_arrays(kfs), shipped(fit="least_squares"))
     assert ls.judged and 0 < ls.measures["sedcp"] < ends.measures["sedcp"]
 
 
 def test_rotation_of_the_fit_is_the_angle_between_gps_and_camera_frames():
     kfs = keyframes_from_scenario(tr.straight(n=9, heading_deg=40.0), NoiseModel.none())
-    w = judge_window(to_arrays(kfs), DetectorParams())
+    w = judge_window(to_arrays(kfs), shipped())
     # the camera's nose is the flight direction: north-referenced GPS is rotated by +40 deg into it
     assert w.fit_rotation_deg == pytest.approx(40.0)
     assert cmath.isclose(1, 1)
@@ -135,7 +135,7 @@ def test_fast_path_equals_the_textbook_measures(fit, seed):
 
     kfs = keyframes_from_scenario(tr.bends(n=97), NoiseModel(), seed=seed)[50:65]
     w = to_arrays(kfs)
-    got = judge_window(w, DetectorParams(window=15, fit=fit))
+    got = judge_window(w, shipped(window=15, fit=fit))
     ct = camera_trajectory(w.step_t, w.step_frame)
     ct = ct / abs(ct[1])
     en = LocalTangentPlane(w.lat[0], w.lon[0]).to_en(w.lat, w.lon)
@@ -154,12 +154,12 @@ def test_course_offset_is_zero_while_gps_is_genuine_and_the_spoof_angle_after(he
     """The fit's rotation less the compass yaw: the angle between GPS and camera courses, which the
     endpoint fit absorbs from SEDCP/HOD but which stays visible here for as long as the spoof lasts."""
     clean = keyframes_from_scenario(tr.straight(n=9, heading_deg=heading), NoiseModel.none())
-    assert judge_window(to_arrays(clean), DetectorParams()).course_offset_deg == pytest.approx(0.0, abs=1e-6)
+    assert judge_window(to_arrays(clean), shipped()).course_offset_deg == pytest.approx(0.0, abs=1e-6)
     sc = tr.redirection(5.0, n=40, onset=5, heading_deg=heading)
     kfs = keyframes_from_scenario(sc, NoiseModel.none())
-    w = judge_window(to_arrays(kfs[20:29]), DetectorParams())  # long after the bend
+    w = judge_window(to_arrays(kfs[20:29]), shipped())  # long after the bend
     assert w.measures["sedcp"] < 1e-6  # invisible to the paper's measures
     # (0.01 deg: the scenario was drawn in a plane tangent 500 m away; meridians converge)
     assert w.course_offset_deg == pytest.approx(-5.0, abs=0.01)  # the true course is 5 deg clockwise of GPS
     no_yaw = [Keyframe(**{**k.__dict__, "yaw_deg": None}) for k in kfs[20:29]]
-    assert judge_window(to_arrays(no_yaw), DetectorParams()).course_offset_deg is None
+    assert judge_window(to_arrays(no_yaw), shipped()).course_offset_deg is None

@@ -57,9 +57,10 @@ detector:
     # error), degrees clockwise; null: learned over the trusted period.
     offset_deg: null
     allowance_deg: 0.5  # CUSUM drift allowance: departures smaller than this do not accumulate
-    # Course is judged only where the camera's track turns less than this along the window: in a turn,
-    # a GPS-to-camera time offset of dt turns the GPS course by the turn rate times dt.
-    max_turn_deg: 30.0
+    # Course is judged on the window's straight steps: those into and out of which the camera's track
+    # turns by less than this. In a turn, a GPS-to-camera time offset of dt turns the GPS course by the
+    # turn rate times dt; a window holding a turn still judges its straight legs.
+    max_step_turn_deg: 4.0
   speed:
     # log(GPS distance / VO distance) while GPS is genuine (altitude bias, lens focal error); null:
     # learned over the trusted period.
@@ -68,8 +69,12 @@ detector:
     # Speed is judged only where VO's height change across the window matches the altitude's within
     # this (log): over a slope, a ridge or a valley the altitude is not the camera's height above ground.
     max_level_mismatch: 0.03
-  # Windows spanning less GPS distance than this weigh proportionally less in course and speed: their
-  # angle and scale are noisier (stops, turns on the spot).
+  # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
+  # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time
+  # offset moves the GPS positions by a changing amount.
+  max_speed_change: 0.2
+  # Windows whose judged steps span less GPS distance than this weigh proportionally less in course
+  # and speed: their angle and scale are noisier.
   reference_span_m: 100.0
   learn:
     # The trusted period: references not configured are learned as the median over the windows of

@@ -9,23 +9,24 @@ declination, altitude bias), so each is compared with a reference learned over a
 first judged window (or configured), per window ("course", "speed") and accumulated by a CUSUM
 ("course_cusum", "speed_cusum") so that a 1 deg redirection adds up and stays flagged while it lasts.
 
-A window spanning less than `reference_span_m` weighs proportionally less: its angle and scale are
-noisier (GPS noise over a shorter chord), which at stops and turns on the spot would otherwise look like
-departures; below `MIN_WEIGHT` a window is not judged for course and speed at all. Course is judged only
-where the camera's track is nearly straight (`track_turn_deg`): in a turn, a residual GPS-to-camera time
-offset turns the GPS course by the turn rate times the offset. Speed is judged only over level ground
-(`level_mismatch`), where the altitude is the height of the ground the camera sees.
+Course is measured on the window's straight, steady *steps* (`detection/window.py`): the camera's track
+turns little into and out of them and its speed is steady there, so a window holding a turn or a stop
+still contributes its straight legs, while in a turn or an acceleration a residual GPS-to-camera time
+offset would turn the GPS course. Speed compares the distances between the window's ends, which a time
+offset moves only along the track. A window whose judged span (straight steps for course, the chord
+for speed) is less than `reference_span_m` weighs proportionally less (GPS noise over a shorter span);
+below `MIN_WEIGHT` it is not judged for that measure at all. Speed is judged only
+over level ground (`level_mismatch`), where the altitude is the height of the ground the camera sees.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import statistics
 
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.sequential import Cusum
-from vospoof_companion.detection.types import WindowResult
+from vospoof_companion.detection.types import Onset, WindowResult
 
 # windows spanning less than this fraction of `reference_span_m` (hover, slow flight) are not judged for
 # course and speed, nor learned from: their angle and scale are mostly GPS noise
@@ -63,6 +64,10 @@ class Reference:
             return dev, True
         return dev, False
 
+    @property
+    def samples(self) -> int:
+        return len(self._samples)
+
     def _median(self) -> float:
         return median(self._samples, self._angle)
 
@@ -71,7 +76,9 @@ class Reference:
 
 
 class CourseSpeed:
-    """Adds the course and speed measures to judged windows, fed in order (state: references, CUSUMs)."""
+    """Adds the course and speed measures to judged windows, fed in order (state: references, CUSUMs).
+    It completes each window's `measures`, `flags` and `change_points` in place, before the detector
+    hands the window out: feed it fresh windows from `judge_window`, each once."""
 
     def __init__(self, params: DetectorParams) -> None:
         p = self.p = params
@@ -81,44 +88,83 @@ class CourseSpeed:
         )
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", 0.05))
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can
-        self._course_cusum = Cusum(p.course_allowance_deg, p.thresholds.get("course_cusum", math.inf))
-        self._speed_cusum = Cusum(p.speed_allowance, p.thresholds.get("speed_cusum", math.inf))
+        self._course_cusum: Cusum[Onset] = Cusum(p.course_allowance_deg, t.get("course_cusum", math.inf))
+        self._speed_cusum: Cusum[Onset] = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf))
         self._t0: float | None = None
-        self._use_course = bool({"course", "course_cusum"} & set(p.thresholds))
-        self._use_speed = bool({"speed", "speed_cusum"} & set(p.thresholds))
+        self._trusted_over = False
+        self._use_course = bool({"course", "course_cusum"} & set(t))
+        self._use_speed = bool({"speed", "speed_cusum"} & set(t))
         self.just_learned: dict[str, float] = {}
+        self.not_learned: dict[str, str] = {}
 
     def update(self, w: WindowResult) -> WindowResult:
-        self.just_learned = {}
+        self.just_learned, self.not_learned = {}, {}
         if not w.judged or not (self._use_course or self._use_speed):
             return w
         if self._t0 is None:
             self._t0 = w.center_time_s
-        weight = min(1.0, (w.gps_span_m or 0.0) / self.p.reference_span_m)
         extra: dict[str, float] = {}
-        if weight < MIN_WEIGHT:
-            return w
-        if self._use_course and w.course_offset_deg is not None and _straight(w, self.p.max_turn_deg):
+        changes: dict[str, Onset] = {}
+        weight = self._weight(w.course_span_m)
+        if self._use_course and w.course_offset_deg is not None and weight >= MIN_WEIGHT:
             dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
-                extra["course_cusum"] = self._course_cusum.update(dev * weight)
-        if self._use_speed and w.log_scale is not None and _level(w, self.p.max_level_mismatch):
+                extra["course_cusum"] = self._course_cusum.update(dev * weight, w.where)
+        _carry(extra, changes, "course_cusum", self._course_cusum)
+        weight = self._weight(w.gps_span_m)
+        level = w.level_mismatch is not None and abs(w.level_mismatch) <= self.p.max_level_mismatch
+        if self._use_speed and w.log_scale is not None and level and weight >= MIN_WEIGHT:
             dev = self._departure(self.speed, "speed_log_scale", w, w.log_scale)
             if dev is not None:
                 extra["speed"] = abs(dev * weight)
-                extra["speed_cusum"] = self._speed_cusum.update(dev * weight)
-        if not extra:
-            return w
-        flags = {m: v > self.p.thresholds[m] for m, v in extra.items() if m in self.p.thresholds}
-        return dataclasses.replace(w, measures={**w.measures, **extra}, flags={**w.flags, **flags})
+                extra["speed_cusum"] = self._speed_cusum.update(dev * weight, w.where)
+        _carry(extra, changes, "speed_cusum", self._speed_cusum)
+        self._end_of_trust(w.center_time_s - self._t0)
+        # completed in place: the window is the detector's own until `Detector.update` returns it
+        w.measures.update(extra)
+        w.flags.update((m, v > self.p.thresholds[m]) for m, v in extra.items() if m in self.p.thresholds)
+        w.change_points.update(changes)
+        return w
+
+    def _weight(self, span_m: float | None) -> float:
+        return min(1.0, (span_m or 0.0) / self.p.reference_span_m)
 
     def _departure(self, ref: Reference, name: str, w: WindowResult, x: float) -> float | None:
         """x less its reference, or None while too few windows have been seen to tell."""
         dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x)
-        if final:
-            self.just_learned[name] = float(ref.value)  # type: ignore[arg-type]
+        if final and ref.value is not None:
+            self.just_learned[name] = ref.value
         return dev
+
+    def _end_of_trust(self, since_first_s: float) -> None:
+        """Once, when the trusted period is over: why a reference in use could not be learned in it
+        (learning goes on, from the provisional median, until it has enough windows)."""
+        if self._trusted_over or since_first_s <= self.p.learn_s:
+            return
+        self._trusted_over = True
+        need, span = self.p.learn_min_windows, MIN_WEIGHT * self.p.reference_span_m
+        for name, ref, use, track in (
+            ("course_offset_deg", self.course, self._use_course, "straight, steady"),
+            ("speed_log_scale", self.speed, self._use_speed, "level, steady"),
+        ):
+            if use and ref.value is None:
+                self.not_learned[name] = (
+                    f"{ref.samples} of the {need} windows needed had {span:.0f} m of {track} track in "
+                    f"the first {self.p.learn_s:.0f} s"
+                )
+
+
+def _carry(extra: dict[str, float], changes: dict[str, Onset], name: str, cusum: Cusum[Onset]) -> None:
+    """The CUSUM's value and change point on this window. A window that cannot judge course or speed
+    (a turn, a slope) leaves the sum as it was and carries it: evidence already accumulated stays
+    flagged until windows that can judge bring it back down, so a declaration is not cleared by a
+    survey's turns."""
+    if cusum.value > 0:
+        extra.setdefault(name, cusum.value)
+        cp = cusum.change_point
+        if cp is not None:
+            changes[name] = cp
 
 
 def median(values: list[float], angle: bool = False) -> float:
@@ -127,14 +173,6 @@ def median(values: list[float], angle: bool = False) -> float:
         return statistics.median(values)
     first = values[0]
     return _wrap(first + statistics.median(_wrap(v - first) for v in values))
-
-
-def _straight(w: WindowResult, max_turn_deg: float) -> bool:
-    return w.track_turn_deg is not None and w.track_turn_deg <= max_turn_deg
-
-
-def _level(w: WindowResult, max_mismatch: float) -> bool:
-    return w.level_mismatch is not None and abs(w.level_mismatch) <= max_mismatch
 
 
 def _wrap(deg: float) -> float:

@@ -15,7 +15,7 @@ import math
 from collections import deque
 
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import StateChange, WindowResult
+from vospoof_companion.detection.types import Onset, StateChange, WindowResult
 
 
 class Declarer:
@@ -48,27 +48,39 @@ class Declarer:
             if count >= self._p.votes or self.immediate(w):
                 self._declared = True
                 self._clean_run = 0
-                onset = next(win for flag, win in self._votes if flag)
-                return self._change("spoofing_declared", w, onset, count)
+                return self._change("spoofing_declared", w, *self._onset(w, count), count)
             return None
         self._clean_run = 0 if v else self._clean_run + 1
         if self._clean_run >= self._p.clear_run:
             self._declared = False
             self._votes.clear()
-            return self._change("spoofing_cleared", w, None, 0)
+            return self._change("spoofing_cleared", w, None, "", 0)
         return None
 
-    def _change(self, kind: str, w: WindowResult, onset: WindowResult | None, count: int) -> StateChange:
+    def _onset(self, w: WindowResult, count: int) -> tuple[Onset, str]:
+        """Declared by a CUSUM (alone): where its sum last left zero, the earliest of those that fired;
+        by votes: the first voting window in the history."""
+        points = [
+            cp for m in self._p.declare_immediate if w.flags.get(m, False) and (cp := w.change_points.get(m))
+        ]
+        if points:
+            return min(points, key=lambda o: o.time_s), "cusum"
+        return next(win for flag, win in self._votes if flag).where, "votes"
+
+    def _change(
+        self, kind: str, w: WindowResult, onset: Onset | None, source: str, count: int
+    ) -> StateChange:
         return StateChange(
             kind=kind,
             time_s=w.center_time_s,
             lat_deg=w.lat_deg,
             lon_deg=w.lon_deg,
             center_index=w.center_index,
-            onset_time_s=onset.center_time_s if onset else None,
+            onset_time_s=onset.time_s if onset else None,
             onset_lat_deg=onset.lat_deg if onset else None,
             onset_lon_deg=onset.lon_deg if onset else None,
-            onset_index=onset.center_index if onset else None,
+            onset_index=onset.index if onset else None,
+            onset_source=source,
             votes=count,
             of=len(self._votes),
             measures=tuple(m for m in self._declaring if w.flags.get(m, False)),

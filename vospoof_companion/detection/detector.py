@@ -10,7 +10,7 @@ from collections.abc import Iterable, Sequence
 
 from vospoof_companion.detection.course_speed import CourseSpeed
 from vospoof_companion.detection.decision import Declarer
-from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.params import DetectorParams, shipped
 from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
 from vospoof_companion.detection.window import RingArrays, judge_window, to_arrays
 
@@ -19,7 +19,7 @@ class Detector:
     """Fed keyframes one at a time, in time order; holds only the last k of them."""
 
     def __init__(self, params: DetectorParams | None = None) -> None:
-        self.params = params or DetectorParams()
+        self.params = params or shipped()
         self._ring = RingArrays(self.params.window)
         self._declarer = Declarer(self.params)
         self._course_speed = CourseSpeed(self.params)
@@ -50,7 +50,7 @@ def detect_flight(
     Gives exactly what feeding `Detector.update` one keyframe at a time gives (a test holds this);
     it returns only the outputs that carry a window.
     """
-    p = params or DetectorParams()
+    p = params or shipped()
     kfs: Sequence[Keyframe] = list(keyframes)
     arrays = to_arrays(kfs)
     declarer, course_speed = Declarer(p), CourseSpeed(p)
@@ -64,4 +64,9 @@ def _decide(w: WindowResult, course_speed: CourseSpeed, declarer: Declarer) -> D
     """The sequential part shared by both paths: course and speed against their references, then the
     declaration."""
     w = course_speed.update(w)
-    return DetectorOutput(window=w, change=declarer.update(w), learned=course_speed.just_learned or None)
+    return DetectorOutput(
+        window=w,
+        change=declarer.update(w),
+        learned=course_speed.just_learned or None,
+        not_learned=course_speed.not_learned or None,
+    )

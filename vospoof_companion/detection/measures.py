@@ -36,16 +36,20 @@ def hod(points: ComplexArray, bins: int = 8) -> FloatArray:
 
 
 def hod_of_displacements(d: ComplexArray, bins: int = 8) -> FloatArray:
-    """HOD rows from displacement rows (m, n-1): the window's hot path, so written with few numpy calls
+    """HOD rows from displacement rows (m, n-1)."""
+    return hod_from_polar(np.arctan2(d.real, d.imag), np.abs(d), bins)
+
+
+def hod_from_polar(azimuth: FloatArray, length: FloatArray, bins: int = 8) -> FloatArray:
+    """HOD rows from the displacements' azimuths (radians clockwise from +Y) and lengths, (m, n-1)
+    each: the window's hot path, which needs both for other things too, so written with few numpy calls
     (on arrays this small each call's overhead is most of its cost)."""
-    rows = d.shape[0]
-    pos = np.arctan2(d.real, d.imag)
-    pos *= bins / (2.0 * math.pi)
+    rows = azimuth.shape[0]
+    pos = azimuth * (bins / (2.0 * math.pi))
     lower, frac = np.divmod(pos, 1.0)
     index = np.concatenate((lower, lower + 1.0)).astype(np.intp)
     index %= bins  # negative azimuths wrap, and the last bin's neighbour is the first (Eq. 12)
     index += _row_offsets(rows, bins)
-    length = np.abs(d)
     upper_w = length * frac
     weights = np.concatenate((length - upper_w, upper_w))
     out = np.bincount(index.reshape(-1), weights=weights.reshape(-1), minlength=rows * bins)

@@ -6,17 +6,21 @@ which documents every key). Errors name the key and the value.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from importlib import resources
 from typing import Any
+
+import yaml
 
 PAPER_MEASURES = ("sedcp", "hod_ad", "hod_td")
 # course and speed against references GPS does not control (compass, altitude), per window and
 # accumulated by a CUSUM: see detection/course_speed.py
 ABSOLUTE_MEASURES = ("course", "course_cusum", "speed", "speed_cusum")
 MEASURES = PAPER_MEASURES + ABSOLUTE_MEASURES
-PAPER_THRESHOLDS = {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
 
 
 class ParamError(ValueError):
@@ -25,30 +29,35 @@ class ParamError(ValueError):
 
 @dataclass(frozen=True)
 class DetectorParams:
-    window: int = 9
-    bins: int = 8
-    fit: str = "endpoints"  # "endpoints" (the paper) | "least_squares"
-    units: str = "first_step"  # "first_step" (the paper, Eq. 4) | "mean_step"
-    thresholds: Mapping[str, float] = field(default_factory=lambda: dict(PAPER_THRESHOLDS))
-    declare_measures: tuple[str, ...] = ("sedcp",)
-    declare_combine: str = "any"  # a window votes when any / all of declare_measures flag it
-    declare_votes: int = 0  # 0: ceil(window / 2)
-    declare_history: int = 0  # 0: window
-    clear_after: int = 0  # 0: window consecutive clean windows
-    min_gps_span_m: float = 5.0
-    min_vo_span: float = 0.5  # in first-step units
-    min_first_step: float = 0.01  # normalised (pixels / focal length), i.e. 1 % of the height
-    distance_floor_m: float = 0.0  # SEDCP/HOD_TD flag only above this mean deviation per point (0: the paper)
-    declare_immediate: tuple[str, ...] = ()  # any of these flags declares at once (the sequential tests)
-    course_offset_deg: float | None = None  # the genuine GPS-to-camera course offset; None: learned
-    course_allowance_deg: float = 0.5  # CUSUM drift allowance
-    max_turn_deg: float = 30.0  # course is judged only where the camera's track turns less than this
-    speed_log_scale: float | None = None  # the genuine log(GPS distance / VO distance); None: learned
-    speed_allowance: float = 0.03
-    max_level_mismatch: float = 0.03  # speed is judged only over level ground (see WindowResult)
-    reference_span_m: float = 100.0  # windows spanning less weigh proportionally less
-    learn_s: float = 30.0  # the trusted period after the first judged window, for learned references
-    learn_min_windows: int = 8
+    """Every field is a key of the `detector` section of `vospoof_companion/config/default.yaml`, which
+    holds the one set of defaults and says what each means: build with `from_mapping`, or start from
+    `shipped()` and change fields."""
+
+    window: int
+    bins: int
+    fit: str  # "endpoints" (the paper) | "least_squares"
+    units: str  # "first_step" (the paper, Eq. 4) | "mean_step"
+    thresholds: Mapping[str, float]
+    declare_measures: tuple[str, ...]
+    declare_combine: str  # a window votes when any / all of declare_measures flag it
+    declare_votes: int  # 0: ceil(window / 2)
+    declare_history: int  # 0: window
+    clear_after: int  # 0: window consecutive clean windows
+    min_gps_span_m: float
+    min_vo_span: float  # in first-step units
+    min_first_step: float  # normalised (pixels / focal length), i.e. a fraction of the height
+    distance_floor_m: float  # SEDCP/HOD_TD flag only above this mean deviation per point
+    declare_immediate: tuple[str, ...]  # any of these flags declares at once (the sequential tests)
+    course_offset_deg: float | None  # the genuine GPS-to-camera course offset; None: learned
+    course_allowance_deg: float  # CUSUM drift allowance
+    max_step_turn_deg: float  # a step is straight when the track turns less than this into and out of it
+    speed_log_scale: float | None  # the genuine log(GPS distance / VO distance); None: learned
+    speed_allowance: float
+    max_level_mismatch: float  # speed is judged only over level ground (see WindowResult)
+    max_speed_change: float  # a step is steady when its speed is within this (log) of its neighbours'
+    reference_span_m: float  # windows whose judged steps span less weigh proportionally less
+    learn_s: float  # the trusted period after the first judged window, for learned references
+    learn_min_windows: int
 
     def __post_init__(self) -> None:
         _check(
@@ -95,7 +104,13 @@ class DetectorParams:
                 v,
                 "null (learned in flight) or a number",
             )
-        for key in ("course_allowance_deg", "max_turn_deg", "speed_allowance", "max_level_mismatch"):
+        for key in (
+            "course_allowance_deg",
+            "max_step_turn_deg",
+            "speed_allowance",
+            "max_level_mismatch",
+            "max_speed_change",
+        ):
             v = getattr(self, key)
             _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
         learn = self.learn_s
@@ -145,47 +160,57 @@ class DetectorParams:
 
     @classmethod
     def from_mapping(cls, section: Mapping[str, Any]) -> DetectorParams:
-        """Build from the config's `detector` section (already checked for unknown keys)."""
-        declare = dict(section.get("declare", {}))
-        course, speed, learn = (dict(section.get(k, {})) for k in ("course", "speed", "learn"))
-        thresholds = {
-            k: float(v) for k, v in dict(section.get("thresholds", PAPER_THRESHOLDS)).items() if v is not None
-        }
+        """Build from a complete `detector` section: the shipped one, with a user's file merged over
+        it (the loader checks for unknown keys and types). A missing key is an error, not a default."""
+        declare, course, speed, learn = (section[k] for k in ("declare", "course", "speed", "learn"))
         return cls(
-            window=int(section.get("window", 9)),
-            bins=int(section.get("bins", 8)),
-            fit=str(section.get("fit", "endpoints")),
-            units=str(section.get("units", "first_step")),
-            thresholds=thresholds,
-            declare_measures=tuple(declare.get("measures", ["sedcp"])),
-            declare_combine=str(declare.get("combine", "any")),
-            declare_votes=int(declare.get("votes", 0) or 0),
-            declare_history=int(declare.get("history", 0) or 0),
-            clear_after=int(declare.get("clear_after", 0) or 0),
-            min_gps_span_m=float(section.get("min_gps_span_m", 5.0)),
-            min_vo_span=float(section.get("min_vo_span", 0.5)),
-            min_first_step=float(section.get("min_first_step", 0.01)),
-            distance_floor_m=float(section.get("distance_floor_m", 0.0)),
-            declare_immediate=tuple(declare.get("immediate", [])),
-            course_offset_deg=_opt_float(course.get("offset_deg"), _KEYS["course_offset_deg"]),
-            course_allowance_deg=float(course.get("allowance_deg", 0.5)),
-            max_turn_deg=float(course.get("max_turn_deg", 30.0)),
-            speed_log_scale=_opt_float(speed.get("log_scale"), _KEYS["speed_log_scale"]),
-            speed_allowance=float(speed.get("allowance", 0.03)),
-            max_level_mismatch=float(speed.get("max_level_mismatch", 0.03)),
-            reference_span_m=float(section.get("reference_span_m", 100.0)),
-            learn_s=float(learn.get("trusted_s", 30.0)),
-            learn_min_windows=int(learn.get("min_windows", 8)),
+            window=int(section["window"]),
+            bins=int(section["bins"]),
+            fit=str(section["fit"]),
+            units=str(section["units"]),
+            thresholds={k: float(v) for k, v in section["thresholds"].items() if v is not None},
+            declare_measures=tuple(declare["measures"]),
+            declare_combine=str(declare["combine"]),
+            declare_votes=int(declare["votes"]),
+            declare_history=int(declare["history"]),
+            clear_after=int(declare["clear_after"]),
+            min_gps_span_m=float(section["min_gps_span_m"]),
+            min_vo_span=float(section["min_vo_span"]),
+            min_first_step=float(section["min_first_step"]),
+            distance_floor_m=float(section["distance_floor_m"]),
+            declare_immediate=tuple(declare["immediate"]),
+            course_offset_deg=_opt_float(course["offset_deg"], _KEYS["course_offset_deg"]),
+            course_allowance_deg=float(course["allowance_deg"]),
+            max_step_turn_deg=float(course["max_step_turn_deg"]),
+            speed_log_scale=_opt_float(speed["log_scale"], _KEYS["speed_log_scale"]),
+            speed_allowance=float(speed["allowance"]),
+            max_level_mismatch=float(speed["max_level_mismatch"]),
+            max_speed_change=float(section["max_speed_change"]),
+            reference_span_m=float(section["reference_span_m"]),
+            learn_s=float(learn["trusted_s"]),
+            learn_min_windows=int(learn["min_windows"]),
         )
+
+
+def shipped(**changes: Any) -> DetectorParams:
+    """The shipped defaults (`Detector()` uses them), with `changes` (field names) applied."""
+    return dataclasses.replace(_shipped(), **changes) if changes else _shipped()
+
+
+@functools.cache
+def _shipped() -> DetectorParams:
+    text = resources.files("vospoof_companion.config").joinpath("default.yaml").read_text()
+    return DetectorParams.from_mapping(yaml.safe_load(text)["detector"])
 
 
 _KEYS = {
     "course_offset_deg": "detector.course.offset_deg",
     "course_allowance_deg": "detector.course.allowance_deg",
-    "max_turn_deg": "detector.course.max_turn_deg",
+    "max_step_turn_deg": "detector.course.max_step_turn_deg",
     "speed_log_scale": "detector.speed.log_scale",
     "speed_allowance": "detector.speed.allowance",
     "max_level_mismatch": "detector.speed.max_level_mismatch",
+    "max_speed_change": "detector.max_speed_change",
     "learn_s": "detector.learn.trusted_s",
     "learn_min_windows": "detector.learn.min_windows",
 }

@@ -86,16 +86,35 @@ class WindowResult:
     # how much the camera's track turns along the window (sum of the angles between consecutive VO
     # displacements): where it turns, a small GPS-to-camera time offset looks like a course offset
     track_turn_deg: float | None = None
-    # log(GPS distance / VO distance in metres) over the window: about 0 while GPS is genuine; None
-    # without a height above ground to give VO its scale
+    # GPS length of the window's straight, steady steps, on which course is judged (see
+    # detection/window.py `_straight_steps`): a window holding a turn keeps its straight legs
+    course_span_m: float | None = None
+    # log(GPS distance / VO distance in metres) between the window's ends: about 0 while GPS is genuine;
+    # None without a height above ground to give VO its scale
     log_scale: float | None = None
     # log of VO's height ratio across the window less the altitude source's: the ground is not level
     # (or the altitude is not the height above it) where this is far from 0
     level_mismatch: float | None = None
+    # per CUSUM over 0 here: the window at which its sum last left zero (its change point)
+    change_points: dict[str, Onset] = field(default_factory=dict)
 
     @property
     def flagged(self) -> bool:
         return any(self.flags.values())
+
+    @property
+    def where(self) -> Onset:
+        return Onset(self.center_index, self.center_time_s, self.lat_deg, self.lon_deg)
+
+
+@dataclass(frozen=True)
+class Onset:
+    """Where and when a departure began: a window's centre keyframe."""
+
+    index: int
+    time_s: float
+    lat_deg: float | None
+    lon_deg: float | None
 
 
 @dataclass(frozen=True)
@@ -117,6 +136,9 @@ class StateChange:
     # what fired, by how much: measure -> (value, threshold), for each flagging declaration measure
     fired: dict[str, tuple[float, float]] = field(default_factory=dict)
     immediate: bool = False  # declared by a sequential test at once, not by ceil(k/2) votes
+    # where the onset comes from: "cusum" (the declaring CUSUM's change point, the last time its sum
+    # left zero) or "votes" (the first voting window in the history)
+    onset_source: str = ""
 
 
 @dataclass(frozen=True)
@@ -126,3 +148,5 @@ class DetectorOutput:
     window: WindowResult | None = None
     change: StateChange | None = None
     learned: dict[str, float] | None = None  # references just learned over the trusted period
+    # references the trusted period could not yield, reported once at its end: name -> why
+    not_learned: dict[str, str] | None = None

@@ -10,6 +10,7 @@ this small the per-call overhead is most of the cost.
 from __future__ import annotations
 
 import cmath
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vospoof_companion.detection.measures import hod_ad, hod_of_displacements, hod_td
+from vospoof_companion.detection.measures import hod_ad, hod_from_polar, hod_td
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.geometry.conformal import fit_least_squares, similarity_from_pairs
@@ -46,7 +47,7 @@ class FlightArrays:
     step_state: NDArray[np.int8]  # STEP_OK, STEP_DEGRADED, STEP_ABSENT
     gps_state: NDArray[np.int8]  # GPS_OK, GPS_NO_3D, GPS_ABSENT
     agl: FloatArray  # NaN where unknown
-    yaw: FloatArray  # degrees clockwise from north; NaN where unknown
+    yaw_unit: ComplexArray  # exp(i x compass yaw), yaw clockwise from north; 0 where unknown
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -68,7 +69,7 @@ _DTYPES = (
     np.int8,
     np.int8,
     np.float64,
-    np.float64,
+    np.complex128,
 )
 _SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), (), ())
 _NO_FIX_ROW: tuple[tuple[float, float, float], tuple[complex, complex, complex]] = (
@@ -98,7 +99,11 @@ def keyframe_row(kf: Keyframe) -> tuple[Any, ...]:
         if not (cmath.isfinite(t) and cmath.isfinite(frame)):
             t, frame, state = 0j, 1 + 0j, STEP_DEGRADED
     agl = math.nan if kf.agl_m is None else kf.agl_m
-    yaw = math.nan if kf.yaw_deg is None else kf.yaw_deg
+    yaw = (
+        0j
+        if kf.yaw_deg is None or not math.isfinite(kf.yaw_deg)
+        else cmath.exp(1j * math.radians(kf.yaw_deg))
+    )
     return (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl, yaw)
 
 
@@ -175,11 +180,12 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
 
     Works on displacements: CT and GT both start at 0 (GT in the plane tangent at the window's first
     fix), so the endpoint fit has no translation, TGT - CT is a cumulative sum of displacement
-    differences, and HOD needs only the displacements.
+    differences, and HOD needs only the displacements. Each array is computed once and shared by the
+    paper's measures, the course and speed spans and the level check.
     """
     c = len(w) // 2
     lat_c, lon_c = float(w.lat[c]), float(w.lon[c])
-    base = dict(
+    base: dict[str, Any] = dict(
         center_index=int(w.index[c]),
         center_time_s=float(w.time_s[c]),
         start_time_s=float(w.time_s[0]),
@@ -189,39 +195,46 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     )
     reason = _unjudgeable(w)
     if reason:
-        return WindowResult(judged=False, reason=reason, **base)  # type: ignore[arg-type]
+        return WindowResult(judged=False, reason=reason, **base)
 
-    inc = camera_increments(w.step_t, w.step_frame)  # units: the first keyframe's height
+    # keyframe j's frame (rotation and height) relative to the first: CT, course and level all need it
+    chain = np.cumprod(w.step_frame[1:])
+    n = len(chain)
+    d = np.empty((2, n), dtype=np.complex128)  # row 0: CT's displacements, row 1: TGT's
+    inc = d[0]
+    inc[0] = w.step_t[1]
+    np.multiply(w.step_t[2:], chain[:-1], out=inc[1:])  # units: the first keyframe's height
     first = abs(complex(inc[0]))
     if first < params.min_first_step:
-        return WindowResult(judged=False, reason="first_step_too_short", **base)  # type: ignore[arg-type]
+        return WindowResult(judged=False, reason="first_step_too_short", **base)
     unit = first if params.units == "first_step" else float(np.abs(inc).mean())
-    d_ct = inc / unit
+    inc /= unit  # now d_ct
+    d_ct = inc
     ct_end = complex(d_ct.sum())
     if abs(ct_end) < params.min_vo_span:
-        return WindowResult(judged=False, reason="vo_span_too_short", **base)  # type: ignore[arg-type]
+        return WindowResult(judged=False, reason="vo_span_too_short", **base)
 
     d_gt = (w.ecef[1:] - w.ecef[:-1]) @ w.en_row[0]  # exact east + i*north, tangent at the first fix
+    gt_end = complex(d_gt.sum())
     if params.fit == "endpoints":
-        fit = similarity_from_pairs(0j, complex(d_gt.sum()), 0j, ct_end, params.min_gps_span_m)
+        fit = similarity_from_pairs(0j, gt_end, 0j, ct_end, params.min_gps_span_m)
     else:
         fit = fit_least_squares(_points(d_gt), _points(d_ct), params.min_gps_span_m)
     if fit is None:
-        return WindowResult(judged=False, reason="gps_span_too_short", **base)  # type: ignore[arg-type]
+        return WindowResult(judged=False, reason="gps_span_too_short", **base)
 
-    d = np.empty((2, len(d_gt)), dtype=np.complex128)
-    d[0] = d_ct
     np.multiply(d_gt, fit.a, out=d[1])
     residual = np.cumsum(d[1] - d_ct)
-    residual += fit.translation
+    if fit.translation:  # the endpoint fit has none
+        residual += fit.translation
     sedcp = abs(fit.translation) + float(np.abs(residual).sum())
-    h_ct, h_tg = hod_of_displacements(d, params.bins).tolist()
+    length = np.abs(d)  # (2, n): |CT| and |TGT| per step
+    azimuth = np.arctan2(d.real, d.imag)  # (2, n): clockwise from the frame's top edge
+    h_ct, h_tg = hod_from_polar(azimuth, length, params.bins).tolist()
     values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg)}
     agl0 = float(w.agl[0])
     unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
     metric = unit_source == "altitude" and agl0 > 0
-    # keyframe j's frame (rotation and height) relative to the first: course and level both need it
-    chain = np.cumprod(w.step_frame[1:]).astype(np.complex128, copy=False)
     # distance measures flag only when the mean deviation per point is also physically significant
     floor_units = params.distance_floor_m * len(w) / unit_m
     flags = {
@@ -229,6 +242,13 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         for m, thr in params.thresholds.items()
         if m in values
     }
+    turn = azimuth[0, 1:] - azimuth[0, :-1]  # the track's turn into each step but the first
+    turn += math.pi
+    np.remainder(turn, 2 * math.pi, out=turn)
+    turn -= math.pi
+    np.abs(turn, out=turn)
+    course_dot, course_m = _straight_steps(w, d, length, turn, fit.a, params)
+    yaw0 = _first_yaw(w, chain)
     return WindowResult(
         judged=True,
         measures=values,
@@ -238,38 +258,73 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         unit_source=unit_source,
         fit_scale=fit.scale,
         fit_rotation_deg=math.degrees(fit.rotation_rad),
-        course_offset_deg=_course_offset(d_gt, d_ct, _first_yaw(w, chain)),
-        gps_span_m=abs(complex(d_gt.sum())),
-        track_turn_deg=math.degrees(float(np.abs(np.angle(d_ct[1:] * d_ct[:-1].conj())).sum())),
+        course_offset_deg=None if math.isnan(yaw0) else _course_offset(course_dot, yaw0),
+        gps_span_m=abs(gt_end),
+        track_turn_deg=math.degrees(float(turn.sum())),
+        course_span_m=course_m,
         log_scale=-math.log(fit.scale * unit_m) if metric else None,
         level_mismatch=_level_mismatch(w, chain) if metric else None,
-        **base,  # type: ignore[arg-type]
+        **base,
     )
 
 
-def _course_offset(d_gt: ComplexArray, d_ct: ComplexArray, yaw0_deg: float) -> float | None:
+def _straight_steps(
+    w: FlightArrays, d: ComplexArray, length: FloatArray, turn: FloatArray, a: complex, p: DetectorParams
+) -> tuple[complex, float]:
+    """Course is judged on the window's straight, steady steps. A step is *steady* when its speed
+    (camera length over time) is within `max_speed_change` (log) of both neighbours' in the window:
+    accelerations, stops and the steps into and out of them are not. It is *straight* when the
+    camera's track turns by at most `max_step_turn_deg` into it and out of it. In a turn, or while the
+    speed changes, a GPS-to-camera time offset turns the GPS course; a window holding a turn keeps its
+    straight legs.
+
+    Returns the sum of conj(GPS step) x camera step over those steps, and their GPS length in metres.
+    `d` and `length` are the window's (CT, TGT) displacements and their lengths; TGT is GT times the
+    fit's `a`, which is divided back out."""
+    log_v = np.log((length[0] + 1e-12) / (w.time_s[1:] - w.time_s[:-1]))  # a zero step is not steady
+    change = np.empty((2, len(turn)))  # between consecutive steps: log speed change, turn
+    np.subtract(log_v[1:], log_v[:-1], out=change[0])
+    np.abs(change[0], out=change[0])
+    change[1] = turn
+    ok = np.ones((2, len(log_v) + 1), dtype=np.bool_)  # padded: a window's end steps have one neighbour
+    np.less_equal(change, _limits(p), out=ok[:, 1:-1])
+    ok[1] &= ok[0]
+    straight = (ok[1, 1:] & ok[1, :-1]).astype(np.float64)
+    course_dot = complex(np.vdot(d[1] * straight, d[0])) / a.conjugate()
+    return course_dot, float(length[1] @ straight) / abs(a)
+
+
+def _limits(p: DetectorParams) -> FloatArray:
+    return _limits_of(p.max_speed_change, p.max_step_turn_deg)
+
+
+@functools.cache
+def _limits_of(max_speed_change: float, max_step_turn_deg: float) -> FloatArray:
+    return np.array([[max_speed_change], [math.radians(max_step_turn_deg)]])
+
+
+def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:
     """The angle from the GPS course to the camera's, degrees clockwise: the least-squares rotation of
-    GT's displacements onto CT's (the endpoint fit's rotation in straight flight; across a turn it
-    compares each leg's direction, so VO's small scale drift through the turn does not tilt a chord)
-    less the first camera's compass yaw, since CT is in that camera's frame, whose top edge points at
-    `yaw0`. Constant while GPS is genuine (mounting, declination); None without ATTITUDE yaw."""
-    if math.isnan(yaw0_deg):
+    the straight steps' GPS displacements onto the camera's (each step compared with its own, so a turn
+    between two legs does not tilt a chord), less the first camera's compass yaw, since CT is in that
+    camera's frame, whose top edge points at `yaw0`. Constant while GPS is genuine (mounting,
+    declination); None without a straight, steady step."""
+    if course_dot == 0:
         return None
-    rotation_deg = math.degrees(cmath.phase(complex(np.vdot(d_gt, d_ct))))
+    rotation_deg = math.degrees(cmath.phase(course_dot))
     return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
 
 
 def _first_yaw(w: FlightArrays, chain: ComplexArray) -> float:
     """The first camera's compass heading, from every keyframe's yaw carried back to the first through
     VO's rotations (VO is good to hundredths of a degree between keyframes; one yaw sample interpolated
-    in a turn may be degrees off, or missing). NaN when fewer than half the keyframes have a yaw."""
-    ok = np.isfinite(w.yaw)
-    if 2 * int(ok.sum()) < len(w):
+    in a turn may be degrees off, or missing). NaN when fewer than half the keyframes have a yaw.
+    `yaw_unit` is exp(i yaw) (0 without one); carrying back adds VO's counter-clockwise turn since the
+    first keyframe, the phase of `chain`."""
+    if 2 * np.count_nonzero(w.yaw_unit) < len(w):
         return math.nan
-    back = np.zeros(len(w))
-    back[1:] = np.angle(chain)  # counter-clockwise turn since the first
-    est = np.radians(w.yaw[ok]) + back[ok]  # heading is clockwise: carrying back adds the turn
-    return math.degrees(cmath.phase(complex(np.exp(1j * est).sum())))
+    back = complex(w.yaw_unit[0]) + complex(np.dot(w.yaw_unit[1:], chain / np.abs(chain)))
+    return math.degrees(cmath.phase(back))
 
 
 def _level_mismatch(w: FlightArrays, chain: ComplexArray) -> float | None:

@@ -263,6 +263,9 @@ class Pipeline:
                     "references_learned", d.window.end_time_s, {k: round(v, 6) for k, v in d.learned.items()}
                 )
             )
+        if d.not_learned:
+            # the trusted period is over and some reference could not be learned in it: say why
+            out.events.append(self._event("references_not_learned", d.window.end_time_s, dict(d.not_learned)))
         self.counts["windows"] += 1
         self.counts["judged"] += d.window.judged
         out.windows.append(d.window)
@@ -288,6 +291,7 @@ class Pipeline:
                     onset_lat=c.onset_lat_deg,
                     onset_lon=c.onset_lon_deg,
                     onset_index=c.onset_index,
+                    onset_source=c.onset_source,
                     immediate=c.immediate,
                     values={m: round(v, 6) for m, v in d.window.measures.items()},
                 )

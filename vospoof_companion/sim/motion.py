@@ -67,7 +67,13 @@ def simulate_motion(
     sway_period_s: float = 3.0,
     seed: int = 0,
     initial_yaw_deg: float | None = None,
+    pass_through: bool = False,
+    accept_m: float = 5.0,
 ) -> Motion:
+    """Fly `legs` in order. Each waypoint is a stop (copter waypoints without splines), or, with
+    `pass_through`, every waypoint but the last is flown through at cruise speed once within
+    `accept_m`, the velocity turning towards the next at the acceleration limit (a plane, or a copter
+    on splines): orbits and corridors with bends that never stop."""
     rng = np.random.default_rng(seed)
     e, n, h = float(start[0]), float(start[1]), float(agl)
     v_e = v_n = 0.0
@@ -90,16 +96,20 @@ def simulate_motion(
             (t, e, n, h, yaw, math.degrees(math.atan2(a_right, G)), -math.degrees(math.atan2(a_fwd, G)))
         )
 
-    for leg in legs:
+    for i, leg in enumerate(legs):
         target_h = h if leg.agl is None else float(leg.agl)
+        through = pass_through and i < len(legs) - 1
         while True:
             de, dn = leg.east - e, leg.north - n
             dist = math.hypot(de, dn)
             speed = math.hypot(v_e, v_n)
+            if through and dist < accept_m:
+                break
             if dist < 0.05 and speed < 0.05 and abs(target_h - h) < 0.05:
                 break
             # speed along the leg: accelerate to cruise, brake to stop at the waypoint
-            want = min(leg.speed, math.sqrt(max(0.0, 2 * accel * max(0.0, dist - 0.02))))
+            brake = math.sqrt(max(0.0, 2 * accel * max(0.0, dist - 0.02)))
+            want = leg.speed if through else min(leg.speed, brake)
             want_e, want_n = (de / dist * want, dn / dist * want) if dist > 1e-9 else (0.0, 0.0)
             dv_e, dv_n = want_e - v_e, want_n - v_n
             dv = math.hypot(dv_e, dv_n)
@@ -117,6 +127,8 @@ def simulate_motion(
                 yaw += max(-yaw_rate_dps * dt, min(yaw_rate_dps * dt, diff))
             t += dt
             record()
+        if through:
+            continue
         v_e = v_n = 0.0
         prev_v = (0.0, 0.0)
         for _ in range(int(round(leg.hover_s / dt))):

@@ -62,6 +62,7 @@ def true_motion(sc: dict[str, Any]) -> Motion:
         yaw_rate_dps=float(f["yaw_rate_dps"]),
         sway_deg=float(f["sway_deg"]),
         seed=int(sc["seed"]),
+        pass_through=bool(f["pass_through"]),
     )
 
 

@@ -11,6 +11,9 @@ flight:
   speed_mps: 10.0
   start: [0.0, 0.0]
   legs: [[0.0, 1400.0]]  # waypoints flown in order; each is a stop (copter waypoints without splines)
+  # true: fly through every waypoint but the last at cruise speed, turning at the acceleration limit
+  # (a plane, or a copter on splines): orbits, corridors with bends
+  pass_through: false
   hover_s: 0.0  # hover at each waypoint
   sway_deg: 0.0  # attitude sway amplitude (a strapdown camera sees it)
   yaw_rate_dps: 45.0

@@ -1,0 +1,106 @@
+"""Course and speed where windows are longer than the legs: surveys at 120 m whose 150-250 m legs are
+shorter than a k = 9 window, orbits and corridors with bends, with the shipped defaults.
+
+Most cases fly the scenario files' true motion without images (`keyframes_from_motion`: seconds
+each); one survey goes the whole way (simulated video, VO, the replay pipeline). The sweep over seeds
+and ground textures on video is `benchmarks/beyond.py`."""
+
+import pytest
+from vospoof_companion.config import load_config
+from vospoof_companion.detection import detect_flight
+from vospoof_companion.detection.params import shipped
+from vospoof_companion.replay.replay import replay
+from vospoof_companion.sim.point_flight import keyframes_from_motion
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+ATTACKS = {
+    "redirection 3 deg": ("survey_redirection", {"spoof.rotation_deg": 3.0}),
+    "redirection 5 deg": ("survey_redirection", {}),
+    "velocity x1.1": ("survey_velocity", {}),
+}
+SEEDS = (1, 2, 3)
+DEADLINE_S = 15.0
+
+
+def flight(name, seed, overrides=None):
+    sc = load_scenario(name, {**(overrides or {}), "seed": seed})
+    onset = sc["spoof"]["onset_s"]
+    kfs = keyframes_from_motion(sc, seed=seed)
+    return kfs, None if onset is None else float(sc["start_unix_s"]) + onset
+
+
+def declarations(kfs):
+    return [o for o in detect_flight(kfs) if o.change and o.change.kind == "spoofing_declared"]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("attack", list(ATTACKS))
+def test_survey_attacks_are_declared_within_15_s_of_the_onset(attack, seed):
+    kfs, onset = flight(*ATTACKS[attack][:1], seed, ATTACKS[attack][1])
+    decl = declarations(kfs)
+    assert decl, "not declared"
+    first = decl[0]
+    assert onset <= first.window.end_time_s <= onset + DEADLINE_S  # known within 15 s, never before
+    assert first.change is not None and set(first.change.measures) & {
+        "course",
+        "course_cusum",
+        "speed",
+        "speed_cusum",
+    }
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("name", ["survey_mapping", "orbit", "corridor"])
+def test_clean_surveys_orbits_and_corridors_make_no_declaration(name, seed):
+    kfs, _ = flight(name, seed)
+    outs = detect_flight(kfs)
+    assert sum(o.window.judged for o in outs) > 0.8 * len(outs)
+    assert declarations(kfs) == []
+    p = shipped()
+    for m in ("course_cusum", "speed_cusum"):  # and with margin: under 60 % of the thresholds
+        assert max(o.window.measures.get(m, 0.0) for o in outs) < 0.6 * p.thresholds[m]
+
+
+def test_windows_holding_a_turn_judge_course_on_their_straight_legs():
+    kfs, _ = flight("survey_mapping", 1)
+    ws = [o.window for o in detect_flight(kfs) if o.window.judged]
+    turning = [w for w in ws if w.track_turn_deg > 60.0]
+    assert len(turning) > 0.6 * len(ws)  # a survey at 120 m: most windows hold a corner (or two)...
+    judged = [w for w in turning if "course" in w.measures]
+    assert len(judged) > 0.25 * len(turning)  # ...and those with a long enough leg judge course on it
+    assert sum("course" in w.measures for w in ws) > 1.5 * sum(w.track_turn_deg <= 30.0 for w in ws)
+    learned = [o.learned for o in detect_flight(kfs) if o.learned]
+    assert learned and set(learned[0]) == {"course_offset_deg", "speed_log_scale"}  # in the trusted period
+
+
+def test_the_onset_of_a_cusum_declaration_is_its_change_point():
+    kfs, onset = flight("survey_redirection", 1, {"spoof.rotation_deg": 3.0})
+    first = declarations(kfs)[0].change
+    assert first is not None and first.onset_source == "cusum" and first.onset_time_s is not None
+    # the change point is the first window whose straight legs reach past the onset: its centre is at
+    # most half a window (about 4 keyframes, 10 s at 120 m) before it
+    assert onset - 12.0 <= first.onset_time_s <= onset + DEADLINE_S
+
+
+@pytest.fixture(scope="module")
+def video_survey(tmp_path_factory):
+    """The 3 deg survey redirection through the whole pipeline (320x240 video to keep it short)."""
+    out = tmp_path_factory.mktemp("survey")
+    sc = load_scenario(
+        "survey_redirection", {"spoof.rotation_deg": 3.0, "camera.width": 320, "camera.height": 240}
+    )
+    f = simulate(sc, out / "sim")
+    r = replay(
+        f.tlog, load_config(f.out_dir / "replay.yaml"), out / "replay", video=f.video, show_progress=False
+    )
+    return f, r
+
+
+def test_a_video_survey_redirection_is_declared_within_15_s_and_not_before(video_survey):
+    f, r = video_survey
+    assert f.onset_unix_s is not None
+    declared = [e for e in r.events if e.type == "spoofing_declared"]
+    assert declared and f.onset_unix_s <= declared[0].time_s <= f.onset_unix_s + DEADLINE_S
+    assert any(e.type == "references_learned" for e in r.events)
+    assert not any(e.type == "references_not_learned" for e in r.events)
