@@ -5,12 +5,17 @@ Most cases fly the scenario files' true motion without images (`keyframes_from_m
 each); one survey goes the whole way (simulated video, VO, the replay pipeline). The sweep over seeds
 and ground textures on video is `benchmarks/beyond.py`."""
 
+import dataclasses
+
+import numpy as np
 import pytest
 from vospoof_companion.config import load_config
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import shipped
+from vospoof_companion.detection.window import judge_window, to_arrays
 from vospoof_companion.replay.replay import replay
-from vospoof_companion.sim.point_flight import keyframes_from_motion
+from vospoof_companion.sim import trajectories as tr
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion, keyframes_from_scenario
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
@@ -104,3 +109,20 @@ def test_a_video_survey_redirection_is_declared_within_15_s_and_not_before(video
     assert declared and f.onset_unix_s <= declared[0].time_s <= f.onset_unix_s + DEADLINE_S
     assert any(e.type == "references_learned" for e in r.events)
     assert not any(e.type == "references_not_learned" for e in r.events)
+
+
+@pytest.mark.parametrize("turn_deg", [90.0, -120.0])
+def test_a_window_holding_a_corner_measures_course_on_the_legs_either_side(turn_deg):
+    h = np.full(9, 30.0)
+    h[5:] += turn_deg  # steps 1-4 on one leg, 5-8 on the other
+    step = np.full(9, 25.0)
+    sc = tr.PointScenario("corner", 9, h + 5.0, step, h, step.copy())  # led 5 deg clockwise of GPS
+    w = judge_window(to_arrays(keyframes_from_scenario(sc, NoiseModel.none())), shipped())
+    assert w.track_turn_deg == pytest.approx(abs(turn_deg))  # the old rule (< 30 deg) judged nothing here
+    # the two steps either side of the corner are not straight; the 3 + 3 beyond it are
+    assert w.course_span_m == pytest.approx(6 * 25.0, rel=1e-3)
+    assert w.course_offset_deg == pytest.approx(-5.0, abs=0.02)
+    stop = keyframes_from_scenario(sc, NoiseModel.none())
+    slow = [dataclasses.replace(k, time_s=k.time_s + (1.5 if k.index >= 3 else 0.0)) for k in stop]
+    w = judge_window(to_arrays(slow), shipped())  # step 3 takes 4 s instead of 2.5: a stop, not steady
+    assert w.course_span_m == pytest.approx(4 * 25.0, rel=1e-3)  # nor the slow step and the one before it

@@ -14,7 +14,7 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -198,7 +198,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         return WindowResult(judged=False, reason=reason, **base)
 
     # keyframe j's frame (rotation and height) relative to the first: CT, course and level all need it
-    chain = np.cumprod(w.step_frame[1:])
+    chain = cast(ComplexArray, np.cumprod(w.step_frame[1:]))
     n = len(chain)
     d = np.empty((2, n), dtype=np.complex128)  # row 0: CT's displacements, row 1: TGT's
     inc = d[0]

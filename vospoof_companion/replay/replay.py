@@ -220,6 +220,9 @@ def _collect(
     events_jsonl.write(o.events)
 
 
+ONSET_SOURCE = {"cusum": "the CUSUM's change point", "votes": "first flagged window"}
+
+
 def summary(r: ReplayResult) -> str:
     d = r.data
     lines = [
@@ -247,10 +250,13 @@ def summary(r: ReplayResult) -> str:
             f"{e.details.get('votes')} of {e.details.get('of')} "
             f"windows flagged on {', '.join(e.details.get('measures', []))}; fake position at "
             f"{e.lat_deg:.7f}, {e.lon_deg:.7f} (keyframe {e.details.get('center_index')}, "
-            f"{e.details.get('center_time_unix_s', 0):.1f}); first flagged window centred at "
-            f"{e.details.get('onset_time_unix_s', 0):.1f} (keyframe {e.details.get('onset_index')})"
+            f"{e.details.get('center_time_unix_s', 0):.1f}); onset at "
+            f"{e.details.get('onset_time_unix_s', 0):.1f} (keyframe {e.details.get('onset_index')}, "
+            f"{ONSET_SOURCE.get(e.details.get('onset_source', ''), 'first flagged window')})"
         )
-    notes = [e for e in r.events if e.type in ("spoofing_cleared", "vo_degraded", "gps_lost")]
+    # what the trusted period yielded (or why not), then what went wrong
+    kinds = ("references_learned", "references_not_learned", "spoofing_cleared", "vo_degraded", "gps_lost")
+    notes = [e for e in r.events if e.type in kinds]
     for e in notes[:8]:
         lines.append(f"  {e.type} at {e.time_s:.1f}: {e.details}")
     if len(notes) > 8:

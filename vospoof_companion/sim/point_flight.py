@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import cmath
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -86,7 +85,7 @@ def keyframes_from_scenario(
 
 
 def keyframes_from_motion(
-    sc: Mapping[str, Any], noise: NoiseModel | None = None, seed: int = 0, overlap: float = 0.8
+    sc: dict[str, Any], noise: NoiseModel | None = None, seed: int = 0, overlap: float = 0.8
 ) -> list[Keyframe]:
     """A scenario file's flight (`sim/scenarios/`) as keyframes, without images: the true motion
     (stops, turns on the spot, passes through waypoints), a keyframe wherever the camera's footprint
