@@ -316,7 +316,8 @@ def main() -> None:
     text = "\n".join(lines)
     print(text)
     if args.markdown:
-        Path(args.markdown).write_text(HEADER + text + "\n")
+        minutes = f"about {round((time.time() - t0) / 60)} minutes"
+        Path(args.markdown).write_text(HEADER.format(minutes=minutes) + text + "\n")
     fig.update(
         targets_met=sum(ok for _, ok in checks), targets=len(checks), seconds=round(time.time() - t0, 1)
     )
@@ -329,12 +330,17 @@ def _after(a: dict) -> str:
 
 HEADER = """# Beyond the paper, on the simulator's scenarios
 
-Made by `python benchmarks/beyond.py --markdown docs/beyond_tables.md` (about 8 minutes on two cores).
-"ours" is the shipped default configuration (paper measures plus course and speed, references learned in
-flight, GPS latency estimated); "paper method here" judges the same keyframes with `configs/paper.yaml`.
-A fake position counts as detected when the window centred on it votes for a declaration. "declared
-after" counts from the onset to the moment the declaration is known (the window's last keyframe).
-drift_N is a sustained redirection of N degrees from 66 s on; redirection is 20 degrees.
+Made by `python benchmarks/beyond.py --markdown docs/beyond_tables.md` ({minutes} on two shared
+cores). "ours" is the shipped default configuration (paper measures plus course and speed, references
+learned in flight, GPS latency estimated); "paper method here" judges the same keyframes with
+`configs/paper.yaml`. A fake position counts as detected when the window centred on it votes for a
+declaration. "declared after" counts from the onset to the moment the declaration is known (the
+window's last keyframe); "onset reported" is the declaration's onset less the true one. drift_N is a
+sustained redirection of N degrees from 66 s on; redirection is 20 degrees. The surveys are
+`survey_redirection` (3 and 5 degrees) and `survey_velocity` (x1.1) from 150 s on, at 120 m with legs of
+150-250 m, over three seeds (ground texture and noise); a fake position there is detected by a window
+whose straight legs, if it has any, reach past the onset, so windows centred after the onset on a
+corner without a straight leg after it count as missed.
 """
 
 

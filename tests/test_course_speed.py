@@ -13,7 +13,7 @@ from vospoof_companion.detection.types import WindowResult
 P = detector_params(load_config(None))
 
 
-def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0):
+def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, recent=None):
     return WindowResult(
         center_index=i,
         center_time_s=1000.0 + 2 * i,
@@ -28,6 +28,8 @@ def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0):
         gps_span_m=span,
         course_span_m=span if straight is None else straight,
         log_scale=log_scale,
+        recent_log_scale=log_scale if recent is None else recent,
+        recent_span_m=span / 2,
         level_mismatch=level,
     )
 
@@ -109,3 +111,15 @@ def test_a_reference_that_could_not_be_learned_is_reported_once_with_why():
     assert len(reports) == 1 and list(reports[0]) == ["course_offset_deg"]
     assert "0 of the 8 windows" in reports[0]["course_offset_deg"]
     assert cs.speed.value is not None
+
+
+def test_the_speed_cusum_is_fed_the_newer_half_of_each_window():
+    cs = CourseSpeed(P)
+    for i in range(20):
+        cs.update(window(i, log_scale=0.001 * (-1) ** i))
+    # a x1.1 speed spoof that has reached the newer half of the windows only: the whole-window ratio
+    # is still under the per-window threshold, but the CUSUM has started to add it up
+    out = [cs.update(window(20 + i, log_scale=0.03, recent=0.095)) for i in range(3)]
+    assert not any(w.flags["speed"] for w in out)
+    # each adds (0.095 x 0.8 (the half-window weight) - 0.03 (the allowance))
+    assert [w.measures["speed_cusum"] for w in out] == pytest.approx([0.046, 0.092, 0.138], abs=0.003)

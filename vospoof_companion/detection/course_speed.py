@@ -13,7 +13,8 @@ Course is measured on the window's straight, steady *steps* (`detection/window.p
 turns little into and out of them and its speed is steady there, so a window holding a turn or a stop
 still contributes its straight legs, while in a turn or an acceleration a residual GPS-to-camera time
 offset would turn the GPS course. Speed compares the distances between the window's ends, which a time
-offset moves only along the track. A window whose judged span (straight steps for course, the chord
+offset moves only along the track; its CUSUM is fed the same over the window's newer half, which is
+half news to the previous window, so a speed change reaches it in (k-1)/2 keyframes, not k - 1. A window whose judged span (straight steps for course, the chord
 for speed) is less than `reference_span_m` weighs proportionally less (GPS noise over a shorter span);
 below `MIN_WEIGHT` it is not judged for that measure at all. Speed is judged only
 over level ground (`level_mismatch`), where the altitude is the height of the ground the camera sees.
@@ -68,6 +69,9 @@ class Reference:
     def samples(self) -> int:
         return len(self._samples)
 
+    def provisional(self) -> float:
+        return self._median()
+
     def _median(self) -> float:
         return median(self._samples, self._angle)
 
@@ -118,7 +122,9 @@ class CourseSpeed:
             dev = self._departure(self.speed, "speed_log_scale", w, w.log_scale)
             if dev is not None:
                 extra["speed"] = abs(dev * weight)
-                extra["speed_cusum"] = self._speed_cusum.update(dev * weight, w.where)
+                recent = self._recent(w)
+                if recent is not None:
+                    extra["speed_cusum"] = self._speed_cusum.update(recent, w.where)
         _carry(extra, changes, "speed_cusum", self._speed_cusum)
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
@@ -126,6 +132,14 @@ class CourseSpeed:
         w.flags.update((m, v > self.p.thresholds[m]) for m, v in extra.items() if m in self.p.thresholds)
         w.change_points.update(changes)
         return w
+
+    def _recent(self, w: WindowResult) -> float | None:
+        """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
+        if w.recent_log_scale is None or self.speed.value is None and self.speed.samples < PROVISIONAL:
+            return None
+        ref = self.speed.value if self.speed.value is not None else self.speed.provisional()
+        weight = self._weight(w.recent_span_m)
+        return None if weight < MIN_WEIGHT else (w.recent_log_scale - ref) * weight
 
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)

@@ -92,6 +92,10 @@ class WindowResult:
     # log(GPS distance / VO distance in metres) between the window's ends: about 0 while GPS is genuine;
     # None without a height above ground to give VO its scale
     log_scale: float | None = None
+    # the same over the window's newer half (centre to end), and its GPS distance: what the speed CUSUM
+    # is fed (see detection/window.py `_recent`)
+    recent_log_scale: float | None = None
+    recent_span_m: float | None = None
     # log of VO's height ratio across the window less the altitude source's: the ground is not level
     # (or the altitude is not the height above it) where this is far from 0
     level_mismatch: float | None = None

@@ -263,6 +263,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         track_turn_deg=math.degrees(float(turn.sum())),
         course_span_m=course_m,
         log_scale=-math.log(fit.scale * unit_m) if metric else None,
+        **(_recent(d_gt, d_ct, unit * agl0) if metric else {}),
         level_mismatch=_level_mismatch(w, chain) if metric else None,
         **base,
     )
@@ -313,6 +314,18 @@ def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:
         return None
     rotation_deg = math.degrees(cmath.phase(course_dot))
     return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
+
+
+def _recent(d_gt: ComplexArray, d_ct: ComplexArray, unit_m: float) -> dict[str, Any]:
+    """The window's newer half (from its centre to its end): log(GPS distance / VO distance in metres)
+    and the GPS distance. Half of it is news to the previous window's, where all of the whole
+    window's is only 1 step in k - 1: the speed CUSUM is fed this, so a speed change reaches it in
+    (k-1)/2 keyframes rather than k - 1."""
+    c = len(d_ct) // 2
+    gt, ct = abs(complex(d_gt[c:].sum())), abs(complex(d_ct[c:].sum())) * unit_m
+    if not (gt > 0 and ct > 0):
+        return {}
+    return {"recent_log_scale": math.log(gt / ct), "recent_span_m": gt}
 
 
 def _first_yaw(w: FlightArrays, chain: ComplexArray) -> float:
