@@ -14,10 +14,11 @@ turns little into and out of them and its speed is steady there, so a window hol
 still contributes its straight legs, while in a turn or an acceleration a residual GPS-to-camera time
 offset would turn the GPS course. Speed compares the distances between the window's ends, which a time
 offset moves only along the track; its CUSUM is fed the same over the window's newer half, which is
-half news to the previous window, so a speed change reaches it in (k-1)/2 keyframes, not k - 1. A window whose judged span (straight steps for course, the chord
-for speed) is less than `reference_span_m` weighs proportionally less (GPS noise over a shorter span);
-below `MIN_WEIGHT` it is not judged for that measure at all. Speed is judged only
-over level ground (`level_mismatch`), where the altitude is the height of the ground the camera sees.
+half news to the previous window, so a speed change reaches it in (k-1)/2 keyframes, not k - 1.
+A window whose judged span (straight steps for course, the chord for speed) is less than
+`reference_span_m` weighs proportionally less (GPS noise over a shorter span); below `MIN_WEIGHT` it is
+not judged for that measure at all. Speed is judged only over level ground (`level_mismatch`), where
+the altitude is the height of the ground the camera sees.
 """
 
 from __future__ import annotations
