@@ -70,8 +70,11 @@ class Reference:
     def samples(self) -> int:
         return len(self._samples)
 
-    def provisional(self) -> float:
-        return self._median()
+    def current(self) -> float | None:
+        """The reference in use: final, or provisional (None while too few windows have been seen)."""
+        if self.value is not None:
+            return self.value
+        return self._median() if len(self._samples) >= PROVISIONAL else None
 
     def _median(self) -> float:
         return median(self._samples, self._angle)
@@ -136,9 +139,9 @@ class CourseSpeed:
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
-        if w.recent_log_scale is None or self.speed.value is None and self.speed.samples < PROVISIONAL:
+        ref = self.speed.current()
+        if w.recent_log_scale is None or ref is None:
             return None
-        ref = self.speed.value if self.speed.value is not None else self.speed.provisional()
         weight = self._weight(w.recent_span_m)
         return None if weight < MIN_WEIGHT else (w.recent_log_scale - ref) * weight
 
