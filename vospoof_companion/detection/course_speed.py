@@ -96,8 +96,11 @@ class CourseSpeed:
         )
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", 0.05))
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can
-        self._course_cusum: Cusum[Onset] = Cusum(p.course_allowance_deg, t.get("course_cusum", math.inf))
-        self._speed_cusum: Cusum[Onset] = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf))
+        # each tagged with the window it was fed, so that its change point is a window
+        self._course_cusum: Cusum[WindowResult] = Cusum(
+            p.course_allowance_deg, t.get("course_cusum", math.inf)
+        )
+        self._speed_cusum: Cusum[WindowResult] = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf))
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -118,7 +121,7 @@ class CourseSpeed:
             dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
-                extra["course_cusum"] = self._course_cusum.update(dev * weight, w.where)
+                extra["course_cusum"] = self._course_cusum.update(dev * weight, w)
         _carry(extra, changes, "course_cusum", self._course_cusum)
         weight = self._weight(w.gps_span_m)
         level = w.level_mismatch is not None and abs(w.level_mismatch) <= self.p.max_level_mismatch
@@ -128,7 +131,7 @@ class CourseSpeed:
                 extra["speed"] = abs(dev * weight)
                 recent = self._recent(w)
                 if recent is not None:
-                    extra["speed_cusum"] = self._speed_cusum.update(recent, w.where)
+                    extra["speed_cusum"] = self._speed_cusum.update(recent, w)
         _carry(extra, changes, "speed_cusum", self._speed_cusum)
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
@@ -173,7 +176,7 @@ class CourseSpeed:
                 )
 
 
-def _carry(extra: dict[str, float], changes: dict[str, Onset], name: str, cusum: Cusum[Onset]) -> None:
+def _carry(extra: dict[str, float], changes: dict[str, Onset], name: str, cusum: Cusum[WindowResult]) -> None:
     """The CUSUM's value and change point on this window. A window that cannot judge course or speed
     (a turn, a slope) leaves the sum as it was and carries it: evidence already accumulated stays
     flagged until windows that can judge bring it back down, so a declaration is not cleared by a
@@ -182,7 +185,7 @@ def _carry(extra: dict[str, float], changes: dict[str, Onset], name: str, cusum:
         extra.setdefault(name, cusum.value)
         cp = cusum.change_point
         if cp is not None:
-            changes[name] = cp
+            changes[name] = cp.where
 
 
 def median(values: list[float], angle: bool = False) -> float:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 from collections.abc import Sequence
 from typing import cast
 
@@ -67,22 +68,20 @@ def hod_ad(a: Sequence[float], b: Sequence[float]) -> float:
     Computed as 2 atan2(|u - v|, |u + v|) of the unit vectors, which equals acos(<u, v>) but keeps its
     precision for the tiny angles the 0.002 threshold is about. Two empty histograms are identical (0);
     an empty one against a non-empty one is as far apart as two non-negative histograms can be (0.5).
-    Plain floats: for a few bins that beats numpy's per-call overhead.
+    Plain floats and `math.hypot`: for a few bins that beats numpy's per-call overhead.
     """
-    na = math.sqrt(sum(x * x for x in a))
-    nb = math.sqrt(sum(y * y for y in b))
+    na, nb = math.hypot(*a), math.hypot(*b)
     if na == 0.0 and nb == 0.0:
         return 0.0
     if na == 0.0 or nb == 0.0:
         return 0.5
-    diff = tot = 0.0
-    for x, y in zip(a, b, strict=True):
-        u, v = x / na, y / nb
-        diff += (u - v) * (u - v)
-        tot += (u + v) * (u + v)
-    return 2.0 * math.atan2(math.sqrt(diff), math.sqrt(tot)) / math.pi
+    u = [x / na for x in a]
+    v = [y / nb for y in b]
+    diff = math.hypot(*map(operator.sub, u, v))
+    tot = math.hypot(*map(operator.add, u, v))
+    return 2.0 * math.atan2(diff, tot) / math.pi
 
 
 def hod_td(a: Sequence[float], b: Sequence[float]) -> float:
     """Taxicab distance between histograms (Eq. 14)."""
-    return sum(abs(x - y) for x, y in zip(a, b, strict=True))
+    return sum(map(abs, map(operator.sub, a, b)))

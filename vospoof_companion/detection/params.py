@@ -142,6 +142,15 @@ class DetectorParams:
             v = getattr(self, key)
             _check(math.isfinite(v) and v > 0, f"detector.{key}", v, "a number > 0")
 
+    @functools.cached_property
+    def paper_thresholds(self) -> tuple[tuple[str, float], ...]:
+        """(measure, threshold) of the paper's measures in use: what each window flags itself."""
+        return tuple((m, t) for m, t in self.thresholds.items() if m in PAPER_MEASURES)
+
+    @property
+    def max_step_turn_rad(self) -> float:
+        return math.radians(self.max_step_turn_deg)
+
     @property
     def half(self) -> int:
         return self.window // 2

@@ -10,7 +10,6 @@ this small the per-call overhead is most of the cost.
 from __future__ import annotations
 
 import cmath
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -47,7 +46,15 @@ class FlightArrays:
     step_state: NDArray[np.int8]  # STEP_OK, STEP_DEGRADED, STEP_ABSENT
     gps_state: NDArray[np.int8]  # GPS_OK, GPS_NO_3D, GPS_ABSENT
     agl: FloatArray  # NaN where unknown
-    yaw_unit: ComplexArray  # exp(i x compass yaw), yaw clockwise from north; 0 where unknown
+    # VO's rotation since the flight's first keyframe (a unit complex, counter-clockwise), and exp(i x
+    # compass yaw) carried back to that keyframe by it (0 where unknown): see `_first_yaw`
+    rot: ComplexArray
+    yaw_back: ComplexArray
+    # between the step into keyframe j and the step before it (the same in every window, so computed
+    # once per keyframe): |turn| of the camera's track (radians; pi where undefined) and |log| of its
+    # speed change (inf where undefined). See `pair_row`.
+    turn: FloatArray
+    speed_change: FloatArray
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -57,6 +64,7 @@ class FlightArrays:
 
 
 _FIELDS = tuple(FlightArrays.__dataclass_fields__)
+_TIME, _T, _FRAME, _ROT = (_FIELDS.index(f) for f in ("time_s", "step_t", "step_frame", "rot"))
 _DTYPES = (
     np.int64,
     np.float64,
@@ -70,17 +78,23 @@ _DTYPES = (
     np.int8,
     np.float64,
     np.complex128,
+    np.complex128,
+    np.float64,
+    np.float64,
 )
-_SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), (), ())
+_SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), (), (), (), (), ())
 _NO_FIX_ROW: tuple[tuple[float, float, float], tuple[complex, complex, complex]] = (
     (0.0, 0.0, 0.0),
     (0j, 0j, 0j),
 )
 
 
-def keyframe_row(kf: Keyframe) -> tuple[Any, ...]:
+def keyframe_row(
+    kf: Keyframe, prev: tuple[Any, ...] | None = None, prev2_time: float | None = None
+) -> tuple[Any, ...]:
     """One keyframe's fields in `FlightArrays` order, computed once with scalar math (one keyframe at a
-    time is the live case; the batch path uses this same function so both agree to the last bit)."""
+    time is the live case; the batch path uses this same function so both agree to the last bit).
+    `prev` is the previous keyframe's row and `prev2_time` the time of the one before it."""
     if kf.gps is None:
         lat = lon = math.nan
         ecef, en_row = _NO_FIX_ROW
@@ -99,17 +113,38 @@ def keyframe_row(kf: Keyframe) -> tuple[Any, ...]:
         if not (cmath.isfinite(t) and cmath.isfinite(frame)):
             t, frame, state = 0j, 1 + 0j, STEP_DEGRADED
     agl = math.nan if kf.agl_m is None else kf.agl_m
-    yaw = (
-        0j
-        if kf.yaw_deg is None or not math.isfinite(kf.yaw_deg)
-        else cmath.exp(1j * math.radians(kf.yaw_deg))
-    )
-    return (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl, yaw)
+    rot = 1 + 0j
+    if prev is not None:
+        rot = prev[_ROT] * frame if frame else prev[_ROT]
+        rot /= abs(rot)  # a unit complex: a long flight's product must not drift off the circle
+    yaw = kf.yaw_deg
+    yaw_back = cmath.exp(1j * math.radians(yaw)) * rot if yaw is not None and math.isfinite(yaw) else 0j
+    turn, speed_change = pair_row(t, kf.time_s, prev, prev2_time)
+    row = (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl, rot, yaw_back)
+    return (*row, turn, speed_change)
+
+
+def pair_row(
+    t: complex, time_s: float, prev: tuple[Any, ...] | None, prev2_time: float | None
+) -> tuple[float, float]:
+    """How the camera's track turns and its speed changes from the previous step to this one. In any
+    window's first-keyframe frame the ratio of the two steps is this step's translation times the
+    previous keyframe's frame change over the previous translation, so it is computed once here
+    instead of in each of the k - 2 windows that hold both steps."""
+    if prev is None or prev2_time is None or t == 0 or prev[_T] == 0:
+        return math.pi, math.inf
+    q = t * prev[_FRAME] / prev[_T]
+    dt, dt_prev = time_s - prev[_TIME], prev[_TIME] - prev2_time
+    if not (dt > 0 and dt_prev > 0):
+        return abs(cmath.phase(q)), math.inf
+    return abs(cmath.phase(q)), abs(math.log(abs(q) * dt_prev / dt))
 
 
 def to_arrays(keyframes: Sequence[Keyframe]) -> FlightArrays:
     """Flatten keyframes once, so each window costs only slicing and arithmetic."""
-    rows = [keyframe_row(kf) for kf in keyframes]
+    rows: list[tuple[Any, ...]] = []
+    for i, kf in enumerate(keyframes):
+        rows.append(keyframe_row(kf, rows[-1] if rows else None, rows[-2][_TIME] if i >= 2 else None))
     cols = list(zip(*rows, strict=True)) if rows else [()] * len(_FIELDS)
     arrays: list[Any] = [
         np.array(c, dtype=d).reshape(-1, *s) for c, d, s in zip(cols, _DTYPES, _SHAPES, strict=True)
@@ -129,11 +164,16 @@ class RingArrays:
         )
         self._cols = [getattr(self._a, f) for f in _FIELDS]
         self._views = [self._a.window(start, start + k) for start in range(k)]  # views: see new rows
+        self._prev: tuple[Any, ...] | None = None
+        self._prev2_time: float | None = None
 
     def push(self, kf: Keyframe) -> None:
         pos = self.count % self.k
-        for arr, value in zip(self._cols, keyframe_row(kf), strict=True):
+        row = keyframe_row(kf, self._prev, self._prev2_time)
+        for arr, value in zip(self._cols, row, strict=True):
             arr[pos] = arr[pos + self.k] = value
+        self._prev2_time = None if self._prev is None else self._prev[_TIME]
+        self._prev = row
         self.count += 1
 
     def full(self) -> bool:
@@ -205,50 +245,46 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     inc[0] = w.step_t[1]
     np.multiply(w.step_t[2:], chain[:-1], out=inc[1:])  # units: the first keyframe's height
     first = abs(complex(inc[0]))
+    agl0 = float(w.agl[0])
     if first < params.min_first_step:
         return WindowResult(judged=False, reason="first_step_too_short", **base)
     unit = first if params.units == "first_step" else float(np.abs(inc).mean())
     inc /= unit  # now d_ct
     d_ct = inc
-    ct_end = complex(d_ct.sum())
+    # row 1: GT's displacements, exact east + i*north in the plane tangent at the first fix
+    np.matmul(w.ecef[1:] - w.ecef[:-1], w.en_row[0], out=d[1])
+    cum = np.cumsum(d, axis=1)  # CT and GT from their first points: ends, halves and SEDCP need them
+    ct_end, gt_end = complex(cum[0, -1]), complex(cum[1, -1])
     if abs(ct_end) < params.min_vo_span:
         return WindowResult(judged=False, reason="vo_span_too_short", **base)
-
-    d_gt = (w.ecef[1:] - w.ecef[:-1]) @ w.en_row[0]  # exact east + i*north, tangent at the first fix
-    gt_end = complex(d_gt.sum())
     if params.fit == "endpoints":
         fit = similarity_from_pairs(0j, gt_end, 0j, ct_end, params.min_gps_span_m)
     else:
-        fit = fit_least_squares(_points(d_gt), _points(d_ct), params.min_gps_span_m)
+        fit = fit_least_squares(_points(d[1]), _points(d_ct), params.min_gps_span_m)
     if fit is None:
         return WindowResult(judged=False, reason="gps_span_too_short", **base)
 
-    np.multiply(d_gt, fit.a, out=d[1])
-    residual = np.cumsum(d[1] - d_ct)
+    residual = cum[1] * fit.a  # TGT - CT at each point
+    residual -= cum[0]
     if fit.translation:  # the endpoint fit has none
         residual += fit.translation
-    sedcp = abs(fit.translation) + float(np.abs(residual).sum())
+    sedcp = abs(fit.translation) + float(np.add.reduce(np.abs(residual)))
+    recent = _recent(cum, unit * agl0) if agl0 > 0 else {}  # before row 1 becomes TGT
+    d[1] *= fit.a  # now TGT's displacements
     length = np.abs(d)  # (2, n): |CT| and |TGT| per step
     azimuth = np.arctan2(d.real, d.imag)  # (2, n): clockwise from the frame's top edge
     h_ct, h_tg = hod_from_polar(azimuth, length, params.bins).tolist()
     values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg)}
-    agl0 = float(w.agl[0])
     unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
     metric = unit_source == "altitude" and agl0 > 0
     # distance measures flag only when the mean deviation per point is also physically significant
     floor_units = params.distance_floor_m * len(w) / unit_m
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
-        for m, thr in params.thresholds.items()
-        if m in values
+        for m, thr in params.paper_thresholds
     }
-    turn = azimuth[0, 1:] - azimuth[0, :-1]  # the track's turn into each step but the first
-    turn += math.pi
-    np.remainder(turn, 2 * math.pi, out=turn)
-    turn -= math.pi
-    np.abs(turn, out=turn)
-    course_dot, course_m = _straight_steps(w, d, length, turn, fit.a, params)
-    yaw0 = _first_yaw(w, chain)
+    course_dot, course_m = _straight_steps(w, d, length, fit.a, params)
+    yaw0 = _first_yaw(w)
     return WindowResult(
         judged=True,
         measures=values,
@@ -260,48 +296,34 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         fit_rotation_deg=math.degrees(fit.rotation_rad),
         course_offset_deg=None if math.isnan(yaw0) else _course_offset(course_dot, yaw0),
         gps_span_m=abs(gt_end),
-        track_turn_deg=math.degrees(float(turn.sum())),
+        track_turn_deg=math.degrees(float(np.add.reduce(w.turn[2:]))),
         course_span_m=course_m,
         log_scale=-math.log(fit.scale * unit_m) if metric else None,
-        **(_recent(d_gt, d_ct, unit * agl0) if metric else {}),
+        **recent,
         level_mismatch=_level_mismatch(w, chain) if metric else None,
         **base,
     )
 
 
 def _straight_steps(
-    w: FlightArrays, d: ComplexArray, length: FloatArray, turn: FloatArray, a: complex, p: DetectorParams
+    w: FlightArrays, d: ComplexArray, length: FloatArray, a: complex, p: DetectorParams
 ) -> tuple[complex, float]:
     """Course is judged on the window's straight, steady steps. A step is *steady* when its speed
     (camera length over time) is within `max_speed_change` (log) of both neighbours' in the window:
     accelerations, stops and the steps into and out of them are not. It is *straight* when the
     camera's track turns by at most `max_step_turn_deg` into it and out of it. In a turn, or while the
     speed changes, a GPS-to-camera time offset turns the GPS course; a window holding a turn keeps its
-    straight legs.
+    straight legs. The turns and speed changes between steps come with the keyframes (`pair_row`).
 
     Returns the sum of conj(GPS step) x camera step over those steps, and their GPS length in metres.
     `d` and `length` are the window's (CT, TGT) displacements and their lengths; TGT is GT times the
     fit's `a`, which is divided back out."""
-    log_v = np.log((length[0] + 1e-12) / (w.time_s[1:] - w.time_s[:-1]))  # a zero step is not steady
-    change = np.empty((2, len(turn)))  # between consecutive steps: log speed change, turn
-    np.subtract(log_v[1:], log_v[:-1], out=change[0])
-    np.abs(change[0], out=change[0])
-    change[1] = turn
-    ok = np.ones((2, len(log_v) + 1), dtype=np.bool_)  # padded: a window's end steps have one neighbour
-    np.less_equal(change, _limits(p), out=ok[:, 1:-1])
-    ok[1] &= ok[0]
-    straight = (ok[1, 1:] & ok[1, :-1]).astype(np.float64)
+    pair_ok = np.ones(len(w), dtype=np.bool_)  # between steps m and m + 1, padded: a window's
+    np.less_equal(w.turn[2:], p.max_step_turn_rad, out=pair_ok[1:-1])  # end steps have one neighbour
+    pair_ok[1:-1] &= w.speed_change[2:] <= p.max_speed_change
+    straight = pair_ok[1:] & pair_ok[:-1]
     course_dot = complex(np.vdot(d[1] * straight, d[0])) / a.conjugate()
     return course_dot, float(length[1] @ straight) / abs(a)
-
-
-def _limits(p: DetectorParams) -> FloatArray:
-    return _limits_of(p.max_speed_change, p.max_step_turn_deg)
-
-
-@functools.cache
-def _limits_of(max_speed_change: float, max_step_turn_deg: float) -> FloatArray:
-    return np.array([[max_speed_change], [math.radians(max_step_turn_deg)]])
 
 
 def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:
@@ -316,28 +338,30 @@ def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:
     return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
 
 
-def _recent(d_gt: ComplexArray, d_ct: ComplexArray, unit_m: float) -> dict[str, Any]:
-    """The window's newer half (from its centre to its end): log(GPS distance / VO distance in metres)
-    and the GPS distance. Half of it is news to the previous window's, where all of the whole
-    window's is only 1 step in k - 1: the speed CUSUM is fed this, so a speed change reaches it in
-    (k-1)/2 keyframes rather than k - 1."""
-    c = len(d_ct) // 2
-    gt, ct = abs(complex(d_gt[c:].sum())), abs(complex(d_ct[c:].sum())) * unit_m
+def _recent(cum: ComplexArray, unit_m: float) -> dict[str, Any]:
+    """The window's newer half (from its centre to its end), from CT and GT (`cum`, rows): log(GPS
+    distance / VO distance in metres) and the GPS distance. Half of it is news to the previous
+    window's, where all of the whole window's is only 1 step in k - 1: the speed CUSUM is fed this, so
+    a speed change reaches it in (k-1)/2 keyframes rather than k - 1."""
+    c = cum.shape[1] // 2
+    ct_mid, gt_mid = cum[:, c - 1].tolist()
+    ct_end, gt_end = cum[:, -1].tolist()
+    gt, ct = abs(gt_end - gt_mid), abs(ct_end - ct_mid) * unit_m
     if not (gt > 0 and ct > 0):
         return {}
     return {"recent_log_scale": math.log(gt / ct), "recent_span_m": gt}
 
 
-def _first_yaw(w: FlightArrays, chain: ComplexArray) -> float:
+def _first_yaw(w: FlightArrays) -> float:
     """The first camera's compass heading, from every keyframe's yaw carried back to the first through
     VO's rotations (VO is good to hundredths of a degree between keyframes; one yaw sample interpolated
     in a turn may be degrees off, or missing). NaN when fewer than half the keyframes have a yaw.
-    `yaw_unit` is exp(i yaw) (0 without one); carrying back adds VO's counter-clockwise turn since the
-    first keyframe, the phase of `chain`."""
-    if 2 * np.count_nonzero(w.yaw_unit) < len(w):
+    Carrying back adds VO's counter-clockwise turn since the first keyframe: each keyframe's yaw comes
+    carried back to the flight's first (`yaw_back`), and the window's first `rot` brings the sum
+    forward to its own first."""
+    if 2 * np.count_nonzero(w.yaw_back) < len(w):
         return math.nan
-    back = complex(w.yaw_unit[0]) + complex(np.dot(w.yaw_unit[1:], chain / np.abs(chain)))
-    return math.degrees(cmath.phase(back))
+    return math.degrees(cmath.phase(complex(np.add.reduce(w.yaw_back)) / complex(w.rot[0])))
 
 
 def _level_mismatch(w: FlightArrays, chain: ComplexArray) -> float | None:
@@ -359,8 +383,8 @@ def _points(d: ComplexArray) -> ComplexArray:
 
 def _unjudgeable(w: FlightArrays) -> str:
     """Why a window cannot be judged, or "" when it can. VO blindness is never a reason to flag."""
-    step = int(w.step_state[1:].max())
-    gps = int(w.gps_state.max())
+    step = int(np.maximum.reduce(w.step_state[1:]))
+    gps = int(np.maximum.reduce(w.gps_state))
     if step == gps == 0:
         return ""
     if step == STEP_ABSENT:
