@@ -338,9 +338,8 @@ declaration. "declared after" counts from the onset to the moment the declaratio
 window's last keyframe); "onset reported" is the declaration's onset less the true one. drift_N is a
 sustained redirection of N degrees from 66 s on; redirection is 20 degrees. The surveys are
 `survey_redirection` (3 and 5 degrees) and `survey_velocity` (x1.1) from 150 s on, at 120 m with legs of
-150-250 m, over three seeds (ground texture and noise); a fake position there is detected by a window
-whose straight legs, if it has any, reach past the onset, so windows centred after the onset on a
-corner without a straight leg after it count as missed.
+150-250 m, over three seeds (ground texture and noise). The clean flights' CUSUM columns are each
+CUSUM's largest value over the flight as a share of its threshold.
 """
 
 

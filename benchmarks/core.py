@@ -1,4 +1,6 @@
-"""Windows per second of the detection core (judge + decide), incremental path, k = 9, 15, 21.
+"""Windows per second of the detection core (judge + decide), incremental path, k = 9, 15, 21, with the
+shipped defaults (paper measures, course and speed) and with configs/paper.yaml (the paper's measures
+only, what this benchmark measured before the defaults came from default.yaml).
 
 Run: python benchmarks/core.py [--seconds S]
 Prints a table, then, as its last line, one JSON object with the figures. The baseline in the same run
@@ -9,11 +11,15 @@ says what judging and deciding cost on top of receiving the data, whatever the m
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
+from pathlib import Path
 
+from vospoof_companion.config import load_config
+from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import Detector
-from vospoof_companion.detection.params import shipped
+from vospoof_companion.detection.params import DetectorParams, shipped
 from vospoof_companion.detection.window import RingArrays
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
@@ -37,24 +43,29 @@ def main() -> None:
     args = ap.parse_args()
     kfs = keyframes_from_scenario(tr.bends(n=400), NoiseModel(), seed=1)
     figures: dict[str, float] = {}
-    print(f"{'k':>3s} {'windows/s':>12s} {'intake-only/s':>14s} {'judge share':>12s}")
-    for k in (9, 15, 21):
+    paper = detector_params(load_config(Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"))
+    configs: dict[str, DetectorParams] = {"shipped": shipped(), "paper": paper}
+    print(f"{'config':8s} {'k':>3s} {'windows/s':>12s} {'intake-only/s':>14s} {'judge share':>12s}")
+    for name, base in configs.items():
+        for k in (9, 15, 21):
+            p = dataclasses.replace(base, window=k)
 
-        def run(k: int = k) -> int:
-            det = Detector(shipped(window=k))
-            return sum(det.update(kf).window is not None for kf in kfs)
+            def run(p: DetectorParams = p) -> int:
+                det = Detector(p)
+                return sum(det.update(kf).window is not None for kf in kfs)
 
-        def flatten(k: int = k) -> int:
-            ring = RingArrays(k)
-            for kf in kfs:
-                ring.push(kf)
-            return len(kfs) - k + 1
+            def flatten(k: int = k) -> int:
+                ring = RingArrays(k)
+                for kf in kfs:
+                    ring.push(kf)
+                return len(kfs) - k + 1
 
-        w = rate(run, args.seconds)
-        f = rate(flatten, args.seconds / 2)
-        figures[f"windows_per_s_k{k}"] = round(w, 1)
-        figures[f"intake_only_per_s_k{k}"] = round(f, 1)
-        print(f"{k:3d} {w:12.0f} {f:14.0f} {1 - w / f:12.0%}")
+            w = rate(run, args.seconds)
+            f = rate(flatten, args.seconds / 2)
+            suffix = "" if name == "shipped" else f"_{name}"
+            figures[f"windows_per_s_k{k}{suffix}"] = round(w, 1)
+            figures[f"intake_only_per_s_k{k}{suffix}"] = round(f, 1)
+            print(f"{name:8s} {k:3d} {w:12.0f} {f:14.0f} {1 - w / f:12.0%}")
     print(json.dumps(figures))
 
 

@@ -167,7 +167,7 @@ class CourseSpeed:
         need, span = self.p.learn_min_windows, MIN_WEIGHT * self.p.reference_span_m
         for name, ref, use, track in (
             ("course_offset_deg", self.course, self._use_course, "straight, steady"),
-            ("speed_log_scale", self.speed, self._use_speed, "level, steady"),
+            ("speed_log_scale", self.speed, self._use_speed, "level"),
         ):
             if use and ref.value is None:
                 self.not_learned[name] = (

@@ -147,7 +147,7 @@ class DetectorParams:
         """(measure, threshold) of the paper's measures in use: what each window flags itself."""
         return tuple((m, t) for m, t in self.thresholds.items() if m in PAPER_MEASURES)
 
-    @property
+    @functools.cached_property
     def max_step_turn_rad(self) -> float:
         return math.radians(self.max_step_turn_deg)
 

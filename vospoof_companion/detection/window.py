@@ -318,8 +318,9 @@ def _straight_steps(
     Returns the sum of conj(GPS step) x camera step over those steps, and their GPS length in metres.
     `d` and `length` are the window's (CT, TGT) displacements and their lengths; TGT is GT times the
     fit's `a`, which is divided back out."""
-    pair_ok = np.ones(len(w), dtype=np.bool_)  # between steps m and m + 1, padded: a window's
-    np.less_equal(w.turn[2:], p.max_step_turn_rad, out=pair_ok[1:-1])  # end steps have one neighbour
+    pair_ok = np.empty(len(w), dtype=np.bool_)  # between steps m and m + 1, padded: a window's end
+    pair_ok[0] = pair_ok[-1] = True  # steps have one neighbour in it
+    np.less_equal(w.turn[2:], p.max_step_turn_rad, out=pair_ok[1:-1])
     pair_ok[1:-1] &= w.speed_change[2:] <= p.max_speed_change
     straight = pair_ok[1:] & pair_ok[:-1]
     course_dot = complex(np.vdot(d[1] * straight, d[0])) / a.conjugate()
