@@ -6,7 +6,7 @@ import pytest
 from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.daemon.ground_station import event_text
 from vospoof_companion.detection import Detector, detect_flight
-from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.params import DetectorParams, shipped
 from vospoof_companion.detection.receiver import with_receiver_vote
 from vospoof_companion.detection.types import WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
@@ -22,6 +22,11 @@ NOT_SPOOFED, MITIGATED, DETECTED = (
     mav.GPS_SPOOFING_STATE_DETECTED,
 )
 THRESHOLDS = {"sedcp": 0.31, "gnss_spoofing": 2.0}
+
+
+def sedcp_only(**changes: object) -> DetectorParams:
+    """The shipped defaults declaring on SEDCP alone (and the receiver's vote where asked)."""
+    return shipped(**{"declare_measures": ("sedcp",), "declare_immediate": (), **changes})
 
 
 def sample(t, state, receiver=0):
@@ -65,17 +70,17 @@ def window(judged=True):
     [(2.0, [1, 3, 1], True), (2.0, [1, 2, None], False), (1.0, [1, 2, None], True), (2.0, [1, 1, 1], False)],
 )
 def test_the_worst_state_of_the_window_flags_above_its_threshold(threshold, states, flag):
-    p = DetectorParams(thresholds={"sedcp": 0.31, "gnss_spoofing": threshold})
+    p = sedcp_only(thresholds={"sedcp": 0.31, "gnss_spoofing": threshold})
     w = with_receiver_vote(window(), states, p)
     assert w.flags["gnss_spoofing"] is flag and w.measures["gnss_spoofing"] == max(s for s in states if s)
     assert w.flags["sedcp"] is False  # the camera's own flags are untouched
 
 
 def test_no_vote_without_a_state_a_threshold_or_a_judgement():
-    p = DetectorParams(thresholds=THRESHOLDS)
+    p = sedcp_only(thresholds=THRESHOLDS)
     assert with_receiver_vote(window(), [None, None], p) == window()
     assert with_receiver_vote(window(False), [3, 3], p) == window(False)
-    assert with_receiver_vote(window(), [3, 3], DetectorParams()) == window()
+    assert with_receiver_vote(window(), [3, 3], sedcp_only(thresholds={"sedcp": 0.31})) == window()
 
 
 def clean_flight_with_receiver(detected_from: int):
@@ -95,7 +100,7 @@ def clean_flight_with_receiver(detected_from: int):
     ],
 )
 def test_the_receiver_votes_only_where_declare_measures_names_it(measures, combine, declared):
-    p = DetectorParams(thresholds=THRESHOLDS, declare_measures=measures, declare_combine=combine)
+    p = sedcp_only(thresholds=THRESHOLDS, declare_measures=measures, declare_combine=combine)
     kfs = clean_flight_with_receiver(detected_from=15)
     batch = detect_flight(kfs, p)
     det = Detector(p)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 from collections.abc import Sequence
 from typing import cast
 
@@ -36,16 +37,20 @@ def hod(points: ComplexArray, bins: int = 8) -> FloatArray:
 
 
 def hod_of_displacements(d: ComplexArray, bins: int = 8) -> FloatArray:
-    """HOD rows from displacement rows (m, n-1): the window's hot path, so written with few numpy calls
+    """HOD rows from displacement rows (m, n-1)."""
+    return hod_from_polar(np.arctan2(d.real, d.imag), np.abs(d), bins)
+
+
+def hod_from_polar(azimuth: FloatArray, length: FloatArray, bins: int = 8) -> FloatArray:
+    """HOD rows from the displacements' azimuths (radians clockwise from +Y) and lengths, (m, n-1)
+    each: the window's hot path, which needs both for other things too, so written with few numpy calls
     (on arrays this small each call's overhead is most of its cost)."""
-    rows = d.shape[0]
-    pos = np.arctan2(d.real, d.imag)
-    pos *= bins / (2.0 * math.pi)
+    rows = azimuth.shape[0]
+    pos = azimuth * (bins / (2.0 * math.pi))
     lower, frac = np.divmod(pos, 1.0)
     index = np.concatenate((lower, lower + 1.0)).astype(np.intp)
     index %= bins  # negative azimuths wrap, and the last bin's neighbour is the first (Eq. 12)
     index += _row_offsets(rows, bins)
-    length = np.abs(d)
     upper_w = length * frac
     weights = np.concatenate((length - upper_w, upper_w))
     out = np.bincount(index.reshape(-1), weights=weights.reshape(-1), minlength=rows * bins)
@@ -63,22 +68,20 @@ def hod_ad(a: Sequence[float], b: Sequence[float]) -> float:
     Computed as 2 atan2(|u - v|, |u + v|) of the unit vectors, which equals acos(<u, v>) but keeps its
     precision for the tiny angles the 0.002 threshold is about. Two empty histograms are identical (0);
     an empty one against a non-empty one is as far apart as two non-negative histograms can be (0.5).
-    Plain floats: for a few bins that beats numpy's per-call overhead.
+    Plain floats and `math.hypot`: for a few bins that beats numpy's per-call overhead.
     """
-    na = math.sqrt(sum(x * x for x in a))
-    nb = math.sqrt(sum(y * y for y in b))
+    na, nb = math.hypot(*a), math.hypot(*b)
     if na == 0.0 and nb == 0.0:
         return 0.0
     if na == 0.0 or nb == 0.0:
         return 0.5
-    diff = tot = 0.0
-    for x, y in zip(a, b, strict=True):
-        u, v = x / na, y / nb
-        diff += (u - v) * (u - v)
-        tot += (u + v) * (u + v)
-    return 2.0 * math.atan2(math.sqrt(diff), math.sqrt(tot)) / math.pi
+    u = [x / na for x in a]
+    v = [y / nb for y in b]
+    diff = math.hypot(*map(operator.sub, u, v))
+    tot = math.hypot(*map(operator.add, u, v))
+    return 2.0 * math.atan2(diff, tot) / math.pi
 
 
 def hod_td(a: Sequence[float], b: Sequence[float]) -> float:
     """Taxicab distance between histograms (Eq. 14)."""
-    return sum(abs(x - y) for x, y in zip(a, b, strict=True))
+    return sum(map(abs, map(operator.sub, a, b)))

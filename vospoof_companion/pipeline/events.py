@@ -16,6 +16,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `gps_latency_estimated` | `LatencyEstimated`  | the trusted period gave (or could not give) a latency |
 | `clock_offset_estimated`| `ClockAligned`      | the camera clock's offset: estimated, set or recorded |
 | `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
+| `references_not_learned`| `ReferencesNotLearned` | the trusted period could not yield a reference   |
 | `gnss_spoofing_state`   | `ReceiverSpoofing`  | a receiver's GNSS_INTEGRITY.spoofing_state changed |
 """
 
@@ -103,6 +104,12 @@ class ReferencesLearned:
 
 
 @dataclass(frozen=True)
+class ReferencesNotLearned:
+    kind: ClassVar[str] = "references_not_learned"
+    reasons: dict[str, str]  # reference name -> why the trusted period did not yield it
+
+
+@dataclass(frozen=True)
 class ReceiverSpoofing:
     kind: ClassVar[str] = "gnss_spoofing_state"
     receiver: int  # GNSS_INTEGRITY.id
@@ -121,6 +128,7 @@ Payload = (
     | LatencyEstimated
     | ClockAligned
     | ReferencesLearned
+    | ReferencesNotLearned
     | ReceiverSpoofing
 )
 
@@ -137,6 +145,7 @@ EVENT_TYPES = tuple(
         LatencyEstimated,
         ClockAligned,
         ReferencesLearned,
+        ReferencesNotLearned,
         ReceiverSpoofing,
     )
 )

@@ -29,6 +29,7 @@ from vospoof_companion.pipeline.events import (
     Payload,
     ReceiverSpoofing,
     ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
@@ -319,6 +320,9 @@ class Pipeline:
         if d.learned:
             # the trusted period's references, reported once: what "genuine" means for this airframe
             out.events.append(self._event(w.end_time_s, ReferencesLearned(dict(d.learned))))
+        if d.not_learned:
+            # the trusted period is over and some reference could not be learned in it: say why
+            out.events.append(self._event(w.end_time_s, ReferencesNotLearned(dict(d.not_learned))))
         self.counts.windows += 1
         self.counts.judged += w.judged
         out.windows.append(w)

@@ -27,6 +27,7 @@ from vospoof_companion.pipeline.events import (
     Payload,
     ReceiverSpoofing,
     ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
@@ -112,6 +113,10 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("onset_lat", "its GPS latitude: where spoofing began"),
             ("onset_lon", "its GPS longitude"),
             ("onset_index", "its centre keyframe"),
+            (
+                "onset_source",
+                "cusum: the CUSUM's change point (when its sum last left zero); votes: that window",
+            ),
             ("immediate", "true when a sequential test declared before the votes were in"),
             ("values", "every measure of the window that declared: measure -> value"),
         ),
@@ -165,6 +170,13 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
         (
             ("course_offset_deg", "the GPS-to-camera course offset while GPS is genuine, degrees"),
             ("speed_log_scale", "log(GPS distance / VO distance) while GPS is genuine"),
+        ),
+    ),
+    ReferencesNotLearned.kind: (
+        "the trusted period ended without a course or speed reference (one key each: why not)",
+        (
+            ("course_offset_deg", "why no course reference: e.g. too few straight, steady windows"),
+            ("speed_log_scale", "why no speed reference: e.g. no height above ground"),
         ),
     ),
     ReceiverSpoofing.kind: (
@@ -260,6 +272,7 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "onset_lat": c.onset_lat_deg,
             "onset_lon": c.onset_lon_deg,
             "onset_index": c.onset_index,
+            "onset_source": c.onset_source,
             "immediate": c.immediate,
             "values": {m: round(v, 6) for m, v in p.values.items()},
         }
@@ -298,6 +311,8 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "residual_deg": round(p.residual_deg, 3),
             "why": p.why,
         }
+    if isinstance(p, ReferencesNotLearned):
+        return dict(p.reasons)
     assert isinstance(p, ReferencesLearned)
     return {k: round(v, 6) for k, v in p.references.items()}
 

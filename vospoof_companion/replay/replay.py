@@ -28,6 +28,8 @@ from vospoof_companion.pipeline.events import (
     Event,
     GpsLost,
     ReceiverSpoofing,
+    ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
@@ -255,6 +257,9 @@ def _collect(
     events_jsonl.write(o.events)
 
 
+ONSET_SOURCE = {"cusum": "the CUSUM's change point", "votes": "first flagged window"}
+
+
 def summary(r: ReplayResult) -> str:
     d = r.data
     lines = [
@@ -284,10 +289,11 @@ def summary(r: ReplayResult) -> str:
         lines.append(
             f"VERDICT: SPOOFING DECLARED at {de.time_s:.1f}: {c.votes} of {c.of} windows flagged on "
             f"{', '.join(c.measures)}; fake position at {de.lat_deg:.7f}, {de.lon_deg:.7f} (keyframe "
-            f"{c.center_index}, {c.time_s:.1f}); first flagged window centred at "
-            f"{c.onset_time_s or 0:.1f} (keyframe {c.onset_index})"
+            f"{c.center_index}, {c.time_s:.1f}); onset at {c.onset_time_s or 0:.1f} (keyframe "
+            f"{c.onset_index}, {ONSET_SOURCE.get(c.onset_source, 'first flagged window')})"
         )
-    noted = (SpoofingCleared, VoDegraded, GpsLost, ReceiverSpoofing)
+    # what the trusted period yielded (or why not), then what went wrong
+    noted = (ReferencesLearned, ReferencesNotLearned, SpoofingCleared, VoDegraded, GpsLost, ReceiverSpoofing)
     notes = [e for e in r.events if isinstance(e.payload, noted)]
     for e in notes[:8]:
         lines.append(f"  {e.type} at {e.time_s:.1f}: {event_json(e)}")
