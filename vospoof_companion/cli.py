@@ -127,6 +127,44 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_audit(args: argparse.Namespace) -> int:
+    from vospoof_companion.audit.audit import run_audit
+    from vospoof_companion.audit.table import cells
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.progress import Progress
+
+    bar = Progress("audit")
+    try:
+        a = run_audit(
+            [Path(p) for p in args.paths],
+            Path(args.out),
+            workers=args.workers,
+            scheduler=args.scheduler,
+            config=Path(args.config) if args.config else None,
+            overrides=parse_set(args.set or []),
+            plots=not args.no_plots,
+            progress=lambda done, total: bar.update(done / total, f"{done}/{total} flights"),
+        )
+    except (FileNotFoundError, ValueError, RuntimeError, OSError) as e:
+        bar.done()
+        log.error("%s", e)
+        return 2
+    bar.done()
+    declared = [r for r in a.rows if r.declared]
+    errors = [r for r in a.rows if r.error]
+    print(
+        f"{len(a.rows)} flights: {len(declared)} with spoofing declared, {len(errors)} could not be judged, "
+        f"{len(a.rows) - len(declared) - len(errors)} clean ({a.replayed} replayed, {a.reused} already "
+        "judged with these inputs and this config)"
+    )
+    for r in declared:
+        print(f"DECLARED {r.flight_id}: {cells(r)['declared_at']}")
+    for r in errors:
+        print(f"NOT JUDGED {r.flight_id}: {r.error}")
+    print(f"wrote {Path(args.out) / 'audit.csv'}, {Path(args.out) / 'audit.html'}")
+    return a.exit_code
+
+
 def cmd_calibrate(args: argparse.Namespace) -> int:
     import tempfile
 
@@ -277,6 +315,30 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output directory (default: replay-<tlog stem>)")
     rp.add_argument("--no-plots", action="store_true", help="skip report.png and track.png")
     rp.set_defaults(func=cmd_replay)
+
+    au = sub.add_parser(
+        "audit",
+        help="judge every flight of a fleet (replay, in parallel): audit.csv, audit.html; "
+        "exit 0 clean, 1 spoofing declared, 2 a flight could not be judged",
+    )
+    au.add_argument(
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="a flight directory, a tlog (its video by stem), or a directory searched for them",
+    )
+    au.add_argument("--out", default="audit", help="output directory (default: audit)")
+    au.add_argument("--workers", type=int, help="local worker processes (default: the number of cores)")
+    au.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786, instead of the local pool "
+        "(needs the fleet extra; the workers must see the fleet and --out at the same paths)",
+    )
+    au.add_argument("--config", help="YAML config over each flight's own (its camera), e.g. calibrated thresholds")
+    au.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, over both")
+    au.add_argument("--no-plots", action="store_true", help="skip each flight's report.png and track.png")
+    au.set_defaults(func=cmd_audit)
 
     cal = sub.add_parser(
         "calibrate", help="fit thresholds and references to an airframe from its clean flights"

@@ -48,6 +48,8 @@ class ReplayResult:
     keyframes: list[Keyframe] = field(default_factory=list)
     frames: int = 0
     camera: str = ""
+    vo_degraded_frames: int = 0  # frames VO could not use (a tracking problem): blind, never judged
+    gps_latency_s: float | None = None  # the GPS latency in use at the end: configured, or estimated
 
     @property
     def declarations(self) -> list[Event]:
@@ -107,6 +109,7 @@ def replay(
             progress.done()
         frames_src.close()
         result.frames = pipeline.counts["frames"]
+        result.gps_latency_s = pipeline.gps_latency_s
         if result.frames == 0:
             result.status = "no_flight"
             result.message = (
@@ -216,6 +219,7 @@ def _collect(
     result.windows += o.windows
     result.events += o.events
     result.keyframes += o.keyframes
+    result.vo_degraded_frames += sum(1 for t in o.tracks if t.problem)
     windows_csv.write(o.windows)
     events_jsonl.write(o.events)
 

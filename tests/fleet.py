@@ -1,0 +1,88 @@
+"""A simulated fleet for the audit's tests and benchmark: short flights of the shipped scenarios, with and
+without attacks, laid out as an operator's disk would hold them, plus flights broken on purpose.
+
+Flights are small (320x240 at 5 frames a second, 40 s along a line) so a dozen render in seconds.
+"""
+
+from __future__ import annotations
+
+import shutil
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from vospoof_companion.mavlink.tlog import TlogWriter, read_tlog
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+SMALL = {"camera.width": 320, "camera.height": 240, "camera.fps": 5.0, "flight.legs": [[0.0, 400.0]]}
+
+# (flight directory, scenario, overrides): eight flights, four of them attacked 20 s after the start
+FLIGHTS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("drone1/clean-north", "clean", {}),
+    ("drone1/clean-east", "clean", {"seed": 2, "flight.legs": [[400.0, 0.0]]}),
+    ("drone1/redirection", "redirection", {"spoof.onset_s": 20.0}),
+    ("drone1/velocity", "velocity_1_3", {"spoof.onset_s": 20.0}),
+    ("drone2/clean-slow", "clean", {"seed": 3, "flight.speed_mps": 8.0, "flight.legs": [[0.0, 340.0]]}),
+    ("drone2/clean-low", "clean", {"seed": 4, "flight.agl_m": 80.0}),
+    ("drone2/redirection-10", "redirection", {"spoof.onset_s": 20.0, "spoof.rotation_deg": 10.0, "seed": 5}),
+    ("drone2/drift", "drift_1", {"spoof.onset_s": 20.0, "spoof.rotation_deg": 5.0, "seed": 6}),
+)
+ATTACKED = {"drone1/redirection", "drone1/velocity", "drone2/redirection-10", "drone2/drift"}
+# flights that cannot be judged, and the words their error must contain
+BROKEN = {
+    "drone3/corrupt-video": "opencv cannot open",
+    "drone3/truncated-tlog": "nothing judged",
+    "drone3/no-gps": "no usable gps fix",
+    "drone3/loose/lonely": "no video",
+}
+
+
+def _simulate(args: tuple[str, str, dict[str, Any], Path]) -> Path:
+    rel, name, overrides, root = args
+    sc = load_scenario(name, {**SMALL, **overrides})
+    return simulate(sc, root / rel).out_dir
+
+
+def make_fleet(root: Path, workers: int = 2, broken: bool = True) -> Path:
+    """The fleet under `root/fleet`: `FLIGHTS`, one more as a tlog + video pair by stem, and `BROKEN`."""
+    fleet = root / "fleet"
+    with ProcessPoolExecutor(workers) as pool:
+        list(pool.map(_simulate, [(rel, n, o, fleet) for rel, n, o in FLIGHTS]))
+    loose = fleet / "drone3" / "loose"
+    loose.mkdir(parents=True)
+    src = fleet / "drone1" / "clean-north"
+    for name, dst in (
+        ("flight.tlog", "pair.tlog"),
+        ("camera.avi", "pair.avi"),
+        ("camera.times.csv", "pair.times.csv"),
+        ("replay.yaml", "pair.yaml"),
+    ):
+        shutil.copy(src / name, loose / dst)
+    if broken:
+        _break(src, fleet / "drone3")
+    return fleet
+
+
+def _break(src: Path, into: Path) -> None:
+    for rel in ("corrupt-video", "truncated-tlog", "no-gps"):
+        shutil.copytree(src, into / rel, ignore=shutil.ignore_patterns("replay"))
+    video = into / "corrupt-video" / "camera.avi"
+    video.write_bytes(b"not a video at all " * 4096)
+    tlog = into / "truncated-tlog" / "flight.tlog"
+    data = tlog.read_bytes()
+    tlog.write_bytes(data[: len(data) // 4 + 7])  # a quarter of the flight, cut inside a packet
+    _without_fix(src / "flight.tlog", into / "no-gps" / "flight.tlog")
+    shutil.copy(src / "flight.tlog", into / "loose" / "lonely.tlog")
+
+
+def _without_fix(src: Path, dst: Path) -> None:
+    """The same log, with the receiver never getting a fix (GPS_FIX_TYPE_NO_FIX throughout)."""
+    with TlogWriter(dst, 1, 1) as w:
+        for t, msg in read_tlog(src):
+            if msg.get_type() == "GPS_RAW_INT":
+                msg.fix_type = mav.GPS_FIX_TYPE_NO_FIX
+            w.mav.srcSystem, w.mav.srcComponent = msg.get_srcSystem(), msg.get_srcComponent()
+            w.write(t, msg)

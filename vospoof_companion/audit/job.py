@@ -1,0 +1,210 @@
+"""One flight of the audit: its config resolved, its inputs hashed, `replay` run, the result as a row.
+
+`judge_flight` is what every runner executes (in this process, a pool's worker or a Dask worker): it
+takes and returns plain picklable dataclasses, reads and writes only files, and never raises for a bad
+flight; the flight becomes a row with the reason. The replay is the `replay` command's own function, so a
+flight audited is judged exactly as `vospoof-companion replay` would judge it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import math
+import statistics
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from vospoof_companion import __version__
+from vospoof_companion.audit.discovery import FlightInputs
+from vospoof_companion.audit.table import Declaration, FlightRow, MeasurePeak
+from vospoof_companion.camera.frames import FrameSourceError
+from vospoof_companion.config.build import check_all, detector_params
+from vospoof_companion.config.loader import Config, ConfigError, load_config, load_layers
+from vospoof_companion.detection.params import MEASURES
+from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.replay.log_data import LogData
+from vospoof_companion.replay.replay import ReplayResult, replay
+
+log = logging.getLogger(__name__)
+
+ROW_FILE = "audit.json"  # in the flight's output folder: its row and the hash it was judged with
+OUTPUTS = ("windows.csv", "events.jsonl", "report.png", "track.png", ROW_FILE)
+# the flight's problems that are facts about its data, not about this run: a re-run gives the same row
+EXPECTED_ERRORS = (FileNotFoundError, FrameSourceError, ConfigError, ValueError, OSError, EOFError)
+
+
+@dataclass(frozen=True)
+class FlightJob:
+    flight: FlightInputs
+    out_dir: Path  # the audit's --out; the flight's outputs go to out_dir / flight_id
+    config: Path | None = None  # the audit's --config, over the flight's own config
+    overrides: tuple[tuple[str, Any], ...] = ()  # --set key=value, over both
+    plots: bool = True
+
+
+@dataclass(frozen=True)
+class JobResult:
+    row: FlightRow
+    replayed: bool = False  # replay ran in this audit
+    reused: bool = False  # the row of an earlier run with the same input hash was taken instead
+
+
+def judge_flight(job: FlightJob) -> JobResult:
+    f = job.flight
+    folder = job.out_dir / f.flight_id
+    if f.problem:
+        return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f.problem))
+    try:
+        cfg = resolved_config(job)
+        digest = input_hash(f, cfg)
+    except (ConfigError, OSError) as e:
+        return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f"config: {e}"))
+    earlier = _earlier_row(folder, digest)
+    if earlier is not None:
+        return JobResult(earlier, reused=True)
+    for name in OUTPUTS:
+        (folder / name).unlink(missing_ok=True)
+    keep = True
+    try:
+        r = replay(
+            f.tlog, cfg, folder, video=f.video, frame_times=f.frame_times, show_progress=False, plots=job.plots
+        )
+        row = flight_row(f, r, cfg, job.out_dir)
+    except EXPECTED_ERRORS as e:
+        row = FlightRow(f.flight_id, str(f.tlog), error=_reason(e))
+    except Exception as e:  # noqa: BLE001  one bad flight never stops the audit
+        log.exception("%s: replay failed", f.flight_id)
+        row, keep = FlightRow(f.flight_id, str(f.tlog), error=f"replay failed: {_reason(e)}"), False
+    row = dataclasses.replace(row, input_hash=digest)
+    if keep:  # an unexpected failure is retried next time (it may be this machine, not the flight)
+        _save_row(folder, row)
+    return JobResult(row, replayed=True)
+
+
+def resolved_config(job: FlightJob) -> Config:
+    """Defaults <- the flight's config (its camera) <- the audit's --config <- --set."""
+    cfg = load_config(job.flight.config)
+    load_layers(cfg, job.config, dict(job.overrides))
+    check_all(cfg, str(job.config or job.flight.config or "defaults"))
+    return cfg
+
+
+def input_hash(f: FlightInputs, cfg: Config) -> str:
+    """sha256 of the code's version, the resolved config and every input file's bytes."""
+    h = hashlib.sha256()
+    h.update(f"vospoof-companion {__version__}\n".encode())
+    h.update(json.dumps(cfg, sort_keys=True, default=str).encode())
+    for p in (f.tlog, f.video, f.frame_times):
+        h.update(f"\n{p.name if p else '-'}\n".encode())
+        if p is not None and p.is_file():
+            with p.open("rb") as fh:
+                while chunk := fh.read(1 << 20):
+                    h.update(chunk)
+    return h.hexdigest()
+
+
+def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> FlightRow:
+    """The replay reduced to the audit's row: what a fleet operator reads first."""
+    d = r.data
+    times = [t for t, _ in d.gps] or [t for t, _ in d.attitude]
+    base = FlightRow(
+        f.flight_id,
+        str(f.tlog),
+        vehicle=_vehicle(d),
+        start_unix_s=min(times) if times else None,
+        duration_s=(max(times) - min(times)) if times else None,
+        distance_m=_track_length(d),
+        clock_offset_s=_clock_offset(d),
+        time_base=d.timebase.source,
+    )
+    if r.status != "ok":
+        return dataclasses.replace(base, error=r.message)
+    judged = [w for w in r.windows if w.judged]
+    if not judged:
+        reasons = sorted({w.reason for w in r.windows})
+        return dataclasses.replace(
+            base,
+            windows=len(r.windows),
+            judged_share=0.0,
+            error=f"nothing judged: none of {len(r.windows)} windows ({', '.join(reasons)})",
+        )
+    thresholds = detector_params(cfg).thresholds
+    plotted = (out_dir / f.flight_id / "report.png").is_file()
+    return dataclasses.replace(
+        base,
+        windows=len(r.windows),
+        judged_share=len(judged) / len(r.windows),
+        declarations=tuple(_declaration(e.details, e.lat_deg, e.lon_deg) for e in r.declarations),
+        peaks=tuple(
+            MeasurePeak(
+                m, max((w.measures[m] for w in judged if m in w.measures), default=None), thresholds.get(m)
+            )
+            for m in MEASURES
+        ),
+        vo_degraded_share=r.vo_degraded_frames / r.frames if r.frames else None,
+        gps_latency_s=r.gps_latency_s,
+        gps_latency_estimated=any(
+            e.type == "gps_latency_estimated" and e.details.get("observable") for e in r.events
+        ),
+        report_png=f"{f.flight_id}/report.png" if plotted else "",
+        track_png=f"{f.flight_id}/track.png" if plotted else "",
+    )
+
+
+def _declaration(details: dict[str, Any], lat: float | None, lon: float | None) -> Declaration:
+    """The event's details name the declaring window's centre: the time and place of spoofing."""
+    return Declaration(float(details["center_time_unix_s"]), lat, lon, tuple(details.get("measures", ())))
+
+
+def _vehicle(d: LogData) -> str:
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    v = d.vehicle
+    if not v:
+        return ""
+    kind = mav.enums["MAV_TYPE"].get(v["type"])
+    name = kind.name.removeprefix("MAV_TYPE_").lower() if kind is not None else f"type {v['type']}"
+    return f"system {v['system_id']} ({name})"
+
+
+def _track_length(d: LogData) -> float | None:
+    fixes = d.fixes_3d
+    if len(fixes) < 2:
+        return None
+    plane = LocalTangentPlane(fixes[0].lat_deg, fixes[0].lon_deg)
+    en = plane.to_en([g.lat_deg for g in fixes], [g.lon_deg for g in fixes])
+    steps = en[1:] - en[:-1]
+    return float(sum(math.hypot(float(e), float(n)) for e, n in steps))
+
+
+def _clock_offset(d: LogData) -> float | None:
+    """Reception time in the tlog less the message's own time on the Unix base: how far the recorder's
+    clock is from the autopilot's (link delay included); the median over boot-stamped messages."""
+    tb = d.timebase
+    if not tb.rx:
+        return None
+    return statistics.median(rx - (boot + tb.offset_s) for rx, boot in zip(tb.rx, tb.boot, strict=True))
+
+
+def _earlier_row(folder: Path, digest: str) -> FlightRow | None:
+    try:
+        saved = json.loads((folder / ROW_FILE).read_text())
+        row = FlightRow.from_json(saved)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return row if row.input_hash == digest else None
+
+
+def _save_row(folder: Path, row: FlightRow) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / (ROW_FILE + ".tmp")
+    tmp.write_text(json.dumps(row.to_json(), indent=1))
+    tmp.replace(folder / ROW_FILE)
+
+
+def _reason(e: BaseException) -> str:
+    return str(e) or type(e).__name__
