@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
-
 from vospoof_companion.mavlink.tlog import TlogWriter, read_tlog
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate

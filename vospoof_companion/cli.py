@@ -335,7 +335,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786, instead of the local pool "
         "(needs the fleet extra; the workers must see the fleet and --out at the same paths)",
     )
-    au.add_argument("--config", help="YAML config over each flight's own (its camera), e.g. calibrated thresholds")
+    au.add_argument(
+        "--config", help="YAML config over each flight's own (its camera), e.g. calibrated thresholds"
+    )
     au.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, over both")
     au.add_argument("--no-plots", action="store_true", help="skip each flight's report.png and track.png")
     au.set_defaults(func=cmd_audit)

@@ -71,12 +71,18 @@ def judge_flight(job: FlightJob) -> JobResult:
     keep = True
     try:
         r = replay(
-            f.tlog, cfg, folder, video=f.video, frame_times=f.frame_times, show_progress=False, plots=job.plots
+            f.tlog,
+            cfg,
+            folder,
+            video=f.video,
+            frame_times=f.frame_times,
+            show_progress=False,
+            plots=job.plots,
         )
         row = flight_row(f, r, cfg, job.out_dir)
     except EXPECTED_ERRORS as e:
         row = FlightRow(f.flight_id, str(f.tlog), error=_reason(e))
-    except Exception as e:  # noqa: BLE001  one bad flight never stops the audit
+    except Exception as e:  # one bad flight never stops the audit
         log.exception("%s: replay failed", f.flight_id)
         row, keep = FlightRow(f.flight_id, str(f.tlog), error=f"replay failed: {_reason(e)}"), False
     row = dataclasses.replace(row, input_hash=digest)

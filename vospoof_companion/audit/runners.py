@@ -42,18 +42,18 @@ def run_dask(jobs: list[FlightJob], scheduler: str) -> Iterator[JobResult]:
     with Client(scheduler, timeout="30s", set_as_default=False) as client:
         futures = client.map(judge_flight, jobs, pure=False)
         by_key = {f.key: j for f, j in zip(futures, jobs, strict=True)}
-        for fut in dask_completed(futures):
+        for fut in dask_completed(futures, loop=client.loop):
             job = by_key[fut.key]
             try:
                 yield fut.result()
-            except Exception as e:  # noqa: BLE001  a lost worker (KilledWorker) loses one flight, not the audit
+            except Exception as e:  # a lost worker (KilledWorker) loses one flight, not the audit
                 yield _lost(job, e)
 
 
 def _result(fut: Future[JobResult], job: FlightJob) -> JobResult:
     try:
         return fut.result()
-    except Exception as e:  # noqa: BLE001  BrokenProcessPool: the worker died (out of memory, a signal)
+    except Exception as e:  # BrokenProcessPool: the worker died (out of memory, a signal)
         return _lost(job, e)
 
 
