@@ -4,9 +4,9 @@ A flight is a tlog, the camera's video with its `<stem>.times.csv`, and the conf
 Two layouts are recognised, by `flight_in_dir` and `pairs_in_dir` (the one place to teach new layouts,
 such as the daemon's run directories):
 
-- a flight directory: exactly one `*.tlog` and one video (what `vospoof-companion simulate` writes:
-  flight.tlog, camera.avi + camera.times.csv, replay.yaml; a run directory with a single segment has the
-  same shape, with config.yaml);
+- a flight directory: exactly one `*.tlog` and one video, of different stems (what `vospoof-companion
+  simulate` writes: flight.tlog, camera.avi + camera.times.csv, replay.yaml; a run directory with a
+  single segment has the same shape, with config.yaml);
 - any other directory: tlog + video pairs by stem (`x.tlog` with `x.avi`, `x.times.csv` and, if present,
   `x.yaml`); a tlog without its video is still a flight, reported as one that cannot be judged.
 
@@ -71,10 +71,12 @@ def _flights_under(root: Path, base: Path) -> list[FlightInputs]:
 
 
 def flight_in_dir(d: Path, base: Path) -> FlightInputs | None:
-    """The flight this directory is, when it holds exactly one tlog and one video, else None."""
+    """The flight this directory is, else None: one tlog and one video of different stems (a tlog and
+    a video of the same stem are a pair, wherever they are, so a flight's id does not change when
+    another pair joins its directory)."""
     tlogs = sorted(d.glob("*.tlog"))
     videos = _videos(d)
-    if len(tlogs) != 1 or len(videos) != 1:
+    if len(tlogs) != 1 or len(videos) != 1 or tlogs[0].stem == videos[0].stem:
         return None
     config = next((d / n for n in FLIGHT_CONFIGS if (d / n).is_file()), None)
     return FlightInputs(_id(d, base), tlogs[0], videos[0], default_times_path(videos[0]), config)

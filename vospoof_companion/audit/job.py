@@ -60,7 +60,7 @@ def judge_flight(job: FlightJob) -> JobResult:
         return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f.problem))
     try:
         cfg = resolved_config(job)
-        digest = input_hash(f, cfg)
+        digest = input_hash(f, cfg, job.plots)
     except (ConfigError, OSError) as e:
         return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f"config: {e}"))
     earlier = _earlier_row(folder, digest)
@@ -99,10 +99,11 @@ def resolved_config(job: FlightJob) -> Config:
     return cfg
 
 
-def input_hash(f: FlightInputs, cfg: Config) -> str:
-    """sha256 of the code's version, the resolved config and every input file's bytes."""
+def input_hash(f: FlightInputs, cfg: Config, plots: bool = True) -> str:
+    """sha256 of the code's version, the resolved config, whether plots are drawn, and every input file's
+    bytes (the tlog, the video, its frame times)."""
     h = hashlib.sha256()
-    h.update(f"vospoof-companion {__version__}\n".encode())
+    h.update(f"vospoof-companion {__version__} plots={plots}\n".encode())
     h.update(json.dumps(cfg, sort_keys=True, default=str).encode())
     for p in (f.tlog, f.video, f.frame_times):
         h.update(f"\n{p.name if p else '-'}\n".encode())
