@@ -65,7 +65,8 @@ def judge_flight(job: FlightJob) -> JobResult:
         return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f"config: {e}"))
     earlier = _earlier_row(folder, digest)
     if earlier is not None:
-        return JobResult(earlier, reused=True)
+        # the same bytes, perhaps moved: the row names where the tlog is now
+        return JobResult(dataclasses.replace(earlier, tlog=str(f.tlog)), reused=True)
     for name in OUTPUTS:
         (folder / name).unlink(missing_ok=True)
     keep = True
@@ -76,6 +77,7 @@ def judge_flight(job: FlightJob) -> JobResult:
             folder,
             video=f.video,
             frame_times=f.frame_times,
+            source=_source(job),
             show_progress=False,
             plots=job.plots,
         )
@@ -95,8 +97,13 @@ def resolved_config(job: FlightJob) -> Config:
     """Defaults <- the flight's config (its camera) <- the audit's --config <- --set."""
     cfg = load_config(job.flight.config)
     load_layers(cfg, job.config, dict(job.overrides))
-    check_all(cfg, str(job.config or job.flight.config or "defaults"))
+    check_all(cfg, _source(job))
     return cfg
+
+
+def _source(job: FlightJob) -> str:
+    """What replay's messages name as the config."""
+    return str(job.config or job.flight.config or "defaults")
 
 
 def input_hash(f: FlightInputs, cfg: Config, plots: bool = True) -> str:
