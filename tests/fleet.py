@@ -6,6 +6,8 @@ Flights are small (320x240 at 5 frames a second, 40 s along a line) so a dozen r
 
 from __future__ import annotations
 
+import csv
+import json
 import shutil
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -14,7 +16,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from vospoof_companion.mavlink.tlog import TlogWriter, read_tlog
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
+from vospoof_companion.sim.simulate import BOOT_BEFORE_START_S, simulate
 
 SMALL = {"camera.width": 320, "camera.height": 240, "camera.fps": 5.0, "flight.legs": [[0.0, 400.0]]}
 
@@ -29,7 +31,9 @@ FLIGHTS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("drone2/redirection-10", "redirection", {"spoof.onset_s": 20.0, "spoof.rotation_deg": 10.0, "seed": 5}),
     ("drone2/drift", "drift_1", {"spoof.onset_s": 20.0, "spoof.rotation_deg": 5.0, "seed": 6}),
 )
-ATTACKED = {"drone1/redirection", "drone1/velocity", "drone2/redirection-10", "drone2/drift"}
+# the redirection again, as the daemon would have recorded it: a run directory
+RUN = "drone3/run-000001-20260601-100000"
+ATTACKED = {"drone1/redirection", "drone1/velocity", "drone2/redirection-10", "drone2/drift", RUN}
 # flights that cannot be judged, and the words their error must contain
 BROKEN = {
     "drone3/corrupt-video": "opencv cannot open",
@@ -46,7 +50,8 @@ def _simulate(args: tuple[str, str, dict[str, Any], Path]) -> Path:
 
 
 def make_fleet(root: Path, workers: int = 2, broken: bool = True) -> Path:
-    """The fleet under `root/fleet`: `FLIGHTS`, one more as a tlog + video pair by stem, and `BROKEN`."""
+    """The fleet under `root/fleet`: `FLIGHTS`, one more as a tlog + video pair by stem, one as a run
+    directory (`RUN`), and `BROKEN`."""
     fleet = root / "fleet"
     with ProcessPoolExecutor(workers) as pool:
         list(pool.map(_simulate, [(rel, n, o, fleet) for rel, n, o in FLIGHTS]))
@@ -60,9 +65,26 @@ def make_fleet(root: Path, workers: int = 2, broken: bool = True) -> Path:
         ("replay.yaml", "pair.yaml"),
     ):
         shutil.copy(src / name, loose / dst)
+    _as_run(fleet / "drone1" / "redirection", fleet / RUN)
     if broken:
         _break(src, fleet / "drone3")
     return fleet
+
+
+def _as_run(src: Path, run: Path) -> None:
+    """A simulated flight laid out as the daemon records a run: run.json, config.yaml, flight.tlog, and
+    the video as a segment whose times map each frame to the autopilot's boot time."""
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"software": "tests/fleet.py", "tlog": "flight.tlog"}))
+    shutil.copy(src / "replay.yaml", run / "config.yaml")
+    shutil.copy(src / "flight.tlog", run / "flight.tlog")
+    shutil.copy(src / "camera.avi", run / "video-0000.avi")
+    boot_at = float(load_scenario("clean")["start_unix_s"]) - BOOT_BEFORE_START_S  # Unix time of boot
+    with (src / "camera.times.csv").open() as f, (run / "video-0000.times.csv").open("w") as out:
+        rows = list(csv.reader(f))[1:]
+        out.write("frame,time_unix_s,autopilot_boot_s\n")
+        for i, t in rows:
+            out.write(f"{i},{t},{float(t) - boot_at:.6f}\n")
 
 
 def _break(src: Path, into: Path) -> None:

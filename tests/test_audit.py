@@ -16,9 +16,11 @@ from vospoof_companion.audit.discovery import discover
 from vospoof_companion.audit.table import Declaration, FlightRow
 from vospoof_companion.cli import main
 
-from fleet import ATTACKED, BROKEN, FLIGHTS, make_fleet
+from fleet import ATTACKED, BROKEN, FLIGHTS, RUN, make_fleet
 
 ONSET_UNIX_S = 1780308000.0 + 20.0  # the fleet's attacks begin 20 s after the simulated start
+FLIGHT_COUNT = len(FLIGHTS) + 2 + len(BROKEN)  # and the pair by stem, and the run directory
+REPLAYABLE = FLIGHT_COUNT - 1  # all but the tlog without a video
 
 
 @pytest.fixture(scope="session")
@@ -66,7 +68,10 @@ def test_every_flight_is_a_row_attacks_declared_clean_flights_quiet_broken_ones_
     assert good["vehicle"] == "system 1 (quadrotor)" and good["start_utc"] == "2026-06-01T10:00:00.1Z"
     assert 38 < float(good["duration_s"]) < 50 and 380 < float(good["distance_m"]) < 440
     assert float(good["vo_degraded_share"]) == 0.0 and good["gps_latency_s"] == "0.100"
-    assert good["time_base"] == "system_time" and abs(float(good["clock_offset_s"])) < 0.1
+    assert good["time_base"] == "system_time"
+    # a straight line does not turn the camera enough to align its clock; a recorded run says it itself
+    assert good["clock_offset_s"] == "" and good["clock_offset"].startswith("unknown: the camera turned")
+    assert rows[RUN]["clock_offset"] == "recorded" and abs(float(rows[RUN]["clock_offset_s"])) < 0.05
     # each judged flight's replay outputs in its own folder, and the page's thumbnails exist
     assert (out / "fleet/drone1/redirection/events.jsonl").is_file()
     assert (out / "fleet/drone1/redirection/report.png").is_file()
@@ -84,7 +89,7 @@ def test_same_csv_from_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, 
     distributed = pytest.importorskip("distributed")
     reference = (audit_one[0] / "audit.csv").read_bytes()
     pooled = run_audit([fleet], tmp_path / "w2", workers=2)
-    assert pooled.replayed == 12 and pooled.reused == 0
+    assert pooled.replayed == REPLAYABLE and pooled.reused == 0
     assert (tmp_path / "w2" / "audit.csv").read_bytes() == reference
     with distributed.LocalCluster(
         n_workers=2,
@@ -95,7 +100,7 @@ def test_same_csv_from_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, 
         memory_limit="1.5GiB",
     ) as cluster:
         on_dask = run_audit([fleet], tmp_path / "dask", scheduler=cluster.scheduler_address)
-    assert on_dask.replayed == 12
+    assert on_dask.replayed == REPLAYABLE
     assert (tmp_path / "dask" / "audit.csv").read_bytes() == reference
 
 
@@ -103,14 +108,14 @@ def test_a_rerun_replays_nothing_and_a_new_flight_only_that(fleet, audit_one, tm
     out = tmp_path / "out"
     shutil.copytree(audit_one[0], out)
     again = run_audit([fleet], out, workers=2)
-    assert again.replayed == 0 and again.reused == 12  # all but the tlog without a video, never replayed
+    assert again.replayed == 0 and again.reused == REPLAYABLE
     assert (out / "audit.csv").read_bytes() == (audit_one[0] / "audit.csv").read_bytes()
     # the next evening: one more flight
     more = tmp_path / "fleet"
     shutil.copytree(fleet, more)
     shutil.copytree(fleet / "drone1" / "clean-north", more / "drone4" / "new-flight")
     nightly = run_audit([more], out, workers=2)
-    assert nightly.replayed == 1 and nightly.reused == 12
+    assert nightly.replayed == 1 and nightly.reused == REPLAYABLE
     assert "fleet/drone4/new-flight" in [r.flight_id for r in nightly.rows]
 
 
@@ -139,7 +144,7 @@ def test_cli_exit_codes_and_errors(fleet, tmp_path, capsys):
 
 def test_discovery_finds_flight_directories_pairs_by_stem_and_single_tlogs(fleet):
     ids = [f.flight_id for f in discover([fleet])]
-    assert ids == sorted(ids) and len(ids) == 13
+    assert ids == sorted(ids) and len(ids) == FLIGHT_COUNT and f"fleet/{RUN}" in ids
     pair = next(f for f in discover([fleet / "drone3" / "loose"]) if f.flight_id == "loose/pair")
     assert pair.video and pair.video.name == "pair.avi" and pair.config and pair.config.name == "pair.yaml"
     assert pair.frame_times and pair.frame_times.name == "pair.times.csv"

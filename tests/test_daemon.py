@@ -2,6 +2,7 @@
 replaying a simulated flight's tlog (4x faster) and answering commands; the daemon reads the same
 flight's video as a live camera."""
 
+import json
 import os
 import shutil
 import socket
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import pytest
 from vospoof_companion.cli import main
-from vospoof_companion.daemon.app import NAMED_VALUES
+from vospoof_companion.daemon.ground_station import NAMED_VALUES
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.mavlink.tlog import read_tlog
 
@@ -81,9 +82,9 @@ def test_exactly_one_mode_command_confirmed(failsafe_run):
 
 
 def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
-    tlogs = list((Path(failsafe_run.daemon.cfg["log"]["tlog_dir"])).glob("vospoof-*.tlog"))
-    assert len(tlogs) == 1
-    kinds = {m.get_type() for _, m in read_tlog(tlogs[0])}
+    run_dir = failsafe_run.daemon.recorder.run_dir
+    assert run_dir is not None and run_dir.parent == Path(failsafe_run.daemon.settings.record.dir)
+    kinds = {m.get_type() for _, m in read_tlog(run_dir / "flight.tlog")}
     assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
@@ -197,3 +198,44 @@ def test_systemd_unit_parses():
         if ln.strip() and "Command" not in ln and "not executable" not in ln and "No such file" not in ln
     ]
     assert not errors, errors
+
+
+def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path):
+    """The daemon's recording (tlog, MJPG segments as the camera delivered them, frame times, config)
+    replayed with no other argument: the live declarations again, at the same keyframes."""
+    run_dir = failsafe_run.daemon.recorder.run_dir
+    assert run_dir is not None and failsafe_run.daemon.recorder.stats.failure == ""
+    names = {p.name for p in run_dir.iterdir()}
+    assert names >= {"run.json", "config.yaml", "flight.tlog", "windows.csv", "events.jsonl"}
+    assert {"video-0000.avi", "video-0000.times.csv"} <= names
+    live = [e.payload.change for e in failsafe_run.stats.events if e.type == "spoofing_declared"]
+    assert live
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    replayed = [
+        json.loads(line)
+        for line in (tmp_path / "r" / "events.jsonl").read_text().splitlines()
+        if '"spoofing_declared"' in line
+    ]
+    assert [d["center_index"] for d in replayed] == [c.center_index for c in live]
+    recorded = [
+        json.loads(line)
+        for line in (run_dir / "events.jsonl").read_text().splitlines()
+        if '"spoofing_declared"' in line
+    ]
+    assert [d["center_index"] for d in recorded] == [c.center_index for c in live]
+
+
+def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
+    """Three 90 degree turns: the daemon matches the camera's rotation against ATTITUDE yaw and tells
+    the ground station the camera's offset (small here: camera and autopilot share the companion's
+    clock, as on a real companion, where it is the camera's latency)."""
+    survey = small_flight(
+        tmp_path / "f",
+        "survey",
+        **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
+    )
+    run = run_daemon(survey, tmp_path)
+    clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
+    assert len(clock) == 1 and clock[0].observable, clock
+    assert abs(clock[0].offset_s) < 0.15
+    assert any("camera clock" in t for _, t in run.seen_statustexts)

@@ -73,6 +73,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ("speed", "flight.speed_mps"),
         ("altitude", "flight.agl_m"),
         ("gps_noise", "gps.sigma_m"),
+        ("camera_clock_offset", "camera.clock_offset_s"),
         ("seed", "seed"),
     ):
         value = getattr(args, flag)
@@ -93,15 +94,23 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.build import settings
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.replay import replay, summary
+    from vospoof_companion.replay.run_dir import is_run_dir
 
-    if args.video is None and not args.synthetic_camera:
-        raise ConfigError("replay needs --video FILE or --synthetic-camera")
-    source = args.config or "defaults"
-    cfg = load_config(args.config, parse_set(args.set or []))
-    check_all(cfg, source)
+    recorded = is_run_dir(args.tlog)
+    if args.video is None and not args.synthetic_camera and not recorded:
+        raise ConfigError("replay needs --video FILE or --synthetic-camera (or a recorded run directory)")
+    config = args.config
+    if config is None and recorded and (Path(args.tlog) / "config.yaml").is_file():
+        config = str(Path(args.tlog) / "config.yaml")  # the configuration the run was recorded with
+    source = config or "defaults"
+    overrides = parse_set(args.set or [])
+    if args.clock_offset is not None:
+        overrides["camera.clock_offset_s"] = args.clock_offset
+    cfg = load_config(config, overrides)
+    settings(cfg, source)  # every part checked before anything runs
     out = Path(args.out) if args.out else Path(f"replay-{Path(args.tlog).stem}")
     try:
         result = replay(
@@ -168,24 +177,27 @@ def cmd_audit(args: argparse.Namespace) -> int:
 def cmd_calibrate(args: argparse.Namespace) -> int:
     import tempfile
 
-    from vospoof_companion.config.build import check_all
+    from vospoof_companion.config.build import settings
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.calibrate import calibrate, write_fragment
+    from vospoof_companion.replay.run_dir import is_run_dir
 
-    videos = args.video or []
-    if not args.synthetic_camera and len(videos) != len(args.tlogs):
+    videos = iter(args.video or [])
+    flights = [t for t in args.tlogs if not is_run_dir(t)]  # recorded runs bring their own video
+    if not args.synthetic_camera and len(args.video or []) != len(flights):
         raise ConfigError(
-            f"calibrate needs one --video per tlog ({len(args.tlogs)} tlogs, {len(videos)} videos), "
-            "or --synthetic-camera"
+            f"calibrate needs one --video per tlog that is not a recorded run directory "
+            f"({len(flights)} tlogs, {len(args.video or [])} videos), or --synthetic-camera"
         )
+    paired = [None if is_run_dir(t) or args.synthetic_camera else next(videos) for t in args.tlogs]
     source = args.config or "defaults"
     cfg = load_config(args.config, parse_set(args.set or []))
-    check_all(cfg, source)
+    settings(cfg, source)  # every part checked before anything runs
     try:
         with tempfile.TemporaryDirectory() as tmp:
             c = calibrate(
                 args.tlogs,
-                videos if videos else [None] * len(args.tlogs),
+                paired,
                 cfg,
                 Path(tmp),
                 args.false_alarm_rate,
@@ -201,6 +213,24 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_render_camera(args: argparse.Namespace) -> int:
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.render_video import render_camera
+
+    cfg = load_config(args.config, parse_set(args.set or []))
+    try:
+        v = render_camera(args.tlog, cfg, Path(args.out), clock=args.clock, truth_csv=args.truth)
+    except (FileNotFoundError, FrameSourceError) as e:
+        log.error("%s", e)
+        return 2
+    print(
+        f"rendered {v.frames} frames along {v.truth}, stamped on the {v.clock} clock\n  {v.video} "
+        f"(+ {v.video.stem}.times.csv)\n  {v.config}\nreplay it: vospoof-companion replay {args.tlog} "
+        f"--video {v.video} --config {v.config} --out {Path(args.out) / 'replay'}"
+    )
+    return 0
+
+
 SYSTEM_CONFIG = Path("/etc/vospoof-companion/config.yaml")
 
 
@@ -208,10 +238,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     import asyncio
     import signal
 
-    from vospoof_companion.config.build import check_all
     from vospoof_companion.config.loader import parse_set
     from vospoof_companion.daemon.app import Daemon
-    from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
     overrides = parse_set(args.set or [])
@@ -221,14 +249,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["mavlink.baud"] = args.baud
     source = str(path) if path else "defaults"
     cfg = load_config(path, overrides)
-    check_all(cfg, source)
     try:
-        FailsafeConfig.from_mapping(cfg["failsafe"])
-    except FailsafeConfigError as e:
-        raise ConfigError(f"{source}: {e}") from e
-    try:
-        daemon = Daemon(cfg, source)
-    except (ValueError, FrameSourceError, ConnectionError) as e:
+        daemon = Daemon(cfg, source)  # builds and checks every setting first
+    except (FrameSourceError, ConnectionError) as e:
         raise ConfigError(f"{source}: {e}") from e
 
     async def main_loop() -> None:
@@ -290,6 +313,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--speed", type=float, help="flight.speed_mps")
     sim.add_argument("--altitude", type=float, help="flight.agl_m")
     sim.add_argument("--gps-noise", type=float, help="gps.sigma_m (Gauss-Markov)")
+    sim.add_argument(
+        "--camera-clock-offset",
+        type=float,
+        metavar="S",
+        help="camera.clock_offset_s: frames stamped S seconds later than the autopilot's clock",
+    )
     sim.add_argument("--seed", type=int)
     sim.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="any scenario key, e.g. camera.fps=15"
@@ -297,11 +326,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_simulate)
 
     rp = sub.add_parser("replay", help="replay a tlog and a video through the daemon's pipeline")
-    rp.add_argument("tlog")
+    rp.add_argument(
+        "tlog", help="a tlog, or a run directory the daemon recorded (then nothing else is needed)"
+    )
     rp.add_argument(
         "--video", help="the camera's video; frame times from <stem>.times.csv unless --frame-times"
     )
     rp.add_argument("--frame-times", help="frame,time_unix_s CSV")
+    rp.add_argument(
+        "--clock-offset",
+        type=float,
+        metavar="S",
+        help="seconds to add to the frame times to put them on the telemetry's clock "
+        "(default: estimated from the camera's rotation against ATTITUDE yaw)",
+    )
     rp.add_argument(
         "--synthetic-camera",
         action="store_true",
@@ -315,6 +353,26 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", help="output directory (default: replay-<tlog stem>)")
     rp.add_argument("--no-plots", action="store_true", help="skip report.png and track.png")
     rp.set_defaults(func=cmd_replay)
+
+    rc = sub.add_parser(
+        "render-camera",
+        help="render a camera video for a recorded tlog along its true track (SIMSTATE), as a companion "
+        "on that flight would have recorded it",
+    )
+    rc.add_argument("tlog")
+    rc.add_argument(
+        "--out", required=True, help="output directory: camera.avi, camera.times.csv, replay.yaml"
+    )
+    rc.add_argument(
+        "--clock",
+        choices=("record", "telemetry"),
+        default="record",
+        help="stamp frames on the tlog's record clock (default: as a companion would) or on the telemetry's",
+    )
+    rc.add_argument("--truth", help="truth.csv to follow when the tlog has no SIMSTATE")
+    rc.add_argument("--config", help="YAML config: its camera section (size, fps, stabilized)")
+    rc.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. camera.fps=15")
+    rc.set_defaults(func=cmd_render_camera)
 
     au = sub.add_parser(
         "audit",
@@ -345,7 +403,12 @@ def build_parser() -> argparse.ArgumentParser:
     cal = sub.add_parser(
         "calibrate", help="fit thresholds and references to an airframe from its clean flights"
     )
-    cal.add_argument("tlogs", nargs="+", metavar="TLOG", help="clean flights (GPS genuine throughout)")
+    cal.add_argument(
+        "tlogs",
+        nargs="+",
+        metavar="TLOG",
+        help="clean flights (GPS genuine throughout): tlogs or recorded runs",
+    )
     cal.add_argument("--video", action="append", help="the camera's video, one per tlog, in order")
     cal.add_argument("--synthetic-camera", action="store_true", help="as in replay, for benches")
     cal.add_argument("--config", help="YAML config (the daemon's schema)")

@@ -1,12 +1,12 @@
 """Which flights a fleet holds: PATH arguments -> one `FlightInputs` per flight, in a stable order.
 
 A flight is a tlog, the camera's video with its `<stem>.times.csv`, and the config it was flown with.
-Two layouts are recognised, by `flight_in_dir` and `pairs_in_dir` (the one place to teach new layouts,
-such as the daemon's run directories):
+The layouts are recognised by `flight_in_dir` and `pairs_in_dir` (the one place to teach new ones):
 
+- a run directory the daemon recorded (`run.json`, flight.tlog, video-NNNN.avi segments with their
+  times, config.yaml), replayed as `replay RUN_DIR` replays it;
 - a flight directory: exactly one `*.tlog` and one video, of different stems (what `vospoof-companion
-  simulate` writes: flight.tlog, camera.avi + camera.times.csv, replay.yaml; a run directory with a
-  single segment has the same shape, with config.yaml);
+  simulate` writes: flight.tlog, camera.avi + camera.times.csv, replay.yaml);
 - any other directory: tlog + video pairs by stem (`x.tlog` with `x.avi`, `x.times.csv` and, if present,
   `x.yaml`); a tlog without its video is still a flight, reported as one that cannot be judged.
 
@@ -20,9 +20,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vospoof_companion.camera.files import default_times_path
+from vospoof_companion.replay.run_dir import MANIFEST, is_run_dir
 
 VIDEO_SUFFIXES = (".avi", ".mp4", ".mkv", ".mov")
-FLIGHT_CONFIGS = ("config.yaml", "replay.yaml")  # a run directory's, then simulate's
+FLIGHT_CONFIGS = ("config.yaml", "replay.yaml")  # the daemon's name, then simulate's
 
 
 @dataclass(frozen=True)
@@ -30,10 +31,11 @@ class FlightInputs:
     """One flight's files. `problem` is set when discovery already knows it cannot be judged."""
 
     flight_id: str  # unique within the audit: the flight's path below its PATH argument's parent
-    tlog: Path
+    tlog: Path  # what replay takes: a tlog, or a run directory
     video: Path | None
     frame_times: Path | None
     config: Path | None
+    inputs: tuple[Path, ...] = ()  # every file the judgement depends on but the config: the input hash's
     problem: str = ""
 
 
@@ -71,15 +73,19 @@ def _flights_under(root: Path, base: Path) -> list[FlightInputs]:
 
 
 def flight_in_dir(d: Path, base: Path) -> FlightInputs | None:
-    """The flight this directory is, else None: one tlog and one video of different stems (a tlog and
-    a video of the same stem are a pair, wherever they are, so a flight's id does not change when
-    another pair joins its directory)."""
+    """The flight this directory is, else None: a run directory the daemon recorded, or one tlog and one
+    video of different stems (a tlog and a video of the same stem are a pair, wherever they are, so a
+    flight's id does not change when another pair joins its directory)."""
+    if is_run_dir(d):
+        files = (d / MANIFEST, *sorted(d.glob("*.tlog")), *sorted(d.glob("video-*")))
+        recorded = d / "config.yaml"  # the configuration the run was recorded with
+        return FlightInputs(_id(d, base), d, None, None, recorded if recorded.is_file() else None, files)
     tlogs = sorted(d.glob("*.tlog"))
     videos = _videos(d)
     if len(tlogs) != 1 or len(videos) != 1 or tlogs[0].stem == videos[0].stem:
         return None
     config = next((d / n for n in FLIGHT_CONFIGS if (d / n).is_file()), None)
-    return FlightInputs(_id(d, base), tlogs[0], videos[0], default_times_path(videos[0]), config)
+    return _flight(_id(d, base), tlogs[0], videos[0], config)
 
 
 def pairs_in_dir(d: Path, base: Path) -> list[FlightInputs]:
@@ -94,8 +100,16 @@ def _pair(tlog: Path, base: Path) -> FlightInputs:
     config_path = config if config.is_file() else None
     if video is None:
         wanted = "/".join(tlog.stem + s for s in VIDEO_SUFFIXES)
-        return FlightInputs(fid, tlog, None, None, config_path, f"no video beside the tlog ({wanted})")
-    return FlightInputs(fid, tlog, video, default_times_path(video), config_path)
+        return FlightInputs(
+            fid, tlog, None, None, config_path, problem=f"no video beside the tlog ({wanted})"
+        )
+    return _flight(fid, tlog, video, config_path)
+
+
+def _flight(fid: str, tlog: Path, video: Path, config: Path | None) -> FlightInputs:
+    times = default_times_path(video)
+    inputs = tuple(p for p in (tlog, video, times) if p.is_file())
+    return FlightInputs(fid, tlog, video, times, config, inputs)
 
 
 def _videos(d: Path) -> list[Path]:

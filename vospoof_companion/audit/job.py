@@ -13,7 +13,6 @@ import hashlib
 import json
 import logging
 import math
-import statistics
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,10 +21,11 @@ from vospoof_companion import __version__
 from vospoof_companion.audit.discovery import FlightInputs
 from vospoof_companion.audit.table import Declaration, FlightRow, MeasurePeak
 from vospoof_companion.camera.frames import FrameSourceError
-from vospoof_companion.config.build import check_all, detector_params
+from vospoof_companion.config.build import settings
 from vospoof_companion.config.loader import Config, ConfigError, load_config, load_layers
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.pipeline.events import LatencyEstimated
 from vospoof_companion.replay.log_data import LogData
 from vospoof_companion.replay.replay import ReplayResult, replay
 
@@ -97,7 +97,7 @@ def resolved_config(job: FlightJob) -> Config:
     """Defaults <- the flight's config (its camera) <- the audit's --config <- --set."""
     cfg = load_config(job.flight.config)
     load_layers(cfg, job.config, dict(job.overrides))
-    check_all(cfg, _source(job))
+    settings(cfg, _source(job))  # every part checked before the replay starts
     return cfg
 
 
@@ -108,16 +108,15 @@ def _source(job: FlightJob) -> str:
 
 def input_hash(f: FlightInputs, cfg: Config, plots: bool = True) -> str:
     """sha256 of the code's version, the resolved config, whether plots are drawn, and every input file's
-    bytes (the tlog, the video, its frame times)."""
+    name and bytes (the tlog, the video and its frame times; all of a run directory's)."""
     h = hashlib.sha256()
     h.update(f"vospoof-companion {__version__} plots={plots}\n".encode())
     h.update(json.dumps(cfg, sort_keys=True, default=str).encode())
-    for p in (f.tlog, f.video, f.frame_times):
-        h.update(f"\n{p.name if p else '-'}\n".encode())
-        if p is not None and p.is_file():
-            with p.open("rb") as fh:
-                while chunk := fh.read(1 << 20):
-                    h.update(chunk)
+    for p in f.inputs:
+        h.update(f"\n{p.name}\n".encode())
+        with p.open("rb") as fh:
+            while chunk := fh.read(1 << 20):
+                h.update(chunk)
     return h.hexdigest()
 
 
@@ -132,7 +131,6 @@ def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> 
         start_unix_s=min(times) if times else None,
         duration_s=(max(times) - min(times)) if times else None,
         distance_m=_track_length(d),
-        clock_offset_s=_clock_offset(d),
         time_base=d.timebase.source,
     )
     if r.status != "ok":
@@ -146,13 +144,17 @@ def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> 
             judged_share=0.0,
             error=f"nothing judged: none of {len(r.windows)} windows ({', '.join(reasons)})",
         )
-    thresholds = detector_params(cfg).thresholds
+    thresholds = settings(cfg).detector.thresholds
+    clock = r.clock.payload if r.clock is not None else None
     plotted = (out_dir / f.flight_id / "report.png").is_file()
     return dataclasses.replace(
         base,
         windows=len(r.windows),
         judged_share=len(judged) / len(r.windows),
-        declarations=tuple(_declaration(e.details, e.lat_deg, e.lon_deg) for e in r.declarations),
+        declarations=tuple(
+            Declaration(c.time_s, c.lat_deg, c.lon_deg, c.measures)
+            for c in (e.payload.change for e in r.declarations)
+        ),
         peaks=tuple(
             MeasurePeak(
                 m, max((w.measures[m] for w in judged if m in w.measures), default=None), thresholds.get(m)
@@ -162,27 +164,24 @@ def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> 
         vo_degraded_share=r.vo_degraded_frames / r.frames if r.frames else None,
         gps_latency_s=r.gps_latency_s,
         gps_latency_estimated=any(
-            e.type == "gps_latency_estimated" and e.details.get("observable") for e in r.events
+            isinstance(e.payload, LatencyEstimated) and e.payload.observable for e in r.events
         ),
+        clock_offset_s=clock.offset_s if clock is not None and clock.observable else None,
+        clock_offset=("" if clock is None else clock.source if clock.observable else f"unknown: {clock.why}"),
         report_png=f"{f.flight_id}/report.png" if plotted else "",
         track_png=f"{f.flight_id}/track.png" if plotted else "",
     )
-
-
-def _declaration(details: dict[str, Any], lat: float | None, lon: float | None) -> Declaration:
-    """The event's details name the declaring window's centre: the time and place of spoofing."""
-    return Declaration(float(details["center_time_unix_s"]), lat, lon, tuple(details.get("measures", ())))
 
 
 def _vehicle(d: LogData) -> str:
     from pymavlink.dialects.v20 import ardupilotmega as mav
 
     v = d.vehicle
-    if not v:
+    if v is None:
         return ""
-    kind = mav.enums["MAV_TYPE"].get(v["type"])
-    name = kind.name.removeprefix("MAV_TYPE_").lower() if kind is not None else f"type {v['type']}"
-    return f"system {v['system_id']} ({name})"
+    kind = mav.enums["MAV_TYPE"].get(v.mav_type)
+    name = kind.name.removeprefix("MAV_TYPE_").lower() if kind is not None else f"type {v.mav_type}"
+    return f"system {v.system_id} ({name})"
 
 
 def _track_length(d: LogData) -> float | None:
@@ -193,15 +192,6 @@ def _track_length(d: LogData) -> float | None:
     en = plane.to_en([g.lat_deg for g in fixes], [g.lon_deg for g in fixes])
     steps = en[1:] - en[:-1]
     return float(sum(math.hypot(float(e), float(n)) for e, n in steps))
-
-
-def _clock_offset(d: LogData) -> float | None:
-    """Reception time in the tlog less the message's own time on the Unix base: how far the recorder's
-    clock is from the autopilot's (link delay included); the median over boot-stamped messages."""
-    tb = d.timebase
-    if not tb.rx:
-        return None
-    return statistics.median(rx - (boot + tb.offset_s) for rx, boot in zip(tb.rx, tb.boot, strict=True))
 
 
 def _earlier_row(folder: Path, digest: str) -> FlightRow | None:

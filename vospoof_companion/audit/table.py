@@ -51,8 +51,9 @@ class FlightRow:
     vo_degraded_share: float | None = None  # frames VO could not use / frames
     gps_latency_s: float | None = None
     gps_latency_estimated: bool = False  # False: the configured latency stayed (not observable)
-    clock_offset_s: float | None = None  # the recorder's clock less the autopilot's (median)
-    time_base: str = ""
+    clock_offset_s: float | None = None  # added to the camera's frame times to put them on the telemetry's
+    clock_offset: str = ""  # how it is known: estimated, configured, recorded, or "unknown: why"
+    time_base: str = ""  # the autopilot's: from SYSTEM_TIME, or from the tlog's reception times
     report_png: str = ""  # relative to the audit's --out; "" when not drawn
     track_png: str = ""
     input_hash: str = field(default="", compare=False)
@@ -90,6 +91,7 @@ COLUMNS = (
     "gps_latency_s",
     "gps_latency",
     "clock_offset_s",
+    "clock_offset",
     "time_base",
     "error",
     "tlog",
@@ -112,6 +114,7 @@ def cells(r: FlightRow) -> dict[str, str]:
         "gps_latency_s": _num(r.gps_latency_s, 3),
         "gps_latency": ("estimated" if r.gps_latency_estimated else "configured") if not r.error else "",
         "clock_offset_s": _num(r.clock_offset_s, 3),
+        "clock_offset": r.clock_offset,
         "time_base": r.time_base,
         "error": r.error,
         "tlog": r.tlog,

@@ -45,7 +45,7 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
             "gps.latency_s": 0.1 / SPEED,
             "failsafe.action": "mode",
             "failsafe.mode": "ALT_HOLD",
-            "log.tlog_dir": str(root / "tlogs"),
+            "record.dir": str(root / "runs"),
         },
     )
     say(
@@ -72,8 +72,8 @@ def run_demo(workdir: str | None = None, say=print) -> DaemonStats:  # type: ign
     say("3/3 summary")
     say("  the attack began 35 s into the flight")
     say(
-        f"  frames {daemon._frame_count}, keyframes {daemon.pipeline.counts['keyframes']}, windows "
-        f"{stats.windows} ({daemon.pipeline.counts['judged']} judged)"
+        f"  frames {stats.frames}, keyframes {daemon.pipeline.counts.keyframes}, windows "
+        f"{stats.windows} ({daemon.pipeline.counts.judged} judged)"
     )
     say(
         f"  declarations {stats.declared}; STATUSTEXT sent {len(stats.statustexts)}; "

@@ -6,35 +6,41 @@ arrival times on the autopilot's time base), then fed to the same `Pipeline` the
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import logging
+import math
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
-from vospoof_companion.config.build import detector_params, intrinsics, pipeline_params, vo_params
+from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.config.build import settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
-from vospoof_companion.pipeline.events import Event
+from vospoof_companion.pipeline.events import (
+    ClockAligned,
+    Event,
+    GpsLost,
+    SpoofingCleared,
+    SpoofingDeclared,
+    VoDegraded,
+)
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
-from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv
+from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
+from vospoof_companion.replay.render_video import synthetic_camera_source
+from vospoof_companion.replay.run_dir import RecordedRun, RecordedVideo, clock_offset, is_run_dir, load_run
 from vospoof_companion.replay.truth import truth_motion
-from vospoof_companion.sim.motion import Motion
-from vospoof_companion.sim.render import SyntheticCamera
-from vospoof_companion.sim.simulate import ground_for_motion
-from vospoof_companion.sim.synthetic_source import SyntheticSource
+from vospoof_companion.vo.odometry import VoParams
 
 log = logging.getLogger(__name__)
-
-MIN_AGL_M = 5.0  # the synthetic camera renders only while the vehicle is this high: below, it is landed
 
 
 @dataclass
@@ -48,12 +54,17 @@ class ReplayResult:
     keyframes: list[Keyframe] = field(default_factory=list)
     frames: int = 0
     camera: str = ""
+    clock: Event[ClockAligned] | None = None  # the camera clock's offset (videos only)
     vo_degraded_frames: int = 0  # frames VO could not use (a tracking problem): blind, never judged
     gps_latency_s: float | None = None  # the GPS latency in use at the end: configured, or estimated
 
     @property
-    def declarations(self) -> list[Event]:
-        return [e for e in self.events if e.type == "spoofing_declared"]
+    def declarations(self) -> list[Event[SpoofingDeclared]]:
+        return [
+            Event(e.time_s, e.lat_deg, e.lon_deg, e.payload)
+            for e in self.events
+            if isinstance(e.payload, SpoofingDeclared)
+        ]
 
 
 def replay(
@@ -70,12 +81,12 @@ def replay(
 ) -> ReplayResult:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    det, intr, vop, pip = (
-        detector_params(cfg, source),
-        intrinsics(cfg, source),
-        vo_params(cfg, source),
-        pipeline_params(cfg, source),
-    )
+    run = None
+    if is_run_dir(tlog):  # a run the daemon recorded: its tlog, its video segments and their times
+        run = load_run(tlog)
+        tlog = run.tlog
+    s = settings(cfg, source)
+    det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog)
     result = ReplayResult("ok", "", out, data)
     windows_csv, events_jsonl = WindowsCsv(out / "windows.csv"), EventsJsonl(out / "events.jsonl")
@@ -88,18 +99,32 @@ def replay(
             return result
         if synthetic_camera:
             motion, truth_source = truth_motion(data, truth_csv)
-            frames_src: FrameSource = _synthetic_source(motion, cfg, intr)
+            frames_src: FrameSource = synthetic_camera_source(motion, s.camera, intr)
             result.camera = f"synthetic, along {truth_source}"
+        elif run is not None:
+            frames_src = RecordedVideo(run)  # decoded in full, as the live daemon did: an exact replay
+            result.camera = f"recorded video {run.path.name} ({len(run.segments)} segments)"
+            result.clock = _recorded_clock(s.camera.clock_offset_s, run, data)
+            events_jsonl.write([result.clock])
+            result.events.append(result.clock)
         elif video is not None:
-            frames_src = VideoFileSource(video, frame_times, reduce=_reduction(intr.width, vop.work_width))
+            reduce = _reduction(intr.width, vop.work_width)
+            frames_src = VideoFileSource(video, frame_times, reduce=reduce)
             result.camera = f"video {video}"
+            result.clock = _clock(
+                s.camera.clock_offset_s, VideoFileSource(video, frame_times, reduce=reduce), data, intr, vop
+            )
+            events_jsonl.write([result.clock])
+            result.events.append(result.clock)
         else:
             raise ValueError("replay needs a video or synthetic_camera=True")
         pipeline = Pipeline(intr, det, vop, pip)
         span = _span(data)
         progress = Progress("replay") if show_progress else None
         reduce = getattr(frames_src, "reduce", 1)
-        for arrival, kind, item in _merged(data, _checked_size(frames_src.frames(), intr, reduce)):
+        offset = 0.0 if result.clock is None else result.clock.payload.offset_s
+        frames = _shifted(_checked_size(frames_src.frames(), intr, reduce), offset)
+        for arrival, kind, item in _merged(data, frames):
             o = _feed(pipeline, kind, item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
             if progress and kind == "frame":
@@ -108,7 +133,7 @@ def replay(
         if progress:
             progress.done()
         frames_src.close()
-        result.frames = pipeline.counts["frames"]
+        result.frames = pipeline.counts.frames
         result.gps_latency_s = pipeline.gps_latency_s
         if result.frames == 0:
             result.status = "no_flight"
@@ -135,42 +160,45 @@ def replay(
     return result
 
 
+def _clock(
+    forced: float | None, frames: FrameSource, data: LogData, intr: Intrinsics, vop: VoParams
+) -> Event[ClockAligned]:
+    """The camera clock's offset: forced by the config, or estimated from the video's rotation."""
+    first = next(iter(data.attitude), (0.0, None))[0]
+    if forced is not None:
+        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan))
+    try:
+        c = estimate_clock_offset(frames.frames(), (a for _, a in data.attitude), intr, vop)
+    finally:
+        frames.close()
+    payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
+    return Event(first, None, None, payload)
+
+
+def _recorded_clock(forced: float | None, run: RecordedRun, data: LogData) -> Event[ClockAligned]:
+    """A recording maps its frames to the autopilot's time itself; a configured offset (which the live
+    daemon applied to the frames) comes on top, as it did live."""
+    first = next(iter(data.attitude), (0.0, None))[0]
+    offset = clock_offset(run, data.timebase)
+    if offset is None:
+        why = "no frame of the recording was mapped to the autopilot's time"
+        return Event(
+            first, None, None, ClockAligned(forced or 0.0, "recorded", False, math.nan, math.nan, why)
+        )
+    return Event(
+        first, None, None, ClockAligned(offset + (forced or 0.0), "recorded", True, math.nan, math.nan)
+    )
+
+
+def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
+    """Frames on the telemetry's time base."""
+    for f in frames:
+        yield f if offset_s == 0.0 else dataclasses.replace(f, time_s=f.time_s + offset_s)
+
+
 def _span(data: LogData) -> tuple[float, float]:
     times = [t for t, _ in data.gps] or [0.0, 1.0]
     return min(times), max(times)
-
-
-def _synthetic_source(motion: Motion, cfg: Config, intr: Any) -> SyntheticSource:
-    airborne = motion.agl >= MIN_AGL_M
-    cam = SyntheticCamera(
-        ground_for_motion(motion, seed=1),
-        intr,
-        stabilized=bool(cfg["camera"]["stabilized"]),
-        noise_sigma=2.0,
-        seed=1,
-    )
-    return AirborneSource(cam, motion, fps=float(cfg["camera"]["fps"]), airborne=airborne)
-
-
-class AirborneSource(SyntheticSource):
-    """The synthetic camera only while airborne (a camera on the ground sees nothing worth tracking)."""
-
-    def __init__(self, camera: SyntheticCamera, motion: Motion, fps: float, airborne: Any) -> None:
-        super().__init__(camera, motion, fps)
-        self._airborne_t = motion.time_s[airborne]
-
-    def frames(self) -> Iterator[Frame]:
-        t = self._airborne_t
-        if len(t) == 0:
-            return
-        gaps = np.diff(self.motion.time_s).max() if len(self.motion.time_s) > 1 else 0.0
-        i = 0
-        for time_s in self.times():
-            j = np.searchsorted(t, time_s)
-            near = min(abs(t[min(j, len(t) - 1)] - time_s), abs(t[max(j - 1, 0)] - time_s))
-            if near <= max(0.5, 2 * gaps):
-                yield Frame(i, float(time_s), self.camera.render(self.pose(float(time_s)), float(time_s), i))
-                i += 1
 
 
 def _reduction(width: int, work_width: int) -> int:
@@ -198,6 +226,7 @@ def _merged(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str
         ((t, "gps", s) for t, s in data.gps),
         ((t, "attitude", s) for t, s in data.attitude),
         ((t, "altitude", s) for t, s in data.altitude),
+        ((t, "rangefinder", s) for t, s in data.rangefinder),
         ((f.time_s, "frame", f) for f in frames),
     ]
     return heapq.merge(*streams, key=lambda r: r[0])
@@ -210,6 +239,8 @@ def _feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
         return p.attitude(item, arrival)
     if kind == "altitude":
         return p.altitude(item, arrival)
+    if kind == "rangefinder":
+        return p.rangefinder(item, arrival)
     return p.frame(item, arrival)
 
 
@@ -241,22 +272,36 @@ def summary(r: ReplayResult) -> str:
         f"{len(judged)} judged"
         + (f" (not judged: {', '.join(f'{k} {v}' for k, v in reasons.items())})" if reasons else "")
     )
+    if r.clock is not None:
+        lines.append(clock_line(r.clock.payload))
     lines.append("flagged windows: " + (", ".join(f"{m} {n}" for m, n in sorted(flagged.items())) or "none"))
     decl = r.declarations
     if not decl:
         lines.append("VERDICT: no spoofing declared")
-    for e in decl:
+    for de in decl:
+        c = de.payload.change
         lines.append(
-            f"VERDICT: SPOOFING DECLARED at {e.time_s:.1f}: "
-            f"{e.details.get('votes')} of {e.details.get('of')} "
-            f"windows flagged on {', '.join(e.details.get('measures', []))}; fake position at "
-            f"{e.lat_deg:.7f}, {e.lon_deg:.7f} (keyframe {e.details.get('center_index')}, "
-            f"{e.details.get('center_time_unix_s', 0):.1f}); first flagged window centred at "
-            f"{e.details.get('onset_time_unix_s', 0):.1f} (keyframe {e.details.get('onset_index')})"
+            f"VERDICT: SPOOFING DECLARED at {de.time_s:.1f}: {c.votes} of {c.of} windows flagged on "
+            f"{', '.join(c.measures)}; fake position at {de.lat_deg:.7f}, {de.lon_deg:.7f} (keyframe "
+            f"{c.center_index}, {c.time_s:.1f}); first flagged window centred at "
+            f"{c.onset_time_s or 0:.1f} (keyframe {c.onset_index})"
         )
-    notes = [e for e in r.events if e.type in ("spoofing_cleared", "vo_degraded", "gps_lost")]
+    notes = [e for e in r.events if isinstance(e.payload, (SpoofingCleared, VoDegraded, GpsLost))]
     for e in notes[:8]:
-        lines.append(f"  {e.type} at {e.time_s:.1f}: {e.details}")
+        lines.append(f"  {e.type} at {e.time_s:.1f}: {event_json(e)}")
     if len(notes) > 8:
         lines.append(f"  ... and {len(notes) - 8} more in events.jsonl")
     return "\n".join(lines)
+
+
+def clock_line(c: ClockAligned) -> str:
+    if c.source == "configured":
+        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (configured)"
+    if c.source == "recorded" and c.observable:
+        return f"camera clock: {c.offset_s:+.3f} s added to the frame times (as the recording mapped them)"
+    if not c.observable:
+        return f"camera clock: not estimated, frames taken as on the telemetry's clock ({c.why})"
+    return (
+        f"camera clock: {c.offset_s:+.3f} s added to the frame times, from the camera's rotation against "
+        f"ATTITUDE yaw ({c.turn_deg:.0f} deg of turns, {c.residual_deg:.2f} deg RMS)"
+    )
