@@ -127,7 +127,7 @@ def test_a_different_config_replays_again_the_same_config_does_not(fleet, tmp_pa
     same = run_audit([flight], tmp_path, workers=1)
     assert changed.replayed == 1 and same.replayed == 0 and same.reused == 1
     peaks = {p.measure: p for p in changed.rows[0].peaks}
-    assert peaks["sedcp"].threshold == 0.31 and peaks["sedcp"].largest > 0.31
+    assert peaks["sedcp"].threshold == 0.31 and (peaks["sedcp"].largest or 0.0) > 0.31
 
 
 def test_cli_exit_codes_and_errors(fleet, tmp_path, capsys):

@@ -58,7 +58,7 @@ from vospoof_companion.mavlink.messages import (
     gps_sample,
     rangefinder_sample,
 )
-from vospoof_companion.mavlink.timebase import LiveTimeBase
+from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
@@ -67,7 +67,6 @@ log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
-TIMEBASE_TYPES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME")  # boot-stamped, frequent
 
 
 @dataclass
@@ -81,6 +80,7 @@ class DaemonStats:
     declared: int = 0
     frames: int = 0
     verdict_latency_s: list[float] = field(default_factory=list)  # window's last keyframe capture -> verdict
+    refused: Counter[str] = field(default_factory=Counter)  # telemetry refused, by why
 
 
 class Daemon:
@@ -307,6 +307,12 @@ class Daemon:
                 v.mav_type,
                 v.autopilot,
             )
+        elif c.kind == "other_vehicle":
+            ours = f"system {v.system_id}" if v.seen else f"system {self.settings.mavlink.system_id}"
+            self.gcs.say(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF another autopilot on the link: system {c.system_id}; staying on {ours}",
+            )
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
             log.warning("autopilot link lost: no HEARTBEAT for %.1f s", c.silent_s)
@@ -333,13 +339,16 @@ class Daemon:
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
         boot = boot_time_s(msg)
-        if boot is not None and kind in TIMEBASE_TYPES:
+        if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)
         if kind == "GPS_RAW_INT":
             self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
         elif kind == "ATTITUDE":
             a = attitude_sample(msg, t)
+            if a is None:
+                self.stats.refused["ATTITUDE out of range"] += 1
+                return
             if self.clock_estimator is not None:
                 self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
             self._handle(self.pipeline.attitude(a, rx))
