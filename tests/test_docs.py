@@ -24,7 +24,9 @@ from vospoof_companion.pipeline.events import (
     HeadingFault,
     LatencyEstimated,
     Payload,
+    ReceiverSpoofing,
     ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
@@ -201,6 +203,8 @@ SAMPLES: list[Payload] = [
     LatencyEstimated(0.2, 0.1, True, 0.3, 0.9, 20),
     ClockAligned(-1.24, "estimated", True, 240.0, 0.3),
     ReferencesLearned({"course_offset_deg": 1.0, "speed_log_scale": 0.01}),
+    ReferencesNotLearned({"course_offset_deg": "too few straight windows", "speed_log_scale": "no height"}),
+    ReceiverSpoofing(0, 3, 1),
 ]
 
 

@@ -104,6 +104,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         ("gps_noise", "gps.sigma_m"),
         ("camera_clock_offset", "camera.clock_offset_s"),
         ("seed", "seed"),
+        ("autopilot", "autopilot"),
     ):
         value = getattr(args, flag)
         if value is not None:
@@ -166,6 +167,44 @@ def cmd_replay(args: argparse.Namespace) -> int:
             + ("" if args.no_plots or not result.windows else f", {out / 'report.png'}, {out / 'track.png'}")
         )
     return 0
+
+
+def cmd_audit(args: argparse.Namespace) -> int:
+    from vospoof_companion.audit.audit import run_audit
+    from vospoof_companion.audit.table import cells
+    from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.replay.progress import Progress
+
+    bar = Progress("audit")
+    try:
+        a = run_audit(
+            [Path(p) for p in args.paths],
+            Path(args.out),
+            workers=args.workers,
+            scheduler=args.scheduler,
+            config=Path(args.config) if args.config else None,
+            overrides=parse_set(args.set or []),
+            plots=not args.no_plots,
+            progress=lambda done, total: bar.update(done / total, f"{done}/{total} flights"),
+        )
+    except (FileNotFoundError, ValueError, RuntimeError, OSError) as e:
+        bar.done()
+        log.error("%s", e)
+        return 2
+    bar.done()
+    declared = [r for r in a.rows if r.declared]
+    errors = [r for r in a.rows if r.error]
+    print(
+        f"{len(a.rows)} flights: {len(declared)} with spoofing declared, {len(errors)} could not be judged, "
+        f"{len(a.rows) - len(declared) - len(errors)} clean ({a.replayed} replayed, {a.reused} already "
+        "judged with these inputs and this config)"
+    )
+    for r in declared:
+        print(f"DECLARED {r.flight_id}: {cells(r)['declared_at']}")
+    for r in errors:
+        print(f"NOT JUDGED {r.flight_id}: {r.error}")
+    print(f"wrote {Path(args.out) / 'audit.csv'}, {Path(args.out) / 'audit.html'}")
+    return a.exit_code
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -343,7 +382,7 @@ def _apply_steps(what: str, root: Path, dry_run: bool, plan: Callable[[], Sequen
 def cmd_demo(args: argparse.Namespace) -> int:
     from vospoof_companion.daemon.demo import run_demo
 
-    stats = run_demo(args.workdir)
+    stats = run_demo(args.workdir, autopilot=args.autopilot)
     return 0 if stats.declared else 1
 
 
@@ -363,6 +402,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="the daemon, live, against a built-in simulated autopilot (a minute)")
     demo.add_argument("--workdir", help="keep the simulated flight and the daemon's tlog here")
+    demo.add_argument(
+        "--autopilot",
+        choices=["ardupilot", "px4"],
+        default="ardupilot",
+        help="whose autopilot the simulated one plays (px4: its receiver also flags the spoofing)",
+    )
     demo.set_defaults(func=cmd_demo)
 
     sc = sub.add_parser("scenarios", help="run the paper's scenarios on point trajectories through the core")
@@ -398,6 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="camera.clock_offset_s: frames stamped S seconds later than the autopilot's clock",
     )
     sim.add_argument("--seed", type=int)
+    sim.add_argument(
+        "--autopilot", choices=["ardupilot", "px4"], help="whose HEARTBEAT the tlog carries (ardupilot)"
+    )
     sim.add_argument(
         "--set", action="append", metavar="KEY=VALUE", help="any scenario key, e.g. camera.fps=15"
     )
@@ -451,6 +499,32 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("--config", help="YAML config: its camera section (size, fps, stabilized)")
     rc.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. camera.fps=15")
     rc.set_defaults(func=cmd_render_camera)
+
+    au = sub.add_parser(
+        "audit",
+        help="judge every flight of a fleet (replay, in parallel): audit.csv, audit.html; "
+        "exit 0 clean, 1 spoofing declared, 2 a flight could not be judged",
+    )
+    au.add_argument(
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="a flight directory, a tlog (its video by stem), or a directory searched for them",
+    )
+    au.add_argument("--out", default="audit", help="output directory (default: audit)")
+    au.add_argument("--workers", type=int, help="local worker processes (default: the number of cores)")
+    au.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="a Dask distributed scheduler, e.g. tcp://10.0.0.5:8786, instead of the local pool "
+        "(needs the fleet extra; the workers must see the fleet and --out at the same paths)",
+    )
+    au.add_argument(
+        "--config", help="YAML config over each flight's own (its camera), e.g. calibrated thresholds"
+    )
+    au.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, over both")
+    au.add_argument("--no-plots", action="store_true", help="skip each flight's report.png and track.png")
+    au.set_defaults(func=cmd_audit)
 
     cal = sub.add_parser(
         "calibrate", help="fit thresholds and references to an airframe from its clean flights"

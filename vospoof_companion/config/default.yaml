@@ -28,8 +28,13 @@ detector:
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
     speed_cusum: 0.15
+    # The GNSS receiver's own flag (GNSS_INTEGRITY.spoofing_state, the worst over the window: 1
+    # NOT_SPOOFED, 2 MITIGATED, 3 DETECTED) flags above this: 2 counts DETECTED, 1 MITIGATED too. It
+    # votes only where declare.measures names it (add gnss_spoofing there), in judged windows.
+    gnss_spoofing: 2
   declare:
-    # Measures whose flags vote for a declaration, and whether a window votes when any or all flag.
+    # Measures whose flags vote for a declaration, and whether a window votes when any or all flag
+    # (any: either the camera's measures or the receiver; all: every one named, receiver included).
     measures: [sedcp, course, speed]
     # Sequential tests: any of these over its threshold declares at once (it has already accumulated
     # its evidence over many windows).
@@ -57,9 +62,10 @@ detector:
     # error), degrees clockwise; null: learned over the trusted period.
     offset_deg: null
     allowance_deg: 0.5  # CUSUM drift allowance: departures smaller than this do not accumulate
-    # Course is judged only where the camera's track turns less than this along the window: in a turn,
-    # a GPS-to-camera time offset of dt turns the GPS course by the turn rate times dt.
-    max_turn_deg: 30.0
+    # Course is judged on the window's straight steps: those into and out of which the camera's track
+    # turns by less than this. In a turn, a GPS-to-camera time offset of dt turns the GPS course by the
+    # turn rate times dt; a window holding a turn still judges its straight legs.
+    max_step_turn_deg: 4.0
   speed:
     # log(GPS distance / VO distance) while GPS is genuine (altitude bias, lens focal error); null:
     # learned over the trusted period.
@@ -68,8 +74,12 @@ detector:
     # Speed is judged only where VO's height change across the window matches the altitude's within
     # this (log): over a slope, a ridge or a valley the altitude is not the camera's height above ground.
     max_level_mismatch: 0.03
-  # Windows spanning less GPS distance than this weigh proportionally less in course and speed: their
-  # angle and scale are noisier (stops, turns on the spot).
+  # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
+  # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time
+  # offset moves the GPS positions by a changing amount.
+  max_speed_change: 0.2
+  # Windows whose judged steps span less GPS distance than this weigh proportionally less in course
+  # and speed: their angle and scale are noisier.
   reference_span_m: 100.0
   learn:
     # The trusted period: references not configured are learned as the median over the windows of
@@ -141,6 +151,7 @@ mavlink:
     GLOBAL_POSITION_INT: 10.0
     ATTITUDE: 10.0
     SYSTEM_TIME: 1.0
+    GNSS_INTEGRITY: 1.0  # the receiver's own spoofing flag, where the autopilot has it (else refused)
     DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
   # MAVLink 2 signing of everything the daemon sends: the 32-byte key in a file (raw bytes, or 64 hex
@@ -152,11 +163,14 @@ mavlink:
 
 failsafe:
   # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon
-  # only reports (STATUSTEXT, NAMED_VALUE_FLOAT). LAND, RTL, BRAKE and LOITER still steer by the
-  # spoofed position: prefer ALT_HOLD or GUIDED_NOGPS (copter) unless you have a non-GPS source.
+  # only reports (STATUSTEXT, NAMED_VALUE_FLOAT). LAND, RTL, BRAKE and LOITER (PX4: POSCTL, MISSION,
+  # RTL, LAND) still steer by the spoofed position: prefer ALT_HOLD or GUIDED_NOGPS (copter), ALTCTL
+  # or STABILIZED (PX4) unless you have a non-GPS source. Which mode the connected autopilot has is
+  # checked at its first HEARTBEAT and said then (STATUSTEXT and log).
   action: none
-  mode: ALT_HOLD
-  source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*)
+  mode: ALT_HOLD  # on ArduPilot (a name from its tables for the vehicle type)
+  px4_mode: ALTCTL  # on PX4 (MANUAL, STABILIZED, ACRO, ALTCTL, POSCTL, LOITER, RTL, LAND, ...)
+  source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*); ArduPilot only
   require_armed: true  # never command a disarmed vehicle
 
 record:

@@ -8,10 +8,14 @@ concern is a small class of its own:
 - `vehicle.VehicleTracker`: which system is our vehicle, link loss (no HEARTBEAT for
   `mavlink.link_timeout_s`) and recovery;
 - `streams.StreamRequests`: MAV_CMD_SET_MESSAGE_INTERVAL for the configured streams and those the camera
-  needs, re-asserted every 10 s, measured rates logged; another client lowering them is reported once
-  and not fought over;
+  needs, re-asserted every 10 s, measured rates logged, refusals reported once; another client lowering
+  them is reported once and not fought over;
 - `ground_station.GroundStation`: STATUSTEXT wording, chunking and rate, NAMED_VALUE_FLOAT per window;
-- `failsafe.FailsafePolicy` (what to command) and `failsafe_action.FailsafeAction` (commanding it).
+- `failsafe.FailsafePolicy` (what to command, in the connected autopilot's vocabulary) and
+  `failsafe_action.FailsafeAction` (saying so at connection, and commanding it).
+
+The receiver's own spoofing flag (GNSS_INTEGRITY) goes to the pipeline like any telemetry; its first
+message says it is there, and its absence `RECEIVER_WAIT_S` after the first HEARTBEAT is said once.
 
 The loop's own tasks: HEARTBEAT at 1 Hz as MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID with the
 vehicle's system id and component 191 (system_status STANDBY before the first fix and frame, ACTIVE
@@ -40,10 +44,11 @@ from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
-from vospoof_companion.daemon.streams import StreamRequests
+from vospoof_companion.daemon.streams import OPTIONAL, StreamRequests
 from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
-from vospoof_companion.mavlink.commands import AckWaiter, CommandResult
+from vospoof_companion.mavlink.autopilots import autopilot_name
+from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
 from vospoof_companion.mavlink.connection import Link, Reader, open_link
 from vospoof_companion.mavlink.messages import (
     MAV_AUTOPILOT_INVALID,
@@ -58,6 +63,7 @@ from vospoof_companion.mavlink.messages import (
     attitude_sample,
     boot_time_s,
     gps_sample,
+    integrity_sample,
     rangefinder_sample,
 )
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
@@ -68,6 +74,8 @@ from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 log = logging.getLogger("vospoof_companion.daemon")
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
+RECEIVER_WAIT_S = 5.0  # no GNSS_INTEGRITY (1 Hz where sent) this long after the first HEARTBEAT: none
+STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
 GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
@@ -134,6 +142,7 @@ class Daemon:
         self._declared = False
         self._camera_stalled = False
         self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
+        self._receiver_said = False
         self._link: Link | None = None
         self._reader: Reader | None = None
         self.recorder = Recorder(
@@ -255,23 +264,31 @@ class Daemon:
                         slow.text(),
                     )
                     self.gcs.say(MAV_SEVERITY_WARNING, f"VOSPOOF {slow.text()}")
-                for r in self.streams.due():
-                    self.send(
-                        self._link.mav.command_long_encode(
-                            v.system_id,
-                            v.component_id,
-                            MAV_CMD_SET_MESSAGE_INTERVAL,
-                            0,
-                            r.message_id,
-                            r.interval_us,
-                            0,
-                            0,
-                            0,
-                            0,
-                            0,
-                        )
-                    )
+                await self._request_streams()
             await asyncio.sleep(self.streams.reassert_s if v.seen else 0.5)
+
+    async def _request_streams(self) -> None:
+        """One request per stream, each waiting for its ACK, so that a refusal names its stream."""
+        assert self._link is not None
+        for r in self.streams.due():
+            v = self.tracker.vehicle
+            result = await command_long(
+                self.send,
+                self._link.mav,
+                self.acks,
+                v.system_id,
+                v.component_id,
+                MAV_CMD_SET_MESSAGE_INTERVAL,
+                (r.message_id, r.interval_us),
+                ack_timeout_s=STREAM_ACK_S,
+                retries=0,
+            )
+            if self.streams.answered(r.name, result):
+                text = f"VOSPOOF {autopilot_name(v.autopilot)} refused stream {r.name} ({result.result})"
+                if r.name in OPTIONAL:
+                    log.info("%s: doing without", text)
+                else:
+                    self.gcs.say(MAV_SEVERITY_WARNING, text)
 
     async def _supervise(self) -> None:
         while True:
@@ -280,6 +297,7 @@ class Daemon:
             if change is not None:
                 self._link_change(change)
             self._check_camera(now)
+            self._check_receiver(now)
             self._check_clock(now)
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
@@ -312,6 +330,17 @@ class Daemon:
             self._camera_stalled = False
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF camera back")
 
+    def _check_receiver(self, now: float) -> None:
+        """Once: no GNSS_INTEGRITY has come, so the receiver's own spoofing flag is not available."""
+        found = self.tracker.found_at
+        if self._receiver_said or found is None:
+            return
+        if self.pipeline.receiver.seen:
+            self._receiver_said = True  # its first message was said, as a gnss_spoofing_state event
+        elif now - found > RECEIVER_WAIT_S:
+            self._receiver_said = True
+            self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF no receiver spoofing flag (GNSS_INTEGRITY)")
+
     def _check_clock(self, now: float) -> None:
         """Once the camera has turned enough: the estimated camera clock offset, reported once."""
         est = self.clock_estimator
@@ -336,6 +365,7 @@ class Daemon:
                 v.mav_type,
                 v.autopilot,
             )
+            self.failsafe.connected()
         elif c.kind == "other_vehicle":
             ours = f"system {v.system_id}" if v.seen else f"system {self.settings.mavlink.system_id}"
             self.gcs.say(
@@ -385,6 +415,8 @@ class Daemon:
             self._handle(self.pipeline.attitude(a, rx))
         elif kind == "GLOBAL_POSITION_INT":
             self._handle(self.pipeline.altitude(altitude_sample(msg, t), rx))
+        elif kind == "GNSS_INTEGRITY":  # no time of its own: stamped at arrival
+            self._handle(self.pipeline.integrity(integrity_sample(msg, t), rx))
         elif kind == "DISTANCE_SENSOR":
             r = rangefinder_sample(msg, t)
             if r is not None:

@@ -15,8 +15,9 @@ from typing import Any
 
 from vospoof_companion.daemon.failsafe import Command, FailsafePolicy, Vehicle
 from vospoof_companion.daemon.ground_station import GroundStation
+from vospoof_companion.mavlink.autopilots import ModeCommand
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
-from vospoof_companion.mavlink.messages import MAV_SEVERITY_CRITICAL
+from vospoof_companion.mavlink.messages import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_ERROR, MAV_SEVERITY_INFO
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +39,13 @@ class FailsafeAction:
         self.still_declared = still_declared
         self.mav: Any = None  # set when the link is open
         self.results: list[CommandResult] = []
+
+    def connected(self) -> None:
+        """The autopilot's first HEARTBEAT: say what a declaration would command on it, or that nothing
+        can be (a mode it does not have, ekf_source_set on PX4), now rather than when spoofing is declared."""
+        ready = self.policy.check(self.vehicle())
+        (log.info if ready.ok else log.error)("failsafe: %s", ready.text)
+        self.gcs.say(MAV_SEVERITY_INFO if ready.ok else MAV_SEVERITY_ERROR, f"VOSPOOF {ready.text}")
 
     def declared(self) -> None:
         """Spoofing was declared: decide, and start the command if there is one."""
@@ -75,16 +83,18 @@ class FailsafeAction:
             wait = min(2 * wait, RETRY_MAX_S)
             if not self.still_declared():
                 return
-        if cmd.expect_custom_mode is not None:
-            confirmed = await self._mode_shown(cmd.expect_custom_mode)
+        if cmd.mode is not None:
+            confirmed = await self._mode_shown(cmd.mode)
             self.gcs.say(
                 MAV_SEVERITY_CRITICAL,
                 "VOSPOOF failsafe mode " + ("confirmed" if confirmed else "NOT confirmed") + " by heartbeat",
             )
 
-    async def _mode_shown(self, custom_mode: int) -> bool:
+    async def _mode_shown(self, mode: ModeCommand) -> bool:
+        """The mode in the autopilot's own words: its HEARTBEAT's custom_mode, as that autopilot encodes
+        it (PX4 acknowledges a DO_SET_MODE it cannot read, and stays where it was)."""
         for _ in range(int(CONFIRM_S / 0.1)):
             await asyncio.sleep(0.1)
-            if self.vehicle().custom_mode == custom_mode:
+            if mode.reached(self.vehicle().custom_mode):
                 return True
         return False

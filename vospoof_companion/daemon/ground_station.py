@@ -15,9 +15,12 @@ from typing import Any
 
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.mavlink.messages import (
+    GPS_SPOOFING_STATE_DETECTED,
+    GPS_SPOOFING_STATE_MITIGATED,
     MAV_SEVERITY_CRITICAL,
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_WARNING,
+    spoofing_state_name,
 )
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.pipeline.events import (
@@ -27,6 +30,7 @@ from vospoof_companion.pipeline.events import (
     GpsRecovered,
     HeadingFault,
     LatencyEstimated,
+    ReceiverSpoofing,
     ReferencesLearned,
     SpoofingCleared,
     SpoofingDeclared,
@@ -85,6 +89,15 @@ def event_text(e: Event) -> StatusLine | None:
     if isinstance(p, LatencyEstimated):
         note = "" if p.observable else " (configured; not observable yet)"
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
+    if isinstance(p, ReceiverSpoofing):
+        # the receiver's own flag: a DETECTED is as loud as our declaration (it is not ours, and says so)
+        severity = {
+            GPS_SPOOFING_STATE_DETECTED: MAV_SEVERITY_CRITICAL,
+            GPS_SPOOFING_STATE_MITIGATED: MAV_SEVERITY_WARNING,
+        }.get(p.state, MAV_SEVERITY_INFO)
+        was = "" if p.was is None else f" (was {spoofing_state_name(p.was)})"
+        state = spoofing_state_name(p.state)
+        return StatusLine(severity, f"VOSPOOF GNSS receiver {p.receiver}: spoofing {state}{was}")
     if isinstance(p, ClockAligned):
         if not p.observable:
             return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")

@@ -5,7 +5,9 @@ rates are measured over the same period from the messages counted. A ground stat
 may ask for other rates (MAVProxy sets every stream to 4 Hz every 15 s): a stream measured more than
 `TOLERANCE` slower than asked is reported once, and from then on only streams below `FLOOR` of their
 rate (short of data, or forgotten by a reboot) are asked for again, so the two clients do not take turns
-setting the rates and the feeds do not cycle. Pure: given the time and the counts.
+setting the rates and the feeds do not cycle. Each request's COMMAND_ACK is kept: PX4 answers FAILED for
+a message it has no stream for (ArduPilot's SIMSTATE, GNSS_INTEGRITY on a build without it), and a
+refusal is reported once. Pure: given the time, the counts and the answers.
 """
 
 from __future__ import annotations
@@ -13,7 +15,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from vospoof_companion.mavlink.commands import CommandResult
 from vospoof_companion.mavlink.messages import message_id
+
+# streams the daemon asks for where the autopilot has them, and does without otherwise: the receiver's
+# own spoofing flag, a downward rangefinder
+OPTIONAL = frozenset({"GNSS_INTEGRITY", "DISTANCE_SENSOR"})
 
 
 @dataclass(frozen=True)
@@ -42,6 +49,7 @@ class StreamRequests:
         self.rates_hz: dict[str, float] = {}
         self.reassert_s = reassert_s
         self.add(rates_hz)
+        self.refused: dict[str, str] = {}  # stream -> the MAV_RESULT name of its refusal
         self._last_counts: dict[str, int] | None = None
         self._last_t = 0.0
         self.overridden = False  # another client has been seen setting the rates
@@ -75,6 +83,15 @@ class StreamRequests:
             return None
         self.overridden = True
         return SlowStreams(slow)
+
+    def answered(self, name: str, result: CommandResult) -> bool:
+        """Record the autopilot's answer to the request for `name`: True the first time it refuses it.
+        No ACK at all says nothing either way (some autopilots do not acknowledge this command)."""
+        if result.ok or result.result == "NO_ACK":
+            return False
+        first = name not in self.refused
+        self.refused[name] = result.result
+        return first
 
     def measure(self, now: float, counts: Mapping[str, int]) -> dict[str, float] | None:
         """Rates (Hz) of the requested messages since the previous call (None on the first)."""

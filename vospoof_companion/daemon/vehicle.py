@@ -30,6 +30,7 @@ class VehicleTracker:
         self.link_timeout_s = link_timeout_s
         self.vehicle = Vehicle()
         self.last_heartbeat: float | None = None
+        self.found_at: float | None = None  # reception time of its first HEARTBEAT
         self.lost = False
         self.others: set[int] = set()  # other vehicles heard (reported once each)
 
@@ -50,6 +51,7 @@ class VehicleTracker:
         )
         self.last_heartbeat = rx
         if first:
+            self.found_at = rx
             return LinkChange("found")
         if self.lost:
             self.lost = False

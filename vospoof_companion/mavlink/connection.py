@@ -21,9 +21,9 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20 import all as mavlink
 
-import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.signing import Signing, setup_signing
 
 log = logging.getLogger(__name__)
@@ -58,7 +58,7 @@ def open_link(
             baud=baud,
             source_system=system_id,
             source_component=component_id,
-            dialect="ardupilotmega",
+            dialect=DIALECT,
             autoreconnect=True,
             robust_parsing=True,
         )

@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20 import all as mavlink  # DIALECT: ardupilotmega and development
 
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
+from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
 
 # MAVLink names the rest of the package uses (pymavlink's constants, re-exported under their own names)
 MAV_TYPE_GCS = mavlink.MAV_TYPE_GCS
@@ -26,10 +26,13 @@ MAV_STATE_ACTIVE = mavlink.MAV_STATE_ACTIVE
 MAV_STATE_CRITICAL = mavlink.MAV_STATE_CRITICAL
 MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
 MAV_SEVERITY_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+MAV_SEVERITY_ERROR = mavlink.MAV_SEVERITY_ERROR
 MAV_SEVERITY_WARNING = mavlink.MAV_SEVERITY_WARNING
 MAV_SEVERITY_INFO = mavlink.MAV_SEVERITY_INFO
 MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 MAV_RESULT_IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
+GPS_SPOOFING_STATE_MITIGATED = mavlink.GPS_SPOOFING_STATE_MITIGATED
+GPS_SPOOFING_STATE_DETECTED = mavlink.GPS_SPOOFING_STATE_DETECTED
 
 # MAV_TYPEs that are never the vehicle's autopilot, even when they send a HEARTBEAT with an autopilot
 # field: ground stations, companions, gimbals, cameras, ADS-B receivers, antenna trackers, servos.
@@ -51,11 +54,23 @@ NOT_AUTOPILOT_TYPES = frozenset(
 UNIX_VALID_US = 1_000_000_000 * 1_000_000
 
 
+def enum_name(enum: str, value: int) -> str:
+    """A MAVLink enum value's name without its prefix (`enum_name("GPS_SPOOFING_STATE", 3)` is
+    "DETECTED"), from pymavlink's tables; `ENUM_value` when the dialect does not know it."""
+    entry = mavlink.enums[enum].get(value)
+    return entry.name.removeprefix(f"{enum}_") if entry is not None else f"{enum}_{value}"
+
+
+def spoofing_state_name(state: int) -> str:
+    """GPS_SPOOFING_STATE (GNSS_INTEGRITY.spoofing_state) by name: UNKNOWN, NOT_SPOOFED, MITIGATED, ..."""
+    return enum_name("GPS_SPOOFING_STATE", state)
+
+
 def message_id(name: str) -> int:
     """The message id of a message type by name (e.g. "GPS_RAW_INT" -> 24), for SET_MESSAGE_INTERVAL."""
     value = getattr(mavlink, f"MAVLINK_MSG_ID_{name}", None)
     if not isinstance(value, int):
-        raise KeyError(f"{name}: not a MAVLink message of the ardupilotmega dialect")
+        raise KeyError(f"{name}: not a MAVLink message of pymavlink's all dialect")
     return value
 
 
@@ -145,3 +160,9 @@ def rangefinder_sample(msg: Any, time_s: float) -> AltitudeSample | None:
 def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
     """GLOBAL_POSITION_INT.relative_alt: height above home, barometric on ArduPilot by default."""
     return AltitudeSample(time_s, msg.relative_alt / 1e3)
+
+
+def integrity_sample(msg: Any, time_s: float) -> IntegritySample:
+    """GNSS_INTEGRITY (development dialect; no time of its own): the receiver's own spoofing and jamming
+    states, stamped at `time_s` (its arrival)."""
+    return IntegritySample(time_s, int(msg.id), int(msg.spoofing_state), int(msg.jamming_state))

@@ -16,6 +16,8 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `gps_latency_estimated` | `LatencyEstimated`  | the trusted period gave (or could not give) a latency |
 | `clock_offset_estimated`| `ClockAligned`      | the camera clock's offset: estimated, set or recorded |
 | `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
+| `references_not_learned`| `ReferencesNotLearned` | the trusted period could not yield a reference   |
+| `gnss_spoofing_state`   | `ReceiverSpoofing`  | a receiver's GNSS_INTEGRITY.spoofing_state changed |
 """
 
 from __future__ import annotations
@@ -101,6 +103,20 @@ class ReferencesLearned:
     references: dict[str, float]  # reference name (course_offset_deg, log_scale) -> value
 
 
+@dataclass(frozen=True)
+class ReferencesNotLearned:
+    kind: ClassVar[str] = "references_not_learned"
+    reasons: dict[str, str]  # reference name -> why the trusted period did not yield it
+
+
+@dataclass(frozen=True)
+class ReceiverSpoofing:
+    kind: ClassVar[str] = "gnss_spoofing_state"
+    receiver: int  # GNSS_INTEGRITY.id
+    state: int  # GPS_SPOOFING_STATE: UNKNOWN 0, NOT_SPOOFED 1, MITIGATED 2, DETECTED 3
+    was: int | None  # None: the receiver's first report (GNSS_INTEGRITY is there at all)
+
+
 Payload = (
     SpoofingDeclared
     | SpoofingCleared
@@ -112,6 +128,8 @@ Payload = (
     | LatencyEstimated
     | ClockAligned
     | ReferencesLearned
+    | ReferencesNotLearned
+    | ReceiverSpoofing
 )
 
 EVENT_TYPES = tuple(
@@ -127,6 +145,8 @@ EVENT_TYPES = tuple(
         LatencyEstimated,
         ClockAligned,
         ReferencesLearned,
+        ReferencesNotLearned,
+        ReceiverSpoofing,
     )
 )
 

@@ -27,17 +27,21 @@ from vospoof_companion.pipeline.events import (
     HeadingFault,
     LatencyEstimated,
     Payload,
+    ReceiverSpoofing,
     ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
     VoRecovered,
 )
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
+from vospoof_companion.pipeline.receiver import ReceiverFlags
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
     AttitudeSample,
     GpsSample,
+    IntegritySample,
     Series,
     extrapolate_gps,
     interpolate_altitude,
@@ -112,6 +116,8 @@ class Pipeline:
         self._frames: deque[Frame] = deque()
         self._keyframes: deque[KeyframeStep] = deque()
         self._kf_index = 0
+        self._last_kf_time: float | None = None
+        self.receiver = ReceiverFlags()
         self.now = float("-inf")  # the newest input's time
         self._last_3d: float | None = None
         self._gps_ok = False
@@ -158,6 +164,15 @@ class Pipeline:
     def altitude(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
         self._alt.add(s)
         out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        return out
+
+    def integrity(self, s: IntegritySample, arrival_s: float | None = None) -> PipelineOutput:
+        """GNSS_INTEGRITY: a change of a receiver's spoofing state is an event; keyframes carry it."""
+        out = PipelineOutput()
+        t = self.receiver.add(s)
+        if t is not None:
+            out.events.append(self._event(t.time_s, ReceiverSpoofing(t.receiver, t.state, t.was)))
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
 
@@ -251,7 +266,9 @@ class Pipeline:
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
             agl = self._height(k.time_s, att)
             yaw = self._heading(k, att, out)
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw)
+            receiver = self.receiver.worst(self._last_kf_time, k.time_s) if self.receiver.seen else None
+            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw, receiver)
+            self._last_kf_time = k.time_s
             self._kf_index += 1
             self.counts.keyframes += 1
             out.keyframes.append(kf)
@@ -303,6 +320,9 @@ class Pipeline:
         if d.learned:
             # the trusted period's references, reported once: what "genuine" means for this airframe
             out.events.append(self._event(w.end_time_s, ReferencesLearned(dict(d.learned))))
+        if d.not_learned:
+            # the trusted period is over and some reference could not be learned in it: say why
+            out.events.append(self._event(w.end_time_s, ReferencesNotLearned(dict(d.not_learned))))
         self.counts.windows += 1
         self.counts.judged += w.judged
         out.windows.append(w)

@@ -14,12 +14,13 @@ from vospoof_companion.mavlink.messages import (
     autopilot_heartbeat,
     boot_time_s,
     gps_sample,
+    integrity_sample,
     rangefinder_sample,
     system_time_unix_s,
 )
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase, TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample
+from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
 
 WANTED = {
     "GPS_RAW_INT",
@@ -28,6 +29,7 @@ WANTED = {
     "SYSTEM_TIME",
     "SIMSTATE",
     "HEARTBEAT",
+    "GNSS_INTEGRITY",
     "DISTANCE_SENSOR",
 }
 
@@ -55,6 +57,7 @@ class LogData:
     altitude: list[tuple[float, AltitudeSample]] = field(default_factory=list)
     rangefinder: list[tuple[float, AltitudeSample]] = field(default_factory=list)  # downward, in range
     simstate: list[TruthSample] = field(default_factory=list)
+    integrity: list[tuple[float, IntegritySample]] = field(default_factory=list)  # GNSS_INTEGRITY
     vehicle: Heartbeat | None = None  # the vehicle's last HEARTBEAT
 
     @property
@@ -119,6 +122,8 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
                 data.attitude.append((arrival, a))
         elif kind == "GLOBAL_POSITION_INT":
             data.altitude.append((arrival, altitude_sample(m, t)))
+        elif kind == "GNSS_INTEGRITY":  # no time of its own: stamped at reception
+            data.integrity.append((arrival, integrity_sample(m, t)))
         elif kind == "DISTANCE_SENSOR":
             r = rangefinder_sample(m, t)
             if r is not None:
@@ -134,6 +139,6 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
                     math.degrees(m.yaw) % 360.0,
                 )
             )
-    for series in (data.gps, data.attitude, data.altitude, data.rangefinder):
+    for series in (data.gps, data.attitude, data.altitude, data.rangefinder, data.integrity):
         series.sort(key=lambda r: r[0])
     return data

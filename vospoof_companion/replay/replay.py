@@ -22,10 +22,14 @@ from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.build import settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
+from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import (
     ClockAligned,
     Event,
     GpsLost,
+    ReceiverSpoofing,
+    ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     VoDegraded,
@@ -55,6 +59,8 @@ class ReplayResult:
     frames: int = 0
     camera: str = ""
     clock: Event[ClockAligned] | None = None  # the camera clock's offset (videos only)
+    vo_degraded_frames: int = 0  # frames VO could not use (a tracking problem): blind, never judged
+    gps_latency_s: float | None = None  # the GPS latency in use at the end: configured, or estimated
 
     @property
     def declarations(self) -> list[Event[SpoofingDeclared]]:
@@ -132,6 +138,7 @@ def replay(
             progress.done()
         frames_src.close()
         result.frames = pipeline.counts.frames
+        result.gps_latency_s = pipeline.gps_latency_s
         if result.frames == 0:
             result.status = "no_flight"
             result.message = (
@@ -223,6 +230,7 @@ def merged_inputs(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[floa
         ((t, "gps", s) for t, s in data.gps),
         ((t, "attitude", s) for t, s in data.attitude),
         ((t, "altitude", s) for t, s in data.altitude),
+        ((t, "integrity", s) for t, s in data.integrity),
         ((t, "rangefinder", s) for t, s in data.rangefinder),
         ((f.time_s, "frame", f) for f in frames),
     ]
@@ -236,6 +244,8 @@ def feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
         return p.attitude(item, arrival)
     if kind == "altitude":
         return p.altitude(item, arrival)
+    if kind == "integrity":
+        return p.integrity(item, arrival)
     if kind == "rangefinder":
         return p.rangefinder(item, arrival)
     return p.frame(item, arrival)
@@ -247,8 +257,12 @@ def _collect(
     result.windows += o.windows
     result.events += o.events
     result.keyframes += o.keyframes
+    result.vo_degraded_frames += sum(1 for t in o.tracks if t.problem)
     windows_csv.write(o.windows)
     events_jsonl.write(o.events)
+
+
+ONSET_SOURCE = {"cusum": "the CUSUM's change point", "votes": "first flagged window"}
 
 
 def summary(r: ReplayResult) -> str:
@@ -257,6 +271,7 @@ def summary(r: ReplayResult) -> str:
         f"{d.path.name}: {d.stats.messages} messages, {d.stats.bad_data} bad bytes skipped, "
         f"{len(d.fixes_3d)} 3D GPS fixes, time base: {d.timebase.source}"
     ]
+    lines.append(receiver_summary(r))
     if r.status != "ok":
         lines.append(r.message)
         return "\n".join(lines)
@@ -279,15 +294,33 @@ def summary(r: ReplayResult) -> str:
         lines.append(
             f"VERDICT: SPOOFING DECLARED at {de.time_s:.1f}: {c.votes} of {c.of} windows flagged on "
             f"{', '.join(c.measures)}; fake position at {de.lat_deg:.7f}, {de.lon_deg:.7f} (keyframe "
-            f"{c.center_index}, {c.time_s:.1f}); first flagged window centred at "
-            f"{c.onset_time_s or 0:.1f} (keyframe {c.onset_index})"
+            f"{c.center_index}, {c.time_s:.1f}); onset at {c.onset_time_s or 0:.1f} (keyframe "
+            f"{c.onset_index}, {ONSET_SOURCE.get(c.onset_source, 'first flagged window')})"
         )
-    notes = [e for e in r.events if isinstance(e.payload, (SpoofingCleared, VoDegraded, GpsLost))]
+    # what the trusted period yielded (or why not), then what went wrong
+    noted = (ReferencesLearned, ReferencesNotLearned, SpoofingCleared, VoDegraded, GpsLost, ReceiverSpoofing)
+    notes = [e for e in r.events if isinstance(e.payload, noted)]
     for e in notes[:8]:
         lines.append(f"  {e.type} at {e.time_s:.1f}: {event_json(e)}")
     if len(notes) > 8:
         lines.append(f"  ... and {len(notes) - 8} more in events.jsonl")
     return "\n".join(lines)
+
+
+def receiver_summary(r: ReplayResult) -> str:
+    """Whether the log has the receiver's own spoofing flag, and what it said."""
+    d = r.data
+    if not d.integrity:
+        return "GNSS receiver's spoofing flag: no GNSS_INTEGRITY in the log"
+    states = Counter(spoofing_state_name(s.spoofing_state) for _, s in d.integrity)
+    receivers = sorted({s.receiver for _, s in d.integrity})
+    changes = sum(
+        1 for e in r.events if isinstance(e.payload, ReceiverSpoofing) and e.payload.was is not None
+    )
+    return (
+        f"GNSS receiver's spoofing flag: GNSS_INTEGRITY from receiver {', '.join(map(str, receivers))}, "
+        f"{', '.join(f'{k} {v}' for k, v in states.most_common())}; {changes} transitions"
+    )
 
 
 def clock_line(c: ClockAligned) -> str:

@@ -1,6 +1,15 @@
 """A simulated autopilot on a real MAVLink link: it replays a (simulated or recorded) tlog's telemetry
 in time, `speed` times faster if asked (re-stamping every time field so the flight stays consistent),
-and answers commands as ArduPilot would: COMMAND_ACK, and a DO_SET_MODE shows in its next HEARTBEAT.
+and answers commands as the autopilot of the tlog's HEARTBEATs would:
+
+- ArduPilot: COMMAND_ACK ACCEPTED; DO_SET_MODE's param2 is the next HEARTBEAT's custom_mode.
+- PX4: DO_SET_MODE is read as PX4's commander reads it (param1 base mode with
+  MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode, each cast to uint8), and a known
+  main/sub mode shows in the next HEARTBEAT as main << 16 | sub << 24; an unknown one is ACCEPTED and
+  changes nothing, as PX4 does (only the HEARTBEAT tells). SET_MESSAGE_INTERVAL for a message it has
+  no stream for (ArduPilot's own, such as SIMSTATE; development-dialect ones such as GNSS_INTEGRITY
+  unless the tlog carries them) is FAILED, as PX4's MavlinkReceiver answers.
+
 Given several connections (`connect` a list), it has one channel on each, as an autopilot has serial
 ports: telemetry goes out on every channel, and what arrives on one is forwarded to the others by
 ArduPilot's routing rules (`routing.py`), so a ground station on one channel hears a companion on another.
@@ -21,14 +30,31 @@ from pathlib import Path
 from typing import Any
 
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.dialects.v20 import all as mav
+from pymavlink.dialects.v20 import ardupilotmega, common, development
 
-import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
+from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.routing import Router
 from vospoof_companion.sim.sitl import SitlSim
 
-TELEMETRY = {"HEARTBEAT", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYSTEM_TIME", "SIMSTATE"}
+TELEMETRY = {
+    "HEARTBEAT",
+    "GPS_RAW_INT",
+    "GLOBAL_POSITION_INT",
+    "ATTITUDE",
+    "SYSTEM_TIME",
+    "SIMSTATE",
+    "GNSS_INTEGRITY",
+}
+
+PX4_MAIN_MODES = {main for _, main, _ in mavutil.px4_map.values()}
+# messages PX4 has no stream for: ArduPilot's own, and the development dialect's unless this build (the
+# tlog replayed) sends them
+ARDUPILOT_ONLY = frozenset(ardupilotmega.mavlink_map) - frozenset(common.mavlink_map)
+DEVELOPMENT_ONLY = frozenset(development.mavlink_map) - frozenset(common.mavlink_map)
+PX4_MODES = {(main, sub) for _, main, sub in mavutil.px4_map.values()}
 
 
 @dataclass
@@ -71,6 +97,12 @@ class SimAutopilot:
         self.clock = clock
         self.seen = Seen()
         self.custom_mode: int | None = None
+        heartbeats = [m for _, m in self.records if m.get_type() == "HEARTBEAT"]
+        self.autopilot = int(heartbeats[0].autopilot) if heartbeats else mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+        self.mav_type = int(heartbeats[0].type) if heartbeats else mav.MAV_TYPE_QUADROTOR
+        sent = {int(m.get_msgId()) for _, m in self.records}
+        px4 = self.autopilot == mav.MAV_AUTOPILOT_PX4
+        self.no_stream = (ARDUPILOT_ONLY | (DEVELOPMENT_ONLY - sent)) if px4 else frozenset()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.finished = threading.Event()
@@ -90,7 +122,7 @@ class SimAutopilot:
     def _run(self) -> None:
         channels = [self.connect] if isinstance(self.connect, str) else list(self.connect)
         conns = [
-            mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect="ardupilotmega")
+            mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect=DIALECT)
             for c in channels
         ]
         for conn in conns:
@@ -154,7 +186,7 @@ class SimAutopilot:
             if self.custom_mode is not None:
                 msg.custom_mode = self.custom_mode
             if self.armed is not None:
-                armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+                armed = mav.MAV_MODE_FLAG_SAFETY_ARMED
                 msg.base_mode = (msg.base_mode | armed) if self.armed else (msg.base_mode & ~armed)
         for conn in conns:
             try:
@@ -208,26 +240,41 @@ class SimAutopilot:
 
     def _command(self, conn: Any, m: Any) -> None:
         self.seen.commands.append(m)
-        if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+        if m.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             self.seen.message_intervals.append((int(m.param1), float(m.param2)))
-            self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)
+            refused = int(m.param1) in self.no_stream
+            self._ack(conn, m, mav.MAV_RESULT_FAILED if refused else mav.MAV_RESULT_ACCEPTED)
             return
         self.say(
-            f"GCS sees  COMMAND_LONG {m.command} params {m.param1:g},{m.param2:g} "
+            f"GCS sees  COMMAND_LONG {m.command} params {m.param1:g},{m.param2:g},{m.param3:g} "
             f"confirmation {m.confirmation}"
         )
         if self.withhold > 0:
             self.withhold -= 1
             self.say("          (the autopilot withholds this ACK)")
             return
-        if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+        if m.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             self.armed = m.param1 == 1
-        if m.command == mavlink.MAV_CMD_DO_SET_MODE:
-            self.custom_mode = int(m.param2)
-            self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)
-            self.say(f"autopilot COMMAND_ACK ACCEPTED; mode {self.custom_mode} in the next HEARTBEAT")
+        if m.command == mav.MAV_CMD_DO_SET_MODE:
+            mode = self._set_mode(m)
+            self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
+            shown = "no change" if mode is None else f"{mode_name(self.autopilot, self.mav_type, mode)}"
+            self.say(f"autopilot COMMAND_ACK ACCEPTED; next HEARTBEAT: {shown}")
         else:
-            self._ack(conn, m, mavlink.MAV_RESULT_ACCEPTED)
+            self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
+
+    def _set_mode(self, m: Any) -> int | None:
+        """The HEARTBEAT custom_mode DO_SET_MODE leads to, or None when the mode stays as it was."""
+        if self.autopilot != mav.MAV_AUTOPILOT_PX4:
+            self.custom_mode = int(m.param2)
+            return self.custom_mode
+        base, main, sub = (int(p) & 0xFF for p in (m.param1, m.param2, m.param3))
+        if not base & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or main not in PX4_MAIN_MODES:
+            return None
+        if main == mavutil.PX4_CUSTOM_MAIN_MODE_AUTO and (main, sub) not in PX4_MODES:
+            return None
+        self.custom_mode = px4_custom_mode(main, sub if main == mavutil.PX4_CUSTOM_MAIN_MODE_AUTO else 0)
+        return self.custom_mode
 
     def _ack(self, conn: Any, m: Any, result: int) -> None:
         self.seen.acks_sent.append((int(m.command), result))

@@ -6,11 +6,17 @@ seed: 1
 start_unix_s: 1780308000.0  # 2026-06-01 10:00 UTC: simulated flights have a fixed, reproducible date
 home: [-35.363262, 149.165237]  # ArduPilot SITL's default home
 home_alt_m: 584.0
+# Whose HEARTBEAT the tlog carries: ardupilot (ArduCopter in AUTO) or px4 (a PX4 multicopter in
+# MISSION: MAV_AUTOPILOT_PX4, custom_mode main mode << 16 | sub mode << 24).
+autopilot: ardupilot
 flight:
   agl_m: 100.0
   speed_mps: 10.0
   start: [0.0, 0.0]
   legs: [[0.0, 1400.0]]  # waypoints flown in order; each is a stop (copter waypoints without splines)
+  # true: fly through every waypoint but the last at cruise speed, turning at the acceleration limit
+  # (a plane, or a copter on splines): orbits, corridors with bends
+  pass_through: false
   hover_s: 0.0  # hover at each waypoint
   sway_deg: 0.0  # attitude sway amplitude (a strapdown camera sees it)
   yaw_rate_dps: 45.0
@@ -30,6 +36,10 @@ gps:
   tau_s: 60.0
   white_m: 0.2
   latency_s: 0.1  # GPS_RAW_INT.time_usec is this long after the moment the fix describes
+  # The receiver's own spoofing flag: GNSS_INTEGRITY at 1 Hz with spoofing_state set from each
+  # [seconds after the start, state] on (state: UNKNOWN, NOT_SPOOFED, MITIGATED or DETECTED, the
+  # GPS_SPOOFING_STATE names). Empty: the receiver sends no GNSS_INTEGRITY (most do not).
+  integrity: []
 compass:
   # the autopilot's yaw (ATTITUDE, GLOBAL_POSITION_INT.hdg) steps by step_deg at step_at_s (an EKF yaw
   # reset, a compass switch) while the vehicle and its camera do not turn; null: never
