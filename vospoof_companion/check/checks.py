@@ -23,6 +23,7 @@ from pymavlink import mavutil
 from vospoof_companion.check.report import Report, Status
 from vospoof_companion.check.session import CameraRecord, LinkRecord
 from vospoof_companion.config.build import Settings
+from vospoof_companion.daemon.streams import OPTIONAL
 from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
@@ -36,7 +37,6 @@ MIN_STEP_M = 5.0  # GPS displacement for a keyframe step's course to count
 COURSE_OFF_DEG = 30.0
 STABILIZED_BETTER = 0.6  # the other `stabilized` setting fits the GPS with this fraction of the residual
 CLOCK_WARN_S = 1.0
-OPTIONAL_STREAMS = ("DISTANCE_SENSOR",)  # asked for, but only a vehicle with a rangefinder sends it
 
 
 def camera_lines(r: Report, s: Settings, cam: CameraRecord, nominal_lens: bool) -> None:
@@ -129,8 +129,8 @@ def link_lines(r: Report, s: Settings, link: LinkRecord, seconds: float) -> None
         f"MAV_TYPE {hb.mav_type}, {'armed' if hb.armed else 'disarmed'}",
     )
     for name, asked in link.requested.items():
-        if name in OPTIONAL_STREAMS:
-            continue  # said by its own line
+        if name in OPTIONAL:
+            continue  # asked for where the vehicle has it (a rangefinder has its own line)
         rate = link.counts.get(name, 0) / max(link.counted_s, 1e-6)
         if rate < STREAM_FAIL * asked:
             r.add(
