@@ -37,7 +37,7 @@ ATTACKED = {"drone1/redirection", "drone1/velocity", "drone2/redirection-10", "d
 # flights that cannot be judged, and the words their error must contain
 BROKEN = {
     "drone3/corrupt-video": "opencv cannot open",
-    "drone3/truncated-tlog": "nothing judged",
+    "drone3/truncated-tlog": "nothing was judged",
     "drone3/no-gps": "no usable gps fix",
     "drone3/loose/lonely": "no video",
 }

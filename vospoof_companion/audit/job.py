@@ -133,17 +133,11 @@ def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> 
         distance_m=_track_length(d),
         time_base=d.timebase.source,
     )
+    if r.status == "nothing_judged":  # replay's own verdict: windows, none judgeable, and why
+        return dataclasses.replace(base, windows=len(r.windows), judged_share=0.0, error=r.message)
     if r.status != "ok":
         return dataclasses.replace(base, error=r.message)
     judged = [w for w in r.windows if w.judged]
-    if not judged:
-        reasons = sorted({w.reason for w in r.windows})
-        return dataclasses.replace(
-            base,
-            windows=len(r.windows),
-            judged_share=0.0,
-            error=f"nothing judged: none of {len(r.windows)} windows ({', '.join(reasons)})",
-        )
     thresholds = settings(cfg).detector.thresholds
     clock = r.clock.payload if r.clock is not None else None
     plotted = (out_dir / f.flight_id / "report.png").is_file()
