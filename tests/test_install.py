@@ -220,3 +220,23 @@ def test_preflight_only_when_asked_and_removed_when_no_longer_asked(root):
         assert_verifies(merged)
     assert install(root, "--no-start") == 0
     assert not preflight.exists()
+
+
+def test_the_unit_allows_only_the_configured_mavlink_peers():
+    from vospoof_companion.install.installer import ip_policy
+
+    assert ip_policy("/dev/ttyAMA0,921600")[:2] == ("any", "localhost")
+    assert ip_policy("udp:127.0.0.1:14550")[:2] == ("any", "localhost")
+    assert ip_policy("tcp:192.168.144.10:5760")[:2] == ("any", "localhost 192.168.144.10")
+    deny, allow, note = ip_policy("udp:0.0.0.0:14550")  # the default: every host that reaches the port
+    assert (deny, allow) == ("", "") and "listens on every interface" in note
+
+
+def test_a_loopback_endpoint_gets_a_loopback_only_unit(root, tmp_path):
+    cfg = tmp_path / "config.yaml"
+    cfg.write_text("mavlink:\n  connect: udp:127.0.0.1:14550\n")
+    from vospoof_companion.install.installer import InstallOptions, unit_text
+
+    unit, notes = unit_text(InstallOptions(root=root, config=cfg), ["video"])
+    assert "IPAddressDeny=any\n" in unit and "IPAddressAllow=localhost\n" in unit and notes == []
+    assert "SystemCallFilter=@system-service" in unit

@@ -122,6 +122,10 @@ def unit_text(opts: InstallOptions, supplementary: list[str]) -> tuple[str, list
         "SupplementaryGroups": " ".join(supplementary),
     }
     notes = []
+    deny, allow, note = ip_policy(_connect_in_force(opts))
+    values["IPAddressDeny"], values["IPAddressAllow"] = deny, allow
+    if note:
+        notes.append(note)
     if program[0].startswith(("/home/", "/root/")):
         # ProtectHome=yes would hide the interpreter from the service
         values["ProtectHome"] = "read-only"
@@ -130,6 +134,44 @@ def unit_text(opts: InstallOptions, supplementary: list[str]) -> tuple[str, list
             f"user {opts.user} must be able to read it (a venv under /opt avoids both)"
         )
     return render_unit(package_text(SERVICE), values), notes
+
+
+def ip_policy(connect: str) -> tuple[str, str, str]:
+    """IPAddressDeny, IPAddressAllow and a note for `mavlink.connect`: a serial link or a loopback
+    endpoint (behind mavlink-router) needs loopback only; a named host, that host too; a listener on
+    every interface (udp:0.0.0.0, the default) cannot be narrowed, and the operator is told."""
+    _, _, rest = connect.partition(":")
+    if not rest or connect.startswith("/"):  # a serial device: no network at all
+        return "any", "localhost", ""
+    host = rest.rsplit(":", 1)[0] if ":" in rest else rest
+    if host in ("", "0.0.0.0", "::", "*"):
+        return (
+            "",
+            "",
+            f"mavlink.connect {connect} listens on every interface: any host that reaches the port can "
+            "speak to the daemon, so the unit cannot restrict IP addresses; a loopback endpoint behind "
+            "mavlink-router (udp:127.0.0.1:14550) can be (docs/daemon.md)",
+        )
+    if host in ("127.0.0.1", "localhost", "::1"):
+        return "any", "localhost", ""
+    return "any", f"localhost {host}", ""
+
+
+def _connect_in_force(opts: InstallOptions) -> str:
+    """`mavlink.connect` of the config the service will run with: the installed one (install keeps it),
+    else the one given, else the starter config install writes."""
+    import yaml
+
+    from vospoof_companion.config import ConfigError, load_config
+
+    installed = under(opts.root, CONFIG_PATH)
+    path = installed if installed.is_file() else opts.config
+    if path is None:
+        return str(yaml.safe_load(STARTER_CONFIG)["mavlink"]["connect"])
+    try:
+        return str(load_config(path)["mavlink"]["connect"])
+    except (ConfigError, OSError):
+        return str(load_config()["mavlink"]["connect"])
 
 
 def _config_steps(opts: InstallOptions) -> list[Step]:
