@@ -248,3 +248,28 @@ def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
     assert len(clock) == 1 and clock[0].observable, clock
     assert abs(clock[0].offset_s) < 0.15
     assert any("camera clock" in t for _, t in run.seen_statustexts)
+
+
+def test_the_watchdog_is_fed_only_while_the_camera_and_reader_threads_run(clean, tmp_path):
+    """A dead camera thread or reader thread starves systemd's watchdog, so systemd restarts the daemon
+    (the loop itself feeding it would hide a blind or deaf daemon)."""
+    from vospoof_companion.camera.live import PacedFileCamera
+    from vospoof_companion.config import load_config
+    from vospoof_companion.daemon.app import Daemon
+
+    class Thread:
+        def __init__(self, alive: bool) -> None:
+            self.alive = alive
+
+        def is_alive(self) -> bool:
+            return self.alive
+
+    cfg = load_config(clean.out_dir / "replay.yaml", {"record.enabled": False})
+    camera = PacedFileCamera(clean.video)
+    d = Daemon(cfg, "test", camera=camera)
+    d._reader = Thread(True)  # type: ignore[assignment]
+    assert not d._threads_alive()  # the camera's thread never started (or died)
+    camera._thread = Thread(True)  # type: ignore[assignment]
+    assert d._threads_alive()
+    d._reader = Thread(False)  # type: ignore[assignment]
+    assert not d._threads_alive()

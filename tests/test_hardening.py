@@ -208,3 +208,28 @@ def test_signing_a_locked_down_autopilot_takes_the_mode_change_only_with_the_key
     unsigned = run_daemon(attack, tmp_path / "unsigned", cfg=failsafe, peer_kw={"signing_key": key})
     assert unsigned.peers[0].seen.heartbeats == [] and unsigned.peers[0].seen.commands == []
     assert unsigned.peers[0].custom_mode is None  # nothing it sent was taken
+
+
+def test_values_off_the_globe_from_the_autopilot_itself_are_no_fix_not_spoofing(clean, tmp_path):
+    """The vehicle's own link carries every 10th GPS_RAW_INT at latitude INT32_MAX and every 10th
+    ATTITUDE with an infinite yaw (a broken receiver, a bad bridge): over loopback, no alarm, the
+    attitudes refused and counted."""
+    import dataclasses
+
+    from vospoof_companion.mavlink.tlog import TlogWriter
+
+    bad = tmp_path / "bad.tlog"
+    n = {"GPS_RAW_INT": 0, "ATTITUDE": 0}
+    with TlogWriter(bad, 1, 1) as w:
+        for t, m in read_tlog(clean.tlog):
+            kind = m.get_type()
+            if kind in n:
+                n[kind] += 1
+                if n[kind] % 10 == 0 and kind == "GPS_RAW_INT":
+                    m.lat = 2**31 - 1
+                elif n[kind] % 10 == 0:
+                    m.yaw = math.inf
+            w.write(t, m)
+    run = run_daemon(dataclasses.replace(clean, tlog=bad), tmp_path)
+    assert run.stats.refused["ATTITUDE out of range"] >= 10
+    assert run.stats.declared == 0 and run.stats.windows > 5
