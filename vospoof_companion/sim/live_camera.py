@@ -8,7 +8,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from vospoof_companion.camera.live import ThreadedCamera
+from vospoof_companion.camera.live import Grab, ThreadedCamera
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.sim.ground import make_ground
 from vospoof_companion.sim.render import CameraPose, SyntheticCamera
@@ -89,6 +89,8 @@ class SyntheticLiveCamera(ThreadedCamera):
         if self._plane is None:
             self._plane = LocalTangentPlane(lat, lon)
         e, n = self._plane.to_en(lat, lon)
-        return self._camera.render(
-            CameraPose(float(e), float(n), max(agl, 2.0), yaw, roll, pitch), self.clock(), self.frames
+        now = self.clock()  # rendered where the vehicle is now: its exposure time, however late the tick
+        image = self._camera.render(
+            CameraPose(float(e), float(n), max(agl, 2.0), yaw, roll, pitch), now, self.frames
         )
+        return Grab(image, None, now)
