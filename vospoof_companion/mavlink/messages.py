@@ -17,7 +17,6 @@ from pymavlink.dialects.v20 import all as mavlink  # DIALECT: ardupilotmega and 
 from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
 
 # MAVLink names the rest of the package uses (pymavlink's constants, re-exported under their own names)
-MAV_TYPE_GCS = mavlink.MAV_TYPE_GCS
 MAV_TYPE_ONBOARD_CONTROLLER = mavlink.MAV_TYPE_ONBOARD_CONTROLLER
 MAV_AUTOPILOT_INVALID = mavlink.MAV_AUTOPILOT_INVALID
 MAV_MODE_FLAG_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED

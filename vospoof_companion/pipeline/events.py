@@ -23,7 +23,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Generic, TypeVar
+from typing import ClassVar, Generic, TypeVar, get_args
 
 from vospoof_companion.detection.types import StateChange
 
@@ -132,23 +132,8 @@ Payload = (
     | ReceiverSpoofing
 )
 
-EVENT_TYPES = tuple(
-    payload.kind
-    for payload in (
-        SpoofingDeclared,
-        SpoofingCleared,
-        VoDegraded,
-        VoRecovered,
-        GpsLost,
-        GpsRecovered,
-        HeadingFault,
-        LatencyEstimated,
-        ClockAligned,
-        ReferencesLearned,
-        ReferencesNotLearned,
-        ReceiverSpoofing,
-    )
-)
+# in the order of the Payload union above, which is the one list of them
+EVENT_TYPES = tuple(payload.kind for payload in get_args(Payload))
 
 
 P = TypeVar("P", bound=Payload)
