@@ -136,7 +136,10 @@ class CourseSpeed:
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
         w.measures.update(extra)
-        w.flags.update((m, v > self.p.thresholds[m]) for m, v in extra.items() if m in self.p.thresholds)
+        thresholds = self.p.thresholds
+        for m, v in extra.items():
+            if m in thresholds:
+                w.flags[m] = v > thresholds[m]
         w.change_points.update(changes)
         return w
 
@@ -181,8 +184,9 @@ def _carry(extra: dict[str, float], changes: dict[str, Onset], name: str, cusum:
     (a turn, a slope) leaves the sum as it was and carries it: evidence already accumulated stays
     flagged until windows that can judge bring it back down, so a declaration is not cleared by a
     survey's turns."""
-    if cusum.value > 0:
-        extra.setdefault(name, cusum.value)
+    value = cusum.value
+    if value > 0:
+        extra.setdefault(name, value)
         cp = cusum.change_point
         if cp is not None:
             changes[name] = cp.where

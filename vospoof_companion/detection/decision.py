@@ -32,11 +32,16 @@ class Declarer:
         return self._declared
 
     def vote(self, w: WindowResult) -> bool:
-        flags = [w.flags.get(m, False) for m in self._p.declare_measures]
-        return self.immediate(w) or (any(flags) if self._p.declare_combine == "any" else all(flags))
+        if self.immediate(w):
+            return True
+        flags = w.flags
+        if self._p.declare_combine == "any":
+            return any([flags.get(m, False) for m in self._p.declare_measures])
+        return all([flags.get(m, False) for m in self._p.declare_measures])
 
     def immediate(self, w: WindowResult) -> bool:
-        return any(w.flags.get(m, False) for m in self._p.declare_immediate)
+        flags = w.flags
+        return any([flags.get(m, False) for m in self._p.declare_immediate])
 
     def update(self, w: WindowResult) -> StateChange | None:
         if not w.judged:

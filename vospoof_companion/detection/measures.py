@@ -44,22 +44,33 @@ def hod_of_displacements(d: ComplexArray, bins: int = 8) -> FloatArray:
 def hod_from_polar(azimuth: FloatArray, length: FloatArray, bins: int = 8) -> FloatArray:
     """HOD rows from the displacements' azimuths (radians clockwise from +Y) and lengths, (m, n-1)
     each: the window's hot path, which needs both for other things too, so written with few numpy calls
-    (on arrays this small each call's overhead is most of its cost)."""
+    (on arrays this small each call's overhead is most of its cost). Each row's positions are offset
+    into a range of their own (`_bin_tables`), so one truncation floors them all and one lookup gives
+    both bins of every displacement, the row's wrap included, for a single `bincount`."""
     rows = azimuth.shape[0]
+    offsets, bin_of = _bin_tables(rows, bins)
     pos = azimuth * (bins / (2.0 * math.pi))
-    lower, frac = np.divmod(pos, 1.0)
-    index = np.concatenate((lower, lower + 1.0)).astype(np.intp)
-    index %= bins  # negative azimuths wrap, and the last bin's neighbour is the first (Eq. 12)
-    index += _row_offsets(rows, bins)
-    upper_w = length * frac
-    weights = np.concatenate((length - upper_w, upper_w))
-    out = np.bincount(index.reshape(-1), weights=weights.reshape(-1), minlength=rows * bins)
+    pos += offsets
+    frac, lower = np.modf(pos)
+    weights = np.empty((2, *pos.shape))  # to the lower bin, to the upper one
+    np.multiply(length, frac, out=weights[1])
+    np.subtract(length, weights[1], out=weights[0])
+    index = bin_of.take(lower.astype(np.intp), axis=1)
+    out = np.bincount(index.reshape(-1), weights.reshape(-1), rows * bins)
     return cast(FloatArray, out.reshape(rows, bins))
 
 
 @functools.cache
-def _row_offsets(rows: int, bins: int) -> NDArray[np.intp]:
-    return (np.arange(2 * rows, dtype=np.intp) % rows * bins)[:, None]
+def _bin_tables(rows: int, bins: int) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Row r's positions (azimuth in bins, in [-bins/2, bins/2]) are moved to [2 r bins + bins/2,
+    2 r bins + 3 bins/2]: positive, so truncation is the floor, and apart from the other rows'. Then
+    `bin_of[0, v]` is the flat output index of the lower bin at truncated position v and `bin_of[1, v]`
+    that of the upper one, which for the last bin is the first (Eq. 12)."""
+    offsets = (np.arange(rows, dtype=np.float64) * (2.0 * bins) + bins)[:, None]
+    v = np.arange(2 * rows * bins + 1)
+    row, b = v // (2 * bins), v % bins
+    bin_of = np.stack((row * bins + b, row * bins + (b + 1) % bins)).astype(np.intp)
+    return offsets, bin_of
 
 
 def hod_ad(a: Sequence[float], b: Sequence[float]) -> float:
@@ -68,7 +79,7 @@ def hod_ad(a: Sequence[float], b: Sequence[float]) -> float:
     Computed as 2 atan2(|u - v|, |u + v|) of the unit vectors, which equals acos(<u, v>) but keeps its
     precision for the tiny angles the 0.002 threshold is about. Two empty histograms are identical (0);
     an empty one against a non-empty one is as far apart as two non-negative histograms can be (0.5).
-    Plain floats and `math.hypot`: for a few bins that beats numpy's per-call overhead.
+    Plain floats, `math.dist` and `math.hypot`: for a few bins that beats numpy's per-call overhead.
     """
     na, nb = math.hypot(*a), math.hypot(*b)
     if na == 0.0 and nb == 0.0:
@@ -77,9 +88,7 @@ def hod_ad(a: Sequence[float], b: Sequence[float]) -> float:
         return 0.5
     u = [x / na for x in a]
     v = [y / nb for y in b]
-    diff = math.hypot(*map(operator.sub, u, v))
-    tot = math.hypot(*map(operator.add, u, v))
-    return 2.0 * math.atan2(diff, tot) / math.pi
+    return 2.0 * math.atan2(math.dist(u, v), math.hypot(*map(operator.add, u, v))) / math.pi
 
 
 def hod_td(a: Sequence[float], b: Sequence[float]) -> float:

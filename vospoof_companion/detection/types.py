@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 
 
@@ -114,8 +115,10 @@ class WindowResult:
     def flagged(self) -> bool:
         return any(self.flags.values())
 
-    @property
+    @functools.cached_property
     def where(self) -> Onset:
+        """Its centre as an onset: a CUSUM's change point is one window, asked for by every window after
+        it while the sum stays over 0, so it is made once (a frozen dataclass still has a __dict__)."""
         return Onset(self.center_index, self.center_time_s, self.lat_deg, self.lon_deg)
 
 

@@ -21,14 +21,11 @@ from numpy.typing import NDArray
 from vospoof_companion.detection.measures import hod_ad, hod_from_polar, hod_td
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import Keyframe, WindowResult
-from vospoof_companion.geometry.conformal import fit_least_squares, similarity_from_pairs
+from vospoof_companion.geometry.conformal import fit_least_squares
 from vospoof_companion.geometry.geodesy import WGS84_A, WGS84_E2
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
-
-STEP_OK, STEP_DEGRADED, STEP_ABSENT = 0, 1, 2
-GPS_OK, GPS_NO_3D, GPS_ABSENT = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -40,11 +37,14 @@ class FlightArrays:
     lat: FloatArray  # NaN where there is no fix at all
     lon: FloatArray
     ecef: FloatArray  # (n, 3) metres, on the ellipsoid
+    decef: FloatArray  # (n, 3) ecef less the previous keyframe's (0 unless both have a 3D fix)
     en_row: ComplexArray  # (n, 3): east + i*north row of the ECEF -> ENU rotation at this fix
     step_t: ComplexArray  # normalised translation into keyframe j (0 where absent)
     step_frame: ComplexArray  # scale * exp(i rotation) of the step into keyframe j
-    step_state: NDArray[np.int8]  # STEP_OK, STEP_DEGRADED, STEP_ABSENT
-    gps_state: NDArray[np.int8]  # GPS_OK, GPS_NO_3D, GPS_ABSENT
+    # why keyframe j cannot be judged (`FAULTS`, the worst of its step's and its fix's), and its fix's
+    # alone: a window's first step is not its own, so only the fix counts there
+    fault: NDArray[np.int8]
+    gps_fault: NDArray[np.int8]
     agl: FloatArray  # NaN where unknown
     # VO's rotation since the flight's first keyframe (a unit complex, counter-clockwise), and exp(i x
     # compass yaw) carried back to that keyframe by it (0 where unknown): see `_first_yaw`
@@ -55,6 +55,11 @@ class FlightArrays:
     # speed change (inf where undefined). See `pair_row`.
     turn: FloatArray
     speed_change: FloatArray
+    # running sums since the flight's first keyframe, so that a window's sum is a difference of two:
+    # yaw_back, the keyframes with a yaw, and turn
+    yaw_sum: ComplexArray
+    yaw_count: NDArray[np.int64]
+    turn_sum: FloatArray
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -64,29 +69,55 @@ class FlightArrays:
 
 
 _FIELDS = tuple(FlightArrays.__dataclass_fields__)
-_TIME, _T, _FRAME, _ROT = (_FIELDS.index(f) for f in ("time_s", "step_t", "step_frame", "rot"))
-_DTYPES = (
-    np.int64,
-    np.float64,
-    np.float64,
-    np.float64,
-    np.float64,
-    np.complex128,
-    np.complex128,
-    np.complex128,
-    np.int8,
-    np.int8,
-    np.float64,
-    np.complex128,
-    np.complex128,
-    np.float64,
-    np.float64,
+_TIME, _ECEF, _T, _FRAME, _GPS_FAULT, _ROT, _YAW_SUM, _YAW_COUNT, _TURN_SUM = (
+    _FIELDS.index(f)
+    for f in (
+        "time_s",
+        "ecef",
+        "step_t",
+        "step_frame",
+        "gps_fault",
+        "rot",
+        "yaw_sum",
+        "yaw_count",
+        "turn_sum",
+    )
 )
-_SHAPES = ((), (), (), (), (3,), (3,), (), (), (), (), (), (), (), (), ())
+# one keyframe's row, as a record: a row is written with one assignment, and each field of an array of
+# them is a (strided) column, which numpy's calls take as they take contiguous ones
+_ROW = np.dtype(
+    [
+        ("index", np.int64),
+        ("time_s", np.float64),
+        ("lat", np.float64),
+        ("lon", np.float64),
+        ("ecef", np.float64, (3,)),
+        ("decef", np.float64, (3,)),
+        ("en_row", np.complex128, (3,)),
+        ("step_t", np.complex128),
+        ("step_frame", np.complex128),
+        ("fault", np.int8),
+        ("gps_fault", np.int8),
+        ("agl", np.float64),
+        ("rot", np.complex128),
+        ("yaw_back", np.complex128),
+        ("turn", np.float64),
+        ("speed_change", np.float64),
+        ("yaw_sum", np.complex128),
+        ("yaw_count", np.int64),
+        ("turn_sum", np.float64),
+    ],
+    align=True,
+)
+assert _ROW.names == _FIELDS
 _NO_FIX_ROW: tuple[tuple[float, float, float], tuple[complex, complex, complex]] = (
     (0.0, 0.0, 0.0),
     (0j, 0j, 0j),
 )
+# why a window cannot be judged, by `FlightArrays.fault` code: the worst of its keyframes' is the reason
+# (VO blindness before GPS trouble); 0 is none
+FAULTS = ("", "no_3d_fix", "no_gps", "vo_degraded", "no_vo")
+GPS_OK, GPS_NO_3D, GPS_ABSENT, STEP_DEGRADED, STEP_ABSENT = range(5)
 
 
 def keyframe_row(
@@ -98,20 +129,23 @@ def keyframe_row(
     if kf.gps is None:
         lat = lon = math.nan
         ecef, en_row = _NO_FIX_ROW
-        gps_state = GPS_ABSENT
+        gps_fault = GPS_ABSENT
     else:
         lat, lon = kf.gps.lat_deg, kf.gps.lon_deg
         ok = kf.gps.fix_type >= 3 and math.isfinite(lat + lon)
         ecef, en_row = _ecef_and_en_row(lat, lon) if ok else _NO_FIX_ROW
-        gps_state = GPS_OK if ok else GPS_NO_3D
+        gps_fault = GPS_OK if ok else GPS_NO_3D
+    decef = _NO_FIX_ROW[0]
+    if gps_fault == GPS_OK and prev is not None and prev[_GPS_FAULT] == GPS_OK:
+        decef = (ecef[0] - prev[_ECEF][0], ecef[1] - prev[_ECEF][1], ecef[2] - prev[_ECEF][2])
     if kf.step is None:
-        t, frame, state = 0j, 1 + 0j, STEP_ABSENT
+        t, frame, step_fault = 0j, 1 + 0j, STEP_ABSENT
     else:
         t = kf.step.translation
         frame = kf.step.scale * cmath.exp(1j * kf.step.rotation_rad)
-        state = STEP_DEGRADED if kf.step.quality.degraded else STEP_OK
+        step_fault = STEP_DEGRADED if kf.step.quality.degraded else GPS_OK
         if not (cmath.isfinite(t) and cmath.isfinite(frame)):
-            t, frame, state = 0j, 1 + 0j, STEP_DEGRADED
+            t, frame, step_fault = 0j, 1 + 0j, STEP_DEGRADED
     agl = math.nan if kf.agl_m is None else kf.agl_m
     rot = 1 + 0j
     if prev is not None:
@@ -120,8 +154,10 @@ def keyframe_row(
     yaw = kf.yaw_deg
     yaw_back = cmath.exp(1j * math.radians(yaw)) * rot if yaw is not None and math.isfinite(yaw) else 0j
     turn, speed_change = pair_row(t, kf.time_s, prev, prev2_time)
-    row = (kf.index, kf.time_s, lat, lon, ecef, en_row, t, frame, state, gps_state, agl, rot, yaw_back)
-    return (*row, turn, speed_change)
+    sums = (0j, 0, 0.0) if prev is None else (prev[_YAW_SUM], prev[_YAW_COUNT], prev[_TURN_SUM])
+    fault = max(gps_fault, step_fault)
+    row = (kf.index, kf.time_s, lat, lon, ecef, decef, en_row, t, frame, fault, gps_fault, agl, rot, yaw_back)
+    return (*row, turn, speed_change, sums[0] + yaw_back, sums[1] + (yaw_back != 0), sums[2] + turn)
 
 
 def pair_row(
@@ -145,33 +181,38 @@ def to_arrays(keyframes: Sequence[Keyframe]) -> FlightArrays:
     rows: list[tuple[Any, ...]] = []
     for i, kf in enumerate(keyframes):
         rows.append(keyframe_row(kf, rows[-1] if rows else None, rows[-2][_TIME] if i >= 2 else None))
-    cols = list(zip(*rows, strict=True)) if rows else [()] * len(_FIELDS)
-    arrays: list[Any] = [
-        np.array(c, dtype=d).reshape(-1, *s) for c, d, s in zip(cols, _DTYPES, _SHAPES, strict=True)
-    ]
-    return FlightArrays(*arrays)
+    return _columns(np.array(rows, dtype=_ROW))
+
+
+def _columns(records: NDArray[np.void]) -> FlightArrays:
+    return FlightArrays(*(records[f] for f in _FIELDS))
 
 
 class RingArrays:
-    """The last `k` keyframes as contiguous `FlightArrays` views, without copying per window: each row is
-    written twice, at `pos` and `pos + k`, so the newest k rows are always one slice."""
+    """The last `k` keyframes as `FlightArrays` views, without copying per window: rows are appended to a
+    buffer of `RING_WINDOWS` x k records, and when it is full the newest k - 1 move to its front (one
+    copy every few k keyframes), so the newest k rows are always one slice, made once per position."""
 
     def __init__(self, k: int) -> None:
         self.k = k
         self.count = 0
-        self._a = FlightArrays(
-            *(np.zeros((2 * k, *s), dtype=d) for s, d in zip(_SHAPES, _DTYPES, strict=True))
-        )
-        self._cols = [getattr(self._a, f) for f in _FIELDS]
-        self._views = [self._a.window(start, start + k) for start in range(k)]  # views: see new rows
+        self._buf = np.zeros(RING_WINDOWS * k, dtype=_ROW)
+        self._end = 0  # rows in use: the window is the k before this
+        self._cols = _columns(self._buf)
+        self._views: list[FlightArrays | None] = [None] * (
+            len(self._buf) + 1
+        )  # by end, made when first asked
         self._prev: tuple[Any, ...] | None = None
         self._prev2_time: float | None = None
 
     def push(self, kf: Keyframe) -> None:
-        pos = self.count % self.k
         row = keyframe_row(kf, self._prev, self._prev2_time)
-        for arr, value in zip(self._cols, row, strict=True):
-            arr[pos] = arr[pos + self.k] = value
+        if self._end == len(self._buf):
+            keep = self.k - 1
+            self._buf[:keep] = self._buf[self._end - keep : self._end]
+            self._end = keep
+        self._buf[self._end] = row
+        self._end += 1
         self._prev2_time = None if self._prev is None else self._prev[_TIME]
         self._prev = row
         self.count += 1
@@ -180,7 +221,15 @@ class RingArrays:
         return self.count >= self.k
 
     def window(self) -> FlightArrays:
-        return self._views[self.count % self.k]
+        view = self._views[self._end]
+        if view is None:
+            if not self.full():
+                raise IndexError(f"a window needs {self.k} keyframes; {self.count} so far")
+            view = self._views[self._end] = self._cols.window(self._end - self.k, self._end)
+        return view
+
+
+RING_WINDOWS = 4
 
 
 def _ecef_and_en_row(
@@ -221,87 +270,114 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     Works on displacements: CT and GT both start at 0 (GT in the plane tangent at the window's first
     fix), so the endpoint fit has no translation, TGT - CT is a cumulative sum of displacement
     differences, and HOD needs only the displacements. Each array is computed once and shared by the
-    paper's measures, the course and speed spans and the level check.
+    paper's measures, the course and speed spans and the level check. CT stays in units of the first
+    keyframe's height, not of the first step: the fit absorbs the factor, and the distances are divided
+    by it at the end (scalars, not arrays).
     """
-    c = len(w) // 2
-    lat_c, lon_c = float(w.lat[c]), float(w.lon[c])
-    base: dict[str, Any] = dict(
-        center_index=int(w.index[c]),
-        center_time_s=float(w.time_s[c]),
-        start_time_s=float(w.time_s[0]),
-        end_time_s=float(w.time_s[-1]),
-        lat_deg=None if math.isnan(lat_c) else lat_c,
-        lon_deg=None if math.isnan(lon_c) else lon_c,
-    )
-    reason = _unjudgeable(w)
-    if reason:
-        return WindowResult(judged=False, reason=reason, **base)
-
+    k = len(w.time_s)
+    fault = max(int(np.maximum.reduce(w.fault[1:])), int(w.gps_fault[0]))
+    if fault:
+        return _unjudged(w, FAULTS[fault])
     # keyframe j's frame (rotation and height) relative to the first: CT, course and level all need it
     chain = cast(ComplexArray, np.cumprod(w.step_frame[1:]))
-    n = len(chain)
-    d = np.empty((2, n), dtype=np.complex128)  # row 0: CT's displacements, row 1: TGT's
-    inc = d[0]
-    inc[0] = w.step_t[1]
-    np.multiply(w.step_t[2:], chain[:-1], out=inc[1:])  # units: the first keyframe's height
-    first = abs(complex(inc[0]))
-    agl0 = float(w.agl[0])
+    n = k - 1
+    d = np.empty((2, n), dtype=np.complex128)  # row 0: CT's displacements, row 1: GT's, then TGT's
+    d[0, 0] = w.step_t[1]
+    np.multiply(w.step_t[2:], chain[:-1], out=d[0, 1:])  # units: the first keyframe's height
+    first = abs(complex(d[0, 0]))
     if first < params.min_first_step:
-        return WindowResult(judged=False, reason="first_step_too_short", **base)
-    unit = first if params.units == "first_step" else float(np.abs(inc).mean())
-    inc /= unit  # now d_ct
-    d_ct = inc
+        return _unjudged(w, "first_step_too_short")
+    unit = first if params.units == "first_step" else float(np.add.reduce(np.abs(d[0]))) / n
     # row 1: GT's displacements, exact east + i*north in the plane tangent at the first fix
-    np.matmul(w.ecef[1:] - w.ecef[:-1], w.en_row[0], out=d[1])
+    np.matmul(w.decef[1:], w.en_row[0], out=d[1])
     cum = np.cumsum(d, axis=1)  # CT and GT from their first points: ends, halves and SEDCP need them
-    ct_end, gt_end = complex(cum[0, -1]), complex(cum[1, -1])
-    if abs(ct_end) < params.min_vo_span:
-        return WindowResult(judged=False, reason="vo_span_too_short", **base)
-    if params.fit == "endpoints":
-        fit = similarity_from_pairs(0j, gt_end, 0j, ct_end, params.min_gps_span_m)
+    # the newer half's first point and the end, in one read. The newer half (centre to end) is half
+    # news to the previous window, where all of the whole window is only 1 step in k - 1: the speed
+    # CUSUM is fed its log(GPS distance / VO distance), so a speed change reaches it in (k-1)/2
+    # keyframes rather than k - 1
+    half = n // 2
+    (ct_half, ct_end), (gt_half, gt_end) = cum[:, half - 1 :: n - half].tolist()
+    if abs(ct_end) < params.min_vo_span * unit:
+        return _unjudged(w, "vo_span_too_short")
+    if params.fit == "endpoints":  # similarity_from_pairs from (0, 0), inline: no translation
+        a, translation = _endpoint_fit(gt_end, ct_end, params.min_gps_span_m), 0j
     else:
-        fit = fit_least_squares(_points(d[1]), _points(d_ct), params.min_gps_span_m)
-    if fit is None:
-        return WindowResult(judged=False, reason="gps_span_too_short", **base)
-
-    residual = cum[1] * fit.a  # TGT - CT at each point
+        fit = fit_least_squares(_points(d[1]), _points(d[0]), params.min_gps_span_m)
+        a, translation = (0j, 0j) if fit is None else (fit.a, fit.translation)
+    if not a:
+        return _unjudged(w, "gps_span_too_short")
+    residual = cum[1] * a  # TGT - CT at each point, but for the translation
     residual -= cum[0]
-    if fit.translation:  # the endpoint fit has none
-        residual += fit.translation
-    sedcp = abs(fit.translation) + float(np.add.reduce(np.abs(residual)))
-    recent = _recent(cum, unit * agl0) if agl0 > 0 else {}  # before row 1 becomes TGT
-    d[1] *= fit.a  # now TGT's displacements
+    if translation:  # the endpoint fit has none
+        residual += translation
+    sedcp = (abs(translation) + float(np.add.reduce(np.abs(residual)))) / unit
+    d[1] *= a  # now TGT's displacements
     length = np.abs(d)  # (2, n): |CT| and |TGT| per step
     azimuth = np.arctan2(d.real, d.imag)  # (2, n): clockwise from the frame's top edge
-    h_ct, h_tg = hod_from_polar(azimuth, length, params.bins).tolist()
-    values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg)}
-    unit_m, unit_source = (1.0 / fit.scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
+    h_ct, h_tg = hod_from_polar(azimuth, length, params.bins).tolist()  # both `unit` times the paper's
+    values = {"sedcp": sedcp, "hod_ad": hod_ad(h_ct, h_tg), "hod_td": hod_td(h_ct, h_tg) / unit}
+    agl0 = float(w.agl[0])
+    fit_scale = abs(a) / unit
+    unit_m, unit_source = (1.0 / fit_scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
     metric = unit_source == "altitude" and agl0 > 0
     # distance measures flag only when the mean deviation per point is also physically significant
-    floor_units = params.distance_floor_m * len(w) / unit_m
+    floor_units = params.distance_floor_m * k / unit_m
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
     }
-    course_dot, course_m = _straight_steps(w, d, length, fit.a, params)
+    course_dot, course_m = _straight_steps(w, d, length, a, params)
     yaw0 = _first_yaw(w)
+    # the newer half in metres: GPS against VO, scaled by the first keyframe's height (CT's unit)
+    recent_gps, recent_vo = abs(gt_end - gt_half), abs(ct_end - ct_half) * agl0
+    c = k // 2
     return WindowResult(
+        center_index=int(w.index[c]),
+        center_time_s=float(w.time_s[c]),
+        start_time_s=float(w.time_s[0]),
+        end_time_s=float(w.time_s[-1]),
+        lat_deg=float(w.lat[c]),
+        lon_deg=float(w.lon[c]),
         judged=True,
         measures=values,
         flags=flags,
         sedcp_m=sedcp * unit_m,
         unit_m=unit_m,
         unit_source=unit_source,
-        fit_scale=fit.scale,
-        fit_rotation_deg=math.degrees(fit.rotation_rad),
+        fit_scale=fit_scale,
+        fit_rotation_deg=math.degrees(cmath.phase(a)),
         course_offset_deg=None if math.isnan(yaw0) else _course_offset(course_dot, yaw0),
         gps_span_m=abs(gt_end),
-        track_turn_deg=math.degrees(float(np.add.reduce(w.turn[2:]))),
+        track_turn_deg=math.degrees(w.turn_sum[-1] - w.turn_sum[1]),
         course_span_m=course_m,
-        log_scale=-math.log(fit.scale * unit_m) if metric else None,
-        **recent,
+        log_scale=-math.log(fit_scale * unit_m) if metric else None,
+        recent_log_scale=math.log(recent_gps / recent_vo) if recent_gps > 0 and recent_vo > 0 else None,
+        recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
         level_mismatch=_level_mismatch(w, chain) if metric else None,
-        **base,
+    )
+
+
+def _endpoint_fit(gt_end: complex, ct_end: complex, min_span: float) -> complex:
+    """`similarity_from_pairs(0, gt_end, 0, ct_end, min_span).a` without the object (the window's hot
+    path): 0 where the fit is undetermined."""
+    if not (abs(gt_end) > min_span and abs(ct_end) > 0.0) or not math.isfinite(abs(gt_end) + abs(ct_end)):
+        return 0j
+    return ct_end / gt_end
+
+
+def _unjudged(w: FlightArrays, reason: str) -> WindowResult:
+    """A window that cannot be judged, and why: its time and place only."""
+    c = len(w.time_s) // 2
+    lat, lon = float(w.lat[c]), float(w.lon[c])
+    return WindowResult(
+        center_index=int(w.index[c]),
+        center_time_s=float(w.time_s[c]),
+        start_time_s=float(w.time_s[0]),
+        end_time_s=float(w.time_s[-1]),
+        lat_deg=None if math.isnan(lat) else lat,
+        lon_deg=None if math.isnan(lon) else lon,
+        judged=False,
+        reason=reason,
     )
 
 
@@ -339,30 +415,17 @@ def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:
     return (rotation_deg - yaw0_deg + 180.0) % 360.0 - 180.0
 
 
-def _recent(cum: ComplexArray, unit_m: float) -> dict[str, Any]:
-    """The window's newer half (from its centre to its end), from CT and GT (`cum`, rows): log(GPS
-    distance / VO distance in metres) and the GPS distance. Half of it is news to the previous
-    window's, where all of the whole window's is only 1 step in k - 1: the speed CUSUM is fed this, so
-    a speed change reaches it in (k-1)/2 keyframes rather than k - 1."""
-    c = cum.shape[1] // 2
-    ct_mid, gt_mid = cum[:, c - 1].tolist()
-    ct_end, gt_end = cum[:, -1].tolist()
-    gt, ct = abs(gt_end - gt_mid), abs(ct_end - ct_mid) * unit_m
-    if not (gt > 0 and ct > 0):
-        return {}
-    return {"recent_log_scale": math.log(gt / ct), "recent_span_m": gt}
-
-
 def _first_yaw(w: FlightArrays) -> float:
     """The first camera's compass heading, from every keyframe's yaw carried back to the first through
     VO's rotations (VO is good to hundredths of a degree between keyframes; one yaw sample interpolated
     in a turn may be degrees off, or missing). NaN when fewer than half the keyframes have a yaw.
     Carrying back adds VO's counter-clockwise turn since the first keyframe: each keyframe's yaw comes
     carried back to the flight's first (`yaw_back`), and the window's first `rot` brings the sum
-    forward to its own first."""
-    if 2 * np.count_nonzero(w.yaw_back) < len(w):
+    forward to its own first. The window's sums are differences of the running ones."""
+    first = w.yaw_back[0]
+    if 2 * (w.yaw_count[-1] - w.yaw_count[0] + (first != 0)) < len(w.time_s):
         return math.nan
-    return math.degrees(cmath.phase(complex(np.add.reduce(w.yaw_back)) / complex(w.rot[0])))
+    return math.degrees(cmath.phase(complex(w.yaw_sum[-1] - w.yaw_sum[0] + first) / complex(w.rot[0])))
 
 
 def _level_mismatch(w: FlightArrays, chain: ComplexArray) -> float | None:
@@ -380,16 +443,3 @@ def _points(d: ComplexArray) -> ComplexArray:
     out = np.zeros(len(d) + 1, dtype=np.complex128)
     np.cumsum(d, out=out[1:])
     return out
-
-
-def _unjudgeable(w: FlightArrays) -> str:
-    """Why a window cannot be judged, or "" when it can. VO blindness is never a reason to flag."""
-    step = int(np.maximum.reduce(w.step_state[1:]))
-    gps = int(np.maximum.reduce(w.gps_state))
-    if step == gps == 0:
-        return ""
-    if step == STEP_ABSENT:
-        return "no_vo"
-    if step == STEP_DEGRADED:
-        return "vo_degraded"
-    return "no_gps" if gps == GPS_ABSENT else "no_3d_fix"
