@@ -11,14 +11,16 @@ when the window centred on it votes for a declaration (flagged by a declaring me
 
 Run: python benchmarks/beyond.py [--markdown docs/beyond_tables.md] [--jobs 2]
          [--only ROW,ROW] [--seeds 1,11] [--cache DIR]
---only runs the named rows (scenarios, clean flights, "logs", "jump"); --cache keeps each flight's
-keyframes (they do not depend on the detector's course and speed settings) to re-judge them quickly.
+--only runs the named rows (scenarios, surveys, turning flights, clean flights, "logs", "jump"); --cache
+keeps each flight's keyframes (they do not depend on the detector's thresholds: a keyframe carries the
+time offset's bound, not whether turns are judged) to re-judge them quickly.
 Last line: one JSON object with the figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pickle
 import sys
@@ -67,7 +69,26 @@ SURVEYS = {
 }
 SURVEY_SEEDS = (1, 11, 21)
 SURVEY_DEADLINE_S = 15.0
-CLEAN_SIM = ["clean", "survey", "strapdown", "water", "survey_mapping", "orbit", "corridor"]
+# turning flights whose GPS turns 1.1 (0.9) times as much as the drone, the time offset known (the
+# camera clock estimated from the video, the GPS latency configured): the turn check's rows
+TURNS = {
+    "orbit_turns": ("orbit_turns", {}),
+    "corridor_turns": ("corridor_turns", {}),
+    "corridor_turns_shrunk": ("corridor_turns_shrunk", {}),
+}
+TURN_SEEDS = (1, 11)
+TURN_DEADLINE_S = 25.0
+CLEAN_SIM = [
+    "clean",
+    "survey",
+    "strapdown",
+    "water",
+    "survey_mapping",
+    "orbit",
+    "corridor",
+    "orbit_clock",  # the turn check on: a camera clock 0.7 s off, estimated; the latency configured
+    "corridor_timed",
+]
 CLEAN_SEEDS = (1, 11)
 CUSUM_SHARE_GOAL = 0.6  # the largest clean value of each CUSUM, as a share of its threshold
 CLEAN_LOGS = {
@@ -89,7 +110,7 @@ TARGETS = {
 def sim_job(args: tuple[str, int | None, str]) -> tuple[str, list[Keyframe], float | None]:
     """Simulate a row (a shipped scenario, or one of SURVEYS) and replay it through the pipeline."""
     row, seed, tmp = args
-    name, overrides = SURVEYS.get(row, (row, {}))
+    name, overrides = {**SURVEYS, **TURNS}.get(row, (row, {}))
     if seed is not None:
         overrides = {**overrides, "seed": seed, "ground.seed": seed}
     out = Path(tmp) / f"{row}-{seed}"
@@ -135,7 +156,7 @@ def cusum_peaks(kfs: list[Keyframe], p: DetectorParams) -> dict[str, float]:
     outs = detect_flight(kfs, p)
     return {
         m: max((o.window.measures.get(m, 0.0) for o in outs if o.window), default=0.0) / p.thresholds[m]
-        for m in ("course_cusum", "speed_cusum")
+        for m in ("course_cusum", "speed_cusum", "turn_cusum")
         if m in p.thresholds
     }
 
@@ -184,19 +205,21 @@ def main() -> None:
         return only is None or row in only
 
     seeds = tuple(int(x) for x in args.seeds.split(",")) if args.seeds else None
-    survey_seeds, clean_seeds = seeds or SURVEY_SEEDS, seeds or CLEAN_SEEDS
+    survey_seeds, clean_seeds, turn_seeds = seeds or SURVEY_SEEDS, seeds or CLEAN_SEEDS, seeds or TURN_SEEDS
     if args.cache:
         args.cache.mkdir(parents=True, exist_ok=True)
     ours = detector_params(load_config(None), "defaults")
     paper = detector_params(load_config(ROOT / "configs/paper.yaml"), "configs/paper.yaml")
     families = {f: [n for n in names if want(n)] for f, names in FAMILIES.items()}
     surveys = [r for r in SURVEYS if want(r)]
+    turns = [r for r in TURNS if want(r)]
     clean_sim = [n for n in CLEAN_SIM if want(n)]
     with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(args.jobs) as pool:
         sim_args: list[tuple[str, int | None, str]] = [
             (n, None, tmp) for names in families.values() for n in names
         ]
         sim_args += [(r, s, tmp) for r in surveys for s in survey_seeds]
+        sim_args += [(r, s, tmp) for r in turns for s in turn_seeds]
         sim_args += [(n, s, tmp) for n in clean_sim for s in clean_seeds]
         sims = {
             key: (kfs, onset) for key, kfs, onset in pool.map(partial(cached, args.cache, sim_job), sim_args)
@@ -262,17 +285,47 @@ def main() -> None:
                         a["delay_s"] is not None and a["delay_s"] <= SURVEY_DEADLINE_S and a["early"] == 0,
                     )
                 )
+    if turns:
+        lines.append(f"\n### Turning flights, the time offset known (k = {k}): the GPS turns x1.1 or x0.9\n")
+        lines.append(
+            "| scenario | seed | fake | ours: detected | declared after | by | onset reported "
+            "| turn judged | turn check alone: declared after | paper method here |"
+        )
+        lines.append("|---|---|---|---|---|---|---|---|---|---|")
+        for r in turns:
+            for seed in turn_seeds:
+                kfs, onset = sims[f"{r}:{seed}"]
+                a, b = judge(kfs, onset, ours), judge(kfs, onset, paper)
+                outs = detect_flight(kfs, ours)
+                ws = [o.window for o in outs if o.window and o.window.judged]
+                turned = f"{sum('turn' in w.measures for w in ws)} of {len(ws)}"
+                t = judge(kfs, onset, _turn_only(ours))
+                lines.append(
+                    f"| {r} | {seed} | {a['fake']} | {a['detected']} ({a['pct']:.0f} %) | {_after(a)} "
+                    f"| {a['by']} | {a['onset']} | {turned} | {_after(t)} "
+                    f"| {b['detected']} ({b['pct']:.0f} %) |"
+                )
+                fig[f"{r}_seed{seed}_delay_s"] = None if a["delay_s"] is None else round(a["delay_s"], 1)
+                fig[f"{r}_seed{seed}_turn_only_delay_s"] = (
+                    None if t["delay_s"] is None else round(t["delay_s"], 1)
+                )
+                checks.append(
+                    (
+                        f"{r} (seed {seed}) declared within {TURN_DEADLINE_S:.0f} s",
+                        a["delay_s"] is not None and a["delay_s"] <= TURN_DEADLINE_S and a["early"] == 0,
+                    )
+                )
     clean_sets = [(f"{n} (sim, seed {s})", sims[f"{n}:{s}"][0]) for n in clean_sim for s in clean_seeds]
     clean_sets += [(f"{n} (recorded)", logs[n]) for n in logs]
     false_total = 0
-    peaks = {"course_cusum": 0.0, "speed_cusum": 0.0}
+    peaks = {"course_cusum": 0.0, "speed_cusum": 0.0, "turn_cusum": 0.0}
     if clean_sets:
         lines.append("\n### Clean flights: false declarations and CUSUM margins (shipped defaults)\n")
         lines.append(
-            "| flight | windows judged | course judged | speed judged | declarations "
-            "| course_cusum peak / threshold | speed_cusum peak / threshold |"
+            "| flight | windows judged | course judged | speed judged | turn judged | declarations "
+            "| course_cusum peak / threshold | speed_cusum peak / threshold | turn_cusum peak / threshold |"
         )
-        lines.append("|---|---|---|---|---|---|---|")
+        lines.append("|---|---|---|---|---|---|---|---|---|")
     for label, kfs in clean_sets:
         outs = detect_flight(kfs, ours)
         ws = [o.window for o in outs if o.window]
@@ -281,10 +334,11 @@ def main() -> None:
         peak = cusum_peaks(kfs, ours)
         for m, v in peak.items():
             peaks[m] = max(peaks[m], v)
+        judged = [sum(m in w.measures for w in ws) for m in ("course", "speed", "turn")]
         lines.append(
-            f"| {label} | {sum(w.judged for w in ws)} | {sum('course' in w.measures for w in ws)} "
-            f"| {sum('speed' in w.measures for w in ws)} | {n_decl} "
-            f"| {100 * peak.get('course_cusum', 0):.0f} % | {100 * peak.get('speed_cusum', 0):.0f} % |"
+            f"| {label} | {sum(w.judged for w in ws)} | {' | '.join(map(str, judged))} | {n_decl} "
+            f"| {100 * peak.get('course_cusum', 0):.0f} % | {100 * peak.get('speed_cusum', 0):.0f} % "
+            f"| {100 * peak.get('turn_cusum', 0):.0f} % |"
         )
     if clean_sets:
         checks.append(("zero false declarations on clean flights", false_total == 0))
@@ -334,6 +388,11 @@ def main() -> None:
     print(json.dumps(fig))
 
 
+def _turn_only(p: DetectorParams) -> DetectorParams:
+    """The shipped defaults declaring on the turn check alone: what it catches by itself."""
+    return dataclasses.replace(p, declare_measures=("turn",), declare_immediate=("turn_cusum",))
+
+
 def _after(a: dict) -> str:
     return "not declared" if a["delay_s"] is None else f"{a['delay_s']:.1f} s / {a['delay_kf']} kf"
 
@@ -348,8 +407,12 @@ declaration. "declared after" counts from the onset to the moment the declaratio
 window's last keyframe); "onset reported" is the declaration's onset less the true one. drift_N is a
 sustained redirection of N degrees from 66 s on; redirection is 20 degrees. The surveys are
 `survey_redirection` (3 and 5 degrees) and `survey_velocity` (x1.1) from 150 s on, at 120 m with legs of
-150-250 m, over three seeds (ground texture and noise). The clean flights' CUSUM columns are each
-CUSUM's largest value over the flight as a share of its threshold.
+150-250 m, over three seeds (ground texture and noise). The turning flights are `orbit_turns` (an orbit
+of 100 m radius at 120 m, the GPS turning 1.1 times as much from 50 s on), `corridor_turns` and
+`corridor_turns_shrunk` (bends of 10-40 deg every 60 m, 1.1 and 0.9 times as much from 40 s on), with
+the camera clock estimated from the video and the GPS latency configured, so that turns are judged;
+"turn judged" counts their judged windows that the turn check judged. The clean flights' CUSUM columns
+are each CUSUM's largest value over the flight as a share of its threshold.
 """
 
 

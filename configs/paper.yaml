@@ -13,6 +13,8 @@ detector:
     course_cusum: null
     speed: null
     speed_cusum: null
+    turn: null
+    turn_cusum: null
     gnss_spoofing: null  # the receiver's own flag: not in the paper
   distance_floor_m: 0.0  # no metric floor: thresholds in first-step units only, as published
   declare:

@@ -19,13 +19,13 @@ def write(tmp_path, text, name="config.yaml"):
     return p
 
 
-def test_defaults_are_the_papers_method_plus_course_and_speed():
+def test_defaults_are_the_papers_method_plus_course_speed_and_turn():
     cfg = load_config()
     p = detector_params(cfg, "defaults")
     assert p.window == 9 and p.bins == 8 and p.fit == "endpoints" and p.votes == 5
     assert {m: p.thresholds[m] for m in PAPER_MEASURES} == {"sedcp": 0.31, "hod_ad": 0.002, "hod_td": 0.13}
-    assert p.declare_measures == ("sedcp", "course", "speed")
-    assert p.declare_immediate == ("course_cusum", "speed_cusum")
+    assert p.declare_measures == ("sedcp", "course", "speed", "turn")
+    assert p.declare_immediate == ("course_cusum", "speed_cusum", "turn_cusum")
     assert p.course_offset_deg is None and p.speed_log_scale is None  # learned in flight
 
 

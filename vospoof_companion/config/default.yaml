@@ -28,6 +28,11 @@ detector:
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
     speed_cusum: 0.15
+    # Through turns, where course is not judged: how much more the GPS track turns than the camera's
+    # per step, in each turn's direction (degrees, weighted by length), and its CUSUM. Judged only where
+    # the camera-to-GPS time offset is known (turn.max_timing_s).
+    turn: 2.0
+    turn_cusum: 3.0
     # The GNSS receiver's own flag (GNSS_INTEGRITY.spoofing_state, the worst over the window: 1
     # NOT_SPOOFED, 2 MITIGATED, 3 DETECTED) flags above this: 2 counts DETECTED, 1 MITIGATED too. It
     # votes only where declare.measures names it (add gnss_spoofing there), in judged windows.
@@ -35,10 +40,10 @@ detector:
   declare:
     # Measures whose flags vote for a declaration, and whether a window votes when any or all flag
     # (any: either the camera's measures or the receiver; all: every one named, receiver included).
-    measures: [sedcp, course, speed]
+    measures: [sedcp, course, speed, turn]
     # Sequential tests: any of these over its threshold declares at once (it has already accumulated
     # its evidence over many windows).
-    immediate: [course_cusum, speed_cusum]
+    immediate: [course_cusum, speed_cusum, turn_cusum]
     combine: any
     # Declared when `votes` of the last `history` judged windows vote (0: ceil(k/2) of k, the paper).
     votes: 0
@@ -74,6 +79,16 @@ detector:
     # Speed is judged only where VO's height change across the window matches the altitude's within
     # this (log): over a slope, a ridge or a valley the altitude is not the camera's height above ground.
     max_level_mismatch: 0.03
+  turn:
+    # Where the camera's track turns (more than course.max_step_turn_deg between two steps, at steady
+    # speed), each step's heading change on the GPS track is compared with the camera's: the fit's
+    # rotation, the mounting and the compass cancel in it, so nothing is learned. A camera-to-GPS time
+    # offset of dt turns the GPS course by the turn rate times dt, and changes the heading change per
+    # step where the turn rate or the speed changes: turns are judged only where that offset (the camera
+    # clock's plus the GPS latency's) is known to within max_timing_s; a configured one counts as known.
+    max_timing_s: 0.03
+    min_step_m: 10.0  # both GPS steps at least this long: a shorter step's heading is mostly GPS noise
+    allowance_deg: 0.5  # CUSUM drift allowance
   # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
   # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time
   # offset moves the GPS positions by a changing amount.

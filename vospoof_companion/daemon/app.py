@@ -70,6 +70,7 @@ from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.pipeline.timing import live_clock_known
 
 log = logging.getLogger("vospoof_companion.daemon")
 
@@ -111,6 +112,9 @@ class Daemon:
         self.cfg = cfg
         self.clock = clock
         self.pipeline = Pipeline(s.intrinsics, s.detector, s.vo, s.pipeline)
+        # the live camera's capture delay against the telemetry is known only where it is configured
+        # (the estimate below is reported, not applied), and so the turn check runs only then
+        self.pipeline.camera_clock(live_clock_known(s.camera.clock_offset_s))
         self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock)
         self.link_factory = link_factory
         self.notifier = notifier or SystemdNotifier()
@@ -351,7 +355,9 @@ class Daemon:
         if self.settings.camera.clock_offset_s is not None:
             why = f"configured {self.settings.camera.clock_offset_s:+.3f} s is in use"
             c = dataclasses.replace(c, why=why)
-        payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
+        payload = ClockAligned(
+            c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
+        )
         self._handle(PipelineOutput(events=[Event(now, None, None, payload)]))
 
     def _link_change(self, c: LinkChange) -> None:

@@ -34,6 +34,7 @@ from vospoof_companion.pipeline.events import (
     ReferencesLearned,
     SpoofingCleared,
     SpoofingDeclared,
+    TurnCheck,
     VoDegraded,
     VoRecovered,
 )
@@ -49,6 +50,8 @@ NAMED_VALUES = (
     ("CRS_CUSUM", "course_cusum"),
     ("SPEED", "speed"),
     ("SPD_CUSUM", "speed_cusum"),
+    ("TURN", "turn"),
+    ("TRN_CUSUM", "turn_cusum"),
 )
 COURSE_OFFSET = "CRS_OFS"
 
@@ -103,6 +106,12 @@ def event_text(e: Event) -> StatusLine | None:
             return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")
         how = f"from {p.turn_deg:.0f} deg of turns" if p.source == "estimated" else p.source
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera clock {p.offset_s:+.3f} s ({how})")
+    if isinstance(p, TurnCheck):
+        if p.on:
+            return StatusLine(
+                MAV_SEVERITY_INFO, f"VOSPOOF turn check on: timing known to {1000 * (p.bound_s or 0):.0f} ms"
+            )
+        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check off: {p.why}")
     if isinstance(p, ReferencesLearned):
         learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
         return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")

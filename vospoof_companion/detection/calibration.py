@@ -12,7 +12,14 @@ from vospoof_companion.detection.types import WindowResult
 
 # Calibrated thresholds never go below these: a CUSUM that stayed at 0 on the clean flights would
 # otherwise get a threshold of 0, and fire on its first positive step.
-FLOORS = {"course": 0.5, "course_cusum": 1.0, "speed": 0.015, "speed_cusum": 0.05}
+FLOORS = {
+    "course": 0.5,
+    "course_cusum": 1.0,
+    "speed": 0.015,
+    "speed_cusum": 0.05,
+    "turn": 0.5,
+    "turn_cusum": 1.0,
+}
 
 
 def thresholds_from_clean(

@@ -19,6 +19,13 @@ A window whose judged span (straight steps for course, the chord for speed) is l
 `reference_span_m` weighs proportionally less (GPS noise over a shorter span); below `MIN_WEIGHT` it is
 not judged for that measure at all. Speed is judged only over level ground (`level_mismatch`), where
 the altitude is the height of the ground the camera sees.
+
+Turns, which course leaves out, are judged by how much more the GPS track turns than the camera's per
+step ("turn", `WindowResult.turn_excess_deg`, weighted by its span as course is) and its CUSUM
+("turn_cusum"), where the camera-to-GPS time offset is known. No reference is learned for it: the fit's
+rotation, the mounting and the compass cancel in a heading *change*, and so does a constant time offset
+in a steady turn; what is left (VO's rotation error, hundredths of a degree a step) is below its
+allowance, and a learned reference would let a spoofer who starts in the trusted period set it.
 """
 
 from __future__ import annotations
@@ -101,16 +108,18 @@ class CourseSpeed:
             p.course_allowance_deg, t.get("course_cusum", math.inf)
         )
         self._speed_cusum: Cusum[WindowResult] = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf))
+        self._turn_cusum: Cusum[WindowResult] = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf))
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
         self._use_speed = bool({"speed", "speed_cusum"} & set(t))
+        self._use_turn = bool({"turn", "turn_cusum"} & set(t))
         self.just_learned: dict[str, float] = {}
         self.not_learned: dict[str, str] = {}
 
     def update(self, w: WindowResult) -> WindowResult:
         self.just_learned, self.not_learned = {}, {}
-        if not w.judged or not (self._use_course or self._use_speed):
+        if not w.judged or not (self._use_course or self._use_speed or self._use_turn):
             return w
         if self._t0 is None:
             self._t0 = w.center_time_s
@@ -133,6 +142,11 @@ class CourseSpeed:
                 if recent is not None:
                     extra["speed_cusum"] = self._speed_cusum.update(recent, w)
         _carry(extra, changes, "speed_cusum", self._speed_cusum)
+        weight = self._weight(w.turn_span_m)
+        if self._use_turn and w.turn_excess_deg is not None and weight >= MIN_WEIGHT:
+            extra["turn"] = abs(w.turn_excess_deg * weight)
+            extra["turn_cusum"] = self._turn_cusum.update(w.turn_excess_deg * weight, w)
+        _carry(extra, changes, "turn_cusum", self._turn_cusum)
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
         w.measures.update(extra)

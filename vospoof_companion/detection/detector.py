@@ -22,7 +22,7 @@ class Detector:
 
     def __init__(self, params: DetectorParams | None = None) -> None:
         self.params = params or shipped()
-        self._ring = RingArrays(self.params.window)
+        self._ring = RingArrays(self.params.window, self.params)
         self._declarer = Declarer(self.params)
         self._course_speed = CourseSpeed(self.params)
         self._last_time: float | None = None
@@ -61,7 +61,7 @@ def detect_flight(
     """
     p = params or shipped()
     kfs: Sequence[Keyframe] = list(keyframes)
-    arrays = to_arrays(kfs)
+    arrays = to_arrays(kfs, p)
     declarer, course_speed = Declarer(p), CourseSpeed(p)
     receiver = [kf.gnss_spoofing for kf in kfs]
     seen = any(s is not None for s in receiver)

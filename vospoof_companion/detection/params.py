@@ -19,7 +19,8 @@ import yaml
 PAPER_MEASURES = ("sedcp", "hod_ad", "hod_td")
 # course and speed against references GPS does not control (compass, altitude), per window and
 # accumulated by a CUSUM: see detection/course_speed.py
-ABSOLUTE_MEASURES = ("course", "course_cusum", "speed", "speed_cusum")
+# and, through turns, each step's heading change on the GPS track against the camera's ("turn")
+ABSOLUTE_MEASURES = ("course", "course_cusum", "speed", "speed_cusum", "turn", "turn_cusum")
 MEASURES = PAPER_MEASURES + ABSOLUTE_MEASURES
 # the GNSS receiver's own spoofing flag, the worst GNSS_INTEGRITY.spoofing_state over the window's
 # keyframes (detection/receiver.py): a vote, not a measure of ours, so never calibrated
@@ -59,6 +60,9 @@ class DetectorParams:
     max_level_mismatch: float  # speed is judged only over level ground (see WindowResult)
     max_speed_change: float  # a step is steady when its speed is within this (log) of its neighbours'
     reference_span_m: float  # windows whose judged steps span less weigh proportionally less
+    turn_allowance_deg: float  # the turn CUSUM's drift allowance
+    turn_min_step_m: float  # a pair of steps is judged for turn when both GPS steps are this long
+    max_timing_s: float  # ... and the camera-to-GPS time offset is known to within this
     learn_s: float  # the trusted period after the first judged window, for learned references
     learn_min_windows: int
 
@@ -114,6 +118,9 @@ class DetectorParams:
             "speed_allowance",
             "max_level_mismatch",
             "max_speed_change",
+            "turn_allowance_deg",
+            "turn_min_step_m",
+            "max_timing_s",
         ):
             v = getattr(self, key)
             _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
@@ -175,7 +182,9 @@ class DetectorParams:
     def from_mapping(cls, section: Mapping[str, Any]) -> DetectorParams:
         """Build from a complete `detector` section: the shipped one, with a user's file merged over
         it (the loader checks for unknown keys and types). A missing key is an error, not a default."""
-        declare, course, speed, learn = (section[k] for k in ("declare", "course", "speed", "learn"))
+        declare, course, speed, turn, learn = (
+            section[k] for k in ("declare", "course", "speed", "turn", "learn")
+        )
         return cls(
             window=int(section["window"]),
             bins=int(section["bins"]),
@@ -200,6 +209,9 @@ class DetectorParams:
             max_level_mismatch=float(speed["max_level_mismatch"]),
             max_speed_change=float(section["max_speed_change"]),
             reference_span_m=float(section["reference_span_m"]),
+            turn_allowance_deg=float(turn["allowance_deg"]),
+            turn_min_step_m=float(turn["min_step_m"]),
+            max_timing_s=float(turn["max_timing_s"]),
             learn_s=float(learn["trusted_s"]),
             learn_min_windows=int(learn["min_windows"]),
         )
@@ -224,6 +236,9 @@ _KEYS = {
     "speed_allowance": "detector.speed.allowance",
     "max_level_mismatch": "detector.speed.max_level_mismatch",
     "max_speed_change": "detector.max_speed_change",
+    "turn_allowance_deg": "detector.turn.allowance_deg",
+    "turn_min_step_m": "detector.turn.min_step_m",
+    "max_timing_s": "detector.turn.max_timing_s",
     "learn_s": "detector.learn.trusted_s",
     "learn_min_windows": "detector.learn.min_windows",
 }

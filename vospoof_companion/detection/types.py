@@ -63,6 +63,10 @@ class Keyframe:
     # the worst GNSS_INTEGRITY.spoofing_state any receiver reported since the keyframe before (held
     # from earlier when none came in between); None without GNSS_INTEGRITY (detection/receiver.py)
     gnss_spoofing: int | None = None
+    # how well the camera-to-GPS time offset of this keyframe's GPS fix is known, seconds (a bound: the
+    # camera clock's uncertainty plus the GPS latency's; 0 where both are configured); None: not known.
+    # The turn check judges only where it is within `max_timing_s` (pipeline/timing.py)
+    timing_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,11 @@ class WindowResult:
     # GPS length of the window's straight, steady steps, on which course is judged (see
     # detection/window.py `_straight_steps`): a window holding a turn keeps its straight legs
     course_span_m: float | None = None
+    # how much more the GPS track turns than the camera's per step, in each turn's direction (degrees,
+    # weighted by length; see detection/window.py `_turn_excess`), over the window's turning pairs, and
+    # their GPS length: None where no pair is judged (no turn, or the time offset is not known)
+    turn_excess_deg: float | None = None
+    turn_span_m: float | None = None
     # log(GPS distance / VO distance in metres) between the window's ends: about 0 while GPS is genuine;
     # None without a height above ground to give VO its scale
     log_scale: float | None = None

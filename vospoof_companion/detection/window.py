@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vospoof_companion.detection.measures import hod_ad, hod_from_polar, hod_td
-from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.params import DetectorParams, shipped
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.geometry.conformal import fit_least_squares
 from vospoof_companion.geometry.geodesy import WGS84_A, WGS84_E2
@@ -55,11 +55,19 @@ class FlightArrays:
     # speed change (inf where undefined). See `pair_row`.
     turn: FloatArray
     speed_change: FloatArray
+    # the turn check's weight of that pair (`turn_weight`): its GPS length in metres, signed as the
+    # camera turns (+ clockwise), 0 where the pair is not judged for turn
+    turn_w: FloatArray
     # running sums since the flight's first keyframe, so that a window's sum is a difference of two:
-    # yaw_back, the keyframes with a yaw, and turn
+    # yaw_back, the keyframes with a yaw, turn and |turn_w|
     yaw_sum: ComplexArray
     yaw_count: NDArray[np.int64]
     turn_sum: FloatArray
+    turn_w_sum: FloatArray
+    # the GPS step into keyframe j (metres, horizontal; 0 without two fixes), and how many keyframes in a
+    # row up to j had a camera-to-GPS time offset known to within `max_timing_s`
+    gps_step_m: FloatArray
+    timed_run: NDArray[np.int64]
 
     def __len__(self) -> int:
         return len(self.time_s)
@@ -69,7 +77,20 @@ class FlightArrays:
 
 
 _FIELDS = tuple(FlightArrays.__dataclass_fields__)
-_TIME, _ECEF, _T, _FRAME, _GPS_FAULT, _ROT, _YAW_SUM, _YAW_COUNT, _TURN_SUM = (
+(
+    _TIME,
+    _ECEF,
+    _T,
+    _FRAME,
+    _GPS_FAULT,
+    _ROT,
+    _YAW_SUM,
+    _YAW_COUNT,
+    _TURN_SUM,
+    _TURN_W_SUM,
+    _GPS_STEP,
+    _TIMED,
+) = (
     _FIELDS.index(f)
     for f in (
         "time_s",
@@ -81,6 +102,9 @@ _TIME, _ECEF, _T, _FRAME, _GPS_FAULT, _ROT, _YAW_SUM, _YAW_COUNT, _TURN_SUM = (
         "yaw_sum",
         "yaw_count",
         "turn_sum",
+        "turn_w_sum",
+        "gps_step_m",
+        "timed_run",
     )
 )
 # one keyframe's row, as a record: a row is written with one assignment, and each field of an array of
@@ -103,9 +127,13 @@ _ROW = np.dtype(
         ("yaw_back", np.complex128),
         ("turn", np.float64),
         ("speed_change", np.float64),
+        ("turn_w", np.float64),
         ("yaw_sum", np.complex128),
         ("yaw_count", np.int64),
         ("turn_sum", np.float64),
+        ("turn_w_sum", np.float64),
+        ("gps_step_m", np.float64),
+        ("timed_run", np.int64),
     ],
     align=True,
 )
@@ -121,7 +149,7 @@ GPS_OK, GPS_NO_3D, GPS_ABSENT, STEP_DEGRADED, STEP_ABSENT = range(5)
 
 
 def keyframe_row(
-    kf: Keyframe, prev: tuple[Any, ...] | None = None, prev2_time: float | None = None
+    kf: Keyframe, p: DetectorParams, prev: tuple[Any, ...] | None = None, prev2_time: float | None = None
 ) -> tuple[Any, ...]:
     """One keyframe's fields in `FlightArrays` order, computed once with scalar math (one keyframe at a
     time is the live case; the batch path uses this same function so both agree to the last bit).
@@ -154,33 +182,77 @@ def keyframe_row(
     yaw = kf.yaw_deg
     yaw_back = cmath.exp(1j * math.radians(yaw)) * rot if yaw is not None and math.isfinite(yaw) else 0j
     turn, speed_change = pair_row(t, kf.time_s, prev, prev2_time)
-    sums = (0j, 0, 0.0) if prev is None else (prev[_YAW_SUM], prev[_YAW_COUNT], prev[_TURN_SUM])
+    gps_step = abs(decef[0] * en_row[0] + decef[1] * en_row[1] + decef[2] * en_row[2])
+    timed = kf.timing_s is not None and kf.timing_s <= p.max_timing_s
+    timed_run = (1 + (0 if prev is None else prev[_TIMED])) if timed else 0
+    turn_w = turn_weight(turn, speed_change, gps_step, prev, timed_run, p)
+    sums = (
+        (0j, 0, 0.0, 0.0)
+        if prev is None
+        else (prev[_YAW_SUM], prev[_YAW_COUNT], prev[_TURN_SUM], prev[_TURN_W_SUM])
+    )
     fault = max(gps_fault, step_fault)
     row = (kf.index, kf.time_s, lat, lon, ecef, decef, en_row, t, frame, fault, gps_fault, agl, rot, yaw_back)
-    return (*row, turn, speed_change, sums[0] + yaw_back, sums[1] + (yaw_back != 0), sums[2] + turn)
+    return (
+        *row,
+        abs(turn),
+        speed_change,
+        turn_w,
+        sums[0] + yaw_back,
+        sums[1] + (yaw_back != 0),
+        sums[2] + abs(turn),
+        sums[3] + abs(turn_w),
+        gps_step,
+        timed_run,
+    )
 
 
 def pair_row(
     t: complex, time_s: float, prev: tuple[Any, ...] | None, prev2_time: float | None
 ) -> tuple[float, float]:
-    """How the camera's track turns and its speed changes from the previous step to this one. In any
-    window's first-keyframe frame the ratio of the two steps is this step's translation times the
-    previous keyframe's frame change over the previous translation, so it is computed once here
-    instead of in each of the k - 2 windows that hold both steps."""
+    """How the camera's track turns (radians, counter-clockwise; pi where undefined) and its speed
+    changes (|log|, inf where undefined) from the previous step to this one. In any window's
+    first-keyframe frame the ratio of the two steps is this step's translation times the previous
+    keyframe's frame change over the previous translation, so it is computed once here instead of in
+    each of the k - 2 windows that hold both steps."""
     if prev is None or prev2_time is None or t == 0 or prev[_T] == 0:
         return math.pi, math.inf
     q = t * prev[_FRAME] / prev[_T]
     dt, dt_prev = time_s - prev[_TIME], prev[_TIME] - prev2_time
     if not (dt > 0 and dt_prev > 0):
-        return abs(cmath.phase(q)), math.inf
-    return abs(cmath.phase(q)), abs(math.log(abs(q) * dt_prev / dt))
+        return cmath.phase(q), math.inf
+    return cmath.phase(q), abs(math.log(abs(q) * dt_prev / dt))
 
 
-def to_arrays(keyframes: Sequence[Keyframe]) -> FlightArrays:
+def turn_weight(
+    turn: float,
+    speed_change: float,
+    gps_step_m: float,
+    prev: tuple[Any, ...] | None,
+    timed_run: int,
+    p: DetectorParams,
+) -> float:
+    """The turn check's weight of the pair of steps into this keyframe, once per keyframe: the shorter
+    GPS step's length in metres (a step's heading noise is GPS noise over its length), signed as the
+    camera turns (+ clockwise, so that a turn's excess has one sign whichever way it turns); 0 where the
+    pair is not judged. Judged pairs turn (the course check's straight steps are the rest) at steady
+    speed, both GPS steps are at least `turn_min_step_m`, and the three keyframes' camera-to-GPS time
+    offset is known to within `max_timing_s` (an offset of dt turns the GPS course by the turn rate
+    times dt, and where the rate or the speed changes the heading change per step too)."""
+    if prev is None or timed_run < 3 or not (p.max_step_turn_rad < abs(turn) < math.pi):
+        return 0.0
+    length = min(gps_step_m, prev[_GPS_STEP])
+    if speed_change > p.max_speed_change or length < p.turn_min_step_m:
+        return 0.0
+    return -length if turn > 0 else length
+
+
+def to_arrays(keyframes: Sequence[Keyframe], params: DetectorParams | None = None) -> FlightArrays:
     """Flatten keyframes once, so each window costs only slicing and arithmetic."""
+    p = params or shipped()
     rows: list[tuple[Any, ...]] = []
     for i, kf in enumerate(keyframes):
-        rows.append(keyframe_row(kf, rows[-1] if rows else None, rows[-2][_TIME] if i >= 2 else None))
+        rows.append(keyframe_row(kf, p, rows[-1] if rows else None, rows[-2][_TIME] if i >= 2 else None))
     return _columns(np.array(rows, dtype=_ROW))
 
 
@@ -193,8 +265,9 @@ class RingArrays:
     buffer of `RING_WINDOWS` x k records, and when it is full the newest k - 1 move to its front (one
     copy every few k keyframes), so the newest k rows are always one slice, made once per position."""
 
-    def __init__(self, k: int) -> None:
+    def __init__(self, k: int, params: DetectorParams | None = None) -> None:
         self.k = k
+        self.params = params or shipped()
         self.count = 0
         self._buf = np.zeros(RING_WINDOWS * k, dtype=_ROW)
         self._end = 0  # rows in use: the window is the k before this
@@ -206,7 +279,7 @@ class RingArrays:
         self._prev2_time: float | None = None
 
     def push(self, kf: Keyframe) -> None:
-        row = keyframe_row(kf, self._prev, self._prev2_time)
+        row = keyframe_row(kf, self.params, self._prev, self._prev2_time)
         if self._end == len(self._buf):
             keep = self.k - 1
             self._buf[:keep] = self._buf[self._end - keep : self._end]
@@ -327,6 +400,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         for m, thr in params.paper_thresholds
     }
     course_dot, course_m = _straight_steps(w, d, length, a, params)
+    turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
+    turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
     yaw0 = _first_yaw(w)
     # the newer half in metres: GPS against VO, scaled by the first keyframe's height (CT's unit)
     recent_gps, recent_vo = abs(gt_end - gt_half), abs(ct_end - ct_half) * agl0
@@ -350,6 +425,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         gps_span_m=abs(gt_end),
         track_turn_deg=math.degrees(w.turn_sum[-1] - w.turn_sum[1]),
         course_span_m=course_m,
+        turn_excess_deg=turn_excess,
+        turn_span_m=turn_m if turn_excess is not None else None,
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
         recent_log_scale=math.log(recent_gps / recent_vo) if recent_gps > 0 and recent_vo > 0 else None,
         recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
@@ -401,6 +478,17 @@ def _straight_steps(
     straight = pair_ok[1:] & pair_ok[:-1]
     course_dot = complex(np.vdot(d[1] * straight, d[0])) / a.conjugate()
     return course_dot, float(length[1] @ straight) / abs(a)
+
+
+def _turn_excess(w: FlightArrays, azimuth: FloatArray, turn_m: float) -> float:
+    """How much more the GPS track turns than the camera's per step, in the direction of each turn,
+    degrees: the weighted mean over the window's turning pairs (`turn_weight`). The angle from each
+    camera step to its GPS step (clockwise; the fit's rotation, the mounting and the compass cancel in
+    its change from one step to the next) changes by the GPS turn less the camera's. Its sine is taken
+    (the difference to 0.5 % below 10 deg) so that azimuths either side of +-180 need no unwrapping:
+    two numpy calls on the (2, n) azimuths the window already has, and one on the weights."""
+    e = azimuth[1] - azimuth[0]
+    return math.degrees(float(np.sin(e[1:] - e[:-1]) @ w.turn_w[2:]) / turn_m)
 
 
 def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:

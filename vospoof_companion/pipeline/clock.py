@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vospoof_companion.pipeline.timing import valley_half_width
+
 FloatArray = NDArray[np.float64]
 
 
@@ -45,6 +47,8 @@ class ClockOffset:
     residual_deg: float  # RMS heading disagreement at the offset
     frames: int
     why: str = ""  # when not observable, why
+    # how far off offset_s may be (`pipeline/timing.py`: the cost curve's valley); nan when not observable
+    uncertainty_s: float = math.nan
 
 
 class ClockOffsetEstimator:
@@ -108,7 +112,10 @@ class ClockOffsetEstimator:
                 "(give a rough camera.clock_offset_s, or fly a turn off the pattern)"
             )
             return ClockOffset(0.0, False, turn, math.sqrt(cost), len(fr), why)
-        return ClockOffset(offset, True, turn, math.sqrt(cost), len(fr))
+        spread = valley_half_width(fine, fine_costs, i)
+        if math.isinf(spread):  # wider than the fine search: the coarse curve bounds it
+            spread = valley_half_width(coarse, costs, i_best)
+        return ClockOffset(offset, True, turn, math.sqrt(cost), len(fr), uncertainty_s=spread)
 
 
 def _rival(offsets: FloatArray, costs: FloatArray, best: float, ridge: float = 2.0) -> int | None:

@@ -18,6 +18,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `references_learned`    | `ReferencesLearned` | the course and speed references of this airframe   |
 | `references_not_learned`| `ReferencesNotLearned` | the trusted period could not yield a reference   |
 | `gnss_spoofing_state`   | `ReceiverSpoofing`  | a receiver's GNSS_INTEGRITY.spoofing_state changed |
+| `turn_check`            | `TurnCheck`         | turns start (or stop) being judged, and why       |
 """
 
 from __future__ import annotations
@@ -79,6 +80,7 @@ class LatencyEstimated:
     latency_s: float  # in use from now on
     configured_s: float
     observable: bool  # False: the flight so far could not tell, the configured latency stays
+    uncertainty_s: float  # how far off latency_s may be (pipeline/timing.py); nan when not observable
     sedcp_per_point_m: float  # the mean GPS-to-camera deviation per point at `latency_s`
     at_configured_m: float  # ... and at the configured latency
     windows: int  # windows of the trusted period it was judged on
@@ -95,6 +97,9 @@ class ClockAligned:
     turn_deg: float
     residual_deg: float
     why: str = ""
+    # how far off offset_s may be: 0 when configured, from the cost curve when estimated (pipeline/
+    # timing.py), nan when not known
+    uncertainty_s: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -117,6 +122,17 @@ class ReceiverSpoofing:
     was: int | None  # None: the receiver's first report (GNSS_INTEGRITY is there at all)
 
 
+@dataclass(frozen=True)
+class TurnCheck:
+    kind: ClassVar[str] = "turn_check"
+    on: bool  # turns are judged from this keyframe on (the camera-to-GPS time offset is known)
+    bound_s: float | None  # the offset's uncertainty: camera clock's plus GPS latency's; None: unknown
+    camera_clock_s: float | None
+    gps_latency_s: float | None
+    max_s: float  # detector.turn.max_timing_s
+    why: str  # why not on; empty when on
+
+
 Payload = (
     SpoofingDeclared
     | SpoofingCleared
@@ -130,6 +146,7 @@ Payload = (
     | ReferencesLearned
     | ReferencesNotLearned
     | ReceiverSpoofing
+    | TurnCheck
 )
 
 # in the order of the Payload union above, which is the one list of them

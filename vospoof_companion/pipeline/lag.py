@@ -14,6 +14,7 @@ Pure: fed keyframes and fixes with their times, no clock.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.detection.window import judge_window, to_arrays
 from vospoof_companion.pipeline.telemetry import GpsSample, Series, interpolate_gps
+from vospoof_companion.pipeline.timing import valley_half_width
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,8 @@ class LagEstimate:
     cost_m: float  # mean SEDCP per point at the chosen latency, metres
     configured_cost_m: float
     windows: int
+    # how far off latency_s may be, from the cost curve (`pipeline/timing.py`); nan when not observable
+    uncertainty_s: float = math.nan
 
 
 class LagEstimator:
@@ -84,12 +88,17 @@ class LagEstimator:
             return LagEstimate(self._configured, False, configured[0], configured[0], configured[1])
         (best, windows), lat = min(finite, key=lambda x: x[0][0])
         observable = best <= (1.0 - self.p.min_gain) * configured[0]
+        curve = np.array([c[0] if np.isfinite(c[0]) else np.inf for c in costs])
+        spread = (
+            valley_half_width(np.array(candidates), curve, candidates.index(lat)) if observable else math.nan
+        )
         return LagEstimate(
             lat if observable else self._configured,
             observable,
             best if observable else configured[0],
             configured[0],
             windows,
+            spread,
         )
 
     def _cost(self, latency_s: float) -> tuple[float, int]:
@@ -98,7 +107,7 @@ class LagEstimator:
             dataclasses.replace(kf, gps=interpolate_gps(self._gps, kf.time_s + latency_s, self._max_gap))
             for kf in self._kfs
         ]
-        arrays, k = to_arrays(kfs), self._det.window
+        arrays, k = to_arrays(kfs, self._det), self._det.window
         per_point = [
             w.sedcp_m / k
             for s in range(len(kfs) - k + 1)

@@ -32,6 +32,7 @@ from vospoof_companion.pipeline.events import (
     ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
+    TurnCheck,
     VoDegraded,
     VoRecovered,
 )
@@ -48,6 +49,7 @@ from vospoof_companion.pipeline.telemetry import (
     interpolate_attitude,
     interpolate_gps,
 )
+from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus
 from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdometry, VoParams
 
 
@@ -109,6 +111,17 @@ class Pipeline:
         # fixes are stored as stamped; the moment a fix describes is this much before its stamp: the
         # configured latency, then the estimated one
         self.gps_latency_s = self.p.gps_latency_s
+        # how well the camera-to-GPS time offset is known, which decides whether turns are judged: the
+        # camera clock's part is the caller's to say (`camera_clock`), the GPS latency's comes from `lag`
+        latency = (
+            OffsetKnown.unknown(f"being estimated over the first {self.p.lag.trusted_s:.0f} s")
+            if self.p.lag.enabled
+            else OffsetKnown(0.0, "configured")
+        )
+        self.timing = TimingStatus(
+            OffsetKnown.unknown("no clock alignment given"), latency, self.detector.params.max_timing_s
+        )
+        self._turn_check: TurnCheck | None = None  # the last said
         self._gps: Series[GpsSample] = Series(60.0)
         self._att: Series[AttitudeSample] = Series(10.0)
         self._alt: Series[AltitudeSample] = Series(30.0)
@@ -196,6 +209,11 @@ class Pipeline:
         self._drain_frames(out, force=True)  # drains the waiting keyframes too
         return out
 
+    def camera_clock(self, known: OffsetKnown) -> None:
+        """How well the camera clock's offset is known (configured, estimated, or not): replay says it
+        before the first frame, from its clock alignment; the daemon, from its configuration."""
+        self.timing = dataclasses.replace(self.timing, camera_clock=known)
+
     # -- internals ----------------------------------------------------------------------------------
 
     def _advance(self, t: float, out: PipelineOutput) -> None:
@@ -267,7 +285,9 @@ class Pipeline:
             agl = self._height(k.time_s, att)
             yaw = self._heading(k, att, out)
             receiver = self.receiver.worst(self._last_kf_time, k.time_s) if self.receiver.seen else None
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw, receiver)
+            self._say_turn_check(k.time_s, out)
+            timing = self.timing.bound_s
+            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw, receiver, timing)
             self._last_kf_time = k.time_s
             self._kf_index += 1
             self.counts.keyframes += 1
@@ -276,6 +296,17 @@ class Pipeline:
             estimate = self.lag.add_keyframe(dataclasses.replace(kf, gps=None))
             if estimate is not None:
                 self._apply_lag(estimate, kf.time_s, out)
+
+    def _say_turn_check(self, t: float, out: PipelineOutput) -> None:
+        """At the first keyframe, and whenever it changes: whether turns are judged, and why not."""
+        s = self.timing
+        check = TurnCheck(
+            s.on, s.bound_s, s.camera_clock.uncertainty_s, s.gps_latency.uncertainty_s, s.max_s, s.why
+        )
+        last = self._turn_check
+        if last is None or (last.on, last.why) != (check.on, check.why):
+            self._turn_check = check
+            out.events.append(self._event(t, check))
 
     def _heading(self, k: KeyframeStep, att: AttitudeSample | None, out: PipelineOutput) -> float | None:
         """The keyframe's compass heading, checked against what the camera saw turn: a yaw change the
@@ -308,8 +339,22 @@ class Pipeline:
 
     def _apply_lag(self, e: LagEstimate, t: float, out: PipelineOutput) -> None:
         self.gps_latency_s = e.latency_s
+        latency = (
+            OffsetKnown(e.uncertainty_s, "estimated")
+            if e.observable
+            else OffsetKnown.unknown(
+                f"the first {self.p.lag.trusted_s:.0f} s could not tell it (straight, steady flight)"
+            )
+        )
+        self.timing = dataclasses.replace(self.timing, gps_latency=latency)
         payload = LatencyEstimated(
-            e.latency_s, self.p.gps_latency_s, e.observable, e.cost_m, e.configured_cost_m, e.windows
+            e.latency_s,
+            self.p.gps_latency_s,
+            e.observable,
+            e.uncertainty_s,
+            e.cost_m,
+            e.configured_cost_m,
+            e.windows,
         )
         out.events.append(self._event(t, payload))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, TextIO
@@ -30,6 +31,7 @@ from vospoof_companion.pipeline.events import (
     ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
+    TurnCheck,
     VoDegraded,
     VoRecovered,
 )
@@ -47,6 +49,9 @@ MEASURE_TEXT = {
     "speed": "|log_scale - its reference| x the span weight; empty where speed is not judged (no height, "
     "ground not level, a short span, too few windows yet)",
     "speed_cusum": "the CUSUM of the signed speed departures; empty where speed is not judged",
+    "turn": "|turn_excess_deg| x the span weight, degrees; empty where turn is not judged (no turning "
+    "pair, or the camera-to-GPS time offset not known to within `detector.turn.max_timing_s`)",
+    "turn_cusum": "the CUSUM of the signed turn excesses, degrees; empty where turn is not judged",
 }
 METRIC_FLOOR = ("sedcp", "hod_td")  # these flag only above detector.distance_floor_m per point too
 
@@ -82,6 +87,12 @@ WINDOW_FIELDS: tuple[tuple[str, str], ...] = (
         "degrees clockwise: about constant while GPS is genuine, turned by a redirection while it lasts",
     ),
     ("gps_span_m", "the GPS distance between the window's first and last fixes, metres"),
+    (
+        "turn_excess_deg",
+        "how much more the GPS track turned than the camera's per step, in each turn's direction, "
+        "degrees (length-weighted over the window's turning pairs): about 0 while GPS is genuine",
+    ),
+    ("turn_span_m", "the GPS length of the window's pairs judged for turn, metres"),
     ("log_scale", "log(GPS distance / VO distance in metres): about 0 while GPS is genuine"),
     ("level_mismatch", "VO's log height ratio across the window less the altitude's: 0 over level ground"),
 )
@@ -146,6 +157,7 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("latency_s", "the GPS latency in use from then on, seconds"),
             ("configured_s", "`gps.latency_s`"),
             ("observable", "false when the flight so far could not tell (the configured latency stays)"),
+            ("uncertainty_s", "how far off latency_s may be, from the cost curve; null when not observable"),
             ("sedcp_per_point_m", "the mean GPS-to-camera deviation per point at latency_s, metres"),
             ("at_configured_m", "the same at the configured latency"),
             ("windows", "windows of the trusted period it was judged on"),
@@ -163,6 +175,21 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("turn_deg", "how much the camera turned over the frames it was estimated on"),
             ("residual_deg", "RMS heading disagreement at offset_s, degrees"),
             ("why", "why it could not be estimated, or what overrides it; empty otherwise"),
+            (
+                "uncertainty_s",
+                "how far off offset_s may be: 0 configured, from the cost curve when estimated; null unknown",
+            ),
+        ),
+    ),
+    TurnCheck.kind: (
+        "at the first keyframe, and whenever turns start or stop being judged",
+        (
+            ("on", "true: turns are judged from here on (the camera-to-GPS time offset is known)"),
+            ("bound_s", "the offset's uncertainty, the camera clock's plus the GPS latency's; null: unknown"),
+            ("camera_clock_s", "the camera clock's part; null: not known"),
+            ("gps_latency_s", "the GPS latency's part; null: not known (yet)"),
+            ("max_s", "`detector.turn.max_timing_s`: the bound turns need"),
+            ("why", "why turns are not judged; empty when on"),
         ),
     ),
     ReferencesLearned.kind: (
@@ -215,6 +242,8 @@ def window_row(w: WindowResult) -> list[str]:
         _num(w.fit_rotation_deg),
         _num(w.course_offset_deg),
         _num(w.gps_span_m),
+        _num(w.turn_excess_deg),
+        _num(w.turn_span_m),
         _num(w.log_scale),
         _num(w.level_mismatch),
     ]
@@ -295,6 +324,7 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "latency_s": round(p.latency_s, 3),
             "configured_s": p.configured_s,
             "observable": p.observable,
+            "uncertainty_s": _finite(p.uncertainty_s, 4),
             "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
             "at_configured_m": round(p.at_configured_m, 3),
             "windows": p.windows,
@@ -310,11 +340,26 @@ def _payload_json(p: Payload) -> dict[str, Any]:
             "turn_deg": round(p.turn_deg, 1),
             "residual_deg": round(p.residual_deg, 3),
             "why": p.why,
+            "uncertainty_s": _finite(p.uncertainty_s, 4),
+        }
+    if isinstance(p, TurnCheck):
+        return {
+            "on": p.on,
+            "bound_s": _finite(p.bound_s, 4),
+            "camera_clock_s": _finite(p.camera_clock_s, 4),
+            "gps_latency_s": _finite(p.gps_latency_s, 4),
+            "max_s": p.max_s,
+            "why": p.why,
         }
     if isinstance(p, ReferencesNotLearned):
         return dict(p.reasons)
     assert isinstance(p, ReferencesLearned)
     return {k: round(v, 6) for k, v in p.references.items()}
+
+
+def _finite(v: float | None, digits: int) -> float | None:
+    """JSON has no nan or inf: null for a value that is not known."""
+    return None if v is None or not math.isfinite(v) else round(v, digits)
 
 
 def _change_json(c: StateChange) -> dict[str, Any]:

@@ -20,6 +20,7 @@ LABELS = {
     "hod_td": "HOD_TD",
     "course_cusum": "course CUSUM (deg)",
     "speed_cusum": "speed CUSUM (log)",
+    "turn_cusum": "turn CUSUM (deg)",
 }
 
 

@@ -32,9 +32,11 @@ from vospoof_companion.pipeline.events import (
     ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
+    TurnCheck,
     VoDegraded,
 )
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.pipeline.timing import OffsetKnown, clock_known
 from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
@@ -123,6 +125,9 @@ def replay(
         else:
             raise ValueError("replay needs a video or synthetic_camera=True")
         pipeline = Pipeline(intr, det, vop, pip)
+        # frames drawn along the log's own track are on its time base exactly
+        synthetic = OffsetKnown(0.0, "synthetic")
+        pipeline.camera_clock(synthetic if result.clock is None else clock_known(result.clock.payload))
         span = _span(data)
         progress = Progress("replay") if show_progress else None
         reduce = getattr(frames_src, "reduce", 1)
@@ -177,12 +182,14 @@ def _clock(
     """The camera clock's offset: forced by the config, or estimated from the video's rotation."""
     first = next(iter(data.attitude), (0.0, None))[0]
     if forced is not None:
-        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan))
+        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan, "", 0.0))
     try:
         c = estimate_clock_offset(frames.frames(), (a for _, a in data.attitude), intr, vop)
     finally:
         frames.close()
-    payload = ClockAligned(c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why)
+    payload = ClockAligned(
+        c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
+    )
     return Event(first, None, None, payload)
 
 
@@ -190,7 +197,10 @@ def _recorded_clock(forced: float | None, data: LogData) -> Event[ClockAligned]:
     """A recording is replayed on the daemon's own clock (frames as captured, telemetry as the live time
     base stamped it); a configured offset, which the live daemon applied to the frames, is applied again."""
     first = next(iter(data.attitude), (0.0, None))[0]
-    return Event(first, None, None, ClockAligned(forced or 0.0, "recorded", True, math.nan, math.nan))
+    known = 0.0 if forced is not None else math.nan  # as the live daemon knew it (`clock_known`)
+    return Event(
+        first, None, None, ClockAligned(forced or 0.0, "recorded", True, math.nan, math.nan, "", known)
+    )
 
 
 def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
@@ -285,6 +295,7 @@ def summary(r: ReplayResult) -> str:
     )
     if r.clock is not None:
         lines.append(clock_line(r.clock.payload))
+    lines.append(turn_check_line(r))
     lines.append("flagged windows: " + (", ".join(f"{m} {n}" for m, n in sorted(flagged.items())) or "none"))
     decl = r.declarations
     if not decl:
@@ -321,6 +332,21 @@ def receiver_summary(r: ReplayResult) -> str:
         f"GNSS receiver's spoofing flag: GNSS_INTEGRITY from receiver {', '.join(map(str, receivers))}, "
         f"{', '.join(f'{k} {v}' for k, v in states.most_common())}; {changes} transitions"
     )
+
+
+def turn_check_line(r: ReplayResult) -> str:
+    """When turns were judged (the camera-to-GPS time offset known), and why not before or after."""
+    checks = [e for e in r.events if isinstance(e.payload, TurnCheck)]
+    if not checks:
+        return "turn check: no keyframe"
+    parts = [
+        f"on from {e.time_s:.1f} (time offset known to {1000 * (e.payload.bound_s or 0.0):.0f} ms)"
+        if e.payload.on
+        else f"off from {e.time_s:.1f} ({e.payload.why})"
+        for e in checks
+    ]
+    judged = sum(1 for w in r.windows if "turn" in w.measures)
+    return f"turn check: {'; '.join(parts)}; {judged} windows judged for turn"
 
 
 def clock_line(c: ClockAligned) -> str:

@@ -78,6 +78,7 @@ def _validate(sc: dict[str, Any], source: str) -> None:
     need(s["onset_s"] is None or s["onset_s"] >= 0, "spoof.onset_s", "null or >= 0")
     need(s["speed_ratio"] > 0, "spoof.speed_ratio", "> 0")
     need(s["step_m"] > 0, "spoof.step_m", "> 0")
+    need(s["turn_ratio"] > 0, "spoof.turn_ratio", "> 0")
     need(all(len(b) == 2 for b in s["bends"]), "spoof.bends", "a list of [seconds after onset, degrees]")
     need(sc["autopilot"] in AUTOPILOTS, "autopilot", f"one of {', '.join(AUTOPILOTS)}")
     need(
@@ -87,11 +88,23 @@ def _validate(sc: dict[str, Any], source: str) -> None:
     )
 
 
+def _turned_deg(d: NDArray[np.complex128], after: NDArray[np.bool_]) -> FloatArray:
+    """How far the track's direction has turned (degrees, counter-clockwise) since the onset, sample by
+    sample; where it does not move (a hover) its last direction holds."""
+    moving = np.abs(d) > 1e-6
+    last = np.maximum.accumulate(np.where(moving, np.arange(len(d)), 0))
+    heading = np.degrees(np.unwrap(np.angle(d[last])))
+    first = int(np.argmax(after & moving)) if (after & moving).any() else 0
+    return heading - heading[first]
+
+
 def spoofed_track(
     times: FloatArray, east: FloatArray, north: FloatArray, spoof: Mapping[str, Any], t_start: float
 ) -> tuple[FloatArray, FloatArray]:
     """The GPS track: the true one until the onset; after it each true displacement is turned clockwise
-    by the spoof's angle at that moment and scaled by its speed ratio. Samples must be dense."""
+    by the spoof's angle at that moment and scaled by its speed ratio. Samples must be dense. The angle
+    includes (turn_ratio - 1) x how far the true track has turned since the onset, so that the GPS track
+    turns turn_ratio times as much as the true one (an exaggerated or shrunk turn)."""
     onset = spoof["onset_s"]
     if onset is None:
         return east.copy(), north.copy()
@@ -103,6 +116,8 @@ def spoofed_track(
     angle += float(spoof["rate_deg_per_step"]) * np.floor(dist / float(spoof["step_m"]))
     for t_b, deg in spoof["bends"]:
         angle[times >= t_on + float(t_b)] += float(deg)
+    if float(spoof["turn_ratio"]) != 1.0:
+        angle -= (float(spoof["turn_ratio"]) - 1.0) * np.where(after, _turned_deg(d, after), 0.0)
     turned = d * np.exp(-1j * np.radians(angle)) * float(spoof["speed_ratio"])
     track = east[0] + 1j * north[0] + np.cumsum(np.where(after, turned, d))
     return track.real, track.imag

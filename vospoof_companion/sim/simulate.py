@@ -120,9 +120,12 @@ def replay_config(sc: dict[str, Any]) -> str:
         "cy": intr.cy,
         "stabilized": bool(c["stabilized"]),
     }
+    config: dict[str, Any] = {"camera": camera}
+    if sc["gps"]["latency_configured"]:  # the receiver's latency, as a user who measured it gives it
+        config["gps"] = {"latency_s": float(sc["gps"]["latency_s"]), "estimate_latency": {"enabled": False}}
     return (
         f"# The camera of simulated scenario {sc['name']!r}, for: vospoof-companion replay --config FILE\n"
-        + yaml.safe_dump({"camera": camera}, sort_keys=False)
+        + yaml.safe_dump(config, sort_keys=False)
     )
 
 

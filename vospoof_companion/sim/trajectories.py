@@ -105,3 +105,37 @@ def velocity(
     gs = s.copy()
     gs[onset:] *= ratio
     return PointScenario(f"velocity_x{ratio:g}", onset, h, s, h.copy(), gs)
+
+
+def turning(
+    name: str,
+    turn_deg: FloatArray,
+    ratio: float = 1.0,
+    onset: int | None = None,
+    step_m: float = 20.0,
+    heading_deg: float = 30.0,
+) -> PointScenario:
+    """A turning flight: the true heading turns by `turn_deg[j]` into step j; from `onset` on, the GPS
+    track turns `ratio` times as much (an exaggerated or shrunk turn), so it bends off the true one."""
+    n = len(turn_deg)
+    s = np.full(n, float(step_m))
+    th = heading_deg + np.cumsum(turn_deg)
+    gps_turn = np.array(turn_deg, dtype=np.float64)
+    start = n if onset is None else onset
+    gps_turn[start:] *= ratio
+    gh = heading_deg + np.cumsum(gps_turn)
+    return PointScenario(name, start, th, s, gh, s.copy())
+
+
+def orbit(ratio: float = 1.0, onset: int | None = 20, n: int = 80, turn_deg: float = 12.0) -> PointScenario:
+    """A steady orbit (12 deg a 20 m step: a radius of about 95 m), its turns exaggerated by `ratio`."""
+    return turning(f"orbit_x{ratio:g}", np.full(n, turn_deg), ratio, onset)
+
+
+def corridor(ratio: float = 1.0, onset: int | None = 20, n: int = 80) -> PointScenario:
+    """A corridor with a bend every 60 m (every third 20 m step) of 10-40 deg, alternately left and
+    right, its bends exaggerated by `ratio`."""
+    bends = np.zeros(n)
+    sizes = np.array([20.0, -35.0, 10.0, -25.0, 40.0, -15.0, 30.0, -20.0])
+    bends[3::3] = np.resize(sizes, len(bends[3::3]))
+    return turning(f"corridor_x{ratio:g}", bends, ratio, onset)

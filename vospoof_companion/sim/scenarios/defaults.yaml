@@ -36,6 +36,9 @@ gps:
   tau_s: 60.0
   white_m: 0.2
   latency_s: 0.1  # GPS_RAW_INT.time_usec is this long after the moment the fix describes
+  # true: replay.yaml tells replay this latency (gps.latency_s, estimate_latency off), as for a user
+  # who measured the receiver's latency; false: replay estimates it over the trusted period
+  latency_configured: false
   # The receiver's own spoofing flag: GNSS_INTEGRITY at 1 Hz with spoofing_state set from each
   # [seconds after the start, state] on (state: UNKNOWN, NOT_SPOOFED, MITIGATED or DETECTED, the
   # GPS_SPOOFING_STATE names). Empty: the receiver sends no GNSS_INTEGRITY (most do not).
@@ -60,6 +63,9 @@ spoof:
   speed_ratio: 1.0
   bends: []  # [[seconds after onset, extra degrees], ...]
   rate_deg_per_step: 0.0  # incremental: this many degrees more every `step_m` flown
+  # the GPS track turns this many times as much as the true one (1.1: each turn exaggerated by 10 %;
+  # 0.9: shrunk), so that a corridor's bends lead the drone off it, or an orbit spirals
+  turn_ratio: 1.0
   step_m: 21.0
 ground:
   seed: 1

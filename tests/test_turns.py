@@ -1,0 +1,149 @@
+"""Turning flight: each step's heading change on the GPS track against the camera's, judged where the
+camera-to-GPS time offset is known (detection/window.py `_turn_excess`, pipeline/timing.py).
+
+Orbits and corridors as keyframe-rate point flights (`sim/trajectories.py`: milliseconds each), the
+GPS noise of the simulator; one orbit goes the whole way (video, OpenCV, VO, clock alignment, replay)."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from vospoof_companion.config import load_config
+from vospoof_companion.detection import detect_flight
+from vospoof_companion.detection.params import shipped
+from vospoof_companion.pipeline.events import ClockAligned, TurnCheck
+from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus, clock_known, valley_half_width
+from vospoof_companion.replay.replay import replay
+from vospoof_companion.sim import trajectories as tr
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion, keyframes_from_scenario
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import simulate
+
+P = shipped()
+# the turn check alone declares: what it catches is not caught by the paper's measures or course
+TURN_ONLY = shipped(declare_measures=("turn",), declare_immediate=("turn_cusum",))
+SEEDS = (1, 2, 3)
+KNOWN = 0.005  # seconds: the camera clock's estimate on the simulated flights, with the latency configured
+
+
+def keyframes(sc, seed, timing_s=KNOWN):
+    kfs = keyframes_from_scenario(sc, NoiseModel(), seed=seed, agl_m=100.0)
+    return [dataclasses.replace(k, timing_s=timing_s) for k in kfs]
+
+
+def windows(kfs, p=P):
+    return [o.window for o in detect_flight(kfs, p) if o.window]
+
+
+def declarations(kfs, p=P):
+    return [o.change for o in detect_flight(kfs, p) if o.change and o.change.kind == "spoofing_declared"]
+
+
+def excess_after_onset(sc, seed, timing_s=KNOWN):
+    """The mean turn excess of the windows wholly after the onset (the clean flight: all of them)."""
+    k = P.window
+    ws = [w for w in windows(keyframes(sc, seed, timing_s)) if w.center_index - k // 2 >= sc.onset]
+    values = [w.turn_excess_deg for w in ws if w.turn_excess_deg is not None]
+    return float(np.mean(values)) if values else None
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("make", [tr.orbit, tr.corridor])
+def test_turn_is_about_zero_on_clean_turning_flights_with_the_timing_known(make, seed):
+    ws = windows(keyframes(make(1.0, onset=0), seed))
+    values = [w.turn_excess_deg for w in ws if w.turn_excess_deg is not None]
+    assert len(values) > 0.8 * len(ws)  # turns are judged: the time offset is known
+    # no bias, so nothing to learn: the corridor's 26 bends average its GPS noise (about 1.5 deg a turn)
+    # to 0.3 deg (one standard deviation over 20 seeds); an orbit's excesses telescope to ~0
+    assert abs(np.mean(values)) < 1.0
+    assert max(w.measures.get("turn", 0.0) for w in ws) < P.thresholds["turn"]
+
+
+@pytest.mark.parametrize("make,turn_deg", [(tr.orbit, 12.0), (tr.corridor, 24.4)])
+def test_turn_grows_with_the_exaggeration(make, turn_deg):
+    """GPS turn = true turn x ratio: the excess is (ratio - 1) x the turn, signed (a shrunk turn is
+    negative), whichever way the turns go (the corridor's alternate); `turn_deg` is the mean |turn|
+    of a turning pair."""
+    for ratio in (0.9, 1.05, 1.1, 1.2):
+        got = np.mean([excess_after_onset(make(ratio), s) for s in SEEDS])
+        assert got == pytest.approx((ratio - 1.0) * turn_deg, abs=0.25 + 0.15 * abs(ratio - 1.0) * turn_deg)
+
+
+@pytest.mark.parametrize("timing_s", [None, 0.05])
+def test_turn_abstains_when_the_time_offset_is_not_known_to_30_ms(timing_s):
+    kfs = keyframes(tr.orbit(1.2), 1, timing_s)
+    ws = windows(kfs)
+    assert all(w.turn_excess_deg is None and "turn" not in w.measures for w in ws)
+    assert all("turn_cusum" not in c.measures for c in declarations(kfs))
+    assert declarations(keyframes(tr.orbit(1.2), 1), TURN_ONLY)  # the same flight, timing known
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("make,ratio", [(tr.orbit, 1.1), (tr.corridor, 1.1), (tr.corridor, 0.9)])
+def test_exaggerated_or_shrunk_turns_are_declared_by_the_turn_check(make, ratio, seed):
+    sc = make(ratio)
+    decl = declarations(keyframes(sc, seed), TURN_ONLY)
+    assert decl, "not declared"
+    known_at = decl[0].center_index + P.window // 2  # the window's last keyframe: when it is known
+    # never before the onset; within 24 keyframes (a minute at 2.5 s) of it: the corridor's bends come
+    # every third step and change the heading by 1-4 deg each
+    assert sc.onset <= known_at <= sc.onset + 24
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_clean_orbits_and_corridors_make_no_declaration_with_the_turn_check_on(seed):
+    assert declarations(keyframes(tr.orbit(1.0, onset=0), seed)) == []
+    # the corridor of the scenario file, as VO picks its keyframes (footprint overlap and turns)
+    corridor = keyframes_from_motion(load_scenario("corridor_timed", {"seed": seed}), seed=seed)
+    assert declarations([dataclasses.replace(k, timing_s=KNOWN) for k in corridor]) == []
+
+
+def test_the_timing_bound_is_the_sum_of_both_parts_and_says_what_is_missing():
+    clock, latency = OffsetKnown(0.004, "estimated"), OffsetKnown(0.02, "estimated")
+    s = TimingStatus(clock, latency, 0.03)
+    assert s.on and s.bound_s == pytest.approx(0.024) and s.why == ""
+    loose = TimingStatus(clock, OffsetKnown(0.04, "estimated"), 0.03)
+    assert not loose.on and loose.why == "time offset known to 44 ms, 30 ms needed"
+    unknown = TimingStatus(clock, OffsetKnown.unknown("being estimated over the first 45 s"), 0.03)
+    assert unknown.bound_s is None and "GPS latency" in unknown.why and "45 s" in unknown.why
+    configured = ClockAligned(0.3, "configured", True, math.nan, math.nan, "", 0.0)
+    assert clock_known(configured) == OffsetKnown(0.0, "configured")
+    failed = ClockAligned(0.0, "estimated", False, 20.0, math.nan, "the camera turned 20 deg, 60 needed")
+    assert clock_known(failed).uncertainty_s is None and "20 deg" in clock_known(failed).why
+
+
+def test_the_uncertainty_is_the_cost_valley_within_5_percent_of_the_best():
+    offsets = np.arange(-0.1, 0.1001, 0.01)
+    costs = 1.0 + 100.0 * (offsets - 0.02) ** 2  # 5 % more at 0.02 +- 0.0224
+    assert valley_half_width(offsets, costs, int(np.argmin(costs))) == pytest.approx(0.025)
+    assert valley_half_width(offsets, np.ones_like(offsets), 10) == math.inf  # flat: no bound
+
+
+def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path):
+    """A camera clock 0.7 s off, estimated from the video; the GPS latency configured: the time offset
+    is known to a few ms, every window judges turns, the clean orbit stays silent."""
+    sc = load_scenario("orbit_clock", {"camera.width": 320, "camera.height": 240})
+    flight = simulate(sc, tmp_path / "sim")
+    cfg = load_config(flight.out_dir / "replay.yaml")
+    r = replay(flight.tlog, cfg, tmp_path / "replay", video=flight.video, show_progress=False, plots=False)
+    assert r.clock is not None and r.clock.payload.offset_s == pytest.approx(0.7, abs=0.01)
+    assert abs(r.clock.payload.offset_s - 0.7) <= r.clock.payload.uncertainty_s <= 0.01
+    checks = [e.payload for e in r.events if isinstance(e.payload, TurnCheck)]
+    assert checks and checks[0].on and (checks[0].bound_s or 1.0) <= 0.03
+    judged = [w for w in r.windows if w.judged]
+    assert sum("turn" in w.measures for w in judged) > 0.8 * len(judged)
+    assert max(w.measures["turn_cusum"] for w in judged) < 0.6 * P.thresholds["turn_cusum"]
+    assert r.declarations == []
+    # the same flight with the latency left to estimate: on an orbit it cannot be told to 30 ms
+    est = replay(
+        flight.tlog,
+        load_config(flight.out_dir / "replay.yaml", {"gps.estimate_latency.enabled": True}),
+        tmp_path / "estimated",
+        video=flight.video,
+        show_progress=False,
+        plots=False,
+    )
+    off = [e.payload for e in est.events if isinstance(e.payload, TurnCheck)]
+    assert off and not any(c.on for c in off) and "GPS latency" in off[0].why
+    assert not any("turn" in w.measures for w in est.windows)

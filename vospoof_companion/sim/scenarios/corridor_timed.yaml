@@ -1,0 +1,7 @@
+name: corridor_timed
+description: "The clean corridor at 100 m (a bend of 10-40 deg every 60 m over 1.2 km, flown through), with the receiver's GPS latency configured, so that its bends are judged by the turn check."
+flight:
+  pass_through: true
+  legs: [[20.5, 56.4], [0.0, 112.8], [10.4, 171.9], [49.0, 217.8], [49.0, 277.8], [19.0, 329.8], [13.8, 389.5], [39.1, 443.9], [85.1, 482.5], [105.6, 538.9], [95.2, 598.0], [110.7, 655.9], [95.2, 713.9], [115.7, 770.3], [150.1, 819.4], [155.3, 879.2], [130.0, 933.6], [130.0, 993.6], [160.0, 1045.5], [170.4, 1104.6]]
+gps:
+  latency_configured: true  # the turn check needs the time offset known to 30 ms
