@@ -29,6 +29,7 @@ from vospoof_companion.pipeline.events import (
     ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
+    TurnCheck,
     VoDegraded,
     VoRecovered,
 )
@@ -200,11 +201,12 @@ SAMPLES: list[Payload] = [
     GpsLost("no 3D fix for 2.1 s"),
     GpsRecovered(3),
     HeadingFault(30.0, 30.5, 0.5),
-    LatencyEstimated(0.2, 0.1, True, 0.3, 0.9, 20),
+    LatencyEstimated(0.2, 0.1, True, 0.02, 0.3, 0.9, 20),
     ClockAligned(-1.24, "estimated", True, 240.0, 0.3),
     ReferencesLearned({"course_offset_deg": 1.0, "speed_log_scale": 0.01}),
     ReferencesNotLearned({"course_offset_deg": "too few straight windows", "speed_log_scale": "no height"}),
     ReceiverSpoofing(0, 3, 1),
+    TurnCheck(False, 0.13, 0.003, 0.13, 0.03, "time offset known to 133 ms, 30 ms needed"),
 ]
 
 

@@ -181,17 +181,6 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ),
         ),
     ),
-    TurnCheck.kind: (
-        "at the first keyframe, and whenever turns start or stop being judged",
-        (
-            ("on", "true: turns are judged from here on (the camera-to-GPS time offset is known)"),
-            ("bound_s", "the offset's uncertainty, the camera clock's plus the GPS latency's; null: unknown"),
-            ("camera_clock_s", "the camera clock's part; null: not known"),
-            ("gps_latency_s", "the GPS latency's part; null: not known (yet)"),
-            ("max_s", "`detector.turn.max_timing_s`: the bound turns need"),
-            ("why", "why turns are not judged; empty when on"),
-        ),
-    ),
     ReferencesLearned.kind: (
         "the trusted period fixed a course or speed reference (one key each, those just learned)",
         (
@@ -212,6 +201,17 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("receiver", "GNSS_INTEGRITY.id: which receiver"),
             ("state", "its spoofing_state now: UNKNOWN, NOT_SPOOFED, MITIGATED or DETECTED"),
             ("was", "its previous state; null on its first report (GNSS_INTEGRITY is there at all)"),
+        ),
+    ),
+    TurnCheck.kind: (
+        "at the first keyframe, and whenever turns start or stop being judged",
+        (
+            ("on", "true: turns are judged from here on (the camera-to-GPS time offset is known)"),
+            ("bound_s", "the offset's uncertainty, the camera clock's plus the GPS latency's; null: unknown"),
+            ("camera_clock_s", "the camera clock's part; null: not known"),
+            ("gps_latency_s", "the GPS latency's part; null: not known (yet)"),
+            ("max_s", "`detector.turn.max_timing_s`: the bound turns need"),
+            ("why", "why turns are not judged; empty when on"),
         ),
     ),
 }
