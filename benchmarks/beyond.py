@@ -400,8 +400,8 @@ def _after(a: dict) -> str:
 HEADER = """# Beyond the paper, on the simulator's scenarios
 
 Made by `python benchmarks/beyond.py --markdown docs/beyond_tables.md` ({minutes} on two shared
-cores). "ours" is the shipped default configuration (paper measures plus course and speed, references
-learned in flight, GPS latency estimated); "paper method here" judges the same keyframes with
+cores). "ours" is the shipped default configuration (paper measures plus course, speed and turn, references
+learned in flight, GPS latency estimated unless a scenario configures it); "paper method here" judges the same keyframes with
 `configs/paper.yaml`. A fake position counts as detected when the window centred on it votes for a
 declaration. "declared after" counts from the onset to the moment the declaration is known (the
 window's last keyframe); "onset reported" is the declaration's onset less the true one. drift_N is a

@@ -1,6 +1,8 @@
 """Windows per second of the detection core (judge + decide), incremental path, k = 9, 15, 21, with the
 shipped defaults (paper measures, course and speed) and with configs/paper.yaml (the paper's measures
-only, what this benchmark measured before the defaults came from default.yaml).
+only, what this benchmark measured before the defaults came from default.yaml); and, as "turns", the
+shipped defaults on an orbit whose time offset is known, where every window is judged for turn too
+(the paper's flight has no timing, so turns are not judged there).
 
 Run: python benchmarks/core.py [--seconds S]
 Prints a table, then, as its last line, one JSON object with the figures. The baseline in the same run
@@ -20,6 +22,7 @@ from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import Detector
 from vospoof_companion.detection.params import DetectorParams, shipped
+from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.detection.window import RingArrays
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
@@ -41,20 +44,26 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
     args = ap.parse_args()
-    kfs = keyframes_from_scenario(tr.bends(n=400), NoiseModel(), seed=1)
+    bends = keyframes_from_scenario(tr.bends(n=400), NoiseModel(), seed=1)
+    orbit = keyframes_from_scenario(tr.orbit(n=400, onset=None), NoiseModel(), seed=1)
+    timed = [dataclasses.replace(kf, timing_s=0.0) for kf in orbit]
     figures: dict[str, float] = {}
     paper = detector_params(load_config(Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"))
-    configs: dict[str, DetectorParams] = {"shipped": shipped(), "paper": paper}
+    configs: dict[str, tuple[DetectorParams, list[Keyframe]]] = {
+        "shipped": (shipped(), bends),
+        "paper": (paper, bends),
+        "turns": (shipped(), timed),
+    }
     print(f"{'config':8s} {'k':>3s} {'windows/s':>12s} {'intake-only/s':>14s} {'judge share':>12s}")
-    for name, base in configs.items():
+    for name, (base, kfs) in configs.items():
         for k in (9, 15, 21):
             p = dataclasses.replace(base, window=k)
 
-            def run(p: DetectorParams = p) -> int:
+            def run(p: DetectorParams = p, kfs: list[Keyframe] = kfs) -> int:
                 det = Detector(p)
                 return sum(det.update(kf).window is not None for kf in kfs)
 
-            def flatten(k: int = k) -> int:
+            def flatten(k: int = k, kfs: list[Keyframe] = kfs) -> int:
                 ring = RingArrays(k)
                 for kf in kfs:
                     ring.push(kf)

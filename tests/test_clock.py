@@ -52,6 +52,8 @@ def test_the_offset_is_found_from_headings_alone(skew):
     c = est.estimate()
     assert c.observable and c.turn_deg > 400
     assert c.offset_s == pytest.approx(-skew, abs=0.005)
+    # its uncertainty (the cost curve's valley, pipeline/timing.py) covers its error, and is a few ms
+    assert abs(c.offset_s + skew) <= c.uncertainty_s <= 0.005
 
 
 def test_turns_that_repeat_are_ambiguous_and_said_so():

@@ -309,6 +309,7 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
     est = [e.payload for e in r.events if isinstance(e.payload, LatencyEstimated)]
     assert len(est) == 1 and est[0].observable
     assert est[0].latency_s == pytest.approx(0.3, abs=0.04)
+    assert abs(est[0].latency_s - 0.3) <= est[0].uncertainty_s  # its cost curve's valley covers it
     assert est[0].sedcp_per_point_m < 0.5 * est[0].at_configured_m
     assert r.declarations == []
 

@@ -14,7 +14,7 @@ from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import shipped
 from vospoof_companion.pipeline.events import ClockAligned, TurnCheck
 from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus, clock_known, valley_half_width
-from vospoof_companion.replay.replay import replay
+from vospoof_companion.replay.replay import replay, summary
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion, keyframes_from_scenario
 from vospoof_companion.sim.scenario import load_scenario
@@ -135,6 +135,7 @@ def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path
     assert sum("turn" in w.measures for w in judged) > 0.8 * len(judged)
     assert max(w.measures["turn_cusum"] for w in judged) < 0.6 * P.thresholds["turn_cusum"]
     assert r.declarations == []
+    assert "turn check: on from" in summary(r)
     # the same flight with the latency left to estimate: on an orbit it cannot be told to 30 ms
     est = replay(
         flight.tlog,
