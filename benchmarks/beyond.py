@@ -71,7 +71,7 @@ SURVEY_SEEDS = (1, 11, 21)
 SURVEY_DEADLINE_S = 15.0
 # turning flights whose GPS turns 1.1 (0.9) times as much as the drone, the time offset known (the
 # camera clock estimated from the video, the GPS latency configured): the turn check's rows
-TURNS = {
+TURNS: dict[str, tuple[str, dict[str, float]]] = {
     "orbit_turns": ("orbit_turns", {}),
     "corridor_turns": ("corridor_turns", {}),
     "corridor_turns_shrunk": ("corridor_turns_shrunk", {}),
@@ -399,20 +399,20 @@ def _after(a: dict) -> str:
 
 HEADER = """# Beyond the paper, on the simulator's scenarios
 
-Made by `python benchmarks/beyond.py --markdown docs/beyond_tables.md` ({minutes} on two shared
-cores). "ours" is the shipped default configuration (paper measures plus course, speed and turn, references
-learned in flight, GPS latency estimated unless a scenario configures it); "paper method here" judges the same keyframes with
-`configs/paper.yaml`. A fake position counts as detected when the window centred on it votes for a
-declaration. "declared after" counts from the onset to the moment the declaration is known (the
-window's last keyframe); "onset reported" is the declaration's onset less the true one. drift_N is a
+Made by `python benchmarks/beyond.py --markdown docs/beyond_tables.md` ({minutes} on two shared cores).
+"ours" is the shipped default configuration (paper measures plus course, speed and turn, references
+learned in flight, GPS latency estimated unless a scenario configures it); "paper method here" judges the
+same keyframes with `configs/paper.yaml`. A fake position counts as detected when the window centred on
+it votes for a declaration. "declared after" counts from the onset to the moment the declaration is known
+(the window's last keyframe); "onset reported" is the declaration's onset less the true one. drift_N is a
 sustained redirection of N degrees from 66 s on; redirection is 20 degrees. The surveys are
 `survey_redirection` (3 and 5 degrees) and `survey_velocity` (x1.1) from 150 s on, at 120 m with legs of
 150-250 m, over three seeds (ground texture and noise). The turning flights are `orbit_turns` (an orbit
 of 100 m radius at 120 m, the GPS turning 1.1 times as much from 50 s on), `corridor_turns` and
-`corridor_turns_shrunk` (bends of 10-40 deg every 60 m, 1.1 and 0.9 times as much from 40 s on), with
-the camera clock estimated from the video and the GPS latency configured, so that turns are judged;
-"turn judged" counts their judged windows that the turn check judged. The clean flights' CUSUM columns
-are each CUSUM's largest value over the flight as a share of its threshold.
+`corridor_turns_shrunk` (bends of 10-40 deg every 60 m, 1.1 and 0.9 times as much from 40 s on), with the
+camera clock estimated from the video and the GPS latency configured, so that turns are judged; "turn
+judged" counts their judged windows that the turn check judged. The clean flights' CUSUM columns are each
+CUSUM's largest value over the flight as a share of its threshold.
 """
 
 
