@@ -5,6 +5,7 @@ replays nothing; the page read back from the DOM of a real headless browser."""
 from __future__ import annotations
 
 import csv
+import logging
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -13,6 +14,7 @@ from pathlib import Path
 import pytest
 from vospoof_companion.audit.audit import AuditResult, run_audit
 from vospoof_companion.audit.discovery import discover
+from vospoof_companion.audit.runners import warn_malloc_trim
 from vospoof_companion.audit.table import Declaration, FlightRow
 from vospoof_companion.cli import main
 
@@ -85,23 +87,40 @@ def test_table_order_is_declared_then_not_judged_then_clean(audit_one):
     assert kinds.count("declared") == len(ATTACKED) and kinds.count("error") == len(BROKEN)
 
 
-def test_same_csv_from_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, tmp_path):
+def test_same_csv_from_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, tmp_path, caplog):
+    """...and workers started with Dask's default MALLOC_TRIM_THRESHOLD_ are named, with the fix."""
     distributed = pytest.importorskip("distributed")
     reference = (audit_one[0] / "audit.csv").read_bytes()
     pooled = run_audit([fleet], tmp_path / "w2", workers=2)
     assert pooled.replayed == REPLAYABLE and pooled.reused == 0
     assert (tmp_path / "w2" / "audit.csv").read_bytes() == reference
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        memory_limit="1.5GiB",
-    ) as cluster:
+    with (
+        distributed.LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            memory_limit="1.5GiB",
+        ) as cluster,
+        caplog.at_level(logging.WARNING, logger="vospoof_companion.audit.runners"),
+    ):
         on_dask = run_audit([fleet], tmp_path / "dask", scheduler=cluster.scheduler_address)
     assert on_dask.replayed == REPLAYABLE
     assert (tmp_path / "dask" / "audit.csv").read_bytes() == reference
+    said = [r.getMessage() for r in caplog.records if r.name == "vospoof_companion.audit.runners"]
+    assert len(said) == 1 and said[0].startswith("2 of 2 Dask workers run with MALLOC_TRIM_THRESHOLD_=")
+    assert "pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: null" in said[0]
+
+
+def test_workers_without_malloc_trim_are_not_warned_about(caplog):
+    with caplog.at_level(logging.WARNING, logger="vospoof_companion.audit.runners"):
+        warn_malloc_trim({"tcp://127.0.0.1:1": None, "tcp://127.0.0.1:2": None})
+        assert not caplog.records
+        warn_malloc_trim({"tcp://127.0.0.1:1": None, "tcp://127.0.0.1:2": "65536"})
+    assert [r.getMessage().startswith("1 of 2 Dask workers run with MALLOC_") for r in caplog.records] == [
+        True
+    ]
 
 
 def test_a_rerun_replays_nothing_and_a_new_flight_only_that(fleet, audit_one, tmp_path):

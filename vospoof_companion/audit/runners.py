@@ -7,12 +7,17 @@ flight with it: that flight becomes a row with the reason, and the audit goes on
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
+import os
 from collections.abc import Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 
 from vospoof_companion.audit.job import FlightJob, JobResult, judge_flight
 from vospoof_companion.audit.table import FlightRow
+
+log = logging.getLogger(__name__)
+MALLOC_TRIM = "MALLOC_TRIM_THRESHOLD_"
 
 
 def run_local(jobs: list[FlightJob], workers: int) -> Iterator[JobResult]:
@@ -40,6 +45,7 @@ def run_dask(jobs: list[FlightJob], scheduler: str) -> Iterator[JobResult]:
     if not jobs:
         return
     with Client(scheduler, timeout="30s", set_as_default=False) as client:
+        warn_malloc_trim(client.run(malloc_trim_threshold))
         futures = client.map(judge_flight, jobs, pure=False)
         by_key = {f.key: j for f, j in zip(futures, jobs, strict=True)}
         for fut in dask_completed(futures, loop=client.loop):
@@ -60,3 +66,26 @@ def _result(fut: Future[JobResult], job: FlightJob) -> JobResult:
 def _lost(job: FlightJob, e: BaseException) -> JobResult:
     f = job.flight
     return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f"worker lost: {type(e).__name__}: {e}"))
+
+
+def malloc_trim_threshold() -> str | None:
+    """This process's MALLOC_TRIM_THRESHOLD_ (run on each Dask worker)."""
+    return os.environ.get(MALLOC_TRIM)
+
+
+def warn_malloc_trim(by_worker: dict[str, str | None]) -> None:
+    """Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536 by default, to hand freed memory back
+    to the system. Setting it also fixes glibc's mmap threshold at 128 KiB, so every video frame a
+    replay decodes is a fresh mmap, zero-filled page by page and unmapped when freed: 33 times the page
+    faults and about 15 % more CPU per flight here (docs/audit.md). Said once per audit, with the fix."""
+    trimmed = sorted(w for w, v in by_worker.items() if v is not None)
+    if trimmed:
+        log.warning(
+            "%d of %d Dask workers run with %s=%s, which makes each replay about 15 %% slower; start them "
+            "with the Dask config distributed.nanny.pre-spawn-environ.%s: null (docs/audit.md)",
+            len(trimmed),
+            len(by_worker),
+            MALLOC_TRIM,
+            by_worker[trimmed[0]],
+            MALLOC_TRIM,
+        )
