@@ -95,14 +95,14 @@ def main() -> None:
     runs = (("workers_1", t1), ("workers_2", t2), ("dask_2", td), ("dask_2_default", td_default))
     per_min = {name: n / t * 60.0 for name, t in runs}
     print(f"{n} flights, best of {args.repeats}; the same audit.csv from all {len(csvs)} runs")
-    print(f"{'runner':<44}{'seconds':>10}{'flights/min':>14}")
+    print(f"{'runner':<52}{'seconds':>10}{'flights/min':>14}")
     for label, t, key in (
         ("local pool, --workers 1", t1, "workers_1"),
         ("local pool, --workers 2", t2, "workers_2"),
         (f"Dask LocalCluster, 2 x 1, {MALLOC_TRIM} unset", td, "dask_2"),
         ("Dask LocalCluster, 2 x 1, Dask's defaults", td_default, "dask_2_default"),
     ):
-        print(f"{label:<44}{t:>10.2f}{per_min[key]:>14.1f}")
+        print(f"{label:<52}{t:>10.2f}{per_min[key]:>14.1f}")
     figures = {
         "flights": n,
         "flights_per_min_workers_1": round(per_min["workers_1"], 1),

@@ -77,12 +77,13 @@ def warn_malloc_trim(by_worker: dict[str, str | None]) -> None:
     """Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536 by default, to hand freed memory back
     to the system. Setting it also fixes glibc's mmap threshold at 128 KiB, so every video frame a
     replay decodes is a fresh mmap, zero-filled page by page and unmapped when freed: 33 times the page
-    faults and about 15 % more CPU per flight here (docs/audit.md). Said once per audit, with the fix."""
+    faults, and the benchmark's fleet took 30 % longer on such a cluster (docs/audit.md). Said once
+    per audit, with the fix."""
     trimmed = sorted(w for w, v in by_worker.items() if v is not None)
     if trimmed:
         log.warning(
-            "%d of %d Dask workers run with %s=%s, which makes each replay about 15 %% slower; start them "
-            "with the Dask config distributed.nanny.pre-spawn-environ.%s: null (docs/audit.md)",
+            "%d of %d Dask workers run with %s=%s, which makes replays slower (30 %% in docs/audit.md); "
+            "start them with the Dask config distributed.nanny.pre-spawn-environ.%s: null",
             len(trimmed),
             len(by_worker),
             MALLOC_TRIM,

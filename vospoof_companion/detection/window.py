@@ -51,10 +51,11 @@ class FlightArrays:
     rot: ComplexArray
     yaw_back: ComplexArray
     # between the step into keyframe j and the step before it (the same in every window, so computed
-    # once per keyframe): |turn| of the camera's track (radians; pi where undefined) and |log| of its
-    # speed change (inf where undefined). See `pair_row`.
-    turn: FloatArray
-    speed_change: FloatArray
+    # once per keyframe, `straight_pair`): whether the camera's track turns by at most
+    # `max_step_turn_deg` there at steady speed, and whether the pair before did too (the step into
+    # keyframe j - 1 is then straight on both sides). See `_straight_steps`.
+    straight: NDArray[np.bool_]
+    straight_both: NDArray[np.bool_]
     # the turn check's weight of that pair (`turn_weight`): its GPS length in metres, signed as the
     # camera turns (+ clockwise), 0 where the pair is not judged for turn
     turn_w: FloatArray
@@ -90,6 +91,7 @@ _FIELDS = tuple(FlightArrays.__dataclass_fields__)
     _TURN_W_SUM,
     _GPS_STEP,
     _TIMED,
+    _STRAIGHT,
 ) = (
     _FIELDS.index(f)
     for f in (
@@ -105,6 +107,7 @@ _FIELDS = tuple(FlightArrays.__dataclass_fields__)
         "turn_w_sum",
         "gps_step_m",
         "timed_run",
+        "straight",
     )
 )
 # one keyframe's row, as a record: a row is written with one assignment, and each field of an array of
@@ -125,8 +128,8 @@ _ROW = np.dtype(
         ("agl", np.float64),
         ("rot", np.complex128),
         ("yaw_back", np.complex128),
-        ("turn", np.float64),
-        ("speed_change", np.float64),
+        ("straight", np.bool_),
+        ("straight_both", np.bool_),
         ("turn_w", np.float64),
         ("yaw_sum", np.complex128),
         ("yaw_count", np.int64),
@@ -192,11 +195,12 @@ def keyframe_row(
         else (prev[_YAW_SUM], prev[_YAW_COUNT], prev[_TURN_SUM], prev[_TURN_W_SUM])
     )
     fault = max(gps_fault, step_fault)
+    straight = abs(turn) <= p.max_step_turn_rad and speed_change <= p.max_speed_change
     row = (kf.index, kf.time_s, lat, lon, ecef, decef, en_row, t, frame, fault, gps_fault, agl, rot, yaw_back)
     return (
         *row,
-        abs(turn),
-        speed_change,
+        straight,
+        straight and prev is not None and bool(prev[_STRAIGHT]),
         turn_w,
         sums[0] + yaw_back,
         sums[1] + (yaw_back != 0),
@@ -399,7 +403,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
     }
-    course_dot, course_m = _straight_steps(w, d, length, a, params)
+    course_dot, course_m = _straight_steps(w, d, length, a)
     turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
     turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
     yaw0 = _first_yaw(w)
@@ -459,23 +463,23 @@ def _unjudged(w: FlightArrays, reason: str) -> WindowResult:
 
 
 def _straight_steps(
-    w: FlightArrays, d: ComplexArray, length: FloatArray, a: complex, p: DetectorParams
+    w: FlightArrays, d: ComplexArray, length: FloatArray, a: complex
 ) -> tuple[complex, float]:
     """Course is judged on the window's straight, steady steps. A step is *steady* when its speed
     (camera length over time) is within `max_speed_change` (log) of both neighbours' in the window:
     accelerations, stops and the steps into and out of them are not. It is *straight* when the
     camera's track turns by at most `max_step_turn_deg` into it and out of it. In a turn, or while the
     speed changes, a GPS-to-camera time offset turns the GPS course; a window holding a turn keeps its
-    straight legs. The turns and speed changes between steps come with the keyframes (`pair_row`).
+    straight legs. Whether each pair of steps is straight and steady comes with the keyframes (`pair_row`).
 
     Returns the sum of conj(GPS step) x camera step over those steps, and their GPS length in metres.
     `d` and `length` are the window's (CT, TGT) displacements and their lengths; TGT is GT times the
     fit's `a`, which is divided back out."""
-    pair_ok = np.empty(len(w), dtype=np.bool_)  # between steps m and m + 1, padded: a window's end
-    pair_ok[0] = pair_ok[-1] = True  # steps have one neighbour in it
-    np.less_equal(w.turn[2:], p.max_step_turn_rad, out=pair_ok[1:-1])
-    pair_ok[1:-1] &= w.speed_change[2:] <= p.max_speed_change
-    straight = pair_ok[1:] & pair_ok[:-1]
+    # step m of the window (m = 1 .. k-1, into keyframe m) is straight when the pairs on both its sides
+    # in the window are: the first and last steps have one side only
+    straight = np.empty(len(w.straight) - 1, dtype=np.bool_)
+    straight[1:-1] = w.straight_both[3:]
+    straight[0], straight[-1] = w.straight[2], w.straight[-1]
     course_dot = complex(np.vdot(d[1] * straight, d[0])) / a.conjugate()
     return course_dot, float(length[1] @ straight) / abs(a)
 
