@@ -356,7 +356,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     if fault:
         return _unjudged(w, FAULTS[fault])
     # keyframe j's frame (rotation and height) relative to the first: CT, course and level all need it
-    chain = cast(ComplexArray, np.cumprod(w.step_frame[1:]))
+    chain = cast(ComplexArray, w.step_frame[1:].cumprod())  # the method: np.cumprod is a Python wrapper
     n = k - 1
     d = np.empty((2, n), dtype=np.complex128)  # row 0: CT's displacements, row 1: GT's, then TGT's
     d[0, 0] = w.step_t[1]
@@ -367,7 +367,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     unit = first if params.units == "first_step" else float(np.add.reduce(np.abs(d[0]))) / n
     # row 1: GT's displacements, exact east + i*north in the plane tangent at the first fix
     np.matmul(w.decef[1:], w.en_row[0], out=d[1])
-    cum = np.cumsum(d, axis=1)  # CT and GT from their first points: ends, halves and SEDCP need them
+    cum = d.cumsum(axis=1)  # CT and GT from their first points: ends, halves and SEDCP need them
     # the newer half's first point and the end, in one read. The newer half (centre to end) is half
     # news to the previous window, where all of the whole window is only 1 step in k - 1: the speed
     # CUSUM is fed its log(GPS distance / VO distance), so a speed change reaches it in (k-1)/2
