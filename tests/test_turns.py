@@ -118,6 +118,10 @@ def test_the_uncertainty_is_the_cost_valley_within_5_percent_of_the_best():
     costs = 1.0 + 100.0 * (offsets - 0.02) ** 2  # 5 % more at 0.02 +- 0.0224
     assert valley_half_width(offsets, costs, int(np.argmin(costs))) == pytest.approx(0.025)
     assert valley_half_width(offsets, np.ones_like(offsets), 10) == math.inf  # flat: no bound
+    # a best at an end of the search (a GPS latency beyond max_s, the cost still falling) is no bound
+    falling = np.linspace(5.0, 1.0, len(offsets))
+    assert valley_half_width(offsets, falling, len(offsets) - 1) == math.inf
+    assert valley_half_width(offsets, falling[::-1], 0) == math.inf
 
 
 def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path):

@@ -200,3 +200,48 @@ def test_course_offset_is_zero_while_gps_is_genuine_and_the_spoof_angle_after(he
     assert w.course_offset_deg == pytest.approx(-5.0, abs=0.01)  # the true course is 5 deg clockwise of GPS
     no_yaw = [Keyframe(**{**k.__dict__, "yaw_deg": None}) for k in kfs[20:29]]
     assert judge_window(to_arrays(no_yaw), shipped()).course_offset_deg is None
+
+
+def _with_step(kf: Keyframe, change) -> Keyframe:
+    assert kf.step is not None
+    return dataclasses.replace(kf, step=change(kf.step))
+
+
+BROKEN = {
+    "scale 0": lambda s: dataclasses.replace(s, scale=0.0),
+    "scale 1e200": lambda s: dataclasses.replace(s, scale=1e200),
+    "translation 1e300": lambda s: dataclasses.replace(s, translation=s.translation * 1e300),
+}
+
+
+@pytest.mark.parametrize("fit", ["endpoints", "least_squares"])
+@pytest.mark.parametrize("broken", list(BROKEN))
+def test_broken_vo_steps_never_raise_or_flag_and_live_equals_batch(fit, broken):
+    """Steps whose scale is 0 or absurd, or whose translation is: the windows holding them are not
+    judged (degraded VO) or not flagged, nothing raises, and the live ring gives what the batch gives."""
+    from vospoof_companion.detection import Detector, detect_flight
+
+    base = keyframes_from_scenario(tr.bends(n=60), NoiseModel(), seed=3)
+    kfs = [_with_step(kf, BROKEN[broken]) if 20 <= i <= 22 else kf for i, kf in enumerate(base)]
+    p = shipped(window=9, fit=fit)
+    with np.errstate(all="ignore"):
+        batch = [o.window for o in detect_flight(kfs, p) if o.window is not None]
+        det = Detector(p)
+        live = [w for w in (det.update(kf).window for kf in kfs) if w is not None]
+    assert live == batch
+    holding = [w for w in batch if w.start_time_s <= kfs[22].time_s <= w.end_time_s + 1e-9]
+    assert holding and not any(w.flagged for w in holding)
+    assert sum(w.judged for w in batch) >= 30  # the others are judged as before
+
+
+def test_a_step_ratio_that_overflows_has_no_direction():
+    """A step of 1e-320 heights and an ordinary one after it: their ratio overflows, and the pair is
+    neither a turn nor a straight (its turn is undefined, as for a missing step), never an angle read
+    off an infinity. The track turn's running sum stays finite too."""
+    from vospoof_companion.detection.window import keyframe_row, pair_row
+
+    kfs = keyframes_from_scenario(tr.bends(n=5), NoiseModel(), seed=3)
+    tiny = _with_step(kfs[1], lambda s: dataclasses.replace(s, translation=1e-320 + 3e-321j))
+    p = shipped()
+    prev = keyframe_row(tiny, p, keyframe_row(kfs[0], p))
+    assert pair_row(0.3 + 0.1j, kfs[2].time_s, prev, kfs[0].time_s) == (math.pi, math.inf)

@@ -55,7 +55,7 @@ def hod_from_polar(azimuth: FloatArray, length: FloatArray, bins: int = 8) -> Fl
     weights = np.empty((2, *pos.shape))  # to the lower bin, to the upper one
     np.multiply(length, frac, out=weights[1])
     np.subtract(length, weights[1], out=weights[0])
-    index = bin_of.take(lower.astype(np.intp), axis=1)
+    index = bin_of.take(lower.astype(np.intp), axis=1, mode="clip")  # a NaN azimuth: NaN weights
     out = np.bincount(index.reshape(-1), weights.reshape(-1), rows * bins)
     return cast(FloatArray, out.reshape(rows, bins))
 

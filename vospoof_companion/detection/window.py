@@ -145,6 +145,11 @@ _NO_FIX_ROW: tuple[tuple[float, float, float], tuple[complex, complex, complex]]
     (0.0, 0.0, 0.0),
     (0j, 0j, 0j),
 )
+# a step's scale is the height ratio of two consecutive keyframes (80 % overlap): one beyond this factor
+# either way (or 0) is a broken step, not flight, and is judged as degraded VO rather than as a track
+MAX_STEP_SCALE = 1000.0
+# ...and a translation of this many heights (keyframes are a fraction of the footprint apart)
+MAX_STEP_LENGTH = 100.0
 # why a window cannot be judged, by `FlightArrays.fault` code: the worst of its keyframes' is the reason
 # (VO blindness before GPS trouble); 0 is none
 FAULTS = ("", "no_3d_fix", "no_gps", "vo_degraded", "no_vo")
@@ -175,7 +180,12 @@ def keyframe_row(
         t = kf.step.translation
         frame = kf.step.scale * cmath.exp(1j * kf.step.rotation_rad)
         step_fault = STEP_DEGRADED if kf.step.quality.degraded else GPS_OK
-        if not (cmath.isfinite(t) and cmath.isfinite(frame)):
+        if not (
+            cmath.isfinite(t)
+            and cmath.isfinite(frame)
+            and 1 / MAX_STEP_SCALE < kf.step.scale < MAX_STEP_SCALE
+            and abs(t) < MAX_STEP_LENGTH
+        ):
             t, frame, step_fault = 0j, 1 + 0j, STEP_DEGRADED
     agl = math.nan if kf.agl_m is None else kf.agl_m
     rot = 1 + 0j
@@ -222,6 +232,8 @@ def pair_row(
     if prev is None or prev2_time is None or t == 0 or prev[_T] == 0:
         return math.pi, math.inf
     q = t * prev[_FRAME] / prev[_T]
+    if not (q and cmath.isfinite(q)):  # a frame change of scale 0, or one that overflows: no direction
+        return math.pi, math.inf
     dt, dt_prev = time_s - prev[_TIME], prev[_TIME] - prev2_time
     if not (dt > 0 and dt_prev > 0):
         return cmath.phase(q), math.inf
@@ -383,6 +395,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         a, translation = (0j, 0j) if fit is None else (fit.a, fit.translation)
     if not a:
         return _unjudged(w, "gps_span_too_short")
+    if not cmath.isfinite(a):  # VO's chained frame changes overflowed (a broken step's scale)
+        return _unjudged(w, "vo_degraded")
     residual = cum[1] * a  # TGT - CT at each point, but for the translation
     residual -= cum[0]
     if translation:  # the endpoint fit has none

@@ -93,10 +93,11 @@ def live_clock_known(configured_s: float | None) -> OffsetKnown:
 
 def valley_half_width(offsets: NDArray[np.float64], costs: NDArray[np.float64], best: int) -> float:
     """How far from offsets[best] the cost stays within `COST_RISE` of its minimum (contiguously, on
-    the wider side), plus half a grid step: the estimate's uncertainty. inf where that valley reaches
-    the end of the curve (the curve cannot bound it)."""
-    if len(costs) < 2:
-        return math.inf
+    the wider side), plus half a grid step: the estimate's uncertainty. inf where the best or that
+    valley reaches an end of the curve (the curve cannot bound it: a GPS latency above the search's
+    `max_s` has its best at the end, still falling)."""
+    if len(costs) < 2 or best in (0, len(costs) - 1):
+        return math.inf  # a best at the end of the search may lie beyond it
     limit = costs[best] * (1.0 + COST_RISE)
     ok = np.isfinite(costs) & (costs <= limit)
     lo = hi = best
@@ -104,7 +105,7 @@ def valley_half_width(offsets: NDArray[np.float64], costs: NDArray[np.float64], 
         lo -= 1
     while hi < len(costs) - 1 and ok[hi + 1]:
         hi += 1
-    if (lo == 0 and best > 0) or (hi == len(costs) - 1 and best < len(costs) - 1):
+    if lo == 0 or hi == len(costs) - 1:
         return math.inf
     step = float(offsets[1] - offsets[0])
     return max(float(offsets[best] - offsets[lo]), float(offsets[hi] - offsets[best])) + step / 2
