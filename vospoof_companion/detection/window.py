@@ -198,14 +198,16 @@ def keyframe_row(
     gps_step = abs(decef[0] * en_row[0] + decef[1] * en_row[1] + decef[2] * en_row[2])
     timed = kf.timing_s is not None and kf.timing_s <= p.max_timing_s
     timed_run = (1 + (0 if prev is None else prev[_TIMED])) if timed else 0
-    turn_w = turn_weight(turn, speed_change, gps_step, prev, timed_run, p)
+    # a pair of steps is steady at an even speed, and then straight, or turning (judged for turn)
+    steady, turn_abs = speed_change <= p.max_speed_change, abs(turn)
+    straight = steady and turn_abs <= p.max_step_turn_rad
+    turn_w = turn_weight(turn, steady, gps_step, prev, timed_run, p)
     sums = (
         (0j, 0, 0.0, 0.0)
         if prev is None
         else (prev[_YAW_SUM], prev[_YAW_COUNT], prev[_TURN_SUM], prev[_TURN_W_SUM])
     )
     fault = max(gps_fault, step_fault)
-    straight = abs(turn) <= p.max_step_turn_rad and speed_change <= p.max_speed_change
     row = (kf.index, kf.time_s, lat, lon, ecef, decef, en_row, t, frame, fault, gps_fault, agl, rot, yaw_back)
     return (
         *row,
@@ -214,7 +216,7 @@ def keyframe_row(
         turn_w,
         sums[0] + yaw_back,
         sums[1] + (yaw_back != 0),
-        sums[2] + abs(turn),
+        sums[2] + turn_abs,
         sums[3] + abs(turn_w),
         gps_step,
         timed_run,
@@ -242,7 +244,7 @@ def pair_row(
 
 def turn_weight(
     turn: float,
-    speed_change: float,
+    steady: bool,
     gps_step_m: float,
     prev: tuple[Any, ...] | None,
     timed_run: int,
@@ -258,7 +260,7 @@ def turn_weight(
     if prev is None or timed_run < 3 or not (p.max_step_turn_rad < abs(turn) < math.pi):
         return 0.0
     length = min(gps_step_m, prev[_GPS_STEP])
-    if speed_change > p.max_speed_change or length < p.turn_min_step_m:
+    if not steady or length < p.turn_min_step_m:
         return 0.0
     return -length if turn > 0 else length
 
