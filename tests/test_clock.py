@@ -32,7 +32,7 @@ TURNS = ((10.0, 90.0), (27.0, 90.0), (51.0, -90.0), (62.0, -45.0), (90.0, 120.0)
 
 def yaw_profile(t: np.ndarray, turns=TURNS) -> np.ndarray:
     """Straight legs of different lengths and turns of 4 s, unwrapped (the compass wraps it)."""
-    return 350.0 + sum(angle * np.clip((t - start) / 4.0, 0.0, 1.0) for start, angle in turns)
+    return 350.0 + np.sum([angle * np.clip((t - start) / 4.0, 0.0, 1.0) for start, angle in turns], axis=0)
 
 
 @pytest.mark.parametrize("skew", OFFSETS)

@@ -198,7 +198,7 @@ def test_course_offset_is_zero_while_gps_is_genuine_and_the_spoof_angle_after(he
     assert w.measures["sedcp"] < 1e-6  # invisible to the paper's measures
     # (0.01 deg: the scenario was drawn in a plane tangent 500 m away; meridians converge)
     assert w.course_offset_deg == pytest.approx(-5.0, abs=0.01)  # the true course is 5 deg clockwise of GPS
-    no_yaw = [Keyframe(**{**k.__dict__, "yaw_deg": None}) for k in kfs[20:29]]
+    no_yaw = [dataclasses.replace(k, yaw_deg=None) for k in kfs[20:29]]
     assert judge_window(to_arrays(no_yaw), shipped()).course_offset_deg is None
 
 
