@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config import load_config
-from vospoof_companion.daemon.app import Daemon
+from vospoof_companion.daemon.app import Daemon, RunLimits
 from vospoof_companion.daemon.demo import free_udp_port
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
@@ -106,7 +106,7 @@ def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float) -> Me
     )
     camera = SteadyStateCamera(flight.video, start_wall=start_wall)
     daemon = Daemon(
-        cfg, "benchmark", camera=camera, stop_when_camera_done=True, run_for_s=flight.duration_s + 30
+        cfg, "benchmark", camera=camera, limits=RunLimits(run_for_s=flight.duration_s + 30, camera_done=True),
     )
     peak = [rss_mb()]
     whole0 = (time.perf_counter(), time.process_time())  # for comparison: the whole run, as before

@@ -31,7 +31,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config import load_config
-from vospoof_companion.daemon.app import Daemon
+from vospoof_companion.daemon.app import Daemon, RunLimits
 from vospoof_companion.mavlink.connection import Reader, open_link
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.autopilot import SimAutopilot
@@ -156,8 +156,7 @@ def run_daemon(
         cfg,
         "robustness",
         camera=PacedFileCamera(f.video, speed=speed, start_wall=start_wall),
-        stop_when_camera_done=True,
-        run_for_s=f.duration_s / speed + 30,
+        limits=RunLimits(run_for_s=f.duration_s / speed + 30, camera_done=True),
     )
     stop = threading.Event()
     rss: list[float] = []

@@ -16,7 +16,7 @@ from typing import Any
 
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config import load_config
-from vospoof_companion.daemon.app import Daemon, DaemonStats
+from vospoof_companion.daemon.app import Daemon, DaemonStats, RunLimits
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
@@ -111,8 +111,7 @@ def run_daemon(
         "test",
         camera=PacedFileCamera(flight.video, speed=SPEED, start_wall=start_wall),
         notifier=notifier,
-        stop_when_camera_done=True,
-        run_for_s=flight.duration_s / SPEED + 20,
+        limits=RunLimits(run_for_s=flight.duration_s / SPEED + 20, camera_done=True),
     )
     stop_garbage = threading.Event()
     if transport == "udp":

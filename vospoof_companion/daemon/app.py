@@ -49,7 +49,7 @@ from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
 from vospoof_companion.mavlink.autopilots import autopilot_name
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
-from vospoof_companion.mavlink.connection import Link, Reader, open_link
+from vospoof_companion.mavlink.connection import Link, Reader, local_address, open_link
 from vospoof_companion.mavlink.messages import (
     MAV_AUTOPILOT_INVALID,
     MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -81,6 +81,23 @@ GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
 
+@dataclass(frozen=True)
+class RunLimits:
+    """When a bounded run (a test, the demo, a benchmark) ends; the service's run ends only when stopped.
+
+    A test ends at its outcome (`until`: declared, mode confirmed, N windows judged) instead of flying
+    the whole flight; a file camera's run ends `drain_s` after its last frame, so that the telemetry
+    still in flight gets in."""
+
+    run_for_s: float | None = None  # wall seconds at the most
+    camera_done: bool = False  # end once the camera has played out (a file), `drain_s` later
+    drain_s: float = 3.0
+    until: Callable[[DaemonStats], bool] | None = None  # end as soon as this holds (checked every 50 ms)
+
+
+UNTIL_POLL_S = 0.05
+
+
 @dataclass
 class DaemonStats:
     received: Counter[str] = field(default_factory=Counter)
@@ -104,8 +121,7 @@ class Daemon:
         camera: ThreadedCamera | None = None,
         clock: Callable[[], float] = time.time,
         notifier: SystemdNotifier | None = None,
-        run_for_s: float | None = None,
-        stop_when_camera_done: bool = False,
+        limits: RunLimits = RunLimits(),
     ) -> None:
         s: Settings = settings(cfg, source)
         self.settings = s
@@ -118,8 +134,7 @@ class Daemon:
         self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock)
         self.link_factory = link_factory
         self.notifier = notifier or SystemdNotifier()
-        self.run_for_s = run_for_s
-        self.stop_when_camera_done = stop_when_camera_done
+        self.limits = limits
         self.tracker = VehicleTracker(s.mavlink.system_id, s.mavlink.link_timeout_s)
         self.streams = StreamRequests(s.mavlink.stream_rates_hz)
         self.streams.add(self.camera.wanted_messages)
@@ -159,6 +174,8 @@ class Daemon:
         )
         self._loop: asyncio.AbstractEventLoop | None = None
         self._stop = asyncio.Event()
+        self.listening = asyncio.Event()  # set once the link is open: `address` is then known
+        self.address: tuple[str, int] | None = None  # the socket's own address (port 0 binds a free one)
 
     # -- life cycle ---------------------------------------------------------------------------------
 
@@ -168,6 +185,8 @@ class Daemon:
         self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id, signing=m.signing)
         self.gcs.mav = self.failsafe.mav = self._link.mav
         self._loop = loop
+        self.address = local_address(self._link)
+        self.listening.set()
         self.recorder.start()
         self._reader = Reader(self._link, loop, self._on_message, clock=self.clock)
         self._reader.start()
@@ -179,12 +198,13 @@ class Daemon:
             self.camera.name,
             self.settings.failsafe.action,
         )
-        tasks = [
-            asyncio.create_task(t) for t in (self._heartbeat_loop(), self._stream_loop(), self._supervise())
-        ]
+        loops = [self._heartbeat_loop(), self._stream_loop(), self._supervise()]
+        if self.limits.until is not None:
+            loops.append(self._watch_until(self.limits.until))
+        tasks = [asyncio.create_task(t) for t in loops]
         try:
-            if self.run_for_s is not None:
-                await asyncio.wait_for(self._stop.wait(), self.run_for_s)
+            if self.limits.run_for_s is not None:
+                await asyncio.wait_for(self._stop.wait(), self.limits.run_for_s)
             else:
                 await self._stop.wait()
         except asyncio.TimeoutError:
@@ -206,6 +226,11 @@ class Daemon:
 
     def stop(self) -> None:
         self._stop.set()
+
+    async def _watch_until(self, until: Callable[[DaemonStats], bool]) -> None:
+        while not until(self.stats):
+            await asyncio.sleep(UNTIL_POLL_S)
+        self.stop()
 
     def _recording_failed(self, why: str) -> None:
         """From the recorder, on any thread: said once to the ground station; detection goes on."""
@@ -314,8 +339,8 @@ class Daemon:
                     f"{self.stats.frames} frames, {self.stats.windows} windows, "
                     f"{'SPOOFING' if self._declared else 'no spoofing'}"
                 )
-            if self.stop_when_camera_done and self.camera.finished:
-                await asyncio.sleep(3.0)  # let the last telemetry in
+            if self.limits.camera_done and self.camera.finished:
+                await asyncio.sleep(self.limits.drain_s)  # let the last telemetry in
                 self.stop()
                 return
             await asyncio.sleep(0.5)

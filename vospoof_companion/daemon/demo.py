@@ -17,7 +17,7 @@ from pathlib import Path
 
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config.loader import load_config
-from vospoof_companion.daemon.app import Daemon, DaemonStats
+from vospoof_companion.daemon.app import Daemon, DaemonStats, RunLimits
 from vospoof_companion.mavlink.autopilots import mode_name
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
@@ -65,8 +65,7 @@ def run_demo(workdir: str | None = None, say=print, autopilot: str = "ardupilot"
         cfg,
         "demo",
         camera=PacedFileCamera(flight.video, speed=SPEED, start_wall=start_wall),
-        stop_when_camera_done=True,
-        run_for_s=flight.duration_s / SPEED + 30,
+        limits=RunLimits(run_for_s=flight.duration_s / SPEED + 30, camera_done=True),
     )
     ap.start()
     try:

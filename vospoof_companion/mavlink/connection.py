@@ -72,6 +72,21 @@ def open_link(
     return conn
 
 
+def local_address(link: Any) -> tuple[str, int] | None:
+    """The address a socket link is bound to (`udpin:127.0.0.1:0` or `tcpin:...:0` bind a free port:
+    this is the port they got); None for a serial port, or a link not yet connected."""
+    sock = getattr(link, "listen", None)  # tcpin's listening socket (`port` is the accepted one)
+    if not isinstance(sock, socket.socket):
+        sock = getattr(link, "port", None)
+    if not isinstance(sock, socket.socket):
+        return None
+    try:
+        host, port = sock.getsockname()[:2]
+    except OSError:
+        return None
+    return str(host), int(port)
+
+
 @dataclass
 class LinkStats:
     """What the reader saw; counters are per known message type only (never per unknown id)."""
