@@ -33,9 +33,7 @@ from typing import Any
 
 import numpy as np
 from vospoof_companion.camera.live import PacedFileCamera
-from vospoof_companion.config import load_config
-from vospoof_companion.daemon.app import Daemon, RunLimits
-from vospoof_companion.daemon.demo import free_udp_port
+from vospoof_companion.daemon.loopback import Loopback
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
@@ -88,26 +86,26 @@ class Measured:
 
 
 def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float) -> Measured:
-    port = free_udp_port()
     runs = tmp / f"runs-{time.monotonic_ns()}"
-    cfg = load_config(
-        flight.out_dir / "replay.yaml",
-        {
-            "mavlink.connect": f"udpin:127.0.0.1:{port}",
-            "camera.source": f"file:{flight.video}",
-            "record.enabled": record,
-            "record.dir": str(runs),
-            "pipeline.gps_extrapolate_s": gps_extrapolate,
-        },
+    loop = Loopback(
+        flight,
+        1.0,
+        {"record.enabled": record, "record.dir": str(runs), "pipeline.gps_extrapolate_s": gps_extrapolate},
+        source="benchmark",
+        lead_s=3.0,  # the autopilot (a process of its own) and the camera start their timelines together
+        in_process=False,
+        camera=lambda start_wall: SteadyStateCamera(flight.video, start_wall=start_wall),
     )
-    start_wall = time.time() + 3.0  # the autopilot and the camera start their timelines together
-    peer = subprocess.Popen(
-        [sys.executable, "-c", PEER, str(flight.tlog), f"udpout:127.0.0.1:{port}", str(start_wall)]
-    )
-    camera = SteadyStateCamera(flight.video, start_wall=start_wall)
-    daemon = Daemon(
-        cfg, "benchmark", camera=camera, limits=RunLimits(run_for_s=flight.duration_s + 30, camera_done=True),
-    )
+    daemon = loop.build()
+    camera = daemon.camera
+    assert isinstance(camera, SteadyStateCamera)
+    peers: list[subprocess.Popen] = []
+
+    def start_peer(lb: Loopback) -> None:
+        connect = f"udpout:127.0.0.1:{lb.port}"
+        cmd = [sys.executable, "-c", PEER, str(flight.tlog), connect, str(lb.wall_start)]
+        peers.append(subprocess.Popen(cmd))
+
     peak = [rss_mb()]
     whole0 = (time.perf_counter(), time.process_time())  # for comparison: the whole run, as before
 
@@ -118,12 +116,13 @@ def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float) -> Me
                 await asyncio.sleep(1.0)
 
         t = asyncio.create_task(sample())
-        await daemon.run()
+        await loop.fly(daemon, start_peer)
         t.cancel()
 
     asyncio.run(run())
     whole = (time.perf_counter() - whole0[0], time.process_time() - whole0[1])
-    peer.wait(timeout=30)
+    for peer in peers:
+        peer.wait(timeout=30)
     if camera.first is None or camera.last is None:
         sys.exit("the camera did not play the video to its end: no steady state to measure")
     wall = camera.last[0] - camera.first[0]

@@ -29,10 +29,9 @@ from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from vospoof_companion.camera.live import PacedFileCamera
-from vospoof_companion.config import load_config
 from vospoof_companion.daemon.app import Daemon, RunLimits
-from vospoof_companion.mavlink.connection import Reader, open_link
+from vospoof_companion.daemon.loopback import Loopback
+from vospoof_companion.mavlink.connection import Reader, local_address, open_link
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
@@ -48,12 +47,6 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def paced(sock: socket.socket, port: int, datagrams: Any, every: int = 50, pause: float = 0.001) -> None:
     for i, d in enumerate(datagrams):
         sock.sendto(d, ("127.0.0.1", port))
@@ -63,12 +56,14 @@ def paced(sock: socket.socket, port: int, datagrams: Any, every: int = 50, pause
 
 def reader_run(send: Callable[[int], None], seconds_after: float = 1.0) -> tuple[Reader, list[str], float]:
     """A Reader on udpin while `send(port)` runs; returns it, the kinds delivered and the RSS peak."""
-    port = free_port()
     kinds: list[str] = []
     peak = [rss_mb()]
 
     async def main() -> Reader:
-        link = open_link(f"udpin:127.0.0.1:{port}", system_id=1, component_id=191)
+        link = open_link("udpin:127.0.0.1:0", system_id=1, component_id=191)  # port 0: a free one
+        address = local_address(link)
+        assert address is not None
+        port = address[1]
         reader = Reader(link, asyncio.get_running_loop(), lambda rx, m: kinds.append(m.get_type()))
         reader.start()
         t = threading.Thread(target=send, args=(port,), daemon=True)
@@ -139,27 +134,24 @@ def run_daemon(
     intruder: Callable[[int, threading.Event], None] | None = None,
     speed: float = SPEED,
 ) -> tuple[Daemon, SimAutopilot, list[float]]:
-    port = free_port()
-    cfg = load_config(
-        f.out_dir / "replay.yaml",
+    loop = Loopback(
+        f,
+        speed,
         {
-            "mavlink.connect": f"udpin:127.0.0.1:{port}",
-            "camera.source": f"file:{f.video}",
             "gps.latency_s": 0.1 / speed,
             "record.dir": str(tmp / f"runs-{time.monotonic_ns()}"),
             "failsafe.action": "mode",
         },
-    )
-    start_wall = time.time() + 1.0
-    peer = SimAutopilot(f.tlog, f"udpout:127.0.0.1:{port}", speed=speed, start_wall=start_wall)
-    daemon = Daemon(
-        cfg,
-        "robustness",
-        camera=PacedFileCamera(f.video, speed=speed, start_wall=start_wall),
         limits=RunLimits(run_for_s=f.duration_s / speed + 30, camera_done=True),
+        source="robustness",
     )
     stop = threading.Event()
     rss: list[float] = []
+
+    def listening(lb: Loopback) -> None:
+        if intruder is not None:
+            assert lb.port is not None
+            threading.Thread(target=intruder, args=(lb.port, stop), daemon=True).start()
 
     async def main() -> None:
         async def sample() -> None:
@@ -168,18 +160,15 @@ def run_daemon(
                 await asyncio.sleep(5.0)
 
         t = asyncio.create_task(sample())
-        await daemon.run()
+        await loop.fly(daemon, listening)
         t.cancel()
 
-    peer.start()
-    if intruder is not None:
-        threading.Thread(target=intruder, args=(port, stop), daemon=True).start()
+    daemon = loop.build()
     try:
         asyncio.run(main())
     finally:
         stop.set()
-        peer.stop()
-    return daemon, peer, rss
+    return daemon, loop.peers[0], rss
 
 
 def sender(port: int, system: int = 1, component: int = 1) -> Callable[[Any], None]:

@@ -14,9 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vospoof_companion.camera.live import PacedFileCamera
-from vospoof_companion.config import load_config
 from vospoof_companion.daemon.app import Daemon, DaemonStats, RunLimits
+from vospoof_companion.daemon.loopback import Loopback
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
@@ -74,74 +73,102 @@ def run_daemon(
     intruder: Callable[[int, threading.Event], None] | None = None,
     links: Links | None = None,
     ground: Callable[[], AbstractContextManager[Any]] | None = None,
+    until: Callable[[DaemonStats], bool] | None = None,
+    drain_s: float = 1.0,
 ) -> Run:
-    """Fly `flight` at SPEED x real time; optionally stop the autopilot at `restart_at_s` of flight time
-    and start a new one `gap_s` (wall) later, from where the flight then is. `links` wires the autopilot's
-    channels and the daemon explicitly; `ground` is entered once the autopilot listens and before the
-    daemon starts (a ground station and what stands between it and the autopilot)."""
-    peer_conn: str | list[str]
-    if links is not None:
-        daemon_conn, peer_conn, transport = links.daemon, links.autopilot, "tcp"
-    elif transport == "udp":
-        port = free_port()
-        daemon_conn, peer_conn = f"udpin:127.0.0.1:{port}", f"udpout:127.0.0.1:{port}"
-    else:
-        port = free_port(socket.SOCK_STREAM)
-        daemon_conn, peer_conn = f"tcp:127.0.0.1:{port}", f"tcpin:127.0.0.1:{port}"
-    config = load_config(
-        flight.out_dir / "replay.yaml",
+    """Fly `flight` at SPEED x real time, to its end (`drain_s` after the camera's last frame) or until
+    `until` holds (the outcome the test is about: `declared`, `confirmed`, `windows(n)`, ...).
+
+    Optionally stop the autopilot at `restart_at_s` of flight time and start a new one `gap_s` (wall)
+    later, from where the flight then is. `links` wires the autopilot's channels and the daemon
+    explicitly; `ground` is entered once the autopilot listens and before the daemon starts (a ground
+    station and what stands between it and the autopilot). `intruder` is another sender on the daemon's
+    UDP port: it is given the port and a stop event."""
+    loop = Loopback(
+        flight,
+        SPEED,
         {
-            "mavlink.connect": daemon_conn,
-            "camera.source": f"file:{flight.video}",
             "gps.latency_s": 0.1 / SPEED,
             "record.dir": str(tmp / "runs"),
             "log.statustext_rate_hz": 20.0,
             **(cfg or {}),
         },
-    )
-    peer_kw = peer_kw or {}
-    # the autopilot and the camera start their timelines together, after the ground side is up
-    start_wall = time.time() + (1.0 if ground is None else 6.0)
-    peers = [SimAutopilot(flight.tlog, peer_conn, speed=SPEED, start_wall=start_wall, **peer_kw)]
-    if transport == "tcp":
-        peers[0].start()  # the listener must be up before the daemon connects
-        time.sleep(0.3)
-    daemon = Daemon(
-        config,
-        "test",
-        camera=PacedFileCamera(flight.video, speed=SPEED, start_wall=start_wall),
+        transport="tcp" if links is not None else transport,
+        peer_kw=peer_kw or {},
+        limits=RunLimits(
+            run_for_s=flight.duration_s / SPEED + 20, camera_done=True, drain_s=drain_s, until=until
+        ),
         notifier=notifier,
-        limits=RunLimits(run_for_s=flight.duration_s / SPEED + 20, camera_done=True),
+        source="test",
+        # the autopilot and the camera start their timelines together, after the ground side is up
+        lead_s=1.0 if ground is None else 6.0,
+        channels=None if links is None else links.autopilot,
+        connect=None if links is None else links.daemon,
     )
-    stop_garbage = threading.Event()
-    if transport == "udp":
-        peers[0].start()
-    if garbage:
-        threading.Thread(target=_spray, args=(port, stop_garbage), daemon=True).start()
-    if intruder is not None:  # another sender on the daemon's port: gets the port and a stop event
-        threading.Thread(target=intruder, args=(port, stop_garbage), daemon=True).start()
-    if restart_at_s is not None:
+    stop_senders = threading.Event()
 
-        def restart() -> None:
-            time.sleep(max(0.0, start_wall + restart_at_s / SPEED - time.time()))
-            peers[0].stop()
-            time.sleep(gap_s)
-            peers.append(
-                SimAutopilot(
-                    flight.tlog, peer_conn, speed=SPEED, start_at_s=restart_at_s + gap_s * SPEED, **peer_kw
-                ).start()
-            )
+    def listening(lb: Loopback) -> None:
+        if garbage or intruder is not None:
+            assert lb.port is not None and transport == "udp", "senders on the daemon's UDP port only"
+        if garbage:
+            threading.Thread(target=_spray, args=(lb.port, stop_senders), daemon=True).start()
+        if intruder is not None:
+            threading.Thread(target=intruder, args=(lb.port, stop_senders), daemon=True).start()
+        if restart_at_s is not None:
+            threading.Thread(target=_restart, args=(lb, restart_at_s, gap_s), daemon=True).start()
 
-        threading.Thread(target=restart, daemon=True).start()
-    wall_start = start_wall
     try:
+        daemon = loop.build()  # a TCP autopilot listens from here on
         with ground() if ground is not None else nullcontext():
-            stats = asyncio.run(daemon.run())
+            asyncio.run(loop.fly(daemon, listening))
     finally:
-        stop_garbage.set()
-        for p in peers:
-            p.stop()
-    return Run(daemon, stats, peers, wall_start)
+        stop_senders.set()
+        loop.stop_peers()
+    return Run(daemon, daemon.stats, loop.peers, loop.wall_start)
+
+
+def _restart(lb: Loopback, at_s: float, gap_s: float) -> None:
+    time.sleep(max(0.0, lb.wall_start + at_s / SPEED - time.time()))
+    lb.peers[0].stop()
+    time.sleep(gap_s)
+    lb.peers.append(lb.peer(start_at_s=at_s + gap_s * SPEED).start())
+
+
+# -- outcomes a run can end at ---------------------------------------------------------------------------
+
+
+def declared(stats: DaemonStats) -> bool:
+    return stats.declared > 0
+
+
+def said(needle: str) -> Callable[[DaemonStats], bool]:
+    """A STATUSTEXT containing `needle` has been sent."""
+    return lambda stats: any(needle in s.text for s in stats.statustexts)
+
+
+def confirmed(stats: DaemonStats) -> bool:
+    """The failsafe's mode change was confirmed by the autopilot's HEARTBEAT."""
+    return said("confirmed by heartbeat")(stats)
+
+
+def windows(n: int) -> Callable[[DaemonStats], bool]:
+    return lambda stats: stats.windows >= n
+
+
+def both(*conditions: Callable[[DaemonStats], bool]) -> Callable[[DaemonStats], bool]:
+    return lambda stats: all(c(stats) for c in conditions)
+
+
+def then_for(condition: Callable[[DaemonStats], bool], wall_s: float) -> Callable[[DaemonStats], bool]:
+    """`condition`, and `wall_s` more seconds after it first held (to see that nothing more happens)."""
+    since: list[float] = []
+
+    def check(stats: DaemonStats) -> bool:
+        if not since and condition(stats):
+            since.append(time.monotonic())
+        return bool(since) and time.monotonic() - since[0] >= wall_s
+
+    return check
 
 
 def _spray(port: int, stop: threading.Event) -> None:
@@ -154,9 +181,10 @@ def _spray(port: int, stop: threading.Event) -> None:
 
 
 def daemon_process(flight: SimulatedFlight, runs: Path, **popen: Any) -> subprocess.Popen:
-    """The daemon as systemd runs it, a process of its own: listening on a free loopback port, the
-    flight's video as its camera, recording under `runs` (320x240 flights, as `small_flight` makes)."""
-    cmd = [sys.executable, "-m", "vospoof_companion", "--connect", f"udpin:127.0.0.1:{free_port()}"]
+    """The daemon as systemd runs it, a process of its own: listening on loopback port 0 (a free port; it
+    logs the one it got), the flight's video as its camera, recording under `runs` (320x240 flights, as
+    `small_flight` makes)."""
+    cmd = [sys.executable, "-m", "vospoof_companion", "--connect", "udpin:127.0.0.1:0"]
     for setting in (f"camera.source=file:{flight.video}", "camera.width=320", "camera.height=240"):
         cmd += ["--set", setting]
     return subprocess.Popen([*cmd, "--set", f"record.dir={runs}"], **popen)

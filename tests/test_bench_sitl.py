@@ -4,6 +4,7 @@ ground station, the daemon), SIMSTATE for the synthetic camera, GUIDED, arming a
 import socket
 import time
 
+import pytest
 from vospoof_companion.bench.sitl import BenchOptions, run_bench
 from vospoof_companion.config import load_config
 from vospoof_companion.replay.truth import read_truth_csv
@@ -13,6 +14,7 @@ from vospoof_companion.sim.sitl import GLITCH_Y, SitlSim
 from daemon_harness import SPEED, free_port, small_flight
 
 
+@pytest.mark.realtime
 def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     f = small_flight(tmp_path / "flight", "clean", **{"flight.legs": [[0.0, 1300.0]]})
     gcs_port, daemon_port = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_STREAM)

@@ -34,6 +34,7 @@ class Counting(ThreadedCamera):
         return np.full((4, 4), self.n % 256, np.uint8)
 
 
+@pytest.mark.realtime
 def test_a_busy_loop_gets_the_newest_frame_and_a_failed_device_is_reopened():
     got: list[Frame] = []
 
@@ -135,6 +136,7 @@ def test_frames_queued_in_a_burst_are_marked_uncertain_and_vo_does_not_use_them(
     assert r.problem == "time_uncertain" and r.heading_rad is None
 
 
+@pytest.mark.realtime
 def test_a_paced_file_camera_stamps_frames_when_due_however_late_the_grab(tmp_path):
     """A loaded CPU grabs late; the frame's time is when it was exposed (its due time), not the grab."""
     from vospoof_companion.camera.files import VideoWriter

@@ -2,7 +2,6 @@
 ok on a good setup, and a failing line that names the fix for each fault an operator makes."""
 
 import json
-import socket
 import time
 
 import pytest
@@ -13,7 +12,7 @@ from vospoof_companion.config import load_config
 from vospoof_companion.cvcompat import cv2
 from vospoof_companion.sim.autopilot import SimAutopilot
 
-from daemon_harness import SPEED, free_port, small_flight
+from daemon_harness import SPEED, small_flight
 
 SIDE = 240  # square frames, so that a video turned 90 deg keeps its size
 # 15 s north, a 90 deg turn to the east, 12 s east: movement for the course, a turn for the rotation
@@ -41,7 +40,11 @@ def swaying(tmp_path_factory):
 
 def check(f, tmp_path, video=None, edit_records=None, **overrides):
     """Run the check against the simulated autopilot replaying `f`, its video as the camera."""
-    port = free_port(socket.SOCK_STREAM)
+    start = time.time() + 1.0
+    ap = SimAutopilot(f.tlog, "tcpin:127.0.0.1:0", speed=SPEED, start_wall=start)
+    if edit_records:
+        ap.records = edit_records(ap.records)
+    port = ap.start().addresses[0][1]  # listening from here on
     cfg = load_config(
         f.out_dir / "replay.yaml",
         {
@@ -53,13 +56,7 @@ def check(f, tmp_path, video=None, edit_records=None, **overrides):
             **overrides,
         },
     )
-    start = time.time() + 1.0
-    ap = SimAutopilot(f.tlog, f"tcpin:127.0.0.1:{port}", speed=SPEED, start_wall=start)
-    if edit_records:
-        ap.records = edit_records(ap.records)
-    ap.start()
     try:
-        time.sleep(0.3)
         camera = PacedFileCamera(video or f.video, speed=SPEED, start_wall=start)
         return run_check(cfg, "test", SECONDS, camera=camera)
     finally:
@@ -70,6 +67,7 @@ def failing(report):
     return {ln.check: ln.text for ln in report.lines if ln.status == "fail"}
 
 
+@pytest.mark.realtime
 def test_a_good_setup_is_all_ok(good, tmp_path):
     r = check(good, tmp_path, **{"camera.fx": 180.0, "camera.fy": 180.0})
     assert not r.failed, r.text()
@@ -95,6 +93,7 @@ def test_a_good_setup_is_all_ok(good, tmp_path):
     assert as_json["ok"] is True and len(as_json["checks"]) == len(r.lines)
 
 
+@pytest.mark.realtime
 def test_wrong_size(good, tmp_path):
     r = check(good, tmp_path, **{"camera.width": 320, "camera.height": 240})
     assert "set camera.width: 240 and camera.height: 240" in failing(r)["camera.size"]
@@ -112,6 +111,7 @@ def transformed(f, tmp_path, transform):
     return out
 
 
+@pytest.mark.realtime
 def test_a_camera_turned_90_deg(good, tmp_path):
     turned = transformed(good, tmp_path, lambda im: cv2().rotate(im, cv2().ROTATE_90_CLOCKWISE))
     r = check(good, tmp_path, video=turned)
@@ -119,22 +119,26 @@ def test_a_camera_turned_90_deg(good, tmp_path):
     assert "turned about" in fix and "90 deg on its mount" in fix and "toward the nose" in fix
 
 
+@pytest.mark.realtime
 def test_a_mirrored_image(good, tmp_path):
     r = check(good, tmp_path, video=transformed(good, tmp_path, lambda im: cv2().flip(im, 1)))
     assert "mirrored" in failing(r)["camera.rotation"]
 
 
+@pytest.mark.realtime
 def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
     r = check(swaying, tmp_path, **{"camera.stabilized": True})
     assert "set camera.stabilized: false" in failing(r)["camera.stabilized"]
 
 
+@pytest.mark.realtime
 def test_streams_not_arriving(good, tmp_path):
     r = check(good, tmp_path, edit_records=lambda recs: [r for r in recs if r[1].get_type() != "ATTITUDE"])
     fix = failing(r)["stream.ATTITUDE"]
     assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
 
 
+@pytest.mark.realtime
 def test_no_gps_fix(good, tmp_path):
     def no_fix(recs):
         for _, m in recs:
@@ -146,6 +150,7 @@ def test_no_gps_fix(good, tmp_path):
     assert "wait for a 3D fix" in failing(r)["gps.fix"]
 
 
+@pytest.mark.realtime
 def test_disk_below_the_quota(good, tmp_path):
     r = check(good, tmp_path, **{"record.min_free_mb": 1e12})
     assert "below record.min_free_mb" in failing(r)["disk"]

@@ -117,6 +117,7 @@ def test_a_truncated_tlog_judges_nothing_and_says_so(tmp_path, flight):
     assert r.returncode == 1 and "nothing was judged: 0 of" in r.stdout and "VERDICT" not in r.stdout
 
 
+@pytest.mark.realtime
 def test_sigterm_stops_the_daemon_cleanly(tmp_path, flight):
     """Under systemd the daemon is stopped by SIGTERM: it closes its recording and exits 0, quietly."""
     p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.PIPE, text=True)

@@ -1,6 +1,6 @@
 """The daemon end to end over real sockets on 127.0.0.1: a pymavlink peer plays the autopilot by
 replaying a simulated flight's tlog (4x faster) and answering commands; the daemon reads the same
-flight's video as a live camera."""
+flight's video as a live camera. Each run ends at the outcome its test is about."""
 
 import json
 import socket
@@ -14,32 +14,22 @@ from vospoof_companion.daemon.ground_station import NAMED_VALUES
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.mavlink.tlog import read_tlog
 
-from daemon_harness import SPEED, run_daemon, small_flight
+from daemon_harness import SPEED, both, confirmed, declared, run_daemon, said, small_flight, then_for, windows
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
-def attack(tmp_path_factory):
-    return small_flight(
-        tmp_path_factory.mktemp("attack"),
-        "redirection",
-        **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0},
-    )
-
-
-@pytest.fixture(scope="module")
-def clean(tmp_path_factory):
-    return small_flight(tmp_path_factory.mktemp("clean"), "clean", **{"flight.legs": [[0.0, 380.0]]})
-
-
-@pytest.fixture(scope="module")
 def failsafe_run(attack, tmp_path_factory):
     return run_daemon(
-        attack, tmp_path_factory.mktemp("run"), cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"}
+        attack,
+        tmp_path_factory.mktemp("run"),
+        cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"},
+        until=then_for(confirmed, 1.0),  # 4 s of flight more: no second command
     )
 
 
+@pytest.mark.realtime
 def test_identity_and_stream_requests(failsafe_run):
     seen = failsafe_run.peers[0].seen
     hb = seen.heartbeats
@@ -53,6 +43,7 @@ def test_identity_and_stream_requests(failsafe_run):
     assert intervals[30] == pytest.approx(1e5) and intervals[2] == pytest.approx(1e6)
 
 
+@pytest.mark.realtime
 def test_declaration_reaches_the_ground_station_in_time(attack, failsafe_run):
     critical = [t for s, t in failsafe_run.seen_statustexts if s == 2 and "GPS SPOOFING" in t]
     assert len(critical) == 1
@@ -69,6 +60,7 @@ def test_declaration_reaches_the_ground_station_in_time(attack, failsafe_run):
     assert {"COURSE", "CRS_CUSUM", "SPEED", "SPD_CUSUM"} <= names  # beyond the paper, once learned
 
 
+@pytest.mark.realtime
 def test_exactly_one_mode_command_confirmed(failsafe_run):
     modes = [c for c in failsafe_run.seen_commands if c.command == 176]
     assert len(modes) == 1 and modes[0].param1 == 1 and modes[0].param2 == 2  # ALT_HOLD
@@ -78,6 +70,7 @@ def test_exactly_one_mode_command_confirmed(failsafe_run):
     assert failsafe_run.peers[0].custom_mode == 2
 
 
+@pytest.mark.realtime
 def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
     run_dir = failsafe_run.daemon.recorder.run_dir
     assert run_dir is not None and run_dir.parent == Path(failsafe_run.daemon.settings.record.dir)
@@ -85,12 +78,14 @@ def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
     assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
+@pytest.mark.realtime
 def test_a_withheld_ack_is_retried_with_confirmation_incremented(attack, tmp_path):
     run = run_daemon(
         attack,
         tmp_path,
         cfg={"failsafe.action": "mode", "failsafe.mode": "GUIDED_NOGPS"},
         peer_kw={"withhold_acks": 1},
+        until=confirmed,
     )
     modes = [c for c in run.seen_commands if c.command == 176]
     assert [c.confirmation for c in modes] == [0, 1]
@@ -98,15 +93,28 @@ def test_a_withheld_ack_is_retried_with_confirmation_incremented(attack, tmp_pat
     assert run.stats.commands[0].result == "ACCEPTED" and run.stats.commands[0].attempts == 2
 
 
+@pytest.mark.realtime
 def test_no_command_while_disarmed(attack, tmp_path):
-    run = run_daemon(attack, tmp_path, cfg={"failsafe.action": "mode"}, peer_kw={"armed": False})
+    run = run_daemon(
+        attack,
+        tmp_path,
+        cfg={"failsafe.action": "mode"},
+        peer_kw={"armed": False},
+        until=then_for(both(declared, said("disarmed")), 1.0),
+    )
     assert [c for c in run.seen_commands if c.command != 511] == []
     assert any("disarmed" in t for _, t in run.seen_statustexts)
     assert any("GPS SPOOFING" in t for _, t in run.seen_statustexts)
 
 
+@pytest.mark.realtime
 def test_ekf_source_set_command(attack, tmp_path):
-    run = run_daemon(attack, tmp_path, cfg={"failsafe.action": "ekf_source_set", "failsafe.source_set": 2})
+    run = run_daemon(
+        attack,
+        tmp_path,
+        cfg={"failsafe.action": "ekf_source_set", "failsafe.source_set": 2},
+        until=then_for(lambda stats: bool(stats.commands), 1.0),
+    )
     cmds = [c for c in run.seen_commands if c.command != 511]
     assert len(cmds) == 1 and cmds[0].command == 42007 and cmds[0].param1 == 2
 
@@ -119,6 +127,7 @@ def clean_run(clean, tmp_path_factory):
     )
 
 
+@pytest.mark.realtime
 def test_nothing_at_all_on_a_clean_flight(clean_run):
     run = clean_run
     assert [c for c in run.seen_commands if c.command != 511] == []
@@ -127,6 +136,7 @@ def test_nothing_at_all_on_a_clean_flight(clean_run):
     assert run.daemon._reader is not None and run.daemon._reader.bad_data > 0
 
 
+@pytest.mark.realtime
 def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
     """A clean run as the daemon recorded it is all `calibrate` needs."""
     run_dir = clean_run.daemon.recorder.run_dir
@@ -151,21 +161,31 @@ def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
     )
 
 
+@pytest.mark.realtime
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
     # the autopilot goes away for 2.5 s (10 s of flight) early on: 1.5 s beyond the 1 s link timeout,
     # three of the daemon's 0.5 s supervision ticks, so the loss is seen however the ticks fall
-    run = run_daemon(attack, tmp_path, restart_at_s=1.0, gap_s=2.5, cfg={"mavlink.link_timeout_s": 1.0})
+    run = run_daemon(
+        attack,
+        tmp_path,
+        restart_at_s=1.0,
+        gap_s=2.5,
+        cfg={"mavlink.link_timeout_s": 1.0},
+        until=both(said("recovered"), declared),
+    )
     assert len(run.peers) == 2
     assert any("recovered" in t for _, t in run.peers[1].seen.statustexts)
     assert run.peers[1].seen.heartbeats  # the daemon kept beating to the new autopilot
     assert run.stats.declared >= 1  # and kept judging after the gap
 
 
+@pytest.mark.realtime
 def test_tcp_link(clean, tmp_path):
-    run = run_daemon(clean, tmp_path, transport="tcp")
+    run = run_daemon(clean, tmp_path, transport="tcp", until=windows(6))
     assert run.peers[0].seen.heartbeats and run.stats.windows > 5
 
 
+@pytest.mark.realtime
 def test_sd_notify_ready_and_watchdog(clean, tmp_path):
     path = str(tmp_path / "notify.sock")
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
@@ -183,7 +203,7 @@ def test_sd_notify_ready_and_watchdog(clean, tmp_path):
 
     t = threading.Thread(target=listen, daemon=True)
     t.start()
-    run_daemon(clean, tmp_path, notifier=SystemdNotifier(path))
+    run_daemon(clean, tmp_path, notifier=SystemdNotifier(path), until=windows(3))
     time.sleep(0.3)
     done.set()
     t.join()
@@ -209,6 +229,7 @@ def test_the_daemon_does_not_start_half_configured(tmp_path, caplog, text, needl
     assert needle in caplog.text and str(f) in caplog.text
 
 
+@pytest.mark.realtime
 def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path):
     """The daemon's recording (tlog, MJPG segments as the camera delivered them, frame times, config)
     replayed with no other argument: the live declarations again, at the same keyframes."""
@@ -234,6 +255,7 @@ def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path)
     assert [d["center_index"] for d in recorded] == [c.center_index for c in live]
 
 
+@pytest.mark.realtime
 def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
     """Three 90 degree turns: the daemon matches the camera's rotation against ATTITUDE yaw and tells
     the ground station the camera's offset (small here: camera and autopilot share the companion's
@@ -243,7 +265,8 @@ def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
         "survey",
         **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
     )
-    run = run_daemon(survey, tmp_path)
+    # the last turn ends with the flight: the estimate may come a few seconds after the camera's last frame
+    run = run_daemon(survey, tmp_path, until=said("camera clock"), drain_s=6.0)
     clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
     assert len(clock) == 1 and clock[0].observable, clock
     assert abs(clock[0].offset_s) < 0.15

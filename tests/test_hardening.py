@@ -17,22 +17,7 @@ from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
-from daemon_harness import SPEED, run_daemon, small_flight
-
-
-@pytest.fixture(scope="module")
-def clean(tmp_path_factory):
-    return small_flight(tmp_path_factory.mktemp("clean"), "clean", **{"flight.legs": [[0.0, 380.0]]})
-
-
-@pytest.fixture(scope="module")
-def attack(tmp_path_factory):
-    """Long enough after the onset for a failsafe that needs a second round of retries."""
-    return small_flight(
-        tmp_path_factory.mktemp("attack"),
-        "redirection",
-        **{"flight.legs": [[0.0, 650.0]], "spoof.onset_s": 18.0},
-    )
+from daemon_harness import SPEED, confirmed, run_daemon, then_for
 
 
 def sender(port: int, system: int, component: int):
@@ -45,6 +30,7 @@ def sender(port: int, system: int, component: int):
     return sock, send
 
 
+@pytest.mark.realtime
 def test_stale_copies_of_the_vehicles_own_fixes_are_refused(clean, tmp_path):
     """200 valid GPS_RAW_INT of the flight's first seconds, sent again later from another socket (as a
     replay attack would): refused as stale and counted, no alarm."""
@@ -68,7 +54,8 @@ def test_stale_copies_of_the_vehicles_own_fixes_are_refused(clean, tmp_path):
     assert run.stats.declared == 0 and run.stats.windows > 5, (fired, refused)
 
 
-def test_forged_acks_do_not_answer_and_the_failsafe_keeps_trying(attack, tmp_path):
+@pytest.mark.realtime
+def test_forged_acks_do_not_answer_and_the_failsafe_keeps_trying(long_attack, tmp_path):
     """The autopilot withholds its ACKs for a whole round of retries; meanwhile an intruder answers every
     DO_SET_MODE: from component 100, and from the autopilot's id but addressed to another ground
     station. Neither counts; the daemon waits, tries again, and the real ACK is the one taken."""
@@ -86,11 +73,12 @@ def test_forged_acks_do_not_answer_and_the_failsafe_keeps_trying(attack, tmp_pat
             )
 
     run = run_daemon(
-        attack,
+        long_attack,
         tmp_path,
         cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"},
         peer_kw={"withhold_acks": 4},
         intruder=forge_acks,
+        until=confirmed,
     )
     results = [c.result for c in run.stats.commands]
     assert results[0] == "NO_ACK" and results[-1] == "ACCEPTED", results
@@ -102,6 +90,7 @@ def test_forged_acks_do_not_answer_and_the_failsafe_keeps_trying(attack, tmp_pat
     assert len(modes) >= 5 and all(c.target_component == 1 for c in modes)
 
 
+@pytest.mark.realtime
 def test_impostor_autopilots_are_neither_followed_nor_commanded(attack, tmp_path):
     """Before the vehicle speaks, a second vehicle's autopilot (system 2) and a gimbal of ours claiming
     to be an autopilot (1/154) send HEARTBEATs: with mavlink.system_id 1, the daemon stays on 1/1,
@@ -122,6 +111,7 @@ def test_impostor_autopilots_are_neither_followed_nor_commanded(attack, tmp_path
         tmp_path,
         cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD", "mavlink.system_id": 1},
         intruder=impostors,
+        until=confirmed,
     )
     v = run.daemon.tracker.vehicle
     assert (v.system_id, v.component_id) == (1, 1)
@@ -190,6 +180,7 @@ def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(t
     assert r2.declarations and "course" in "".join(r2.declarations[0].payload.change.fired)
 
 
+@pytest.mark.realtime
 def test_signing_a_locked_down_autopilot_takes_the_mode_change_only_with_the_key(attack, tmp_path):
     """The simulated autopilot signs everything and refuses unsigned messages. With the passphrase the
     daemon's DO_SET_MODE is accepted and confirmed; without it the autopilot hears nothing from it."""
@@ -202,14 +193,22 @@ def test_signing_a_locked_down_autopilot_takes_the_mode_change_only_with_the_key
         tmp_path / "signed",
         cfg={**failsafe, "mavlink.signing_passphrase": "vospoof test key", "mavlink.require_signed": True},
         peer_kw={"signing_key": key},
+        until=confirmed,
     )
     assert [c.result for c in signed.stats.commands][-1] == "ACCEPTED"
     assert any("confirmed by heartbeat" in t for _, t in signed.seen_statustexts)
-    unsigned = run_daemon(attack, tmp_path / "unsigned", cfg=failsafe, peer_kw={"signing_key": key})
+    unsigned = run_daemon(
+        attack,
+        tmp_path / "unsigned",
+        cfg=failsafe,
+        peer_kw={"signing_key": key},
+        until=then_for(lambda stats: bool(stats.commands), 1.0),  # commanded, in vain
+    )
     assert unsigned.peers[0].seen.heartbeats == [] and unsigned.peers[0].seen.commands == []
     assert unsigned.peers[0].custom_mode is None  # nothing it sent was taken
 
 
+@pytest.mark.realtime
 def test_values_off_the_globe_from_the_autopilot_itself_are_no_fix_not_spoofing(clean, tmp_path):
     """The vehicle's own link carries every 10th GPS_RAW_INT at latitude INT32_MAX and every 10th
     ATTITUDE with an infinite yaw (a broken receiver, a bad bridge): over loopback, no alarm, the

@@ -9,10 +9,9 @@ import struct
 import threading
 import time
 
+import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from vospoof_companion.mavlink.connection import Reader, open_link
-
-from daemon_harness import free_port
+from vospoof_companion.mavlink.connection import Reader, local_address, open_link
 
 
 def gps(mav, i: int) -> bytes:
@@ -29,15 +28,18 @@ def unknown_frame(msgid: int, seq: int) -> bytes:
     return header + payload + b"\x00\x00"
 
 
-def collect(port: int, send, seconds: float, tick=None):
-    """Run a Reader on udpin:127.0.0.1:port while `send` runs on a thread; returns (reader, messages)."""
+def collect(send, seconds: float, tick=None):
+    """Run a Reader on udpin:127.0.0.1 (port 0: a free port) while `send(port)` runs on a thread;
+    returns (reader, messages)."""
     got: list = []
 
     async def main() -> Reader:
-        link = open_link(f"udpin:127.0.0.1:{port}", system_id=1, component_id=191)
+        link = open_link("udpin:127.0.0.1:0", system_id=1, component_id=191)
+        address = local_address(link)
+        assert address is not None
         reader = Reader(link, asyncio.get_running_loop(), lambda rx, m: got.append(m))
         reader.start()
-        t = threading.Thread(target=send, daemon=True)
+        t = threading.Thread(target=send, args=(address[1],), daemon=True)
         t.start()
         ticker = asyncio.create_task(tick()) if tick else None
         await asyncio.sleep(seconds)
@@ -52,13 +54,13 @@ def collect(port: int, send, seconds: float, tick=None):
     return asyncio.run(main()), got
 
 
+@pytest.mark.realtime
 def test_junk_between_datagrams_never_eats_a_frame():
     """Each datagram is parsed on its own: 2000 GPS frames, each after a datagram of random bytes and
     one after a truncated half frame, all arrive."""
-    port = free_port()
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
 
-    def send() -> None:
+    def send(port: int) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             for i in range(2000):
                 s.sendto(os.urandom(37), ("127.0.0.1", port))
@@ -67,40 +69,40 @@ def test_junk_between_datagrams_never_eats_a_frame():
                 if i % 20 == 0:
                     time.sleep(0.005)  # a radio's pace: what is measured is the parser, not the kernel
 
-    reader, got = collect(port, send, 3.0)
+    reader, got = collect(send, 3.0)
     fixes = [m for m in got if m.get_type() == "GPS_RAW_INT"]
     assert len(fixes) >= 0.99 * 2000, len(fixes)
     assert reader.stats.bad_data > 2000
 
 
+@pytest.mark.realtime
 def test_unknown_ids_are_counted_in_one_bucket_and_grow_nothing():
-    port = free_port()
 
-    def send() -> None:
+    def send(port: int) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             for i in range(20_000):
                 s.sendto(unknown_frame(100_000 + i, i), ("127.0.0.1", port))
                 if i % 100 == 0:
                     time.sleep(0.002)
 
-    reader, got = collect(port, send, 3.0)
+    reader, got = collect(send, 3.0)
     assert got == [] and reader.stats.unknown > 10_000
     assert len(reader._queues) == 0  # per-type state only for known types
     assert len(reader.link.sysid_state) <= 1  # pymavlink's per-system, per-type dictionaries untouched
 
 
+@pytest.mark.realtime
 def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
     """20 000 ATTITUDE in a few seconds, more than the loop can take at 0.2 ms each, with the autopilot's
     HEARTBEATs and a COMMAND_ACK among them: the loop keeps ticking, every HEARTBEAT and the ACK arrive,
     the shed ATTITUDEs are counted."""
-    port = free_port()
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     attitude = bytes(mavlink.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0).pack(mav))
     heartbeat = bytes(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(mav))
     ack = bytes(mavlink.MAVLink_command_ack_message(176, 0, 0, 0, 1, 191).pack(mav))
     ticks: list[float] = []
 
-    def send() -> None:
+    def send(port: int) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
             for i in range(20_000):  # ~6000 a second, 60 times the vehicle's ATTITUDE rate
@@ -124,7 +126,9 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
     got_kinds: list[str] = []
 
     async def main() -> Reader:
-        link = open_link(f"udpin:127.0.0.1:{port}", system_id=1, component_id=191)
+        link = open_link("udpin:127.0.0.1:0", system_id=1, component_id=191)
+        address = local_address(link)
+        assert address is not None
         loop = asyncio.get_running_loop()
 
         def deliver(rx: float, m) -> None:
@@ -133,7 +137,7 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
 
         reader = Reader(link, loop, deliver)
         reader.start()
-        t = threading.Thread(target=send, daemon=True)
+        t = threading.Thread(target=send, args=(address[1],), daemon=True)
         t.start()
         ticker = asyncio.create_task(tick())
         await asyncio.sleep(6.0)

@@ -18,34 +18,10 @@ from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.replay.replay import replay, summary
 from vospoof_companion.sim.autopilot import SimAutopilot
 
-from daemon_harness import free_port, run_daemon, small_flight
+from daemon_harness import both, confirmed, run_daemon, said, small_flight, then_for
 
 RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
 ALTCTL = mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL << 16
-
-
-@pytest.fixture(scope="module")
-def px4_attack(tmp_path_factory):
-    return small_flight(
-        tmp_path_factory.mktemp("px4_attack"),
-        "redirection",
-        **{
-            "flight.legs": [[0.0, 380.0]],
-            "spoof.onset_s": 18.0,
-            "autopilot": "px4",
-            "gps.integrity": RECEIVER,
-        },
-    )
-
-
-@pytest.fixture(scope="module")
-def px4_clean(tmp_path_factory):
-    """A clean flight whose receiver nevertheless reports spoofing from 20 s on (the camera sees none)."""
-    return small_flight(
-        tmp_path_factory.mktemp("px4_clean"),
-        "clean",
-        **{"flight.legs": [[0.0, 380.0]], "autopilot": "px4", "gps.integrity": RECEIVER},
-    )
 
 
 def test_simulate_plays_a_px4_multicopter_with_gnss_integrity(px4_attack):
@@ -105,12 +81,12 @@ def test_a_log_without_gnss_integrity_says_so(tmp_path):
     assert "no GNSS_INTEGRITY in the log" in summary(r)
 
 
+@pytest.mark.realtime
 def test_the_simulated_px4_answers_as_px4(px4_attack):
-    port = free_port()
     peer = mavutil.mavlink_connection(
-        f"udpin:127.0.0.1:{port}", source_system=1, source_component=191, dialect=DIALECT
+        "udpin:127.0.0.1:0", source_system=1, source_component=191, dialect=DIALECT
     )
-    ap = SimAutopilot(px4_attack.tlog, f"udpout:127.0.0.1:{port}", speed=4.0).start()
+    ap = SimAutopilot(px4_attack.tlog, f"udpout:127.0.0.1:{peer.port.getsockname()[1]}", speed=4.0).start()
     try:
 
         def command(cmd, *params):
@@ -149,7 +125,12 @@ def test_the_simulated_px4_answers_as_px4(px4_attack):
 
 @pytest.fixture(scope="module")
 def px4_run(px4_attack, tmp_path_factory):
-    return run_daemon(px4_attack, tmp_path_factory.mktemp("px4_run"), cfg={"failsafe.action": "mode"})
+    return run_daemon(
+        px4_attack,
+        tmp_path_factory.mktemp("px4_run"),
+        cfg={"failsafe.action": "mode"},
+        until=then_for(both(confirmed, said("spoofing DETECTED")), 1.0),
+    )
 
 
 def told(run):
@@ -157,6 +138,7 @@ def told(run):
     return "".join(t for _, t in run.seen_statustexts)
 
 
+@pytest.mark.realtime
 def test_a_declaration_on_px4_sends_altctl_as_px4_expects_and_sees_it_confirmed(px4_run):
     modes = [c for c in px4_run.seen_commands if c.command == mav.MAV_CMD_DO_SET_MODE]
     assert len(modes) == 1
@@ -170,6 +152,7 @@ def test_a_declaration_on_px4_sends_altctl_as_px4_expects_and_sees_it_confirmed(
     assert "VOSPOOF failsafe mode confirmed by heartbeat" in text and "ALT_HOLD" not in text
 
 
+@pytest.mark.realtime
 def test_the_receivers_transitions_reach_the_ground_station(px4_run):
     seen = px4_run.seen_statustexts
     assert (6, "VOSPOOF GNSS receiver 0: spoofing NOT_SPOOFED") in seen
@@ -180,13 +163,7 @@ def test_the_receivers_transitions_reach_the_ground_station(px4_run):
     assert mav.MAVLINK_MSG_ID_GNSS_INTEGRITY in requested
 
 
-@pytest.fixture(scope="module")
-def px4_short(tmp_path_factory):
-    return small_flight(
-        tmp_path_factory.mktemp("px4_short"), "clean", **{"flight.legs": [[0.0, 200.0]], "autopilot": "px4"}
-    )
-
-
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     "cfg,line",
     [
@@ -203,7 +180,9 @@ def px4_short(tmp_path_factory):
     ],
 )
 def test_what_px4_cannot_do_is_refused_at_connection(px4_short, tmp_path, cfg, line):
-    run = run_daemon(px4_short, tmp_path, cfg=cfg)
+    run = run_daemon(
+        px4_short, tmp_path, cfg=cfg, until=both(said("failsafe refused"), said("no receiver spoofing flag"))
+    )
     assert line in told(run)
     assert (mav.MAV_SEVERITY_ERROR, line[:50]) in run.seen_statustexts
     assert [c for c in run.seen_commands if c.command != mav.MAV_CMD_SET_MESSAGE_INTERVAL] == []

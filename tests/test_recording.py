@@ -134,6 +134,7 @@ def test_a_read_only_record_dir_is_said_once(tmp_path):
     assert len(failures) == 1 and "Read-only file system" in failures[0]
 
 
+@pytest.mark.realtime
 def test_the_daemon_keeps_detecting_on_a_full_disk(tmp_path):
     flight = small_flight(
         tmp_path / "f", "redirection", **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0}
@@ -163,6 +164,7 @@ def test_one_corrupt_frame_in_a_video_is_skipped_and_counted(tmp_path):
     assert [f.index for f in got] == [0, 1, 2, 3, 5, 6, 7, 8, 9] and src.decode_errors == 1
 
 
+@pytest.mark.realtime
 def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     """SIGKILL (a crash, a power cut as far as the process knows): the tlog on disk reaches to within
     about a second of the kill, because it is flushed every second."""

@@ -1,5 +1,6 @@
 """Stream requests: another client lowering the rates is reported once and not fought over."""
 
+import pytest
 from vospoof_companion.daemon.streams import StreamRequests
 
 RATES = {"GPS_RAW_INT": 5.0, "ATTITUDE": 10.0, "SYSTEM_TIME": 1.0}
@@ -38,6 +39,7 @@ def test_faster_than_asked_is_no_override():
     assert len(s.due()) == len(RATES)
 
 
+@pytest.mark.realtime
 def test_a_ground_station_setting_4_hz_is_reported_once_and_not_fought():
     s = StreamRequests(RATES)
     counts: dict[str, int] = {}

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from daemon_harness import Links, free_port, run_daemon, small_flight
+from daemon_harness import Links, free_port, run_daemon
 
 MAVPROXY = shutil.which("mavproxy.py") or str(Path(sys.executable).parent / "mavproxy.py")
 pytestmark = pytest.mark.skipif(
@@ -101,15 +101,7 @@ def tcp_port() -> int:
     return free_port(socket.SOCK_STREAM)
 
 
-@pytest.fixture(scope="module")
-def attack(tmp_path_factory):
-    return small_flight(
-        tmp_path_factory.mktemp("attack"),
-        "redirection",
-        **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0},
-    )
-
-
+@pytest.mark.realtime
 def test_the_companion_on_its_own_autopilot_port_reaches_the_ground_station(attack, tmp_path):
     """The recommended hookup: GCS - MAVProxy - autopilot channel A; the daemon on channel B."""
     a, b, out = tcp_port(), tcp_port(), tcp_port()
@@ -127,6 +119,7 @@ def test_the_companion_on_its_own_autopilot_port_reaches_the_ground_station(atta
     assert {"SEDCP", "HOD_AD", "HOD_TD"} <= set(gcs.named_values)
 
 
+@pytest.mark.realtime
 def test_the_companion_on_a_mavproxy_out_never_reaches_the_ground_station(attack, tmp_path):
     """The hookup that hides the alert: the daemon on a second MAVProxy --out."""
     a, out, companion = tcp_port(), tcp_port(), tcp_port()

@@ -192,8 +192,9 @@ class Daemon:
         self._reader.start()
         self.camera.start(loop, self._on_frame)
         log.info(
-            "vospoof-companion running: MAVLink %s as component %d, camera %s, failsafe %s",
+            "vospoof-companion running: MAVLink %s%s as component %d, camera %s, failsafe %s",
             m.connect,
+            "" if self.address is None else f" (bound to {self.address[0]}:{self.address[1]})",
             m.component_id,
             self.camera.name,
             self.settings.failsafe.action,

@@ -10,26 +10,16 @@ line the simulated autopilot's ground station would see from the companion is pr
 from __future__ import annotations
 
 import asyncio
-import socket
 import tempfile
-import time
 from pathlib import Path
 
-from vospoof_companion.camera.live import PacedFileCamera
-from vospoof_companion.config.loader import load_config
-from vospoof_companion.daemon.app import Daemon, DaemonStats, RunLimits
+from vospoof_companion.daemon.app import DaemonStats, RunLimits
+from vospoof_companion.daemon.loopback import Loopback
 from vospoof_companion.mavlink.autopilots import mode_name
-from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
 SPEED = 2.0
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def run_demo(workdir: str | None = None, say=print, autopilot: str = "ardupilot") -> DaemonStats:  # type: ignore[no-untyped-def]
@@ -41,37 +31,30 @@ def run_demo(workdir: str | None = None, say=print, autopilot: str = "ardupilot"
         scenario["gps.integrity"] = [[0.0, "NOT_SPOOFED"], [38.0, "DETECTED"]]
     flight = simulate(load_scenario("redirection", scenario), root / "flight")
     mode = "ALTCTL" if autopilot == "px4" else "ALT_HOLD"
-    port = free_udp_port()
-    cfg = load_config(
-        flight.out_dir / "replay.yaml",
+    loop = Loopback(
+        flight,
+        SPEED,
         {
-            "mavlink.connect": f"udpin:127.0.0.1:{port}",
-            "camera.source": f"file:{flight.video}",
             "gps.latency_s": 0.1 / SPEED,
             "failsafe.action": "mode",
             "failsafe.mode": "ALT_HOLD",
             "failsafe.px4_mode": "ALTCTL",
             "record.dir": str(root / "runs"),
         },
-    )
-    say(
-        f"2/3 the simulated autopilot replays it on udp 127.0.0.1:{port} at {SPEED:g}x; "
-        "the daemon listens there "
-        f"with failsafe 'mode {mode}'"
-    )
-    start_wall = time.time() + 1.0  # the autopilot and the camera start their timelines together
-    ap = SimAutopilot(flight.tlog, f"udpout:127.0.0.1:{port}", speed=SPEED, say=say, start_wall=start_wall)
-    daemon = Daemon(
-        cfg,
-        "demo",
-        camera=PacedFileCamera(flight.video, speed=SPEED, start_wall=start_wall),
+        peer_kw={"say": say},
         limits=RunLimits(run_for_s=flight.duration_s / SPEED + 30, camera_done=True),
+        source="demo",
     )
-    ap.start()
-    try:
-        stats = asyncio.run(daemon.run())
-    finally:
-        ap.stop()
+
+    def listening(lb: Loopback) -> None:
+        say(
+            f"2/3 the daemon listens on udp 127.0.0.1:{lb.port} with failsafe 'mode {mode}'; "
+            f"the simulated autopilot replays the flight to it at {SPEED:g}x"
+        )
+
+    daemon = loop.build()
+    asyncio.run(loop.fly(daemon, listening))
+    stats, ap = daemon.stats, loop.peers[0]
     say("3/3 summary")
     say("  the attack began 35 s into the flight")
     say(

@@ -35,6 +35,7 @@ from pymavlink.dialects.v20 import ardupilotmega, common, development
 
 from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
+from vospoof_companion.mavlink.connection import local_address
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.routing import Router
 from vospoof_companion.sim.sitl import SitlSim
@@ -105,21 +106,29 @@ class SimAutopilot:
         self.no_stream = (ARDUPILOT_ONLY | (DEVELOPMENT_ONLY - sent)) if px4 else frozenset()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._conns: list[Any] = []
         self.finished = threading.Event()
         self.position = 0
         self.router = Router(1)  # one per channel once the connections are open
 
     def start(self) -> SimAutopilot:
+        """Open the channels (a listener is bound when this returns: `addresses`), then replay."""
+        self._conns = self._open()
         self._thread = threading.Thread(target=self._run, name="sim-autopilot", daemon=True)
         self._thread.start()
         return self
+
+    @property
+    def addresses(self) -> list[tuple[str, int]]:
+        """Each channel's own socket address (`tcpin:127.0.0.1:0` binds a free port: this is it)."""
+        return [a for a in (local_address(c) for c in self._conns) if a is not None]
 
     def stop(self) -> None:
         self._stop.set()
         if self._thread:
             self._thread.join(timeout=5.0)
 
-    def _run(self) -> None:
+    def _open(self) -> list[Any]:
         channels = [self.connect] if isinstance(self.connect, str) else list(self.connect)
         conns = [
             mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect=DIALECT)
@@ -129,6 +138,10 @@ class SimAutopilot:
             if self.signing_key is not None:
                 conn.setup_signing(self.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
                 conn.mav.robust_parsing = True  # an unsigned message is bad data, not an exception
+        return conns
+
+    def _run(self) -> None:
+        conns = self._conns
         self.router = Router(len(conns))
         try:
             self._replay(conns)

@@ -1,0 +1,140 @@
+"""Flights the tests share, simulated once per test session and read-only.
+
+Simulating a flight (its tlog and its rendered video) costs seconds; the same redirection and clean
+flights serve the daemon, topology, recording, hardening and PX4 tests. Each is built once into a
+directory every pytest-xdist worker of the session sees (the first worker to need it builds it under a
+lock, the others wait and read it), and is checked unchanged when the session ends: a test that writes
+works on `writable_copy`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fcntl
+import hashlib
+import json
+import shutil
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from vospoof_companion.sim.simulate import SimulatedFlight
+
+from daemon_harness import small_flight
+
+RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
+
+
+@dataclass(frozen=True)
+class Spec:
+    scenario: str
+    overrides: dict[str, Any]
+
+
+# name -> the flight (320x240, the daemon tests' size); add a row rather than simulating in a test
+FLIGHTS = {
+    # 38 s north at 10 m/s, redirected 20 deg from 18 s on
+    "attack": Spec("redirection", {"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0}),
+    "clean": Spec("clean", {"flight.legs": [[0.0, 380.0]]}),
+    # long enough after the onset for a failsafe that needs a second round of retries
+    "long_attack": Spec("redirection", {"flight.legs": [[0.0, 650.0]], "spoof.onset_s": 18.0}),
+    "px4_attack": Spec(
+        "redirection",
+        {"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0, "autopilot": "px4", "gps.integrity": RECEIVER},
+    ),
+    # a clean flight whose receiver nevertheless reports spoofing from 20 s on (the camera sees none)
+    "px4_clean": Spec(
+        "clean", {"flight.legs": [[0.0, 380.0]], "autopilot": "px4", "gps.integrity": RECEIVER}
+    ),
+    "px4_short": Spec("clean", {"flight.legs": [[0.0, 200.0]], "autopilot": "px4"}),
+}
+
+
+def _fingerprint(d: Path) -> str:
+    h = hashlib.sha256()
+    for f in sorted(p for p in d.rglob("*") if p.is_file()):
+        st = f.stat()
+        h.update(f"{f.relative_to(d)} {st.st_size} {st.st_mtime_ns}\n".encode())
+    return h.hexdigest()
+
+
+def _dump(f: SimulatedFlight) -> str:
+    return json.dumps({k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(f).items()})
+
+
+def _load(text: str) -> SimulatedFlight:
+    d = json.loads(text)
+    paths = {k: Path(d[k]) for k in ("out_dir", "tlog", "video", "truth")}
+    return SimulatedFlight(**{**d, **paths})
+
+
+@pytest.fixture(scope="session")
+def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[[str], SimulatedFlight]]:
+    """`shared_flights(name)`: the flight of FLIGHTS[name], built at most once per session."""
+    # under xdist every worker has its own basetemp beside the others: their parent is shared
+    root = tmp_path_factory.getbasetemp().parent / "shared-flights"
+    root.mkdir(exist_ok=True)
+    built: dict[str, tuple[SimulatedFlight, str]] = {}
+
+    def get(name: str) -> SimulatedFlight:
+        if name not in built:
+            spec = FLIGHTS[name]
+            out = root / name
+            with open(root / f"{name}.lock", "w") as lock:
+                fcntl.flock(lock, fcntl.LOCK_EX)
+                done = root / f"{name}.json"  # written last: a flight a worker died building is built again
+                if not done.exists():
+                    shutil.rmtree(out, ignore_errors=True)
+                    done.write_text(_dump(small_flight(out, spec.scenario, **spec.overrides)))
+            flight = _load(done.read_text())
+            built[name] = (flight, _fingerprint(out))
+        return built[name][0]
+
+    yield get
+    changed = [n for n, (f, fp) in built.items() if _fingerprint(f.out_dir) != fp]
+    assert not changed, f"tests wrote into the shared flights {changed}: use writable_copy"
+
+
+@pytest.fixture
+def writable_copy(tmp_path: Path) -> Callable[[SimulatedFlight], SimulatedFlight]:
+    """A shared flight copied where a test may change it."""
+
+    def copy(flight: SimulatedFlight) -> SimulatedFlight:
+        out = tmp_path / f"copy-{flight.out_dir.name}"
+        shutil.copytree(flight.out_dir, out)
+        moved = {k: out / getattr(flight, k).name for k in ("tlog", "video", "truth")}
+        return dataclasses.replace(flight, out_dir=out, **moved)
+
+    return copy
+
+
+@pytest.fixture(scope="session")
+def attack(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("attack")
+
+
+@pytest.fixture(scope="session")
+def clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("clean")
+
+
+@pytest.fixture(scope="session")
+def long_attack(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("long_attack")
+
+
+@pytest.fixture(scope="session")
+def px4_attack(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("px4_attack")
+
+
+@pytest.fixture(scope="session")
+def px4_clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("px4_clean")
+
+
+@pytest.fixture(scope="session")
+def px4_short(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("px4_short")
