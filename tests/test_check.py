@@ -93,12 +93,6 @@ def test_a_good_setup_is_all_ok(good, tmp_path):
     assert as_json["ok"] is True and len(as_json["checks"]) == len(r.lines)
 
 
-@pytest.mark.realtime
-def test_wrong_size(good, tmp_path):
-    r = check(good, tmp_path, **{"camera.width": 320, "camera.height": 240})
-    assert "set camera.width: 240 and camera.height: 240" in failing(r)["camera.size"]
-
-
 def transformed(f, tmp_path, transform):
     """The flight's video with every frame transformed, at the same frame times."""
     src = VideoFileSource(f.video)
@@ -132,25 +126,26 @@ def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
 
 
 @pytest.mark.realtime
-def test_streams_not_arriving(good, tmp_path):
-    r = check(good, tmp_path, edit_records=lambda recs: [r for r in recs if r[1].get_type() != "ATTITUDE"])
-    fix = failing(r)["stream.ATTITUDE"]
-    assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
+def test_a_companion_set_up_wrong_in_four_ways_gets_a_fix_for_each(good, tmp_path):
+    """One check, four faults an operator makes at once: the camera's size configured wrong, ATTITUDE not
+    streamed, no GPS fix yet, a disk below the quota. Each is its own failing line, naming its fix."""
 
-
-@pytest.mark.realtime
-def test_no_gps_fix(good, tmp_path):
-    def no_fix(recs):
-        for _, m in recs:
+    def no_attitude_no_fix(recs):
+        kept = [r for r in recs if r[1].get_type() != "ATTITUDE"]
+        for _, m in kept:
             if m.get_type() == "GPS_RAW_INT":
                 m.fix_type, m.satellites_visible = 1, 3
-        return recs
+        return kept
 
-    r = check(good, tmp_path, edit_records=no_fix)
-    assert "wait for a 3D fix" in failing(r)["gps.fix"]
-
-
-@pytest.mark.realtime
-def test_disk_below_the_quota(good, tmp_path):
-    r = check(good, tmp_path, **{"record.min_free_mb": 1e12})
-    assert "below record.min_free_mb" in failing(r)["disk"]
+    r = check(
+        good,
+        tmp_path,
+        edit_records=no_attitude_no_fix,
+        **{"camera.width": 320, "camera.height": 240, "record.min_free_mb": 1e12},
+    )
+    fails = failing(r)
+    assert "set camera.width: 240 and camera.height: 240" in fails["camera.size"]
+    fix = fails["stream.ATTITUDE"]
+    assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
+    assert "wait for a 3D fix" in fails["gps.fix"]
+    assert "below record.min_free_mb" in fails["disk"]
