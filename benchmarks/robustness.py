@@ -6,6 +6,9 @@
   their rate, from another socket (the largest gap between HEARTBEATs the autopilot saw);
 - false declarations over the injected faults (stale copies of the vehicle's fixes, random bytes,
   the flood, impostor autopilots, forged ACKs) on a clean simulated flight;
+- a signed link poisoned by someone without the key (`sim/signing_attack.py`): 256 packets from 1/1 with
+  the signed flag, a random signature and timestamp 2^48 - 2 (one per link id), and 10 wrong-key packets
+  1 ms ahead of the autopilot's stream: the autopilot's genuine messages lost after them (goal 0);
 - a soak: the daemon on a long clean flight, resident memory sampled, its slope per minute.
 
 Run: python benchmarks/robustness.py [--soak-minutes 10] [--unknown 1000000]
@@ -33,9 +36,11 @@ from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config import load_config
 from vospoof_companion.daemon.app import Daemon, RunLimits
 from vospoof_companion.mavlink.connection import Reader, open_link
+from vospoof_companion.mavlink.signing import key_from_passphrase
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.signing_attack import genuine_after_poison
 from vospoof_companion.sim.simulate import SimulatedFlight, simulate
 
 SPEED = 4.0
@@ -265,6 +270,15 @@ def main() -> None:
     print(
         f"GPS_RAW_INT lost: {fig['gps_loss_pct_random_bytes_1e6']} % among {args.random_bytes} random bytes, "
         f"{fig['gps_loss_pct_corrupt_frames_1e5']} % among {args.corrupt} corrupt frames"
+    )
+    key = key_from_passphrase("robustness")
+    poisoned = {attack: genuine_after_poison(key, attack, n=1000) for attack in ("max", "ahead")}
+    fig["signing_poison_messages_lost"] = poisoned["max"].lost
+    fig["signing_wrong_key_ahead_messages_lost"] = poisoned["ahead"].lost
+    print(
+        f"signed link, genuine messages lost of 1000 after the poison: {poisoned['max'].lost} after 256 "
+        f"packets at 2^48-2, {poisoned['ahead'].lost} after 10 wrong-key packets 1 ms ahead "
+        f"(refused: {poisoned['max'].rejected.total()} and {poisoned['ahead'].rejected.total()})"
     )
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)

@@ -41,7 +41,7 @@ from vospoof_companion.config.loader import Config
 from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.daemon.failsafe import FailsafePolicy
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
-from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
+from vospoof_companion.daemon.ground_station import GroundStation, SigningRejects, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import OPTIONAL, StreamRequests
@@ -66,6 +66,7 @@ from vospoof_companion.mavlink.messages import (
     integrity_sample,
     rangefinder_sample,
 )
+from vospoof_companion.mavlink.signing import signature_check
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
@@ -139,6 +140,7 @@ class Daemon:
         self.streams = StreamRequests(s.mavlink.stream_rates_hz)
         self.streams.add(self.camera.wanted_messages)
         self.gcs = GroundStation(self.send, s.mavlink.statustext_rate_hz, clock)
+        self.signing_rejects = SigningRejects()
         self.acks = AckWaiter()
         self.failsafe = FailsafeAction(
             FailsafePolicy(s.failsafe),
@@ -328,6 +330,7 @@ class Daemon:
             self._check_camera(now)
             self._check_receiver(now)
             self._check_clock(now)
+            self._check_signing(now)
             if not self._ready and self.tracker.vehicle.seen and self._first_frame:
                 self._ready = True
                 self.notifier.ready("autopilot and camera up")
@@ -358,6 +361,15 @@ class Daemon:
         elif not stalled and self._camera_stalled:
             self._camera_stalled = False
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF camera back")
+
+    def _check_signing(self, now: float) -> None:
+        """Signed packets refused (someone on the link without the key): said with their count."""
+        check = signature_check(self._link)
+        if not self.tracker.vehicle.seen:
+            return  # said once there is a ground side to hear it (udpin has nobody to send to before)
+        line = None if check is None else self.signing_rejects.line(now, check.rejected)
+        if line is not None:
+            self.gcs.say(line.severity, line.text)
 
     def _check_receiver(self, now: float) -> None:
         """Once: no GNSS_INTEGRITY has come, so the receiver's own spoofing flag is not available."""

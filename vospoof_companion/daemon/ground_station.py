@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from vospoof_companion.detection.types import StateChange, WindowResult
@@ -129,6 +130,28 @@ def window_values(w: WindowResult) -> list[tuple[str, float]]:
     if w.course_offset_deg is not None:
         out.append((COURSE_OFFSET, w.course_offset_deg))
     return out
+
+
+@dataclass
+class SigningRejects:
+    """Signed packets refused on the link (`mavlink.signing.CheckedSignature`'s counts), said to the
+    ground station: the first at once, then at most every `every_s`, each line with the count since the
+    last one said and why. Genuine packets are never refused this way (the autopilot signs with the key
+    and its timestamp only grows), so any count is someone on the link without the key."""
+
+    every_s: float = 60.0
+    _said: Counter[str] = field(default_factory=Counter)
+    _at: float | None = None
+
+    def line(self, now: float, rejected: Counter[str]) -> StatusLine | None:
+        new = rejected - self._said
+        if not new or (self._at is not None and now - self._at < self.every_s):
+            return None
+        self._said, self._at = Counter(rejected), now
+        why = ", ".join(f"{n} {reason}" for reason, n in new.most_common())
+        return StatusLine(
+            MAV_SEVERITY_WARNING, f"VOSPOOF {new.total()} signed packets refused on the link: {why}"
+        )
 
 
 class GroundStation:
