@@ -65,6 +65,7 @@ from vospoof_companion.mavlink.messages import (
     gps_sample,
     integrity_sample,
     rangefinder_sample,
+    stream_stamp_s,
 )
 from vospoof_companion.mavlink.signing import signature_check
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
@@ -440,9 +441,9 @@ class Daemon:
             return
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
-        boot = boot_time_s(msg)
-        if kind in GUARDED and not self.guard.accept(kind, boot, rx):
+        if kind in GUARDED and not self.guard.accept(kind, stream_stamp_s(msg), rx):
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
+        boot = boot_time_s(msg)
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)

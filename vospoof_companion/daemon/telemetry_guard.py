@@ -2,13 +2,15 @@
 
 Anyone who reaches the port can send valid MAVLink with the vehicle's system id: old GPS_RAW_INT frames
 recorded earlier (or carried inside halves of other frames) parse and pass the CRC. Each message type's
-autopilot time stamps must move on with the stream: a stamp not after the last accepted one, or one
+own time stamps must move on with the stream, whatever clock they are on (`messages.stream_stamp_s`:
+the autopilot's boot time, or a receiver's Unix time in GPS_RAW_INT, which the time base does not use):
+a stamp not after the last accepted one, or one
 further ahead of the stream's own clock mapping (the smallest reception-less-stamp of the last minute)
 than `max_lead_s`, is refused and counted; copies sent faster than real time are caught as their lead
 builds up. (A forged stream that is there before the vehicle's cannot be told by time alone: that is
 what MAVLink 2 signing is for.)
-If nothing at all has been accepted for `reset_after_s` (the autopilot rebooted, its clock restarted),
-the guard accepts the new stream. Pure: given the reception time.
+If nothing at all has been accepted for `reset_after_s` (the autopilot rebooted, its clock restarted,
+a receiver's Unix clock stepped), the guard accepts the new stream. Pure: given the reception time.
 """
 
 from __future__ import annotations

@@ -120,6 +120,19 @@ def boot_time_s(msg: Any) -> float | None:
     return None
 
 
+def stream_stamp_s(msg: Any) -> float | None:
+    """A message's own time stamp in seconds on whatever clock it runs: the autopilot's boot time, or a
+    receiver's Unix time in GPS_RAW_INT.time_usec (None: no stamp). Not a time base (`boot_time_s` is):
+    what the stream guard holds to moving forward within its stream, so that an old fix sent again is
+    refused whichever clock stamped it."""
+    t = getattr(msg, "time_boot_ms", None)
+    if t is not None:
+        return float(t) / 1e3
+    if msg.get_type() == "GPS_RAW_INT" and msg.time_usec > 0:
+        return float(msg.time_usec) / 1e6
+    return None
+
+
 def system_time_unix_s(msg: Any) -> float | None:
     """SYSTEM_TIME's Unix time, when the autopilot has one."""
     return msg.time_unix_usec / 1e6 if msg.time_unix_usec > 0 else None

@@ -84,8 +84,10 @@ class SimAutopilot:
         clock: Callable[[], float] = time.time,
         signing_key: bytes | None = None,
         sitl: SitlSim | None = None,
+        gps_unix_time: bool = False,
     ) -> None:
         self.sitl = sitl
+        self.gps_unix_time = gps_unix_time  # GPS_RAW_INT.time_usec in Unix time, as some receivers stamp
         self.records = [(t, m) for t, m in read_tlog(tlog) if m.get_type() in TELEMETRY]
         self.connect, self.speed, self.withhold, self.armed = connect, speed, withhold_acks, armed
         self.start_at_s = start_at_s
@@ -179,7 +181,11 @@ class SimAutopilot:
         if hasattr(msg, "time_boot_ms"):
             msg.time_boot_ms = int(self._restamp(msg.time_boot_ms / 1e3, boot0) * 1e3)
         if kind == "GPS_RAW_INT" and msg.time_usec:
-            msg.time_usec = int(self._restamp(msg.time_usec / 1e6, boot0) * 1e6)
+            msg.time_usec = (
+                int(self.clock() * 1e6)
+                if self.gps_unix_time
+                else int(self._restamp(msg.time_usec / 1e6, boot0) * 1e6)
+            )
         elif kind == "SYSTEM_TIME":
             msg.time_unix_usec = int(self.clock() * 1e6)
         elif kind == "HEARTBEAT":
