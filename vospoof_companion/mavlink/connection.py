@@ -10,6 +10,7 @@ device is `/dev/ttyAMA0,921600` (or `/dev/ttyAMA0` with `--baud`).
 from __future__ import annotations
 
 import asyncio
+import errno
 import logging
 import select
 import socket
@@ -62,14 +63,44 @@ def open_link(
             autoreconnect=True,
             robust_parsing=True,
         )
-    except (OSError, ValueError) as e:
+    except OSError as e:
+        raise ConnectionError(_port_error(device, e)) from e
+    except ValueError as e:
         raise ConnectionError(f"{device}: {e}") from e
+    if isinstance(conn, mavutil.mavudp) and conn.udp_server:
+        _bind_exclusively(conn, device)
     conn.mav.robust_parsing = True
     if signing is not None:
         setup_signing(conn, signing)
     if isinstance(conn, mavutil.mavudp):  # room for a burst while the reader is busy (capped by rmem_max)
         conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RECEIVE_BUFFER)
     return conn
+
+
+def _bind_exclusively(conn: Any, device: str) -> None:
+    """pymavlink's `udpin` binds with SO_REUSEADDR, and Linux then delivers each datagram to the newest
+    socket on the port: another process (`check` beside the service, any local user) binding it too
+    would take every message. The socket is bound again without it, so that a second bind fails."""
+    address = conn.port.getsockname()
+    conn.port.close()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(address)
+    except OSError as e:
+        sock.close()
+        raise ConnectionError(_port_error(device, e)) from e
+    sock.setblocking(False)
+    conn.port, conn.fd = sock, sock.fileno()
+
+
+def _port_error(device: str, e: OSError) -> str:
+    if e.errno != errno.EADDRINUSE:
+        return f"{device}: {e}"
+    return (
+        f"{device}: the port is held by another process, the vospoof-companion service if it runs "
+        "(`systemctl stop vospoof-companion` first): it is bound exclusively, so that nothing else on "
+        f"this computer takes its messages ({e.strerror})"
+    )
 
 
 def local_address(link: Any) -> tuple[str, int] | None:
