@@ -141,7 +141,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.clock_offset is not None:
         overrides["camera.clock_offset_s"] = args.clock_offset
     cfg = load_config(config, overrides)
-    settings(cfg, source)  # every part checked before anything runs
+    settings(cfg, source, link=False)  # every part checked before anything runs (offline: no link)
     out = output_dir(args.out or f"replay-{Path(args.tlog).stem}", "--out")
     try:
         result = replay(
@@ -225,7 +225,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     paired = [None if is_run_dir(t) or args.synthetic_camera else next(videos) for t in args.tlogs]
     source = args.config or "defaults"
     cfg = load_config(args.config, parse_set(args.set or []))
-    settings(cfg, source)  # every part checked before anything runs
+    settings(cfg, source, link=False)  # every part checked before anything runs (offline: no link)
     output_file(args.out, "--out")  # before the whole calibration has run, not after
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -273,6 +273,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     import signal
 
     from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.config.secrets import check_config_secrets
     from vospoof_companion.daemon.app import Daemon
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
@@ -282,6 +283,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.baud:
         overrides["mavlink.baud"] = args.baud
     source = str(path) if path else "defaults"
+    check_config_secrets(path, source)
     cfg = load_config(path, overrides)
     try:
         daemon = Daemon(cfg, source)  # builds and checks every setting first
@@ -305,12 +307,14 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_check(args: argparse.Namespace) -> int:
     from vospoof_companion.check.run import run_check
     from vospoof_companion.config.loader import parse_set
+    from vospoof_companion.config.secrets import check_config_secrets
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
     source = str(path) if path else "defaults"
     overrides = parse_set(args.set or [])
     if args.connect:
         overrides["mavlink.connect"] = args.connect
+    check_config_secrets(path, source)
     cfg = load_config(path, overrides)
     try:
         report = run_check(cfg, source, args.seconds)  # builds and checks every setting first

@@ -97,7 +97,7 @@ def resolved_config(job: FlightJob) -> Config:
     """Defaults <- the flight's config (its camera) <- the audit's --config <- --set."""
     cfg = load_config(job.flight.config)
     load_layers(cfg, job.config, dict(job.overrides))
-    settings(cfg, _source(job))  # every part checked before the replay starts
+    settings(cfg, _source(job), link=False)  # every part checked before the replay starts
     return cfg
 
 
@@ -138,7 +138,7 @@ def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> 
     if r.status != "ok":
         return dataclasses.replace(base, error=r.message)
     judged = [w for w in r.windows if w.judged]
-    thresholds = settings(cfg).detector.thresholds
+    thresholds = settings(cfg, link=False).detector.thresholds
     clock = r.clock.payload if r.clock is not None else None
     plotted = (out_dir / f.flight_id / "report.png").is_file()
     return dataclasses.replace(

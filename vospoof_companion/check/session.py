@@ -121,7 +121,7 @@ def _listen(s: Settings, tlog: Path, deadline: float, clock: Callable[[], float]
     rec = LinkRecord(m.connect, tlog)
     try:
         # the pymavlink connection itself: a few seconds, read here message by message (recv_match)
-        link: Any = open_link(m.connect, m.baud, m.system_id or 1, m.component_id)
+        link: Any = open_link(m.connect, m.baud, m.system_id or 1, m.component_id, signing=m.signing)
     except ConnectionError as e:
         rec.error = str(e)
         return rec

@@ -9,6 +9,7 @@ from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.loader import Config, ConfigError
+from vospoof_companion.config.secrets import check_secret_file
 from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
 from vospoof_companion.daemon.recording import RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
@@ -170,7 +171,9 @@ def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
     )
 
 
-def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
+def mavlink_settings(cfg: Config, source: str = "config", link: bool = True) -> MavlinkSettings:
+    """The link's settings; without `link` (replay, calibrate, audit: offline, no link to sign) the
+    signing key is neither read nor required, so a signed run replays off the drone, without its key."""
     m = cfg["mavlink"]
 
     def make() -> MavlinkSettings:
@@ -191,7 +194,7 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
                 message_id(name)
             except KeyError as e:
                 raise ConfigError(f"{source}: 'mavlink.stream_rates_hz.{name}': {e.args[0]}") from e
-        signing = signing_settings(m, source)
+        signing = signing_settings(m, source) if link else None
         return MavlinkSettings(
             str(m["connect"]),
             int(m["baud"]),
@@ -224,6 +227,7 @@ def signing_settings(m: dict[str, Any], source: str) -> Signing | None:
         return None
     if phrase:
         return Signing(key_from_passphrase(phrase), required)
+    check_secret_file(Path(path), "'mavlink.signing_key_file'", source)
     try:
         raw = Path(path).read_bytes()
     except OSError as e:
@@ -267,15 +271,16 @@ def failsafe_config(cfg: Config, source: str = "config") -> FailsafeConfig:
     return _build(source, "failsafe", lambda: FailsafeConfig.from_mapping(cfg["failsafe"]))
 
 
-def settings(cfg: Config, source: str = "config") -> Settings:
-    """Build every part once, so that a bad value fails at start-up, not half-way through a flight."""
+def settings(cfg: Config, source: str = "config", link: bool = True) -> Settings:
+    """Build every part once, so that a bad value fails at start-up, not half-way through a flight.
+    `link=False` for the offline tools: the link's signing is not theirs (`mavlink_settings`)."""
     return Settings(
         detector_params(cfg, source),
         intrinsics(cfg, source),
         vo_params(cfg, source),
         pipeline_params(cfg, source),
         camera_settings(cfg, source),
-        mavlink_settings(cfg, source),
+        mavlink_settings(cfg, source, link),
         failsafe_config(cfg, source),
         record_settings(cfg, source),
     )

@@ -171,7 +171,9 @@ mavlink:
   link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
   # MAVLink 2 signing of everything the daemon sends: the 32-byte key in a file (raw bytes, or 64 hex
   # digits), or a passphrase hashed into the key as MAVProxy and Mission Planner do (SHA-256 of its
-  # UTF-8 text). Both empty: no signing.
+  # UTF-8 text). Both empty: no signing. The key file (or a config holding the passphrase) must not be
+  # open to every user: refused, as ssh refuses a private key; readable by another group: warned about.
+  # `check` signs as the daemon does; replay, calibrate and audit never read the key.
   signing_key_file: ""
   signing_passphrase: ""
   require_signed: false  # with a key: refuse every unsigned message (telemetry, HEARTBEATs, ACKs)

@@ -53,7 +53,7 @@ def render_camera(
         raise ValueError(f"clock: got {clock!r}, expected one of {', '.join(CLOCKS)}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    s = settings(cfg)
+    s = settings(cfg, link=False)
     data = load_log(tlog)
     motion, truth = truth_motion(data, truth_csv)
     src = synthetic_camera_source(motion, s.camera, s.intrinsics)

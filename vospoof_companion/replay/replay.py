@@ -91,7 +91,7 @@ def replay(
     if is_run_dir(tlog):  # a run the daemon recorded: its tlog, its video segments and their times
         run = load_run(tlog)
         tlog = run.tlog
-    s = settings(cfg, source)
+    s = settings(cfg, source, link=False)
     det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog, live_clock=run is not None)
     result = ReplayResult("ok", "", out, data)
