@@ -136,8 +136,9 @@ def window_values(w: WindowResult) -> list[tuple[str, float]]:
 class SigningRejects:
     """Signed packets refused on the link (`mavlink.signing.CheckedSignature`'s counts), said to the
     ground station: the first at once, then at most every `every_s`, each line with the count since the
-    last one said and why. Genuine packets are never refused this way (the autopilot signs with the key
-    and its timestamp only grows), so any count is someone on the link without the key."""
+    last one said and why. The autopilot's own packets are never refused this way (it signs with the
+    key and its timestamp only grows): a bad signature is someone on the link without the key (or with
+    the wrong one), a replayed one a copy (an attacker's, or the same packet come by two routes)."""
 
     every_s: float = 60.0
     _said: Counter[str] = field(default_factory=Counter)
