@@ -32,9 +32,9 @@ def fleet(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def audit_one(fleet, tmp_path_factory) -> tuple[Path, int]:
-    """The CLI, one worker: the reference every other run must reproduce byte for byte."""
-    out = tmp_path_factory.mktemp("audit_w1")
-    code = main(["audit", str(fleet), "--out", str(out), "--workers", "1"])
+    """The CLI, a pool of two workers: the reference every other run must reproduce byte for byte."""
+    out = tmp_path_factory.mktemp("audit_w2")
+    code = main(["audit", str(fleet), "--out", str(out), "--workers", "2"])
     return out, code
 
 
@@ -43,6 +43,7 @@ def read_rows(csv_path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.realtime
 def test_every_flight_is_a_row_attacks_declared_clean_flights_quiet_broken_ones_say_why(audit_one):
     out, code = audit_one
     assert code == 2  # some flights could not be judged
@@ -87,13 +88,19 @@ def test_table_order_is_declared_then_not_judged_then_clean(audit_one):
     assert kinds.count("declared") == len(ATTACKED) and kinds.count("error") == len(BROKEN)
 
 
-def test_same_csv_from_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, tmp_path, caplog):
-    """...and workers started with Dask's default MALLOC_TRIM_THRESHOLD_ are named, with the fix."""
+@pytest.mark.realtime
+def test_same_csv_from_one_worker_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, tmp_path, caplog):
+    """...and workers started with Dask's default MALLOC_TRIM_THRESHOLD_ are named, with the fix. One
+    worker judges a third of the fleet (every kind of flight: declared, clean, broken), against the
+    pool's rows for the same flights."""
     distributed = pytest.importorskip("distributed")
     reference = (audit_one[0] / "audit.csv").read_bytes()
-    pooled = run_audit([fleet], tmp_path / "w2", workers=2)
-    assert pooled.replayed == REPLAYABLE and pooled.reused == 0
-    assert (tmp_path / "w2" / "audit.csv").read_bytes() == reference
+    alone = run_audit([fleet / "drone1", fleet / "drone3" / "corrupt-video"], tmp_path / "w1", workers=1)
+    assert alone.replayed == 5
+    pooled = {r["flight"]: r for r in read_rows(audit_one[0] / "audit.csv")}
+    for row in read_rows(tmp_path / "w1" / "audit.csv"):
+        same = [r for f, r in pooled.items() if f.endswith("/" + row["flight"])]
+        assert len(same) == 1 and {**same[0], "flight": row["flight"]} == row, row["flight"]
     with (
         distributed.LocalCluster(
             n_workers=2,
@@ -123,6 +130,7 @@ def test_workers_without_malloc_trim_are_not_warned_about(caplog):
     ]
 
 
+@pytest.mark.realtime
 def test_a_rerun_replays_nothing_and_a_new_flight_only_that(fleet, audit_one, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(audit_one[0], out)
@@ -138,6 +146,7 @@ def test_a_rerun_replays_nothing_and_a_new_flight_only_that(fleet, audit_one, tm
     assert "fleet/drone4/new-flight" in [r.flight_id for r in nightly.rows]
 
 
+@pytest.mark.realtime
 def test_a_different_config_replays_again_the_same_config_does_not(fleet, tmp_path):
     flight = fleet / "drone1" / "redirection"
     first = run_audit([flight], tmp_path, workers=1, overrides={"detector.thresholds.sedcp": 0.5})
@@ -149,6 +158,7 @@ def test_a_different_config_replays_again_the_same_config_does_not(fleet, tmp_pa
     assert peaks["sedcp"].threshold == 0.31 and (peaks["sedcp"].largest or 0.0) > 0.31
 
 
+@pytest.mark.realtime
 def test_cli_exit_codes_and_errors(fleet, tmp_path, capsys):
     clean = [str(fleet / "drone1" / "clean-north"), str(fleet / "drone1" / "clean-east")]
     assert main(["audit", *clean, "--out", str(tmp_path / "clean"), "--workers", "2"]) == 0

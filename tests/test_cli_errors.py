@@ -43,6 +43,7 @@ def assert_clean_error(r: subprocess.CompletedProcess, code: int, needle: str) -
     assert "Traceback" not in r.stderr and needle in r.stderr, r.stderr
 
 
+@pytest.mark.realtime
 def test_a_binary_config_file(tmp_path, flight):
     bad = tmp_path / "config.yaml"
     bad.write_bytes(os.urandom(200) + b"\xa1\xff")
@@ -100,6 +101,7 @@ def test_connect_to_a_bogus_device():
     assert r.returncode != 0 and "Traceback" not in r.stderr and "bogus:thing" in r.stderr
 
 
+@pytest.mark.realtime
 def test_a_truncated_tlog_judges_nothing_and_says_so(tmp_path, flight):
     cut = tmp_path / "cut.tlog"
     cut.write_bytes(flight.tlog.read_bytes()[:8000])  # telemetry ends seconds into the video

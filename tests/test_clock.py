@@ -35,6 +35,7 @@ def yaw_profile(t: np.ndarray, turns=TURNS) -> np.ndarray:
     return 350.0 + np.sum([angle * np.clip((t - start) / 4.0, 0.0, 1.0) for start, angle in turns], axis=0)
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("skew", OFFSETS)
 def test_the_offset_is_found_from_headings_alone(skew):
     rng = np.random.default_rng(1)
@@ -93,6 +94,7 @@ def survey(tmp_path_factory):
     return simulate(sc, tmp_path_factory.mktemp("survey"))
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("skew", OFFSETS)
 def test_the_offset_is_found_on_a_simulated_flight_within_30_ms(survey, tmp_path, skew):
     """The video really goes through OpenCV and VO; its frames restamped `skew` seconds off."""
@@ -111,6 +113,7 @@ def test_the_offset_is_found_on_a_simulated_flight_within_30_ms(survey, tmp_path
     assert c.offset_s == pytest.approx(-skew, abs=0.03)
 
 
+@pytest.mark.realtime
 def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
     """Frames stamped 1.24 s late (a companion's clock): estimated, reported, applied; forcing 0
     instead shows what the alignment is for."""
@@ -154,6 +157,7 @@ def sitl_with_recorded_camera(name: str, tmp: Path):
     return r
 
 
+@pytest.mark.realtime
 @needs_shared
 def test_sitl_clean_square_on_the_record_clock_is_silent(tmp_path):
     r = sitl_with_recorded_camera("copter_square_clean.tlog", tmp_path)
@@ -161,6 +165,7 @@ def test_sitl_clean_square_on_the_record_clock_is_silent(tmp_path):
     assert r.status == "ok" and r.windows and r.declarations == []
 
 
+@pytest.mark.realtime
 @needs_shared
 def test_sitl_gps_jump_on_the_record_clock_is_declared_within_3_s(tmp_path):
     events = json.loads((SHARED / "copter_square_gps_jump50m_east.tlog.events.json").read_text())["events"]

@@ -155,6 +155,7 @@ def test_the_stream_guard_refuses_stale_and_leaping_stamps_and_follows_a_reboot(
     assert g.refused == {"GPS_RAW_INT stale": 1, "GPS_RAW_INT ahead of the stream": 1}
 
 
+@pytest.mark.realtime
 def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(tmp_path):
     """ATTITUDE yaw steps 30 degrees mid-flight (an EKF yaw reset) while the vehicle flies straight:
     reported as a heading fault, the heading corrected by the step, no declaration. Without the check

@@ -24,6 +24,7 @@ RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
 ALTCTL = mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL << 16
 
 
+@pytest.mark.realtime
 def test_simulate_plays_a_px4_multicopter_with_gnss_integrity(px4_attack):
     msgs = list(read_tlog(px4_attack.tlog))
     hb = [m for _, m in msgs if m.get_type() == "HEARTBEAT"]
@@ -44,6 +45,7 @@ def replay_events(flight, out, **overrides):
     return r, events
 
 
+@pytest.mark.realtime
 def test_replay_shows_the_receivers_transitions_in_events_jsonl(px4_attack, tmp_path):
     r, events = replay_events(px4_attack, tmp_path)
     receiver = [(e["state"], e["was"]) for e in events if e["type"] == "gnss_spoofing_state"]
@@ -55,6 +57,7 @@ def test_replay_shows_the_receivers_transitions_in_events_jsonl(px4_attack, tmp_
     assert "gnss_spoofing" not in r.declarations[0].payload.change.measures
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     "overrides,declared",
     [
@@ -75,6 +78,7 @@ def test_with_the_vote_the_receivers_flag_declares_as_configured(px4_clean, tmp_
     assert sum(1 for e in events if e["type"] == "gnss_spoofing_state") == 2
 
 
+@pytest.mark.realtime
 def test_a_log_without_gnss_integrity_says_so(tmp_path):
     flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 250.0]]})
     r, _ = replay_events(flight, tmp_path / "r")

@@ -25,6 +25,7 @@ def test_only_a_downward_rangefinder_in_range_is_read():
     assert rangefinder_sample(distance_sensor(5), 5.0) is None  # below its minimum
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("max_m,expect_agl", [(130.0, 100.0), (50.0, 130.0)])
 def test_keyframes_take_the_rangefinder_over_a_biased_baro(tmp_path, max_m, expect_agl):
     """The baro reads 30 m high (height above home over lower ground); a rangefinder in range gives

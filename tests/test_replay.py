@@ -44,6 +44,7 @@ def attack_replay(attack, tmp_path_factory):
     return run(attack, tmp_path_factory.mktemp("attack_replay"))
 
 
+@pytest.mark.realtime
 def test_simulate_writes_what_a_real_flight_leaves_behind(attack):
     out = attack.out_dir
     for name in (
@@ -81,6 +82,7 @@ def test_simulate_writes_what_a_real_flight_leaves_behind(attack):
     )
 
 
+@pytest.mark.realtime
 def test_attack_is_declared_near_its_onset(attack, attack_replay):
     r = attack_replay
     assert r.status == "ok" and len(r.declarations) >= 1
@@ -120,6 +122,7 @@ def test_replay_is_exact(attack, attack_replay, tmp_path):
     assert again.events == attack_replay.events
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     "name,overrides",
     [
@@ -140,6 +143,7 @@ def test_clean_flights_raise_no_alarm(tmp_path_factory, name, overrides):
         assert any(w.reason == "vo_degraded" for w in r.windows)
 
 
+@pytest.mark.realtime
 def test_corrupt_and_truncated_logs_replay_with_the_bad_bytes_counted(attack, tmp_path):
     raw = bytearray(attack.tlog.read_bytes())
     rng = np.random.default_rng(0)
@@ -155,6 +159,7 @@ def test_corrupt_and_truncated_logs_replay_with_the_bad_bytes_counted(attack, tm
     assert r.status == "ok" and r.declarations
 
 
+@pytest.mark.realtime
 def test_cli_replay_and_its_errors(attack, tmp_path, capsys):
     assert (
         main(
@@ -219,6 +224,7 @@ def replay_shared(name, tmp_path, **overrides):
     return replay(SHARED / name, cfg, tmp_path, synthetic_camera=True, show_progress=False, plots=False)
 
 
+@pytest.mark.realtime
 @needs_shared
 @pytest.mark.parametrize(
     "name,overrides",
@@ -236,6 +242,7 @@ def test_clean_recorded_logs_raise_no_alarm(tmp_path, name, overrides):
         assert r.data.stats.bad_data > 1000  # the corrupt bytes on its radio link, skipped and counted
 
 
+@pytest.mark.realtime
 @needs_shared
 def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
     events = json.loads((SHARED / "sitl/copter_square_gps_jump50m_east.tlog.events.json").read_text())[
@@ -253,6 +260,7 @@ def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
     assert c.immediate or abs(c.time_s - jump) <= 3 * kf_dt
 
 
+@pytest.mark.realtime
 @needs_shared
 @pytest.mark.parametrize(
     "name,status",
@@ -297,6 +305,7 @@ def test_course_offset_shows_the_redirection_for_as_long_as_it_lasts(attack, att
     assert not any(w.flags["sedcp"] for w in judged if w.start_time_s > attack.onset_unix_s + 1.0)
 
 
+@pytest.mark.realtime
 def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
     """The GPS reports 0.3 s late; the config says 0.1 s. Over the trusted period's turns and stops the
     pipeline finds the latency that makes GPS and camera agree, applies it, and says so."""
@@ -314,6 +323,7 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
     assert r.declarations == []
 
 
+@pytest.mark.realtime
 def test_calibrate_writes_a_fragment_the_daemon_loads(attack, tmp_path_factory, caplog):
     """Calibrated on a clean flight: a YAML fragment with thresholds, references and the margin found,
     that loads over the defaults, passes the daemon's checks and, loaded over another flight's config,

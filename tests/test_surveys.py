@@ -91,10 +91,13 @@ def test_the_onset_of_a_cusum_declaration_is_its_change_point():
 
 @pytest.fixture(scope="module")
 def video_survey(tmp_path_factory):
-    """The 3 deg survey redirection through the whole pipeline (320x240 video to keep it short)."""
+    """The 3 deg survey redirection through the whole pipeline (320x240 video to keep it short), flown
+    to the end of its eleventh waypoint: about 35 s past the onset, more than twice the 15 s deadline."""
     out = tmp_path_factory.mktemp("survey")
+    legs = load_scenario("survey_redirection")["flight"]["legs"][:11]
     sc = load_scenario(
-        "survey_redirection", {"spoof.rotation_deg": 3.0, "camera.width": 320, "camera.height": 240}
+        "survey_redirection",
+        {"spoof.rotation_deg": 3.0, "camera.width": 320, "camera.height": 240, "flight.legs": legs},
     )
     f = simulate(sc, out / "sim")
     r = replay(
@@ -103,6 +106,7 @@ def video_survey(tmp_path_factory):
     return f, r
 
 
+@pytest.mark.realtime
 def test_a_video_survey_redirection_is_declared_within_15_s_and_not_before(video_survey):
     f, r = video_survey
     assert f.onset_unix_s is not None

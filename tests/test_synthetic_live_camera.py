@@ -4,6 +4,7 @@ import asyncio
 import itertools
 import time
 
+import pytest
 from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.cvcompat import cv2
@@ -11,6 +12,7 @@ from vospoof_companion.sim.live_camera import SyntheticLiveCamera
 from vospoof_companion.vo.quality import QualityLimits, frame_problem
 
 
+@pytest.mark.realtime
 def test_no_frame_before_the_first_true_position_then_textured_frames_without_a_gap():
     got: list[Frame] = []
     cam = SyntheticLiveCamera(Intrinsics.nominal(320, 240), fps=10.0, stabilized=True)

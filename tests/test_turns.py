@@ -124,6 +124,7 @@ def test_the_uncertainty_is_the_cost_valley_within_5_percent_of_the_best():
     assert valley_half_width(offsets, falling[::-1], 0) == math.inf
 
 
+@pytest.mark.realtime
 def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path):
     """A camera clock 0.7 s off, estimated from the video; the GPS latency configured: the time offset
     is known to a few ms, every window judges turns, the clean orbit stays silent."""

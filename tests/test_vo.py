@@ -17,6 +17,7 @@ from synthetic import INTR, T0, straight_flight, water_flight
 # Measured (opencv-python-headless 4.x, these seeds): median |heading error| 0.0060 deg gimbal, 0.0086 deg
 # strapdown; median |length error| 0.054 % and 0.015 %. The bounds are 2-3x that, so a tenfold
 # regression fails.
+@pytest.mark.realtime
 @pytest.mark.parametrize(
     "stabilized,sway,heading_deg,length_pct",
     [(True, 0.0, 0.015, 0.15), (False, 3.0, 0.02, 0.04)],
@@ -31,6 +32,7 @@ def test_keyframe_steps_are_accurate(stabilized, sway, heading_deg, length_pct):
     assert np.median(np.abs(length)) <= length_pct
 
 
+@pytest.mark.realtime
 def test_sway_without_compensation_is_far_worse():
     """The same strapdown flight with roll/pitch ignored: the compensation is what makes it accurate.
     Measured: median |heading error| 13 deg without, 0.0086 deg with; RMS 26 deg against 0.012 deg."""
@@ -58,6 +60,7 @@ def test_the_first_keyframe_has_no_step_and_later_ones_do():
     assert kfs[0].step is None and all(k.step is not None for k in kfs[1:])
 
 
+@pytest.mark.realtime
 def test_textureless_water_degrades_vo_and_no_window_is_judged_there():
     run = water_flight()
     problems = [r for r in run.results if r.problem]
