@@ -138,3 +138,26 @@ def px4_clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlig
 @pytest.fixture(scope="session")
 def px4_short(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
     return shared_flights("px4_short")
+
+
+# The longest files first (by their time on a quiet 2-core machine, `pytest --durations=0`), so that
+# xdist's workers, which take whole files in collection order, end together instead of one running the
+# longest file alone at the end. Files not listed follow, in their usual order.
+LONGEST_FIRST = (
+    "test_replay.py",
+    "test_audit.py",
+    "test_daemon.py",
+    "test_hardening.py",
+    "test_clock.py",
+    "test_px4.py",
+    "test_check.py",
+    "test_vo.py",
+    "test_surveys.py",
+    "test_turns.py",
+    "test_static.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's order is kept
