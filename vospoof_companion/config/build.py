@@ -133,6 +133,7 @@ class MavlinkSettings:
     component_id: int
     stream_rates_hz: dict[str, float]
     link_timeout_s: float
+    watchdog_silent_s: float  # 0: the watchdog is not starved by a silent autopilot
     statustext_rate_hz: float
     signing: Signing | None = None
 
@@ -191,6 +192,12 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
                 message_id(name)
             except KeyError as e:
                 raise ConfigError(f"{source}: 'mavlink.stream_rates_hz.{name}': {e.args[0]}") from e
+        timeout, silent = float(m["link_timeout_s"]), float(m["watchdog_silent_s"])
+        if not (silent == 0 or silent > timeout > 0):
+            raise ConfigError(
+                f"{source}: 'mavlink.watchdog_silent_s' must be 0 (never) or more than "
+                f"'mavlink.link_timeout_s' ({timeout:g} s, which must be > 0), got {silent:g}"
+            )
         signing = signing_settings(m, source)
         return MavlinkSettings(
             str(m["connect"]),
@@ -198,7 +205,8 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
             system,
             component,
             {str(n): float(hz) for n, hz in m["stream_rates_hz"].items()},
-            float(m["link_timeout_s"]),
+            timeout,
+            silent,
             float(cfg["log"]["statustext_rate_hz"]),
             signing,
         )

@@ -168,7 +168,10 @@ mavlink:
     SYSTEM_TIME: 1.0
     GNSS_INTEGRITY: 1.0  # the receiver's own spoofing flag, where the autopilot has it (else refused)
     DISTANCE_SENSOR: 10.0  # a downward rangefinder, if the vehicle has one: the height above ground
-  link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost
+  link_timeout_s: 3.0  # no autopilot HEARTBEAT for this long: link lost (said once, and its recovery)
+  # no autopilot HEARTBEAT for this long: systemd's watchdog is no longer fed, so systemd restarts the
+  # service (WatchdogSec) instead of it running blind. 0: never; else more than link_timeout_s.
+  watchdog_silent_s: 9.0
   # MAVLink 2 signing of everything the daemon sends: the 32-byte key in a file (raw bytes, or 64 hex
   # digits), or a passphrase hashed into the key as MAVProxy and Mission Planner do (SHA-256 of its
   # UTF-8 text). Both empty: no signing.

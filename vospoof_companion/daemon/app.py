@@ -10,12 +10,16 @@ concern is a small class of its own:
 - `streams.StreamRequests`: MAV_CMD_SET_MESSAGE_INTERVAL for the configured streams and those the camera
   needs, re-asserted every 10 s, measured rates logged, refusals reported once; another client lowering
   them is reported once and not fought over;
-- `ground_station.GroundStation`: STATUSTEXT wording, chunking and rate, NAMED_VALUE_FLOAT per window;
+- `ground_station`: the wording of every STATUSTEXT, its chunking and rate, NAMED_VALUE_FLOAT per
+  window;
+- `supervision`: when the camera, the receiver's flag and the link are said, and when systemd is told
+  READY and fed its WATCHDOG (not while the autopilot has been silent for `mavlink.watchdog_silent_s`);
 - `failsafe.FailsafePolicy` (what to command, in the connected autopilot's vocabulary) and
   `failsafe_action.FailsafeAction` (saying so at connection, and commanding it).
 
 The receiver's own spoofing flag (GNSS_INTEGRITY) goes to the pipeline like any telemetry; its first
-message says it is there, and its absence `RECEIVER_WAIT_S` after the first HEARTBEAT is said once.
+message says it is there, and its absence `supervision.RECEIVER_WAIT_S` after the first HEARTBEAT is
+said once.
 
 The loop's own tasks: HEARTBEAT at 1 Hz as MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID with the
 vehicle's system id and component 191 (system_status STANDBY before the first fix and frame, ACTIVE
@@ -38,6 +42,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.live import ThreadedCamera
 from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
+from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.daemon.failsafe import FailsafePolicy
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
@@ -45,6 +50,7 @@ from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import OPTIONAL, StreamRequests
+from vospoof_companion.daemon.supervision import CameraView, CameraWatch, ReceiverWatch, Watchdog, link_line
 from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
 from vospoof_companion.mavlink.autopilots import autopilot_name
@@ -53,8 +59,6 @@ from vospoof_companion.mavlink.connection import Link, Reader, local_address, op
 from vospoof_companion.mavlink.messages import (
     MAV_AUTOPILOT_INVALID,
     MAV_CMD_SET_MESSAGE_INTERVAL,
-    MAV_SEVERITY_INFO,
-    MAV_SEVERITY_WARNING,
     MAV_STATE_ACTIVE,
     MAV_STATE_CRITICAL,
     MAV_STATE_STANDBY,
@@ -74,8 +78,6 @@ from vospoof_companion.pipeline.timing import live_clock_known
 
 log = logging.getLogger("vospoof_companion.daemon")
 
-STALL_S = 2.0  # no frame for this long: the camera has stalled
-RECEIVER_WAIT_S = 5.0  # no GNSS_INTEGRITY (1 Hz where sent) this long after the first HEARTBEAT: none
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
 GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
@@ -157,11 +159,11 @@ class Daemon:
             ClockParams(max_offset_s=2.0)
         )
         self._first_frame = False
-        self._ready = False
         self._declared = False
-        self._camera_stalled = False
         self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
-        self._receiver_said = False
+        self.camera_watch = CameraWatch()
+        self.receiver_watch = ReceiverWatch()
+        self.watchdog = Watchdog(s.mavlink.watchdog_silent_s)
         self._link: Link | None = None
         self._reader: Reader | None = None
         self.recorder = Recorder(
@@ -234,11 +236,11 @@ class Daemon:
 
     def _recording_failed(self, why: str) -> None:
         """From the recorder, on any thread: said once to the ground station; detection goes on."""
-        line = f"VOSPOOF recording stopped: {why}"
+        line = say.recording_stopped(why)
         if self._loop is not None and self._loop.is_running():
-            self._loop.call_soon_threadsafe(self.gcs.say, MAV_SEVERITY_WARNING, line)
+            self._loop.call_soon_threadsafe(self.gcs.send_line, line)
         else:
-            self.gcs.say(MAV_SEVERITY_WARNING, line)
+            self.gcs.send_line(line)
 
     # -- sending ------------------------------------------------------------------------------------
 
@@ -292,7 +294,7 @@ class Daemon:
                         "streams below 30 %% of their rate",
                         slow.text(),
                     )
-                    self.gcs.say(MAV_SEVERITY_WARNING, f"VOSPOOF {slow.text()}")
+                    self.gcs.send_line(say.streams_slow(slow.text()))
                 await self._request_streams()
             await asyncio.sleep(self.streams.reassert_s if v.seen else 0.5)
 
@@ -313,11 +315,11 @@ class Daemon:
                 retries=0,
             )
             if self.streams.answered(r.name, result):
-                text = f"VOSPOOF {autopilot_name(v.autopilot)} refused stream {r.name} ({result.result})"
+                line = say.stream_refused(autopilot_name(v.autopilot), r.name, result.result)
                 if r.name in OPTIONAL:
-                    log.info("%s: doing without", text)
+                    log.info("%s: doing without", line.text)
                 else:
-                    self.gcs.say(MAV_SEVERITY_WARNING, text)
+                    self.gcs.send_line(line)
 
     async def _supervise(self) -> None:
         while True:
@@ -325,50 +327,36 @@ class Daemon:
             change = self.tracker.check(now)
             if change is not None:
                 self._link_change(change)
-            self._check_camera(now)
-            self._check_receiver(now)
+            cam = self.camera
+            view = CameraView(cam.last_frame_wall, cam.failures, cam.finished, cam.error)
+            self.gcs.send_line(self.camera_watch.check(now, view))
+            found = self.tracker.found_at
+            self.gcs.send_line(self.receiver_watch.check(now, found, self.pipeline.receiver.seen))
             self._check_clock(now)
-            if not self._ready and self.tracker.vehicle.seen and self._first_frame:
-                self._ready = True
-                self.notifier.ready("autopilot and camera up")
-            if self._ready and self._threads_alive():
-                # only while this loop, the camera's thread and the link's reader all run: systemd
-                # restarts a daemon any of them has died in
-                self.notifier.watchdog()
-                self.notifier.status(
-                    f"{self.stats.frames} frames, {self.stats.windows} windows, "
-                    f"{'SPOOFING' if self._declared else 'no spoofing'}"
-                )
+            self._notify(now)
             if self.limits.camera_done and self.camera.finished:
                 await asyncio.sleep(self.limits.drain_s)  # let the last telemetry in
                 self.stop()
                 return
             await asyncio.sleep(0.5)
 
+    def _notify(self, now: float) -> None:
+        """systemd: READY once up, then WATCHDOG only while this loop, the camera's thread and the
+        link's reader all run and the autopilot is not long silent (`supervision.Watchdog`)."""
+        up = self.tracker.vehicle.seen and self._first_frame
+        state = f"{self.stats.frames} frames, {self.stats.windows} windows, "
+        state += "SPOOFING" if self._declared else "no spoofing"
+        n = self.watchdog.tick(now, up, self._threads_alive(), self.tracker.last_heartbeat, state)
+        if n.ready:
+            self.notifier.ready("autopilot and camera up")
+        if n.watchdog:
+            self.notifier.watchdog()
+        if n.status:
+            self.notifier.status(n.status)
+
     def _threads_alive(self) -> bool:
         camera_ok = self.camera.alive or self.camera.finished
         return camera_ok and self._reader is not None and self._reader.alive
-
-    def _check_camera(self, now: float) -> None:
-        last = self.camera.last_frame_wall
-        stalled = (last is not None and now - last > STALL_S) or (last is None and self.camera.failures > 0)
-        if stalled and not self._camera_stalled and not self.camera.finished:
-            self._camera_stalled = True
-            self.gcs.say(MAV_SEVERITY_WARNING, f"VOSPOOF camera stalled: {self.camera.error or 'no frames'}")
-        elif not stalled and self._camera_stalled:
-            self._camera_stalled = False
-            self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF camera back")
-
-    def _check_receiver(self, now: float) -> None:
-        """Once: no GNSS_INTEGRITY has come, so the receiver's own spoofing flag is not available."""
-        found = self.tracker.found_at
-        if self._receiver_said or found is None:
-            return
-        if self.pipeline.receiver.seen:
-            self._receiver_said = True  # its first message was said, as a gnss_spoofing_state event
-        elif now - found > RECEIVER_WAIT_S:
-            self._receiver_said = True
-            self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF no receiver spoofing flag (GNSS_INTEGRITY)")
 
     def _check_clock(self, now: float) -> None:
         """Once the camera has turned enough: the estimated camera clock offset, reported once."""
@@ -397,18 +385,10 @@ class Daemon:
                 v.autopilot,
             )
             self.failsafe.connected()
-        elif c.kind == "other_vehicle":
-            ours = f"system {v.system_id}" if v.seen else f"system {self.settings.mavlink.system_id}"
-            self.gcs.say(
-                MAV_SEVERITY_WARNING,
-                f"VOSPOOF another autopilot on the link: system {c.system_id}; staying on {ours}",
-            )
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
-            log.warning("autopilot link lost: no HEARTBEAT for %.1f s", c.silent_s)
-        else:
-            log.info("autopilot link recovered")
-            self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF link to autopilot recovered")
+        ours = v.system_id if v.seen else self.settings.mavlink.system_id
+        self.gcs.send_line(link_line(c, ours))
 
     # -- receiving ----------------------------------------------------------------------------------
 

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
+from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.failsafe import Command, FailsafePolicy, Vehicle
 from vospoof_companion.daemon.ground_station import GroundStation
 from vospoof_companion.mavlink.autopilots import ModeCommand
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
-from vospoof_companion.mavlink.messages import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_ERROR, MAV_SEVERITY_INFO
 
 log = logging.getLogger(__name__)
 
@@ -34,9 +34,13 @@ class FailsafeAction:
         send: Callable[[Any], None],
         vehicle: Callable[[], Vehicle],
         still_declared: Callable[[], bool] = lambda: True,
+        sleep: Callable[[float], Awaitable[None]] = asyncio.sleep,
+        ack_timeout_s: float = 1.0,
     ) -> None:
         self.policy, self.gcs, self.acks, self.send, self.vehicle = policy, gcs, acks, send, vehicle
         self.still_declared = still_declared
+        self.sleep = sleep  # the waits between rounds and for the mode: a test's fake clock advances
+        self.ack_timeout_s = ack_timeout_s
         self.mav: Any = None  # set when the link is open
         self.results: list[CommandResult] = []
 
@@ -45,7 +49,7 @@ class FailsafeAction:
         can be (a mode it does not have, ekf_source_set on PX4), now rather than when spoofing is declared."""
         ready = self.policy.check(self.vehicle())
         (log.info if ready.ok else log.error)("failsafe: %s", ready.text)
-        self.gcs.say(MAV_SEVERITY_INFO if ready.ok else MAV_SEVERITY_ERROR, f"VOSPOOF {ready.text}")
+        self.gcs.send_line(say.failsafe_ready(ready.ok, ready.text))
 
     def declared(self) -> None:
         """Spoofing was declared: decide, and start the command if there is one."""
@@ -54,7 +58,7 @@ class FailsafeAction:
         if decision.command is not None:
             asyncio.get_running_loop().create_task(self.run(decision.command))
         elif self.policy.config.action != "none":
-            self.gcs.say(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe not sent: {decision.reason}")
+            self.gcs.send_line(say.failsafe_not_sent(decision.reason))
 
     def cleared(self) -> None:
         self.policy.on_cleared()
@@ -62,12 +66,19 @@ class FailsafeAction:
     async def run(self, cmd: Command) -> None:
         """Send until acknowledged or refused, while spoofing stays declared: after a round of retries
         with no ACK, wait (2 s, doubling to 30 s) and try again. Each outcome is reported once."""
-        self.gcs.say(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe: {cmd.why}")
+        self.gcs.send_line(say.failsafe_sending(cmd.why))
         wait, reported = RETRY_FIRST_S, ""
         while True:
             v = self.vehicle()
             result = await command_long(
-                self.send, self.mav, self.acks, v.system_id, v.component_id, cmd.command, cmd.params
+                self.send,
+                self.mav,
+                self.acks,
+                v.system_id,
+                v.component_id,
+                cmd.command,
+                cmd.params,
+                ack_timeout_s=self.ack_timeout_s,
             )
             self.results.append(result)
             log.warning("command %d: %s after %d attempt(s)", cmd.command, result.result, result.attempts)
@@ -75,26 +86,22 @@ class FailsafeAction:
                 break
             if result.result != reported:
                 reported = result.result
-                more = f"; trying again every {RETRY_MAX_S:g} s at most" if result.result == "NO_ACK" else ""
-                self.gcs.say(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe command {result.result}{more}")
+                self.gcs.send_line(say.failsafe_failed(result.result, RETRY_MAX_S))
             if result.result != "NO_ACK" or not self.still_declared():
                 return  # the autopilot said no (final), or spoofing is over
-            await asyncio.sleep(wait)
+            await self.sleep(wait)
             wait = min(2 * wait, RETRY_MAX_S)
             if not self.still_declared():
                 return
         if cmd.mode is not None:
             confirmed = await self._mode_shown(cmd.mode)
-            self.gcs.say(
-                MAV_SEVERITY_CRITICAL,
-                "VOSPOOF failsafe mode " + ("confirmed" if confirmed else "NOT confirmed") + " by heartbeat",
-            )
+            self.gcs.send_line(say.failsafe_mode_shown(confirmed))
 
     async def _mode_shown(self, mode: ModeCommand) -> bool:
         """The mode in the autopilot's own words: its HEARTBEAT's custom_mode, as that autopilot encodes
         it (PX4 acknowledges a DO_SET_MODE it cannot read, and stays where it was)."""
         for _ in range(int(CONFIRM_S / 0.1)):
-            await asyncio.sleep(0.1)
+            await self.sleep(0.1)
             if mode.reached(self.vehicle().custom_mode):
                 return True
         return False

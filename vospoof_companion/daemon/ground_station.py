@@ -1,8 +1,10 @@
 """What the ground station is told: the wording of every STATUSTEXT and the NAMED_VALUE_FLOATs.
 
-`event_text` and `window_values` are pure (tested without sockets); `GroundStation` sends them on the
-link: STATUSTEXT chunked as ArduPilot does and rate limited in the daemon's time, every line logged
-whether or not the rate limit lets it out.
+`event_text`, the daemon's own lines (camera, receiver, link, streams, recording, failsafe) and
+`window_values` are pure (tested without sockets): each returns a `StatusLine`, which the rules that
+decide when to say it (`supervision.py`, `failsafe_action.py`) hand to `GroundStation.send_line`.
+`GroundStation` sends them on the link: STATUSTEXT chunked as ArduPilot does and rate limited in the
+daemon's time, every line logged whether or not the rate limit lets it out.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from vospoof_companion.mavlink.messages import (
     GPS_SPOOFING_STATE_DETECTED,
     GPS_SPOOFING_STATE_MITIGATED,
     MAV_SEVERITY_CRITICAL,
+    MAV_SEVERITY_ERROR,
     MAV_SEVERITY_INFO,
     MAV_SEVERITY_WARNING,
     spoofing_state_name,
@@ -30,13 +33,16 @@ from vospoof_companion.pipeline.events import (
     GpsRecovered,
     HeadingFault,
     LatencyEstimated,
+    Payload,
     ReceiverSpoofing,
     ReferencesLearned,
+    ReferencesNotLearned,
     SpoofingCleared,
     SpoofingDeclared,
     TurnCheck,
     VoDegraded,
     VoRecovered,
+    assert_never,
 )
 
 log = logging.getLogger(__name__)
@@ -63,59 +69,133 @@ class StatusLine:
 
 
 def event_text(e: Event) -> StatusLine | None:
-    """The STATUSTEXT for a pipeline event (None: the ground station is not told)."""
-    p = e.payload
+    """The STATUSTEXT for a pipeline event (None: the ground station is not told). Every payload type
+    is listed, so that a new one is a type error here until it is decided what the operator hears."""
+    p: Payload = e.payload  # typed: a bare `Event`'s payload would be Any, which matches anything
     where = "" if e.lat_deg is None else f" at {e.lat_deg:.5f},{e.lon_deg:.5f}"
-    if isinstance(p, SpoofingDeclared):
-        c = p.change
-        since = time.strftime("%H:%M:%S", time.gmtime(c.onset_time_s or e.time_s))
-        began = "" if c.onset_lat_deg is None else f" from {c.onset_lat_deg:.5f},{c.onset_lon_deg:.5f}"
-        return StatusLine(
-            MAV_SEVERITY_CRITICAL,
-            f"VOSPOOF GPS SPOOFING declared{where} since {since}Z{began} ({fired_text(c)})",
-        )
-    if isinstance(p, SpoofingCleared):
-        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF spoofing cleared{where}")
-    if isinstance(p, VoDegraded):
-        return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF vo degraded: {p.reason}")
-    if isinstance(p, GpsLost):
-        return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF gps lost: {p.reason}")
-    if isinstance(p, VoRecovered):
-        return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF vo recovered")
-    if isinstance(p, GpsRecovered):
-        return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF gps recovered")
-    if isinstance(p, HeadingFault):
-        return StatusLine(
-            MAV_SEVERITY_WARNING,
-            f"VOSPOOF heading fault: compass yaw stepped {p.step_deg:+.0f} deg, the camera saw no turn",
-        )
-    if isinstance(p, LatencyEstimated):
-        note = "" if p.observable else " (configured; not observable yet)"
-        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
-    if isinstance(p, ReceiverSpoofing):
-        # the receiver's own flag: a DETECTED is as loud as our declaration (it is not ours, and says so)
-        severity = {
-            GPS_SPOOFING_STATE_DETECTED: MAV_SEVERITY_CRITICAL,
-            GPS_SPOOFING_STATE_MITIGATED: MAV_SEVERITY_WARNING,
-        }.get(p.state, MAV_SEVERITY_INFO)
-        was = "" if p.was is None else f" (was {spoofing_state_name(p.was)})"
-        state = spoofing_state_name(p.state)
-        return StatusLine(severity, f"VOSPOOF GNSS receiver {p.receiver}: spoofing {state}{was}")
-    if isinstance(p, ClockAligned):
-        if not p.observable:
-            return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")
-        how = f"from {p.turn_deg:.0f} deg of turns" if p.source == "estimated" else p.source
-        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera clock {p.offset_s:+.3f} s ({how})")
-    if isinstance(p, TurnCheck):
-        if p.on:
+    match p:
+        case SpoofingDeclared():
+            c = p.change
+            since = time.strftime("%H:%M:%S", time.gmtime(c.onset_time_s or e.time_s))
+            began = "" if c.onset_lat_deg is None else f" from {c.onset_lat_deg:.5f},{c.onset_lon_deg:.5f}"
             return StatusLine(
-                MAV_SEVERITY_INFO, f"VOSPOOF turn check on: timing known to {1000 * (p.bound_s or 0):.0f} ms"
+                MAV_SEVERITY_CRITICAL,
+                f"VOSPOOF GPS SPOOFING declared{where} since {since}Z{began} ({fired_text(c)})",
             )
-        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check off: {p.why}")
-    if isinstance(p, ReferencesLearned):
-        learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
-        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")
-    return None
+        case SpoofingCleared():
+            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF spoofing cleared{where}")
+        case VoDegraded():
+            return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF vo degraded: {p.reason}")
+        case GpsLost():
+            return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF gps lost: {p.reason}")
+        case VoRecovered():
+            return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF vo recovered")
+        case GpsRecovered():
+            return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF gps recovered")
+        case HeadingFault():
+            return StatusLine(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF heading fault: compass yaw stepped {p.step_deg:+.0f} deg, the camera saw no turn",
+            )
+        case LatencyEstimated():
+            note = "" if p.observable else " (configured; not observable yet)"
+            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
+        case ReceiverSpoofing():
+            # the receiver's own flag: a DETECTED is as loud as our declaration (it is not ours, and says so)
+            severity = {
+                GPS_SPOOFING_STATE_DETECTED: MAV_SEVERITY_CRITICAL,
+                GPS_SPOOFING_STATE_MITIGATED: MAV_SEVERITY_WARNING,
+            }.get(p.state, MAV_SEVERITY_INFO)
+            was = "" if p.was is None else f" (was {spoofing_state_name(p.was)})"
+            state = spoofing_state_name(p.state)
+            return StatusLine(severity, f"VOSPOOF GNSS receiver {p.receiver}: spoofing {state}{was}")
+        case ClockAligned():
+            if not p.observable:
+                return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera clock not aligned: {p.why}")
+            how = f"from {p.turn_deg:.0f} deg of turns" if p.source == "estimated" else p.source
+            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera clock {p.offset_s:+.3f} s ({how})")
+        case TurnCheck():
+            if p.on:
+                known = f"timing known to {1000 * (p.bound_s or 0):.0f} ms"
+                return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check on: {known}")
+            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check off: {p.why}")
+        case ReferencesLearned():
+            learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
+            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")
+        case ReferencesNotLearned():
+            return None  # in the log and events.jsonl: the operator needs no line for it in flight
+        case _:
+            assert_never(p)
+
+
+# -- the daemon's own lines: what it says of its camera, link, receiver, streams and recording ------------
+
+
+def camera_stalled(error: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera stalled: {error or 'no frames'}")
+
+
+def camera_back() -> StatusLine:
+    return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF camera back")
+
+
+def no_receiver_flag() -> StatusLine:
+    return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF no receiver spoofing flag (GNSS_INTEGRITY)")
+
+
+def other_autopilot(system_id: int, ours: int) -> StatusLine:
+    return StatusLine(
+        MAV_SEVERITY_WARNING,
+        f"VOSPOOF another autopilot on the link: system {system_id}; staying on system {ours}",
+    )
+
+
+def link_lost(silent_s: float) -> StatusLine:
+    text = f"VOSPOOF link to autopilot lost: no HEARTBEAT for {silent_s:.1f} s"
+    return StatusLine(MAV_SEVERITY_WARNING, text)
+
+
+def link_recovered() -> StatusLine:
+    return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF link to autopilot recovered")
+
+
+def recording_stopped(why: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF recording stopped: {why}")
+
+
+def streams_slow(text: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF {text}")
+
+
+def stream_refused(autopilot: str, stream: str, result: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF {autopilot} refused stream {stream} ({result})")
+
+
+# -- the failsafe's lines: what the companion did to the drone, and why ------------------------------
+
+
+def failsafe_ready(ok: bool, text: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_INFO if ok else MAV_SEVERITY_ERROR, f"VOSPOOF {text}")
+
+
+def failsafe_not_sent(reason: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe not sent: {reason}")
+
+
+def failsafe_sending(why: str) -> StatusLine:
+    return StatusLine(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe: {why}")
+
+
+def failsafe_failed(result: str, retry_max_s: float) -> StatusLine:
+    more = f"; trying again every {retry_max_s:g} s at most" if result == "NO_ACK" else ""
+    return StatusLine(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe command {result}{more}")
+
+
+def failsafe_mode_shown(confirmed: bool) -> StatusLine:
+    return StatusLine(
+        MAV_SEVERITY_CRITICAL,
+        "VOSPOOF failsafe mode " + ("confirmed" if confirmed else "NOT confirmed") + " by heartbeat",
+    )
 
 
 def fired_text(c: StateChange) -> str:
@@ -156,10 +236,12 @@ class GroundStation:
             self.send(self.mav.statustext_encode(severity, part, text_id, seq))
         self.sent.append(StatusLine(severity, text))
 
-    def event(self, e: Event) -> None:
-        line = event_text(e)
+    def send_line(self, line: StatusLine | None) -> None:
         if line is not None:
             self.say(line.severity, line.text)
+
+    def event(self, e: Event) -> None:
+        self.send_line(event_text(e))
 
     def window(self, w: WindowResult) -> None:
         if self.mav is None:

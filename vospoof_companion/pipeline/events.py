@@ -24,7 +24,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Generic, TypeVar, get_args
+from typing import ClassVar, Generic, NoReturn, TypeVar, get_args
 
 from vospoof_companion.detection.types import StateChange
 
@@ -168,3 +168,10 @@ class Event(Generic[P]):
     @property
     def type(self) -> str:
         return self.payload.kind
+
+
+def assert_never(payload: NoReturn) -> NoReturn:
+    """The last case of a `match` over `Payload`: mypy reports every payload type the cases above
+    missed (a new type cannot go silently unhandled), and at run time it is an error, not a None.
+    (typing.assert_never is Python 3.11's; this package runs on 3.10.)"""
+    raise AssertionError(f"unhandled event payload: {payload!r}")

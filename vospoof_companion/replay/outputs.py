@@ -34,6 +34,7 @@ from vospoof_companion.pipeline.events import (
     TurnCheck,
     VoDegraded,
     VoRecovered,
+    assert_never,
 )
 
 # What each measure's column holds (docs/replay.md's tables are generated from these descriptions)
@@ -293,68 +294,72 @@ def event_json(e: Event) -> dict[str, Any]:
 
 
 def _payload_json(p: Payload) -> dict[str, Any]:
-    if isinstance(p, SpoofingDeclared):
-        c = p.change
-        return {
-            **_change_json(c),
-            "onset_time_unix_s": c.onset_time_s,
-            "onset_lat": c.onset_lat_deg,
-            "onset_lon": c.onset_lon_deg,
-            "onset_index": c.onset_index,
-            "onset_source": c.onset_source,
-            "immediate": c.immediate,
-            "values": {m: round(v, 6) for m, v in p.values.items()},
-        }
-    if isinstance(p, SpoofingCleared):
-        return _change_json(p.change)
-    if isinstance(p, (VoDegraded, GpsLost)):
-        return {"reason": p.reason}
-    if isinstance(p, VoRecovered):
-        return {"after": p.after}
-    if isinstance(p, GpsRecovered):
-        return {"fix_type": p.fix_type}
-    if isinstance(p, HeadingFault):
-        return {
-            "step_deg": round(p.step_deg, 2),
-            "compass_deg": round(p.compass_deg, 2),
-            "camera_deg": round(p.camera_deg, 2),
-        }
-    if isinstance(p, LatencyEstimated):
-        return {
-            "latency_s": round(p.latency_s, 3),
-            "configured_s": p.configured_s,
-            "observable": p.observable,
-            "uncertainty_s": _finite(p.uncertainty_s, 4),
-            "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
-            "at_configured_m": round(p.at_configured_m, 3),
-            "windows": p.windows,
-        }
-    if isinstance(p, ReceiverSpoofing):
-        was = None if p.was is None else spoofing_state_name(p.was)
-        return {"receiver": p.receiver, "state": spoofing_state_name(p.state), "was": was}
-    if isinstance(p, ClockAligned):
-        return {
-            "offset_s": round(p.offset_s, 4),
-            "source": p.source,
-            "observable": p.observable,
-            "turn_deg": round(p.turn_deg, 1),
-            "residual_deg": round(p.residual_deg, 3),
-            "why": p.why,
-            "uncertainty_s": _finite(p.uncertainty_s, 4),
-        }
-    if isinstance(p, TurnCheck):
-        return {
-            "on": p.on,
-            "bound_s": _finite(p.bound_s, 4),
-            "camera_clock_s": _finite(p.camera_clock_s, 4),
-            "gps_latency_s": _finite(p.gps_latency_s, 4),
-            "max_s": p.max_s,
-            "why": p.why,
-        }
-    if isinstance(p, ReferencesNotLearned):
-        return dict(p.reasons)
-    assert isinstance(p, ReferencesLearned)
-    return {k: round(v, 6) for k, v in p.references.items()}
+    """A payload's fields as events.jsonl writes them; every type is listed (mypy: `assert_never`)."""
+    match p:
+        case SpoofingDeclared():
+            c = p.change
+            return {
+                **_change_json(c),
+                "onset_time_unix_s": c.onset_time_s,
+                "onset_lat": c.onset_lat_deg,
+                "onset_lon": c.onset_lon_deg,
+                "onset_index": c.onset_index,
+                "onset_source": c.onset_source,
+                "immediate": c.immediate,
+                "values": {m: round(v, 6) for m, v in p.values.items()},
+            }
+        case SpoofingCleared():
+            return _change_json(p.change)
+        case VoDegraded() | GpsLost():
+            return {"reason": p.reason}
+        case VoRecovered():
+            return {"after": p.after}
+        case GpsRecovered():
+            return {"fix_type": p.fix_type}
+        case HeadingFault():
+            return {
+                "step_deg": round(p.step_deg, 2),
+                "compass_deg": round(p.compass_deg, 2),
+                "camera_deg": round(p.camera_deg, 2),
+            }
+        case LatencyEstimated():
+            return {
+                "latency_s": round(p.latency_s, 3),
+                "configured_s": p.configured_s,
+                "observable": p.observable,
+                "uncertainty_s": _finite(p.uncertainty_s, 4),
+                "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
+                "at_configured_m": round(p.at_configured_m, 3),
+                "windows": p.windows,
+            }
+        case ReceiverSpoofing():
+            was = None if p.was is None else spoofing_state_name(p.was)
+            return {"receiver": p.receiver, "state": spoofing_state_name(p.state), "was": was}
+        case ClockAligned():
+            return {
+                "offset_s": round(p.offset_s, 4),
+                "source": p.source,
+                "observable": p.observable,
+                "turn_deg": round(p.turn_deg, 1),
+                "residual_deg": round(p.residual_deg, 3),
+                "why": p.why,
+                "uncertainty_s": _finite(p.uncertainty_s, 4),
+            }
+        case TurnCheck():
+            return {
+                "on": p.on,
+                "bound_s": _finite(p.bound_s, 4),
+                "camera_clock_s": _finite(p.camera_clock_s, 4),
+                "gps_latency_s": _finite(p.gps_latency_s, 4),
+                "max_s": p.max_s,
+                "why": p.why,
+            }
+        case ReferencesNotLearned():
+            return dict(p.reasons)
+        case ReferencesLearned():
+            return {k: round(v, 6) for k, v in p.references.items()}
+        case _:
+            assert_never(p)
 
 
 def _finite(v: float | None, digits: int) -> float | None:
