@@ -11,7 +11,8 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -64,40 +65,117 @@ def _flag_text(m: str) -> str:
     return f"1 when {m} exceeded its threshold{floor}, else 0"
 
 
-# windows.csv, one row per window: (column, what it holds), in the order written
-WINDOW_FIELDS: tuple[tuple[str, str], ...] = (
-    ("keyframe", "the index of the window's centre keyframe"),
-    ("center_time_unix_s", "the centre keyframe's time, Unix seconds"),
-    ("start_time_unix_s", "the window's first keyframe's time"),
-    ("end_time_unix_s", "the window's last keyframe's time: when the window could be judged"),
-    ("lat", "the centre keyframe's GPS latitude, degrees (the position flagged as fake)"),
-    ("lon", "the centre keyframe's GPS longitude, degrees"),
-    *((m, MEASURE_TEXT[m]) for m in MEASURES),
-    *((f"flag_{m}", _flag_text(m)) for m in MEASURES),
-    ("vo_ok", "0 when a VO step in the window is missing or degraded, else 1"),
-    ("judged", "1 when the window was judged, 0 when not (no measures, never flagged)"),
-    ("reason", "why the window was not judged (`docs/method.md`), empty when judged"),
-    ("sedcp_m", "SEDCP in metres: sedcp x unit_m"),
-    ("unit_m", "metres per distance unit (the window's first VO step, or its mean step: `detector.units`)"),
-    ("unit_source", "where unit_m comes from: altitude (the height above ground) or gps (the fit's scale)"),
-    ("fit_scale", "the scale of the conformal fit of the GPS trajectory onto the camera's (units per metre)"),
-    ("fit_rotation_deg", "the rotation of that fit, degrees counter-clockwise"),
-    (
+def _num(v: float | None, digits: int = 6) -> str:
+    return "" if v is None else f"{v:.{digits}g}"
+
+
+@dataclass(frozen=True)
+class WindowColumn:
+    """One column of windows.csv: its name, what it holds (docs/replay.md), and how it is written."""
+
+    name: str
+    text: str
+    get: Callable[[WindowResult], str]
+
+
+def _measure(m: str) -> WindowColumn:
+    return WindowColumn(m, MEASURE_TEXT[m], lambda w: _num(w.measures.get(m)))
+
+
+def _flag(m: str) -> WindowColumn:
+    return WindowColumn(f"flag_{m}", _flag_text(m), lambda w: str(int(w.flags.get(m, False))))
+
+
+# windows.csv, one row per window, in the order written: each column is one row of this table
+WINDOW_TABLE: tuple[WindowColumn, ...] = (
+    WindowColumn("keyframe", "the index of the window's centre keyframe", lambda w: str(w.center_index)),
+    WindowColumn(
+        "center_time_unix_s", "the centre keyframe's time, Unix seconds", lambda w: f"{w.center_time_s:.3f}"
+    ),
+    WindowColumn(
+        "start_time_unix_s", "the window's first keyframe's time", lambda w: f"{w.start_time_s:.3f}"
+    ),
+    WindowColumn(
+        "end_time_unix_s",
+        "the window's last keyframe's time: when the window could be judged",
+        lambda w: f"{w.end_time_s:.3f}",
+    ),
+    WindowColumn(
+        "lat",
+        "the centre keyframe's GPS latitude, degrees (the position flagged as fake)",
+        lambda w: _num(w.lat_deg, 10),
+    ),
+    WindowColumn("lon", "the centre keyframe's GPS longitude, degrees", lambda w: _num(w.lon_deg, 10)),
+    *(_measure(m) for m in MEASURES),
+    *(_flag(m) for m in MEASURES),
+    WindowColumn(
+        "vo_ok",
+        "0 when a VO step in the window is missing or degraded, else 1",
+        lambda w: "0" if w.reason in ("no_vo", "vo_degraded") else "1",
+    ),
+    WindowColumn(
+        "judged",
+        "1 when the window was judged, 0 when not (no measures, never flagged)",
+        lambda w: str(int(w.judged)),
+    ),
+    WindowColumn(
+        "reason", "why the window was not judged (`docs/method.md`), empty when judged", lambda w: w.reason
+    ),
+    WindowColumn("sedcp_m", "SEDCP in metres: sedcp x unit_m", lambda w: _num(w.sedcp_m)),
+    WindowColumn(
+        "unit_m",
+        "metres per distance unit (the window's first VO step, or its mean step: `detector.units`)",
+        lambda w: _num(w.unit_m),
+    ),
+    WindowColumn(
+        "unit_source",
+        "where unit_m comes from: altitude (the height above ground) or gps (the fit's scale)",
+        lambda w: w.unit_source,
+    ),
+    WindowColumn(
+        "fit_scale",
+        "the scale of the conformal fit of the GPS trajectory onto the camera's (units per metre)",
+        lambda w: _num(w.fit_scale),
+    ),
+    WindowColumn(
+        "fit_rotation_deg",
+        "the rotation of that fit, degrees counter-clockwise",
+        lambda w: _num(w.fit_rotation_deg),
+    ),
+    WindowColumn(
         "course_offset_deg",
         "the angle from the GPS course to the camera's, north-referenced by the compass yaw (ATTITUDE), "
         "degrees clockwise: about constant while GPS is genuine, turned by a redirection while it lasts",
+        lambda w: _num(w.course_offset_deg),
     ),
-    ("gps_span_m", "the GPS distance between the window's first and last fixes, metres"),
-    (
+    WindowColumn(
+        "gps_span_m",
+        "the GPS distance between the window's first and last fixes, metres",
+        lambda w: _num(w.gps_span_m),
+    ),
+    WindowColumn(
         "turn_excess_deg",
         "how much more the GPS track turned than the camera's per step, in each turn's direction, "
         "degrees (length-weighted over the window's turning pairs): about 0 while GPS is genuine",
+        lambda w: _num(w.turn_excess_deg),
     ),
-    ("turn_span_m", "the GPS length of the window's pairs judged for turn, metres"),
-    ("log_scale", "log(GPS distance / VO distance in metres): about 0 while GPS is genuine"),
-    ("level_mismatch", "VO's log height ratio across the window less the altitude's: 0 over level ground"),
+    WindowColumn(
+        "turn_span_m",
+        "the GPS length of the window's pairs judged for turn, metres",
+        lambda w: _num(w.turn_span_m),
+    ),
+    WindowColumn(
+        "log_scale",
+        "log(GPS distance / VO distance in metres): about 0 while GPS is genuine",
+        lambda w: _num(w.log_scale),
+    ),
+    WindowColumn(
+        "level_mismatch",
+        "VO's log height ratio across the window less the altitude's: 0 over level ground",
+        lambda w: _num(w.level_mismatch),
+    ),
 )
-WINDOW_COLUMNS = [name for name, _ in WINDOW_FIELDS]
+WINDOW_COLUMNS = [c.name for c in WINDOW_TABLE]
 
 # events.jsonl, one event per line: the keys every event has, then each type's own (event_json writes
 # exactly these; a test holds them together)
@@ -218,36 +296,8 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
 }
 
 
-def _num(v: float | None, digits: int = 6) -> str:
-    return "" if v is None else f"{v:.{digits}g}"
-
-
 def window_row(w: WindowResult) -> list[str]:
-    vo_ok = "0" if w.reason in ("no_vo", "vo_degraded") else "1"
-    return [
-        str(w.center_index),
-        f"{w.center_time_s:.3f}",
-        f"{w.start_time_s:.3f}",
-        f"{w.end_time_s:.3f}",
-        _num(w.lat_deg, 10),
-        _num(w.lon_deg, 10),
-        *(_num(w.measures.get(m)) for m in MEASURES),
-        *(str(int(w.flags.get(m, False))) for m in MEASURES),
-        vo_ok,
-        str(int(w.judged)),
-        w.reason,
-        _num(w.sedcp_m),
-        _num(w.unit_m),
-        w.unit_source,
-        _num(w.fit_scale),
-        _num(w.fit_rotation_deg),
-        _num(w.course_offset_deg),
-        _num(w.gps_span_m),
-        _num(w.turn_excess_deg),
-        _num(w.turn_span_m),
-        _num(w.log_scale),
-        _num(w.level_mismatch),
-    ]
+    return [c.get(w) for c in WINDOW_TABLE]
 
 
 class WindowsCsv:
@@ -393,7 +443,7 @@ def _table(header: tuple[str, ...], rows: Iterable[tuple[str, ...]]) -> str:
 
 def doc_blocks() -> dict[str, str]:
     """The tables of docs/replay.md made from the code: marker name -> Markdown."""
-    windows = _table(("column", "what it holds"), ((f"`{n}`", d) for n, d in WINDOW_FIELDS))
+    windows = _table(("column", "what it holds"), ((f"`{c.name}`", c.text) for c in WINDOW_TABLE))
     rows = [("every event" if i == 0 else "", f"`{n}`", d) for i, (n, d) in enumerate(EVENT_COMMON_FIELDS)]
     for kind, (when, fields) in EVENT_FIELDS.items():
         rows.append((f"`{kind}`", "", f"*when* {when}"))
