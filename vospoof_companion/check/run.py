@@ -22,7 +22,7 @@ from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.pipeline.pipeline import Pipeline
 from vospoof_companion.replay.log_data import LogData, load_log
-from vospoof_companion.replay.replay import feed, merged_inputs
+from vospoof_companion.replay.replay import merged_inputs
 from vospoof_companion.vo.odometry import TrackResult
 
 
@@ -87,9 +87,8 @@ def _run_pipeline(
     src = VideoFileSource(video)
     try:
         frames: Iterator[Frame] = src.frames()
-        inputs = merged_inputs(data, frames) if data else ((f.time_s, "frame", f) for f in frames)
-        for arrival, kind, item in inputs:
-            o = feed(p, kind, item, arrival)
+        for arrival, item in merged_inputs(data, frames):
+            o = p.add(item, arrival)
             keyframes += o.keyframes
             tracks += o.tracks
         o = p.finish()

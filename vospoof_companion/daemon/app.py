@@ -63,17 +63,14 @@ from vospoof_companion.mavlink.messages import (
     MAV_STATE_CRITICAL,
     MAV_STATE_STANDBY,
     MAV_TYPE_ONBOARD_CONTROLLER,
-    altitude_sample,
-    attitude_sample,
+    SAMPLERS,
     boot_time_s,
-    gps_sample,
-    integrity_sample,
-    rangefinder_sample,
 )
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.pipeline.telemetry import AttitudeSample
 from vospoof_companion.pipeline.timing import live_clock_known
 
 log = logging.getLogger("vospoof_companion.daemon")
@@ -413,25 +410,17 @@ class Daemon:
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
-        t = self.timebase.to_wall(boot, rx)
-        if kind == "GPS_RAW_INT":
-            self._handle(self.pipeline.gps(gps_sample(msg, t), rx))
-        elif kind == "ATTITUDE":
-            a = attitude_sample(msg, t)
-            if a is None:
+        sampler = SAMPLERS.get(kind)
+        if sampler is None:
+            return
+        sample = sampler(msg, self.timebase.to_wall(boot, rx))
+        if sample is None:
+            if kind == "ATTITUDE":  # not an attitude (a sideways rangefinder is simply not ours)
                 self.stats.refused["ATTITUDE out of range"] += 1
-                return
-            if self.clock_estimator is not None:
-                self.clock_estimator.add_attitude(a.time_s, a.yaw_deg)
-            self._handle(self.pipeline.attitude(a, rx))
-        elif kind == "GLOBAL_POSITION_INT":
-            self._handle(self.pipeline.altitude(altitude_sample(msg, t), rx))
-        elif kind == "GNSS_INTEGRITY":  # no time of its own: stamped at arrival
-            self._handle(self.pipeline.integrity(integrity_sample(msg, t), rx))
-        elif kind == "DISTANCE_SENSOR":
-            r = rangefinder_sample(msg, t)
-            if r is not None:
-                self._handle(self.pipeline.rangefinder(r, rx))
+            return
+        if isinstance(sample, AttitudeSample) and self.clock_estimator is not None:
+            self.clock_estimator.add_attitude(sample.time_s, sample.yaw_deg)
+        self._handle(self.pipeline.add(sample, rx))
 
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1

@@ -9,12 +9,20 @@ Pure functions of the message; the time base is given.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink  # DIALECT: ardupilotmega and development
 
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
+from vospoof_companion.pipeline.telemetry import (
+    AltitudeSample,
+    AttitudeSample,
+    GpsSample,
+    IntegritySample,
+    RangeSample,
+    TelemetrySample,
+)
 
 # MAVLink names the rest of the package uses (pymavlink's constants, re-exported under their own names)
 MAV_TYPE_ONBOARD_CONTROLLER = mavlink.MAV_TYPE_ONBOARD_CONTROLLER
@@ -146,14 +154,14 @@ def attitude_sample(msg: Any, time_s: float) -> AttitudeSample | None:
     return AttitudeSample(time_s, math.degrees(roll), math.degrees(pitch), math.degrees(yaw) % 360.0)
 
 
-def rangefinder_sample(msg: Any, time_s: float) -> AltitudeSample | None:
+def rangefinder_sample(msg: Any, time_s: float) -> RangeSample | None:
     """DISTANCE_SENSOR of a downward rangefinder (orientation PITCH_270) in range: the slant range along
     the airframe's down axis (the pipeline levels it with the attitude). None otherwise."""
     if msg.orientation != mavlink.MAV_SENSOR_ROTATION_PITCH_270:
         return None
     if not msg.min_distance <= msg.current_distance <= msg.max_distance or msg.max_distance <= 0:
         return None  # out of range: ArduPilot reports max + 1
-    return AltitudeSample(time_s, msg.current_distance / 100.0)
+    return RangeSample(time_s, msg.current_distance / 100.0)
 
 
 def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
@@ -165,3 +173,14 @@ def integrity_sample(msg: Any, time_s: float) -> IntegritySample:
     """GNSS_INTEGRITY (development dialect; no time of its own): the receiver's own spoofing and jamming
     states, stamped at `time_s` (its arrival)."""
     return IntegritySample(time_s, int(msg.id), int(msg.spoofing_state), int(msg.jamming_state))
+
+
+# the messages the pipeline reads, each with what makes its sample (None: not one, e.g. out of range);
+# the daemon and replay both read telemetry through this one table
+SAMPLERS: dict[str, Callable[[Any, float], TelemetrySample | None]] = {
+    "GPS_RAW_INT": gps_sample,
+    "ATTITUDE": attitude_sample,
+    "GLOBAL_POSITION_INT": altitude_sample,
+    "GNSS_INTEGRITY": integrity_sample,  # no time of its own: stamped at arrival
+    "DISTANCE_SENSOR": rangefinder_sample,
+}

@@ -35,6 +35,7 @@ from vospoof_companion.pipeline.events import (
     TurnCheck,
     VoDegraded,
     VoRecovered,
+    assert_never,
 )
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.receiver import ReceiverFlags
@@ -43,7 +44,9 @@ from vospoof_companion.pipeline.telemetry import (
     AttitudeSample,
     GpsSample,
     IntegritySample,
+    RangeSample,
     Series,
+    TelemetrySample,
     extrapolate_gps,
     interpolate_altitude,
     interpolate_attitude,
@@ -95,7 +98,7 @@ class PipelineOutput:
 
 
 class Pipeline:
-    """Drive with `gps`, `attitude`, `altitude` and `frame` in arrival order; `finish` at the end."""
+    """Drive with `add` (each sample and frame, in arrival order), `finish` at the end."""
 
     def __init__(
         self,
@@ -146,6 +149,25 @@ class Pipeline:
     # Each input may carry its arrival time (when it reached the companion, on the data's time base);
     # waiting and timeouts are measured in arrival time. Without it, the sample's own time is used.
 
+    def add(self, item: TelemetrySample | Frame, arrival_s: float | None = None) -> PipelineOutput:
+        """Any input, by its type: the one dispatch of telemetry that replay, `check` and the daemon use
+        (a new sample type is a mypy error here until it has its input)."""
+        match item:
+            case GpsSample():
+                return self.gps(item, arrival_s)
+            case AttitudeSample():
+                return self.attitude(item, arrival_s)
+            case RangeSample():  # before AltitudeSample, which it is too
+                return self.rangefinder(item, arrival_s)
+            case AltitudeSample():
+                return self.altitude(item, arrival_s)
+            case IntegritySample():
+                return self.integrity(item, arrival_s)
+            case Frame():
+                return self.frame(item, arrival_s)
+            case _:
+                assert_never(item)
+
     @property
     def gps_ok(self) -> bool:
         """A 3D fix within the last `gps_lost_after_s`."""
@@ -189,7 +211,7 @@ class Pipeline:
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
 
-    def rangefinder(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
+    def rangefinder(self, s: RangeSample, arrival_s: float | None = None) -> PipelineOutput:
         """A downward rangefinder in range (DISTANCE_SENSOR): preferred to `altitude` while fresh."""
         self._range.add(s)
         out = PipelineOutput()

@@ -44,6 +44,12 @@ class AltitudeSample:
 
 
 @dataclass(frozen=True)
+class RangeSample(AltitudeSample):
+    """A downward rangefinder in range (DISTANCE_SENSOR): the slant range along the airframe's down
+    axis in `agl_m`, which the pipeline levels with the attitude and prefers while fresh."""
+
+
+@dataclass(frozen=True)
 class IntegritySample:
     """GNSS_INTEGRITY: the receiver's own view of its signal (no time field: stamped at arrival)."""
 
@@ -52,6 +58,9 @@ class IntegritySample:
     spoofing_state: int  # GPS_SPOOFING_STATE: UNKNOWN 0, NOT_SPOOFED 1, MITIGATED 2, DETECTED 3
     jamming_state: int  # GPS_JAMMING_STATE: UNKNOWN 0, NOT_JAMMED 1, MITIGATED 2, DETECTED 3
 
+
+# what the vehicle's telemetry gives the pipeline: `Pipeline.add` takes each by its type
+TelemetrySample = GpsSample | AttitudeSample | AltitudeSample | RangeSample | IntegritySample
 
 S = TypeVar("S", GpsSample, AttitudeSample, AltitudeSample)
 

@@ -8,19 +8,23 @@ from pathlib import Path
 from typing import Any
 
 from vospoof_companion.mavlink.messages import (
+    SAMPLERS,
     Heartbeat,
-    altitude_sample,
-    attitude_sample,
     autopilot_heartbeat,
     boot_time_s,
-    gps_sample,
-    integrity_sample,
-    rangefinder_sample,
     system_time_unix_s,
 )
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase, TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
+from vospoof_companion.pipeline.events import assert_never
+from vospoof_companion.pipeline.telemetry import (
+    AltitudeSample,
+    AttitudeSample,
+    GpsSample,
+    IntegritySample,
+    RangeSample,
+    TelemetrySample,
+)
 
 WANTED = {
     "GPS_RAW_INT",
@@ -32,6 +36,16 @@ WANTED = {
     "GNSS_INTEGRITY",
     "DISTANCE_SENSOR",
 }
+
+
+# one of LogData's series: (arrival, sample) in arrival order
+Timed = (
+    list[tuple[float, GpsSample]]
+    | list[tuple[float, AttitudeSample]]
+    | list[tuple[float, AltitudeSample]]
+    | list[tuple[float, RangeSample]]
+    | list[tuple[float, IntegritySample]]
+)
 
 
 @dataclass(frozen=True)
@@ -55,7 +69,7 @@ class LogData:
     gps: list[tuple[float, GpsSample]] = field(default_factory=list)
     attitude: list[tuple[float, AttitudeSample]] = field(default_factory=list)
     altitude: list[tuple[float, AltitudeSample]] = field(default_factory=list)
-    rangefinder: list[tuple[float, AltitudeSample]] = field(default_factory=list)  # downward, in range
+    rangefinder: list[tuple[float, RangeSample]] = field(default_factory=list)  # downward, in range
     simstate: list[TruthSample] = field(default_factory=list)
     integrity: list[tuple[float, IntegritySample]] = field(default_factory=list)  # GNSS_INTEGRITY
     vehicle: Heartbeat | None = None  # the vehicle's last HEARTBEAT
@@ -63,6 +77,27 @@ class LogData:
     @property
     def fixes_3d(self) -> list[GpsSample]:
         return [g for _, g in self.gps if g.fix_type >= 3 and math.isfinite(g.lat_deg)]
+
+    def add(self, arrival: float, s: TelemetrySample) -> None:
+        """A sample into its series, by its type."""
+        match s:
+            case GpsSample():
+                self.gps.append((arrival, s))
+            case AttitudeSample():
+                self.attitude.append((arrival, s))
+            case RangeSample():  # before AltitudeSample, which it is too
+                self.rangefinder.append((arrival, s))
+            case AltitudeSample():
+                self.altitude.append((arrival, s))
+            case IntegritySample():
+                self.integrity.append((arrival, s))
+            case _:
+                assert_never(s)
+
+    def telemetry(self) -> list[Timed]:
+        """Each series, each in arrival order; at equal arrival times the pipeline takes them in this
+        order (replay's merge keeps it)."""
+        return [self.gps, self.attitude, self.altitude, self.integrity, self.rangefinder]
 
 
 def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = False) -> LogData:
@@ -114,20 +149,11 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
         else:
             t = tb.to_unix(rx, boot)
             arrival = t
-        if kind == "GPS_RAW_INT":
-            data.gps.append((arrival, gps_sample(m, t)))
-        elif kind == "ATTITUDE":
-            a = attitude_sample(m, t)
-            if a is not None:
-                data.attitude.append((arrival, a))
-        elif kind == "GLOBAL_POSITION_INT":
-            data.altitude.append((arrival, altitude_sample(m, t)))
-        elif kind == "GNSS_INTEGRITY":  # no time of its own: stamped at reception
-            data.integrity.append((arrival, integrity_sample(m, t)))
-        elif kind == "DISTANCE_SENSOR":
-            r = rangefinder_sample(m, t)
-            if r is not None:
-                data.rangefinder.append((arrival, r))
+        sampler = SAMPLERS.get(kind)
+        if sampler is not None:
+            sample = sampler(m, t)
+            if sample is not None:
+                data.add(arrival, sample)
         elif kind == "SIMSTATE":
             data.simstate.append(
                 TruthSample(
@@ -139,6 +165,6 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
                     math.degrees(m.yaw) % 360.0,
                 )
             )
-    for series in (data.gps, data.attitude, data.altitude, data.rangefinder, data.integrity):
+    for series in data.telemetry():
         series.sort(key=lambda r: r[0])
     return data

@@ -11,7 +11,7 @@ import heapq
 import logging
 import math
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,6 +36,7 @@ from vospoof_companion.pipeline.events import (
     VoDegraded,
 )
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.pipeline.telemetry import TelemetrySample
 from vospoof_companion.pipeline.timing import OffsetKnown, clock_known
 from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
@@ -133,10 +134,10 @@ def replay(
         reduce = getattr(frames_src, "reduce", 1)
         offset = 0.0 if result.clock is None else result.clock.payload.offset_s
         frames = _shifted(_checked_size(frames_src.frames(), intr, reduce), offset)
-        for arrival, kind, item in merged_inputs(data, frames):
-            o = feed(pipeline, kind, item, arrival)
+        for arrival, item in merged_inputs(data, frames):
+            o = pipeline.add(item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
-            if progress and kind == "frame":
+            if progress and isinstance(item, Frame):
                 progress.update((item.time_s - span[0]) / max(1e-9, span[1] - span[0]))
         _collect(result, pipeline.finish(), windows_csv, events_jsonl)
         if progress:
@@ -234,31 +235,14 @@ def _checked_size(frames: Iterator[Frame], intr: Any, reduce: int = 1) -> Iterat
         yield f
 
 
-def merged_inputs(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str, Any]]:
-    """Telemetry and frames in the order they reached the companion (replay and `check` feed this)."""
-    streams = [
-        ((t, "gps", s) for t, s in data.gps),
-        ((t, "attitude", s) for t, s in data.attitude),
-        ((t, "altitude", s) for t, s in data.altitude),
-        ((t, "integrity", s) for t, s in data.integrity),
-        ((t, "rangefinder", s) for t, s in data.rangefinder),
-        ((f.time_s, "frame", f) for f in frames),
-    ]
-    return heapq.merge(*streams, key=lambda r: r[0])
+Input = tuple[float, TelemetrySample | Frame]  # (arrival, what arrived), for `Pipeline.add`
 
 
-def feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
-    if kind == "gps":
-        return p.gps(item, arrival)
-    if kind == "attitude":
-        return p.attitude(item, arrival)
-    if kind == "altitude":
-        return p.altitude(item, arrival)
-    if kind == "integrity":
-        return p.integrity(item, arrival)
-    if kind == "rangefinder":
-        return p.rangefinder(item, arrival)
-    return p.frame(item, arrival)
+def merged_inputs(data: LogData | None, frames: Iterator[Frame]) -> Iterator[Input]:
+    """Telemetry and frames in the order they reached the companion (replay and `check` feed this);
+    at equal times, telemetry first, in `LogData.telemetry`'s order."""
+    telemetry: list[Iterable[Input]] = [] if data is None else list(data.telemetry())
+    return heapq.merge(*telemetry, ((f.time_s, f) for f in frames), key=lambda r: r[0])
 
 
 def _collect(
