@@ -3,7 +3,8 @@
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mav
-from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError, FailsafePolicy, Vehicle
+from vospoof_companion.config.sections import FailsafeConfig, FailsafeConfigError
+from vospoof_companion.daemon.failsafe import FailsafePolicy, Vehicle
 from vospoof_companion.mavlink.autopilots import (
     ARDUPILOT,
     PX4,

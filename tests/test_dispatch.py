@@ -16,6 +16,7 @@ from vospoof_companion.pipeline.telemetry import (
     GpsSample,
     IntegritySample,
     RangeSample,
+    TelemetrySample,
 )
 
 
@@ -31,28 +32,28 @@ class Recording(Pipeline):
         self.calls.append((name, item, arrival))
         return PipelineOutput()
 
-    def gps(self, s, arrival_s=None):  # type: ignore[no-untyped-def]
+    def gps(self, s, arrival_s=None):
         return self._note("gps", s, arrival_s)
 
-    def attitude(self, s, arrival_s=None):  # type: ignore[no-untyped-def]
+    def attitude(self, s, arrival_s=None):
         return self._note("attitude", s, arrival_s)
 
-    def altitude(self, s, arrival_s=None):  # type: ignore[no-untyped-def]
+    def altitude(self, s, arrival_s=None):
         return self._note("altitude", s, arrival_s)
 
-    def rangefinder(self, s, arrival_s=None):  # type: ignore[no-untyped-def]
+    def rangefinder(self, s, arrival_s=None):
         return self._note("rangefinder", s, arrival_s)
 
-    def integrity(self, s, arrival_s=None):  # type: ignore[no-untyped-def]
+    def integrity(self, s, arrival_s=None):
         return self._note("integrity", s, arrival_s)
 
-    def frame(self, f, arrival_s=None):  # type: ignore[no-untyped-def]
+    def frame(self, f, arrival_s=None):
         return self._note("frame", f, arrival_s)
 
 
 def test_add_takes_each_input_by_its_type():
     p = Recording()
-    items = [
+    items: list[tuple[str, TelemetrySample | Frame]] = [
         ("gps", GpsSample(1.0, 47.0, 8.0, 500.0, 3)),
         ("attitude", AttitudeSample(1.0, 0.0, 0.0, 90.0)),
         ("altitude", AltitudeSample(1.0, 50.0)),
@@ -89,4 +90,4 @@ def test_each_telemetry_message_reads_into_its_sample():
     assert set(SAMPLERS) == set(messages)
     for name, (msg, kind) in messages.items():
         sample = SAMPLERS[name](msg, 5.0)
-        assert type(sample) is kind and sample.time_s == 5.0, name
+        assert sample is not None and type(sample) is kind and sample.time_s == 5.0, name

@@ -15,6 +15,14 @@ import pytest
 from vospoof_companion.cli import build_parser
 from vospoof_companion.daemon.ground_station import COURSE_OFFSET, NAMED_VALUES
 from vospoof_companion.detection.types import StateChange, WindowResult
+from vospoof_companion.outputs.files import (
+    EVENT_COMMON_FIELDS,
+    EVENT_FIELDS,
+    WINDOW_COLUMNS,
+    event_json,
+    render_doc,
+    window_row,
+)
 from vospoof_companion.pipeline.events import (
     EVENT_TYPES,
     ClockAligned,
@@ -33,18 +41,10 @@ from vospoof_companion.pipeline.events import (
     VoDegraded,
     VoRecovered,
 )
-from vospoof_companion.replay.outputs import (
-    EVENT_COMMON_FIELDS,
-    EVENT_FIELDS,
-    WINDOW_COLUMNS,
-    event_json,
-    render_doc,
-    window_row,
-)
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "vospoof_companion"
-REGENERATE = "python -m vospoof_companion.replay.outputs --doc docs/replay.md"
+REGENERATE = "python -m vospoof_companion.outputs.files --doc docs/replay.md"
 
 DOCS = sorted(
     [

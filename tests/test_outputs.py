@@ -6,7 +6,7 @@ import csv
 
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import WindowResult
-from vospoof_companion.replay.outputs import WINDOW_COLUMNS, WindowsCsv
+from vospoof_companion.outputs.files import WINDOW_COLUMNS, WindowsCsv
 
 
 def test_each_windows_csv_column_holds_its_own_field(tmp_path):

@@ -12,8 +12,8 @@ from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params, settings
 from vospoof_companion.config.loader import load_layers
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
+from vospoof_companion.outputs.files import WINDOW_COLUMNS
 from vospoof_companion.pipeline.events import LatencyEstimated
-from vospoof_companion.replay.outputs import WINDOW_COLUMNS
 from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate

@@ -9,8 +9,7 @@ from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.loader import Config, ConfigError
-from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
-from vospoof_companion.daemon.recording import RecordSettings
+from vospoof_companion.config.sections import FailsafeConfig, FailsafeConfigError, RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
 from vospoof_companion.mavlink.signing import Signing, key_from_passphrase
 from vospoof_companion.pipeline.lag import LagParams

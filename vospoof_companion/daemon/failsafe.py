@@ -18,17 +18,13 @@ armed unless `require_armed` is false; never before the autopilot's HEARTBEAT ha
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 from pymavlink.dialects.v20 import all as mav
 
+from vospoof_companion.config.sections import FailsafeConfig
 from vospoof_companion.mavlink.autopilots import (
     ARDUPILOT,
-    ARDUPILOT_MODE_NAMES,
-    PX4,
-    PX4_MODE_NAMES,
     ModeCommand,
     autopilot_name,
     mode_command,
@@ -58,47 +54,6 @@ POSITION_MODES = {
     "FOLLOWME",
     "TAKEOFF",
 }
-
-
-class FailsafeConfigError(ValueError):
-    pass
-
-
-@dataclass(frozen=True)
-class FailsafeConfig:
-    action: str = "none"  # none | mode | ekf_source_set
-    mode: str = "ALT_HOLD"  # on ArduPilot
-    source_set: int = 2
-    require_armed: bool = True
-    px4_mode: str = "ALTCTL"  # on PX4
-
-    @classmethod
-    def from_mapping(cls, m: Mapping[str, Any]) -> FailsafeConfig:
-        c = cls(
-            str(m["action"]),
-            str(m["mode"]).upper(),
-            int(m["source_set"]),
-            bool(m["require_armed"]),
-            str(m["px4_mode"]).upper(),
-        )
-        if c.action not in ("none", "mode", "ekf_source_set"):
-            raise FailsafeConfigError(
-                f"failsafe.action: got {c.action!r}, expected none, mode or ekf_source_set"
-            )
-        if c.action == "ekf_source_set" and not 1 <= c.source_set <= 3:
-            raise FailsafeConfigError(f"failsafe.source_set: got {c.source_set!r}, expected 1, 2 or 3")
-        if c.action == "mode":
-            for key, name in (("failsafe.mode", c.mode), ("failsafe.px4_mode", c.px4_mode)):
-                if name not in ARDUPILOT_MODE_NAMES | PX4_MODE_NAMES:
-                    raise FailsafeConfigError(
-                        f"{key}: {name!r} is not an ArduPilot mode name, nor a PX4 one "
-                        f"(PX4: {', '.join(sorted(PX4_MODE_NAMES))})"
-                    )
-        return c
-
-    def mode_for(self, autopilot: int) -> tuple[str, str]:
-        """The mode name used on this autopilot, and the key it comes from."""
-        return (self.px4_mode, "failsafe.px4_mode") if autopilot == PX4 else (self.mode, "failsafe.mode")
 
 
 @dataclass(frozen=True)

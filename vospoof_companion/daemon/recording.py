@@ -37,11 +37,12 @@ import yaml
 from vospoof_companion import __version__
 from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.mjpeg_avi import MjpegAviWriter
+from vospoof_companion.config.sections import RecordSettings
 from vospoof_companion.cvcompat import cv2
 from vospoof_companion.detection.types import WindowResult
 from vospoof_companion.mavlink.tlog import TlogWriter
+from vospoof_companion.outputs.files import EventsJsonl, WindowsCsv
 from vospoof_companion.pipeline.events import Event
-from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv
 
 log = logging.getLogger(__name__)
 
@@ -51,16 +52,6 @@ TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s"]
 FLUSH_S = 1.0
 QUEUE_ITEMS = 2000  # ~1 min of telemetry, or seconds of video, before anything is shed
 DIR_MODE, FILE_MODE = 0o750, 0o640
-
-
-@dataclass(frozen=True)
-class RecordSettings:
-    enabled: bool
-    dir: str
-    video: bool
-    every_n: int
-    segment_s: float
-    max_mb: float  # 0: no quota
 
 
 @dataclass

@@ -2,7 +2,7 @@
 
 Every reader (the daemon's ground-station wording, replay's summary and events.jsonl, calibrate, the
 plots) gets the payload's fields by name; JSON exists only where a file is written
-(`replay/outputs.py`). The event types, by payload:
+(`outputs/files.py`). The event types, by payload:
 
 | type                    | payload             | when                                               |
 |-------------------------|---------------------|----------------------------------------------------|

@@ -25,6 +25,7 @@ from vospoof_companion.pipeline.telemetry import (
     RangeSample,
     TelemetrySample,
 )
+from vospoof_companion.sim.motion import TruthSample
 
 WANTED = {
     "GPS_RAW_INT",
@@ -46,18 +47,6 @@ Timed = (
     | list[tuple[float, RangeSample]]
     | list[tuple[float, IntegritySample]]
 )
-
-
-@dataclass(frozen=True)
-class TruthSample:
-    """Where the vehicle really was (SIMSTATE, truth.csv) or, failing those, what its GPS said."""
-
-    time_s: float
-    lat_deg: float
-    lon_deg: float
-    roll_deg: float
-    pitch_deg: float
-    yaw_deg: float
 
 
 @dataclass

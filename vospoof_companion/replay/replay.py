@@ -23,6 +23,7 @@ from vospoof_companion.config.build import settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
+from vospoof_companion.outputs.files import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.pipeline.events import (
     ClockAligned,
     Event,
@@ -40,7 +41,6 @@ from vospoof_companion.pipeline.telemetry import TelemetrySample
 from vospoof_companion.pipeline.timing import OffsetKnown, clock_known
 from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
-from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.render_video import synthetic_camera_source
 from vospoof_companion.replay.run_dir import RecordedVideo, is_run_dir, load_run

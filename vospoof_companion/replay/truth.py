@@ -12,8 +12,8 @@ import numpy as np
 from vospoof_companion.camera.frames import FrameSourceError
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.pipeline.telemetry import Series, interpolate_attitude
-from vospoof_companion.replay.log_data import LogData, TruthSample
-from vospoof_companion.sim.motion import Motion
+from vospoof_companion.replay.log_data import LogData
+from vospoof_companion.sim.motion import Motion, TruthSample
 
 
 def read_truth_csv(path: str | Path) -> tuple[list[TruthSample], list[float]]:

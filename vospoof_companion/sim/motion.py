@@ -21,6 +21,19 @@ G = 9.80665
 
 
 @dataclass(frozen=True)
+class TruthSample:
+    """Where the vehicle really was (SIMSTATE, truth.csv) or, failing those, what its GPS said: what a
+    synthetic camera renders along (replay, the SITL bench)."""
+
+    time_s: float
+    lat_deg: float
+    lon_deg: float
+    roll_deg: float
+    pitch_deg: float
+    yaw_deg: float
+
+
+@dataclass(frozen=True)
 class Leg:
     """Fly to (east, north) at `speed`, climbing or descending to `agl` on the way, then hover."""
 

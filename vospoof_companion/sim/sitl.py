@@ -16,7 +16,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from vospoof_companion.replay.log_data import TruthSample
+from vospoof_companion.sim.motion import TruthSample
 
 GLITCH_X, GLITCH_Y = "SIM_GPS1_GLTCH_X", "SIM_GPS1_GLTCH_Y"
 SHIFTED = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")

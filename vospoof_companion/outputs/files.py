@@ -2,7 +2,7 @@
 
 Each column and each event key is described here, beside the code that writes it, and docs/replay.md's
 tables are generated from these descriptions, so the docs cannot drift from the files:
-`python -m vospoof_companion.replay.outputs --doc docs/replay.md` rewrites them (tests/test_docs.py
+`python -m vospoof_companion.outputs.files --doc docs/replay.md` rewrites them (tests/test_docs.py
 fails when they differ).
 """
 
@@ -470,7 +470,7 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
 
     ap = argparse.ArgumentParser(
-        prog="python -m vospoof_companion.replay.outputs",
+        prog="python -m vospoof_companion.outputs.files",
         description="Regenerate the windows.csv and events.jsonl tables of docs/replay.md from the code.",
     )
     ap.add_argument("--doc", default="docs/replay.md", type=Path, help="the file to rewrite in place")
