@@ -18,6 +18,7 @@ import cv2
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config import load_config
+from vospoof_companion.config.build import vo_params
 from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
@@ -49,7 +50,12 @@ def main() -> None:
         )
         cfg = load_config(flight.out_dir / "replay.yaml")
         decode_s = decode_and_vo(flight.video, None)
-        vo_s = decode_and_vo(flight.video, VisualOdometry(Intrinsics.from_mapping(cfg["camera"]))) - decode_s
+        vo_s = (
+            decode_and_vo(
+                flight.video, VisualOdometry(Intrinsics.from_mapping(cfg["camera"]), vo_params(cfg))
+            )
+            - decode_s
+        )
         t0 = time.perf_counter()
         r = replay(flight.tlog, cfg, Path(tmp) / "out", video=flight.video, show_progress=False, plots=False)
         total_s = time.perf_counter() - t0

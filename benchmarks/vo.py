@@ -26,6 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.cvcompat import cv2 as opencv
 from vospoof_companion.detection.types import StepQuality
 from vospoof_companion.sim.ground import make_ground
@@ -79,7 +80,7 @@ def run_ours(
     intr: Intrinsics, frames: Jpegs, src: SyntheticSource, stabilized: bool
 ) -> tuple[float, Keyframes]:
     decoded = [(t, cv2.imdecode(np.frombuffer(b, np.uint8), cv2.IMREAD_COLOR)) for t, b in frames]
-    vo = VisualOdometry(intr, stabilized=stabilized)
+    vo = VisualOdometry(intr, shipped_settings().vo, stabilized=stabilized)
     kfs: Keyframes = []
     t0 = time.perf_counter()
     for t, img in decoded:
@@ -185,7 +186,8 @@ def main() -> None:
     cv2.setNumThreads(1)
     fig: dict[str, float] = {}
     rows = []
-    work = VisualOdometry(Intrinsics.nominal()).work  # ours' working image of a 640x480 camera
+    # ours' working image of a 640x480 camera
+    work = VisualOdometry(Intrinsics.nominal(), shipped_settings().vo).work
     small = f"{work.width}x{work.height}"
     for w, h in ((640, 480), (1280, 720)):
         intr, motion, src, frames = render_jpegs(w, h, args.seconds_of_flight, True, 0.0)

@@ -10,6 +10,7 @@ from functools import cache
 
 import numpy as np
 from vospoof_companion.camera.intrinsics import Intrinsics
+from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.sim.ground import make_ground
 from vospoof_companion.sim.motion import Leg, Motion, simulate_motion
 from vospoof_companion.sim.render import SyntheticCamera
@@ -51,7 +52,7 @@ def run_vo(
     ground = make_ground((e0, e1), (n0, n1), seed=seed, water=water)
     cam = SyntheticCamera(ground, INTR, stabilized=stabilized, noise_sigma=2.0, seed=seed)
     src = SyntheticSource(cam, motion, fps=10.0, duration_s=duration_s)
-    vo = VisualOdometry(INTR, stabilized=stabilized or not compensate)
+    vo = VisualOdometry(INTR, shipped_settings().vo, stabilized=stabilized or not compensate)
     results = tuple(vo.track(f.image, f.time_s, src.attitude(f.time_s)) for f in src.frames())
     return VoRun(motion, results)
 

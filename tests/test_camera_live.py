@@ -9,6 +9,7 @@ import pytest
 from numpy.typing import NDArray
 from vospoof_companion.camera.frames import Frame, FrameSourceError
 from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
+from vospoof_companion.config.build import shipped_settings
 
 
 class Counting(ThreadedCamera):
@@ -130,7 +131,7 @@ def test_frames_queued_in_a_burst_are_marked_uncertain_and_vo_does_not_use_them(
     assert (
         uncertain and set(uncertain) <= {10, 11, 12, 13, 14} and not any(f.time_uncertain for f in got[-5:])
     )
-    vo = VisualOdometry(Intrinsics.nominal(64, 48, 65.0))
+    vo = VisualOdometry(Intrinsics.nominal(64, 48, 65.0), shipped_settings().vo)
     r = vo.track(np.zeros((48, 64), np.uint8), 1.0, blind="time_uncertain")
     assert r.problem == "time_uncertain" and r.heading_rad is None
 

@@ -2,13 +2,15 @@
 track forward), strapdown frames wait for their attitude, GPS loss is debounced, and everything is
 measured in data time."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.pipeline.pipeline import Pipeline, PipelineParams
+from vospoof_companion.config.build import shipped_settings
+from vospoof_companion.pipeline.pipeline import Pipeline
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
     AttitudeSample,
@@ -51,7 +53,8 @@ def test_late_samples_are_inserted_in_order():
 
 
 def test_gps_loss_is_debounced_and_reported_once():
-    p = Pipeline(Intrinsics.nominal())
+    s = shipped_settings()
+    p = Pipeline(Intrinsics.nominal(), s.detector, s.vo, s.pipeline)
     events = []
     t = T0
     for i in range(20):  # a receiver flickering between 2D and 3D: not a loss
@@ -73,7 +76,8 @@ TEXTURE = np.random.default_rng(0).integers(0, 255, (480, 640), dtype=np.uint8)
 
 def pipeline(**params):
     """A pipeline whose first frame is a keyframe at once (VO takes the first textured frame)."""
-    return Pipeline(Intrinsics.nominal(), params=PipelineParams(**params))
+    s = shipped_settings()
+    return Pipeline(Intrinsics.nominal(), s.detector, s.vo, dataclasses.replace(s.pipeline, **params))
 
 
 def fix(t, lat=-35.0):

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.detection import Detector
 from vospoof_companion.detection.params import shipped
 from vospoof_companion.detection.types import GpsFix, Keyframe
@@ -88,7 +89,7 @@ def test_textureless_water_degrades_vo_and_no_window_is_judged_there():
 
 
 def test_dark_and_frozen_frames_are_reported():
-    vo = VisualOdometry(INTR)
+    vo = VisualOdometry(INTR, shipped_settings().vo)
     rng = np.random.default_rng(0)
     textured = rng.integers(0, 255, (480, 640), dtype=np.uint8)
     assert vo.track(textured, T0).problem == ""
@@ -99,7 +100,7 @@ def test_dark_and_frozen_frames_are_reported():
 
 
 def test_strapdown_without_attitude_is_reported_not_guessed():
-    vo = VisualOdometry(INTR, stabilized=False)
+    vo = VisualOdometry(INTR, shipped_settings().vo, stabilized=False)
     img = np.random.default_rng(1).integers(0, 255, (480, 640), dtype=np.uint8)
     assert vo.track(img, T0, None).problem == "no_attitude"
 

@@ -140,19 +140,17 @@ def cmd_replay(args: argparse.Namespace) -> int:
     overrides = parse_set(args.set or [])
     if args.clock_offset is not None:
         overrides["camera.clock_offset_s"] = args.clock_offset
-    cfg = load_config(config, overrides)
-    settings(cfg, source)  # every part checked before anything runs
+    built = settings(load_config(config, overrides), source)  # every part checked before anything runs
     out = output_dir(args.out or f"replay-{Path(args.tlog).stem}", "--out")
     try:
         result = replay(
             args.tlog,
-            cfg,
+            built,
             out,
             video=args.video,
             frame_times=args.frame_times,
             synthetic_camera=args.synthetic_camera,
             truth_csv=args.truth,
-            source=source,
             plots=not args.no_plots,
         )
     except (FileNotFoundError, FrameSourceError) as e:

@@ -60,6 +60,7 @@ def judge_flight(job: FlightJob) -> JobResult:
         return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f.problem))
     try:
         cfg = resolved_config(job)
+        built = settings(cfg, _source(job))  # every part checked before the replay starts
         digest = input_hash(f, cfg, job.plots)
     except (ConfigError, OSError) as e:
         return JobResult(FlightRow(f.flight_id, str(f.tlog), error=f"config: {e}"))
@@ -73,15 +74,14 @@ def judge_flight(job: FlightJob) -> JobResult:
     try:
         r = replay(
             f.tlog,
-            cfg,
+            built,
             folder,
             video=f.video,
             frame_times=f.frame_times,
-            source=_source(job),
             show_progress=False,
             plots=job.plots,
         )
-        row = flight_row(f, r, cfg, job.out_dir)
+        row = flight_row(f, r, job.out_dir)
     except EXPECTED_ERRORS as e:
         row = FlightRow(f.flight_id, str(f.tlog), error=_reason(e))
     except Exception as e:  # one bad flight never stops the audit
@@ -97,7 +97,6 @@ def resolved_config(job: FlightJob) -> Config:
     """Defaults <- the flight's config (its camera) <- the audit's --config <- --set."""
     cfg = load_config(job.flight.config)
     load_layers(cfg, job.config, dict(job.overrides))
-    settings(cfg, _source(job))  # every part checked before the replay starts
     return cfg
 
 
@@ -120,7 +119,7 @@ def input_hash(f: FlightInputs, cfg: Config, plots: bool = True) -> str:
     return h.hexdigest()
 
 
-def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> FlightRow:
+def flight_row(f: FlightInputs, r: ReplayResult, out_dir: Path) -> FlightRow:
     """The replay reduced to the audit's row: what a fleet operator reads first."""
     d = r.data
     times = [t for t, _ in d.gps] or [t for t, _ in d.attitude]
@@ -138,7 +137,7 @@ def flight_row(f: FlightInputs, r: ReplayResult, cfg: Config, out_dir: Path) -> 
     if r.status != "ok":
         return dataclasses.replace(base, error=r.message)
     judged = [w for w in r.windows if w.judged]
-    thresholds = settings(cfg).detector.thresholds
+    thresholds = r.settings.detector.thresholds
     clock = r.clock.payload if r.clock is not None else None
     plotted = (out_dir / f.flight_id / "report.png").is_file()
     return dataclasses.replace(

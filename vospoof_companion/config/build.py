@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.config.loader import Config, ConfigError
+from vospoof_companion.config.loader import Config, ConfigError, defaults
 from vospoof_companion.config.sections import FailsafeConfig, FailsafeConfigError, RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
 from vospoof_companion.mavlink.signing import Signing, key_from_passphrase
@@ -272,6 +273,13 @@ def record_settings(cfg: Config, source: str = "config") -> RecordSettings:
 
 def failsafe_config(cfg: Config, source: str = "config") -> FailsafeConfig:
     return _build(source, "failsafe", lambda: FailsafeConfig.from_mapping(cfg["failsafe"]))
+
+
+@functools.cache
+def shipped_settings() -> Settings:
+    """The shipped defaults (config/default.yaml), built once: for a test or a tool that runs a part
+    as shipped. Every default is in the YAML, none in the parameter classes."""
+    return settings(defaults(), "default.yaml")
 
 
 def settings(cfg: Config, source: str = "config") -> Settings:

@@ -98,10 +98,12 @@ class CourseSpeed:
     def __init__(self, params: DetectorParams) -> None:
         p = self.p = params
         t = p.thresholds
+        # a window departing from the reference by more than the measure's threshold is not learned
+        # from; a measure without one (null: dropped) never flags, and learns from every window
         self.course = Reference(
-            p.course_offset_deg, p.learn_s, p.learn_min_windows, t.get("course", 2.0), angle=True
+            p.course_offset_deg, p.learn_s, p.learn_min_windows, t.get("course", math.inf), angle=True
         )
-        self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", 0.05))
+        self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", math.inf))
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can
         # each tagged with the window it was fed, so that its change point is a window
         self._course_cusum: Cusum[WindowResult] = Cusum(

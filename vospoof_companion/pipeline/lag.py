@@ -28,11 +28,13 @@ from vospoof_companion.pipeline.timing import valley_half_width
 
 @dataclass(frozen=True)
 class LagParams:
-    enabled: bool = True
-    min_s: float = 0.0  # the search range of the total GPS latency
-    max_s: float = 0.4
-    step_s: float = 0.02
-    trusted_s: float = 45.0  # keyframes of this long after the first one are used
+    """`gps.estimate_latency` (defaults: config/default.yaml)."""
+
+    enabled: bool
+    min_s: float  # the search range of the total GPS latency
+    max_s: float
+    step_s: float
+    trusted_s: float  # keyframes of this long after the first one are used
     min_gain: float = 0.05  # the best offset must cut the cost by this fraction, or the configured stays
 
 

@@ -58,20 +58,23 @@ from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdome
 
 @dataclass(frozen=True)
 class PipelineParams:
-    stabilized: bool = True
-    gps_latency_s: float = 0.1  # GPS_RAW_INT describes a moment this long before its time stamp
-    gps_max_gap_s: float = 1.5  # fixes further apart than this do not interpolate
-    gps_lost_after_s: float = 2.0  # no 3D fix for this long: GPS lost
-    attitude_wait_s: float = 0.5  # a strapdown frame waits at most this long for its attitude
-    attitude_max_gap_s: float = 0.5
-    gps_wait_s: float = 2.0  # a keyframe waits at most this long for the GPS fix after it
-    gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
-    vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
-    rangefinder_fresh_s: float = 0.5  # a downward rangefinder this recent gives the height above ground
+    """From `camera.stabilized`, `gps` and `pipeline` (their defaults: config/default.yaml only,
+    `config.build.shipped`); the last three are the pipeline's own constants."""
+
+    stabilized: bool
+    gps_latency_s: float  # GPS_RAW_INT describes a moment this long before its time stamp
+    gps_max_gap_s: float  # fixes further apart than this do not interpolate
+    gps_lost_after_s: float  # no 3D fix for this long: GPS lost
+    attitude_wait_s: float  # a strapdown frame waits at most this long for its attitude
+    gps_wait_s: float  # a keyframe waits at most this long for the GPS fix after it
+    gps_extrapolate_s: float  # >0: a keyframe this much newer than the last fix does not wait
     # a compass yaw change between keyframes that differs from the camera's own rotation by more than this
     # is a heading fault (an EKF yaw reset, a compass switch), not a turn
-    heading_step_deg: float = 10.0
-    lag: LagParams = field(default_factory=LagParams)  # the GPS latency, estimated over the trusted period
+    heading_step_deg: float
+    lag: LagParams  # the GPS latency, estimated over the trusted period
+    attitude_max_gap_s: float = 0.5
+    vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
+    rangefinder_fresh_s: float = 0.5  # a downward rangefinder this recent gives the height above ground
 
 
 @dataclass
@@ -103,11 +106,11 @@ class Pipeline:
     def __init__(
         self,
         intrinsics: Intrinsics,
-        detector: DetectorParams | None = None,
-        vo: VoParams | None = None,
-        params: PipelineParams | None = None,
+        detector: DetectorParams,
+        vo: VoParams,
+        params: PipelineParams,
     ) -> None:
-        self.p = params or PipelineParams()
+        self.p = params
         self.vo = VisualOdometry(intrinsics, vo, stabilized=self.p.stabilized)
         self.detector = Detector(detector)
         self.lag = LagEstimator(self.p.lag, self.detector.params, self.p.gps_latency_s, self.p.gps_max_gap_s)

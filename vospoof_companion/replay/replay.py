@@ -19,7 +19,7 @@ from typing import Any
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.config.build import settings
+from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
@@ -56,6 +56,7 @@ class ReplayResult:
     message: str
     out_dir: Path
     data: LogData
+    settings: Settings  # what it ran with
     windows: list[WindowResult] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     keyframes: list[Keyframe] = field(default_factory=list)
@@ -76,7 +77,7 @@ class ReplayResult:
 
 def replay(
     tlog: str | Path,
-    cfg: Config,
+    cfg: Config | Settings,
     out_dir: str | Path,
     video: str | Path | None = None,
     frame_times: str | Path | None = None,
@@ -86,16 +87,17 @@ def replay(
     show_progress: bool = True,
     plots: bool = True,
 ) -> ReplayResult:
+    # built once, here, unless the caller has (it checked them before writing anything)
+    s = cfg if isinstance(cfg, Settings) else settings(cfg, source)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     run = None
     if is_run_dir(tlog):  # a run the daemon recorded: its tlog, its video segments and their times
         run = load_run(tlog)
         tlog = run.tlog
-    s = settings(cfg, source)
     det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog, live_clock=run is not None)
-    result = ReplayResult("ok", "", out, data)
+    result = ReplayResult("ok", "", out, data, s)
     windows_csv, events_jsonl = WindowsCsv(out / "windows.csv"), EventsJsonl(out / "events.jsonl")
     try:
         if not data.fixes_3d:

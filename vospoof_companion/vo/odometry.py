@@ -36,14 +36,17 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class VoParams:
-    work_width: int = 320
-    max_corners: int = 160
-    min_corners: int = 40  # fewer corners than this at a keyframe: the view is too poor to track
+    """The `vo` section's keys have their defaults in config/default.yaml only (`config.build.shipped`);
+    the rest are the tracker's own constants."""
+
+    work_width: int
+    max_corners: int
+    min_corners: int  # fewer corners than this at a keyframe: the view is too poor to track
+    keyframe_overlap: float
     corner_quality: float = 0.01
     min_distance_px: int = 10
     lk_window_px: int = 13
     lk_levels: int = 2
-    keyframe_overlap: float = 0.8
     min_tracked: int = 30  # fewer tracked points than this: take a keyframe now (or declare loss)
     min_inliers: int = 20
     min_inlier_ratio: float = 0.5
@@ -80,11 +83,9 @@ class TrackResult:
 class VisualOdometry:
     """Feed frames in time order with `track`; it returns a `TrackResult` per frame."""
 
-    def __init__(
-        self, intrinsics: Intrinsics, params: VoParams | None = None, stabilized: bool = True
-    ) -> None:
+    def __init__(self, intrinsics: Intrinsics, params: VoParams, stabilized: bool = True) -> None:
         self._cv = cv2()
-        self.p = params or VoParams()
+        self.p = params
         self.stabilized = stabilized
         self.full = intrinsics
         self.work = intrinsics.scaled(self.p.work_width / intrinsics.width)
