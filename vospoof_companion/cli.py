@@ -7,8 +7,9 @@ import logging
 import os
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from vospoof_companion import __version__
 from vospoof_companion.camera.frames import FrameSourceError
@@ -20,6 +21,85 @@ if TYPE_CHECKING:
     from vospoof_companion.install.steps import Step
 
 log = logging.getLogger("vospoof_companion")
+
+
+@dataclass(frozen=True)
+class Flag:
+    """A command-line flag that sets one config (or scenario) key: one row per flag, as mavlink-router
+    declares its options, so the flag, how it parses and the key it sets stand in one place."""
+
+    flag: str  # "--connect"
+    parse: Callable[[str], Any]
+    key: str  # the dotted key it sets, e.g. mavlink.connect
+    help: str
+    metavar: str | None = None
+    choices: tuple[str, ...] | None = None
+
+    @property
+    def dest(self) -> str:
+        return self.flag.removeprefix("--").replace("-", "_")
+
+
+CONNECT = (
+    "MAVLink connection (pymavlink string), e.g. udp:0.0.0.0:14550, tcp:127.0.0.1:5760, /dev/ttyAMA0,921600"
+)
+RUN_FLAGS = (
+    Flag("--connect", str, "mavlink.connect", CONNECT),
+    Flag("--baud", int, "mavlink.baud", "serial baud rate when --connect has none"),
+)
+CHECK_FLAGS = (Flag("--connect", str, "mavlink.connect", "MAVLink connection, as for run"),)
+REPLAY_FLAGS = (
+    Flag(
+        "--clock-offset",
+        float,
+        "camera.clock_offset_s",
+        "seconds to add to the frame times to put them on the telemetry's clock "
+        "(default: estimated from the camera's rotation against ATTITUDE yaw)",
+        metavar="S",
+    ),
+)
+SIMULATE_FLAGS = (  # scenario keys (vospoof_companion/sim/scenarios/defaults.yaml)
+    Flag("--angle", float, "spoof.rotation_deg", "spoof.rotation_deg: GPS course turned clockwise by this"),
+    Flag("--speed-ratio", float, "spoof.speed_ratio", "spoof.speed_ratio: GPS speed / true speed"),
+    Flag("--onset", float, "spoof.onset_s", "spoof.onset_s: seconds after the start"),
+    Flag("--speed", float, "flight.speed_mps", "flight.speed_mps"),
+    Flag("--altitude", float, "flight.agl_m", "flight.agl_m"),
+    Flag("--gps-noise", float, "gps.sigma_m", "gps.sigma_m (Gauss-Markov)"),
+    Flag(
+        "--camera-clock-offset",
+        float,
+        "camera.clock_offset_s",
+        "camera.clock_offset_s: frames stamped S seconds later than the autopilot's clock",
+        metavar="S",
+    ),
+    Flag("--seed", int, "seed", "seed: of every random draw of the flight"),
+    Flag(
+        "--autopilot",
+        str,
+        "autopilot",
+        "whose HEARTBEAT the tlog carries (ardupilot)",
+        choices=("ardupilot", "px4"),
+    ),
+)
+
+
+def add_flags(p: argparse.ArgumentParser, flags: Sequence[Flag], set_help: str = "any config key") -> None:
+    """The table's flags, and `--set KEY=VALUE` for any other key."""
+    for f in flags:
+        p.add_argument(f.flag, type=f.parse, help=f.help, metavar=f.metavar, choices=f.choices)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help=set_help)
+
+
+def overrides(args: argparse.Namespace, flags: Sequence[Flag] = ()) -> dict[str, Any]:
+    """`--set` overrides, then each flag given (a flag wins over a `--set` of its own key)."""
+    from vospoof_companion.config.loader import parse_set
+
+    out = parse_set(args.set or [])
+    for f in flags:
+        value = getattr(args, f.dest)
+        if value is not None:
+            out[f.key] = value
+    return out
 
 
 def setup_logging(verbose: bool) -> None:
@@ -89,27 +169,11 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.progress import Progress
     from vospoof_companion.sim.scenario import load_scenario
     from vospoof_companion.sim.simulate import simulate
 
-    overrides = parse_set(args.set or [])
-    for flag, key in (
-        ("angle", "spoof.rotation_deg"),
-        ("speed_ratio", "spoof.speed_ratio"),
-        ("onset", "spoof.onset_s"),
-        ("speed", "flight.speed_mps"),
-        ("altitude", "flight.agl_m"),
-        ("gps_noise", "gps.sigma_m"),
-        ("camera_clock_offset", "camera.clock_offset_s"),
-        ("seed", "seed"),
-        ("autopilot", "autopilot"),
-    ):
-        value = getattr(args, flag)
-        if value is not None:
-            overrides[key] = value
-    sc = load_scenario(args.scenario, overrides)
+    sc = load_scenario(args.scenario, overrides(args, SIMULATE_FLAGS))
     output_dir(args.out, "--out")
     progress = Progress(f"simulate {sc['name']}")
     flight = simulate(sc, args.out, progress.update)
@@ -126,7 +190,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from vospoof_companion.config.build import settings
-    from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.replay import replay, summary
     from vospoof_companion.replay.run_dir import is_run_dir
 
@@ -137,10 +200,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if config is None and recorded and (Path(args.tlog) / "config.yaml").is_file():
         config = str(Path(args.tlog) / "config.yaml")  # the configuration the run was recorded with
     source = config or "defaults"
-    overrides = parse_set(args.set or [])
-    if args.clock_offset is not None:
-        overrides["camera.clock_offset_s"] = args.clock_offset
-    built = settings(load_config(config, overrides), source)  # every part checked before anything runs
+    built = settings(
+        load_config(config, overrides(args, REPLAY_FLAGS)), source
+    )  # every part checked before anything runs
     out = output_dir(args.out or f"replay-{Path(args.tlog).stem}", "--out")
     try:
         result = replay(
@@ -170,7 +232,6 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_audit(args: argparse.Namespace) -> int:
     from vospoof_companion.audit.audit import run_audit
     from vospoof_companion.audit.table import cells
-    from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.progress import Progress
 
     bar = Progress("audit")
@@ -181,7 +242,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             config=Path(args.config) if args.config else None,
-            overrides=parse_set(args.set or []),
+            overrides=overrides(args),
             plots=not args.no_plots,
             progress=lambda done, total: bar.update(done / total, f"{done}/{total} flights"),
         )
@@ -209,7 +270,6 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     import tempfile
 
     from vospoof_companion.config.build import settings
-    from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.calibrate import calibrate, write_fragment
     from vospoof_companion.replay.run_dir import is_run_dir
 
@@ -222,7 +282,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         )
     paired = [None if is_run_dir(t) or args.synthetic_camera else next(videos) for t in args.tlogs]
     source = args.config or "defaults"
-    cfg = load_config(args.config, parse_set(args.set or []))
+    cfg = load_config(args.config, overrides(args))
     settings(cfg, source)  # every part checked before anything runs
     output_file(args.out, "--out")  # before the whole calibration has run, not after
     try:
@@ -246,10 +306,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def cmd_render_camera(args: argparse.Namespace) -> int:
-    from vospoof_companion.config.loader import parse_set
     from vospoof_companion.replay.render_video import render_camera
 
-    cfg = load_config(args.config, parse_set(args.set or []))
+    cfg = load_config(args.config, overrides(args))
     try:
         v = render_camera(args.tlog, cfg, Path(args.out), clock=args.clock, truth_csv=args.truth)
     except (FileNotFoundError, FrameSourceError) as e:
@@ -270,17 +329,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     import asyncio
     import signal
 
-    from vospoof_companion.config.loader import parse_set
     from vospoof_companion.daemon.app import Daemon
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
-    overrides = parse_set(args.set or [])
-    if args.connect:
-        overrides["mavlink.connect"] = args.connect
-    if args.baud:
-        overrides["mavlink.baud"] = args.baud
     source = str(path) if path else "defaults"
-    cfg = load_config(path, overrides)
+    cfg = load_config(path, overrides(args, RUN_FLAGS))
     try:
         daemon = Daemon(cfg, source)  # builds and checks every setting first
     except (FrameSourceError, ConnectionError) as e:
@@ -302,14 +355,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from vospoof_companion.check.run import run_check
-    from vospoof_companion.config.loader import parse_set
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
     source = str(path) if path else "defaults"
-    overrides = parse_set(args.set or [])
-    if args.connect:
-        overrides["mavlink.connect"] = args.connect
-    cfg = load_config(path, overrides)
+    cfg = load_config(path, overrides(args, CHECK_FLAGS))
     try:
         report = run_check(cfg, source, args.seconds)  # builds and checks every setting first
     except FrameSourceError as e:
@@ -320,9 +369,8 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def cmd_bench_sitl(args: argparse.Namespace) -> int:
     from vospoof_companion.bench.sitl import BenchError, BenchOptions, run_bench
-    from vospoof_companion.config.loader import parse_set
 
-    cfg = load_config(args.config, parse_set(args.set or []))
+    cfg = load_config(args.config, overrides(args))
     o = BenchOptions(
         connect=args.connect,
         daemon_connect=args.daemon_connect,
@@ -428,25 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
         "or a scenario YAML file with the keys of vospoof_companion/sim/scenarios/defaults.yaml",
     )
     sim.add_argument("--out", required=True, help="output directory")
-    sim.add_argument("--angle", type=float, help="spoof.rotation_deg: GPS course turned clockwise by this")
-    sim.add_argument("--speed-ratio", type=float, help="spoof.speed_ratio: GPS speed / true speed")
-    sim.add_argument("--onset", type=float, help="spoof.onset_s: seconds after the start")
-    sim.add_argument("--speed", type=float, help="flight.speed_mps")
-    sim.add_argument("--altitude", type=float, help="flight.agl_m")
-    sim.add_argument("--gps-noise", type=float, help="gps.sigma_m (Gauss-Markov)")
-    sim.add_argument(
-        "--camera-clock-offset",
-        type=float,
-        metavar="S",
-        help="camera.clock_offset_s: frames stamped S seconds later than the autopilot's clock",
-    )
-    sim.add_argument("--seed", type=int)
-    sim.add_argument(
-        "--autopilot", choices=["ardupilot", "px4"], help="whose HEARTBEAT the tlog carries (ardupilot)"
-    )
-    sim.add_argument(
-        "--set", action="append", metavar="KEY=VALUE", help="any scenario key, e.g. camera.fps=15"
-    )
+    add_flags(sim, SIMULATE_FLAGS, "any scenario key, e.g. camera.fps=15")
     sim.set_defaults(func=cmd_simulate)
 
     rp = sub.add_parser("replay", help="replay a tlog and a video through the daemon's pipeline")
@@ -458,22 +488,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("--frame-times", help="frame,time_unix_s CSV")
     rp.add_argument(
-        "--clock-offset",
-        type=float,
-        metavar="S",
-        help="seconds to add to the frame times to put them on the telemetry's clock "
-        "(default: estimated from the camera's rotation against ATTITUDE yaw)",
-    )
-    rp.add_argument(
         "--synthetic-camera",
         action="store_true",
         help="render frames from the true track: SIMSTATE, else --truth, else the tlog's GPS",
     )
     rp.add_argument("--truth", help="truth.csv for --synthetic-camera")
     rp.add_argument("--config", help="YAML config (the daemon's schema)")
-    rp.add_argument(
-        "--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. detector.window=15"
-    )
+    add_flags(rp, REPLAY_FLAGS, "any config key, e.g. detector.window=15")
     rp.add_argument("--out", help="output directory (default: replay-<tlog stem>)")
     rp.add_argument("--no-plots", action="store_true", help="skip report.png and track.png")
     rp.set_defaults(func=cmd_replay)
@@ -495,7 +516,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rc.add_argument("--truth", help="truth.csv to follow when the tlog has no SIMSTATE")
     rc.add_argument("--config", help="YAML config: its camera section (size, fps, stabilized)")
-    rc.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. camera.fps=15")
+    add_flags(rc, (), "any config key, e.g. camera.fps=15")
     rc.set_defaults(func=cmd_render_camera)
 
     au = sub.add_parser(
@@ -520,7 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
     au.add_argument(
         "--config", help="YAML config over each flight's own (its camera), e.g. calibrated thresholds"
     )
-    au.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key, over both")
+    add_flags(au, (), "any config key, over both")
     au.add_argument("--no-plots", action="store_true", help="skip each flight's report.png and track.png")
     au.set_defaults(func=cmd_audit)
 
@@ -536,7 +557,7 @@ def build_parser() -> argparse.ArgumentParser:
     cal.add_argument("--video", action="append", help="the camera's video, one per tlog, in order")
     cal.add_argument("--synthetic-camera", action="store_true", help="as in replay, for benches")
     cal.add_argument("--config", help="YAML config (the daemon's schema)")
-    cal.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    add_flags(cal, ())
     cal.add_argument(
         "--false-alarm-rate",
         type=float,
@@ -551,8 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
         "check", help="preflight: camera, link, streams, GPS, compass against camera, disk, failsafe"
     )
     chk.add_argument("--config", help=f"YAML config (default: {SYSTEM_CONFIG} when it exists)")
-    chk.add_argument("--connect", help="MAVLink connection, as for run")
-    chk.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    add_flags(chk, CHECK_FLAGS)
     chk.add_argument(
         "--seconds", type=float, default=20.0, help="how long to watch (turn the drone by hand meanwhile)"
     )
@@ -567,7 +587,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--daemon-connect", default="tcp:127.0.0.1:5762", help="SITL's port for the daemon (SERIAL1)"
     )
     bench.add_argument("--config", help="YAML config (configs/sitl.yaml); camera and failsafe are set here")
-    bench.add_argument("--set", action="append", metavar="KEY=VALUE", help="any config key")
+    add_flags(bench, ())
     bench.add_argument("--altitude", type=float, default=40.0, help="take-off altitude, m")
     bench.add_argument("--speed", type=float, default=5.0, help="GUIDED speed north, m/s")
     bench.add_argument("--clean-s", type=float, default=60.0, help="seconds of flight before the glitch")
@@ -605,16 +625,8 @@ def _install_options(p: argparse.ArgumentParser) -> None:
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--connect",
-        help="MAVLink connection (pymavlink string), e.g. udp:0.0.0.0:14550, "
-        "tcp:127.0.0.1:5760, /dev/ttyAMA0,921600",
-    )
-    p.add_argument("--baud", type=int, help="serial baud rate when --connect has none")
     p.add_argument("--config", help=f"YAML config (default: {SYSTEM_CONFIG} when it exists)")
-    p.add_argument(
-        "--set", action="append", metavar="KEY=VALUE", help="any config key, e.g. failsafe.action=none"
-    )
+    add_flags(p, RUN_FLAGS, "any config key, e.g. failsafe.action=none")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
