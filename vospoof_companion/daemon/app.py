@@ -50,7 +50,14 @@ from vospoof_companion.daemon.ground_station import GroundStation, StatusLine
 from vospoof_companion.daemon.recording import Recorder
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.daemon.streams import OPTIONAL, StreamRequests
-from vospoof_companion.daemon.supervision import CameraView, CameraWatch, ReceiverWatch, Watchdog, link_line
+from vospoof_companion.daemon.supervision import (
+    CameraView,
+    CameraWatch,
+    ClockWatch,
+    ReceiverWatch,
+    Watchdog,
+    link_line,
+)
 from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.daemon.vehicle import LinkChange, VehicleTracker
 from vospoof_companion.mavlink.autopilots import autopilot_name
@@ -67,8 +74,7 @@ from vospoof_companion.mavlink.messages import (
     boot_time_s,
 )
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase
-from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
-from vospoof_companion.pipeline.events import ClockAligned, Event, SpoofingCleared, SpoofingDeclared
+from vospoof_companion.pipeline.events import Event, SpoofingCleared, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 from vospoof_companion.pipeline.telemetry import AttitudeSample
 from vospoof_companion.pipeline.timing import live_clock_known
@@ -77,7 +83,6 @@ log = logging.getLogger("vospoof_companion.daemon")
 
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
 GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
-CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
 
 @dataclass(frozen=True)
@@ -150,11 +155,7 @@ class Daemon:
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
         self.guard = StreamGuard()
-        # the camera's latency against the telemetry, from its rotation against ATTITUDE yaw: reported
-        # once; applied only when configured (camera.clock_offset_s), so a recording replays exactly
-        self.clock_estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(
-            ClockParams(max_offset_s=2.0)
-        )
+        self.clock_watch = ClockWatch(s.camera.clock_offset_s)
         self._first_frame = False
         self._declared = False
         self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
@@ -329,7 +330,9 @@ class Daemon:
             self.gcs.send_line(self.camera_watch.check(now, view))
             found = self.tracker.found_at
             self.gcs.send_line(self.receiver_watch.check(now, found, self.pipeline.receiver.seen))
-            self._check_clock(now)
+            clock = self.clock_watch.check(now)
+            if clock is not None:
+                self._handle(PipelineOutput(events=[clock]))
             self._notify(now)
             if self.limits.camera_done and self.camera.finished:
                 await asyncio.sleep(self.limits.drain_s)  # let the last telemetry in
@@ -354,21 +357,6 @@ class Daemon:
     def _threads_alive(self) -> bool:
         camera_ok = self.camera.alive or self.camera.finished
         return camera_ok and self._reader is not None and self._reader.alive
-
-    def _check_clock(self, now: float) -> None:
-        """Once the camera has turned enough: the estimated camera clock offset, reported once."""
-        est = self.clock_estimator
-        if est is None or est.turn_deg < CLOCK_TURN_DEG:
-            return
-        self.clock_estimator = None
-        c = est.estimate()
-        if self.settings.camera.clock_offset_s is not None:
-            why = f"configured {self.settings.camera.clock_offset_s:+.3f} s is in use"
-            c = dataclasses.replace(c, why=why)
-        payload = ClockAligned(
-            c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
-        )
-        self._handle(PipelineOutput(events=[Event(now, None, None, payload)]))
 
     def _link_change(self, c: LinkChange) -> None:
         self._link_changes += 1
@@ -418,8 +406,8 @@ class Daemon:
             if kind == "ATTITUDE":  # not an attitude (a sideways rangefinder is simply not ours)
                 self.stats.refused["ATTITUDE out of range"] += 1
             return
-        if isinstance(sample, AttitudeSample) and self.clock_estimator is not None:
-            self.clock_estimator.add_attitude(sample.time_s, sample.yaw_deg)
+        if isinstance(sample, AttitudeSample):
+            self.clock_watch.attitude(sample.time_s, sample.yaw_deg)
         self._handle(self.pipeline.add(sample, rx))
 
     def _on_frame(self, frame: Frame) -> None:
@@ -435,9 +423,7 @@ class Daemon:
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _handle(self, out: PipelineOutput) -> None:
-        if self.clock_estimator is not None:
-            for r in out.tracks:
-                self.clock_estimator.add_frame(r.time_s, r.heading_rad, r.chain)
+        self.clock_watch.tracks(out.tracks)
         self.recorder.outputs(out.windows, out.events)
         now = self.clock()
         for w in out.windows:

@@ -8,14 +8,20 @@ carries it out, every 0.5 s. So each rule is tested on its own, in milliseconds 
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.ground_station import StatusLine
 from vospoof_companion.daemon.vehicle import LinkChange
+from vospoof_companion.pipeline.clock import ClockOffsetEstimator, ClockParams
+from vospoof_companion.pipeline.events import ClockAligned, Event
+from vospoof_companion.vo.odometry import TrackResult
 
 STALL_S = 2.0  # no frame for this long: the camera has stalled
 RECEIVER_WAIT_S = 5.0  # no GNSS_INTEGRITY (1 Hz where sent) this long after the first HEARTBEAT: none
+CLOCK_TURN_DEG = 240.0  # the camera turned this much: estimate its clock offset (ClockOffsetEstimator)
 
 
 @dataclass(frozen=True)
@@ -119,3 +125,36 @@ class Watchdog:
         if not threads_alive:
             return Notify(became_ready)
         return Notify(became_ready, True, status)
+
+
+class ClockWatch:
+    """The camera's latency against the telemetry, from its rotation against ATTITUDE yaw: estimated
+    once the camera has turned `turn_deg`, and reported once (an event). It is applied only when
+    configured (`camera.clock_offset_s`, `configured_s`), so that a recording replays exactly."""
+
+    def __init__(self, configured_s: float | None, turn_deg: float = CLOCK_TURN_DEG) -> None:
+        self.configured_s = configured_s
+        self.turn_deg = turn_deg
+        self.estimator: ClockOffsetEstimator | None = ClockOffsetEstimator(ClockParams(max_offset_s=2.0))
+
+    def attitude(self, time_s: float, yaw_deg: float) -> None:
+        if self.estimator is not None:
+            self.estimator.add_attitude(time_s, yaw_deg)
+
+    def tracks(self, tracks: Iterable[TrackResult]) -> None:
+        if self.estimator is not None:
+            for r in tracks:
+                self.estimator.add_frame(r.time_s, r.heading_rad, r.chain)
+
+    def check(self, now: float) -> Event[ClockAligned] | None:
+        est = self.estimator
+        if est is None or est.turn_deg < self.turn_deg:
+            return None
+        self.estimator = None
+        c = est.estimate()
+        if self.configured_s is not None:
+            c = dataclasses.replace(c, why=f"configured {self.configured_s:+.3f} s is in use")
+        payload = ClockAligned(
+            c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
+        )
+        return Event(now, None, None, payload)
