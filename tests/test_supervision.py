@@ -306,3 +306,25 @@ def test_none_commands_nothing_and_a_disarmed_vehicle_is_not_commanded():
     run(a)
     assert ap.commands == []
     assert texts(a) == ["VOSPOOF failsafe not sent: vehicle disarmed: nothing sent (failsafe.require_armed)"]
+
+
+# -- the camera clock ------------------------------------------------------------------------------
+
+
+def test_the_camera_clock_is_reported_once_when_the_camera_has_turned_enough():
+    from vospoof_companion.daemon.supervision import CLOCK_TURN_DEG, ClockWatch
+
+    w = ClockWatch(None)
+    assert w.turn_deg == CLOCK_TURN_DEG and w.check(10.0) is None  # not turned yet
+    w = ClockWatch(None, turn_deg=0.0)
+    e = w.check(10.0)
+    assert e is not None and e.time_s == 10.0 and e.payload.source == "estimated"
+    assert w.check(11.0) is None and w.estimator is None  # once; and no more samples are kept
+    w.attitude(1.0, 90.0)
+
+
+def test_a_configured_camera_clock_is_said_to_be_in_use():
+    from vospoof_companion.daemon.supervision import ClockWatch
+
+    e = ClockWatch(0.05, turn_deg=0.0).check(1.0)
+    assert e is not None and e.payload.why == "configured +0.050 s is in use"
