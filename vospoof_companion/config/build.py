@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.config.loader import Config, ConfigError
+from vospoof_companion.config.loader import Config, ConfigError, defaults
 from vospoof_companion.config.secrets import check_secret_file
-from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
-from vospoof_companion.daemon.recording import RecordSettings
+from vospoof_companion.config.sections import FailsafeConfig, FailsafeConfigError, RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
 from vospoof_companion.mavlink.signing import Signing, key_from_passphrase
 from vospoof_companion.pipeline.lag import LagParams
@@ -134,6 +134,7 @@ class MavlinkSettings:
     component_id: int
     stream_rates_hz: dict[str, float]
     link_timeout_s: float
+    watchdog_silent_s: float  # 0: the watchdog is not starved by a silent autopilot
     statustext_rate_hz: float
     signing: Signing | None = None
 
@@ -194,6 +195,12 @@ def mavlink_settings(cfg: Config, source: str = "config", link: bool = True) -> 
                 message_id(name)
             except KeyError as e:
                 raise ConfigError(f"{source}: 'mavlink.stream_rates_hz.{name}': {e.args[0]}") from e
+        timeout, silent = float(m["link_timeout_s"]), float(m["watchdog_silent_s"])
+        if not (silent == 0 or silent > timeout > 0):
+            raise ConfigError(
+                f"{source}: 'mavlink.watchdog_silent_s' must be 0 (never) or more than "
+                f"'mavlink.link_timeout_s' ({timeout:g} s, which must be > 0), got {silent:g}"
+            )
         signing = signing_settings(m, source) if link else None
         return MavlinkSettings(
             str(m["connect"]),
@@ -201,7 +208,8 @@ def mavlink_settings(cfg: Config, source: str = "config", link: bool = True) -> 
             system,
             component,
             {str(n): float(hz) for n, hz in m["stream_rates_hz"].items()},
-            float(m["link_timeout_s"]),
+            timeout,
+            silent,
             float(cfg["log"]["statustext_rate_hz"]),
             signing,
         )
@@ -269,6 +277,13 @@ def record_settings(cfg: Config, source: str = "config") -> RecordSettings:
 
 def failsafe_config(cfg: Config, source: str = "config") -> FailsafeConfig:
     return _build(source, "failsafe", lambda: FailsafeConfig.from_mapping(cfg["failsafe"]))
+
+
+@functools.cache
+def shipped_settings() -> Settings:
+    """The shipped defaults (config/default.yaml), built once: for a test or a tool that runs a part
+    as shipped. Every default is in the YAML, none in the parameter classes."""
+    return settings(defaults(), "default.yaml")
 
 
 def settings(cfg: Config, source: str = "config", link: bool = True) -> Settings:

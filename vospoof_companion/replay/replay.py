@@ -11,7 +11,7 @@ import heapq
 import logging
 import math
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,10 +19,11 @@ from typing import Any
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.config.build import settings
+from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
+from vospoof_companion.outputs.files import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.pipeline.events import (
     ClockAligned,
     Event,
@@ -36,10 +37,10 @@ from vospoof_companion.pipeline.events import (
     VoDegraded,
 )
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
+from vospoof_companion.pipeline.telemetry import TelemetrySample
 from vospoof_companion.pipeline.timing import OffsetKnown, clock_known
 from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
-from vospoof_companion.replay.outputs import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.render_video import synthetic_camera_source
 from vospoof_companion.replay.run_dir import RecordedVideo, is_run_dir, load_run
@@ -55,6 +56,7 @@ class ReplayResult:
     message: str
     out_dir: Path
     data: LogData
+    settings: Settings  # what it ran with
     windows: list[WindowResult] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     keyframes: list[Keyframe] = field(default_factory=list)
@@ -75,7 +77,7 @@ class ReplayResult:
 
 def replay(
     tlog: str | Path,
-    cfg: Config,
+    cfg: Config | Settings,
     out_dir: str | Path,
     video: str | Path | None = None,
     frame_times: str | Path | None = None,
@@ -85,16 +87,17 @@ def replay(
     show_progress: bool = True,
     plots: bool = True,
 ) -> ReplayResult:
+    # built once, here, unless the caller has (it checked them before writing anything)
+    s = cfg if isinstance(cfg, Settings) else settings(cfg, source, link=False)  # offline: no link
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     run = None
     if is_run_dir(tlog):  # a run the daemon recorded: its tlog, its video segments and their times
         run = load_run(tlog)
         tlog = run.tlog
-    s = settings(cfg, source, link=False)
     det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog, live_clock=run is not None)
-    result = ReplayResult("ok", "", out, data)
+    result = ReplayResult("ok", "", out, data, s)
     windows_csv, events_jsonl = WindowsCsv(out / "windows.csv"), EventsJsonl(out / "events.jsonl")
     try:
         if not data.fixes_3d:
@@ -133,10 +136,10 @@ def replay(
         reduce = getattr(frames_src, "reduce", 1)
         offset = 0.0 if result.clock is None else result.clock.payload.offset_s
         frames = _shifted(_checked_size(frames_src.frames(), intr, reduce), offset)
-        for arrival, kind, item in merged_inputs(data, frames):
-            o = feed(pipeline, kind, item, arrival)
+        for arrival, item in merged_inputs(data, frames):
+            o = pipeline.add(item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
-            if progress and kind == "frame":
+            if progress and isinstance(item, Frame):
                 progress.update((item.time_s - span[0]) / max(1e-9, span[1] - span[0]))
         _collect(result, pipeline.finish(), windows_csv, events_jsonl)
         if progress:
@@ -234,31 +237,14 @@ def _checked_size(frames: Iterator[Frame], intr: Any, reduce: int = 1) -> Iterat
         yield f
 
 
-def merged_inputs(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[float, str, Any]]:
-    """Telemetry and frames in the order they reached the companion (replay and `check` feed this)."""
-    streams = [
-        ((t, "gps", s) for t, s in data.gps),
-        ((t, "attitude", s) for t, s in data.attitude),
-        ((t, "altitude", s) for t, s in data.altitude),
-        ((t, "integrity", s) for t, s in data.integrity),
-        ((t, "rangefinder", s) for t, s in data.rangefinder),
-        ((f.time_s, "frame", f) for f in frames),
-    ]
-    return heapq.merge(*streams, key=lambda r: r[0])
+Input = tuple[float, TelemetrySample | Frame]  # (arrival, what arrived), for `Pipeline.add`
 
 
-def feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
-    if kind == "gps":
-        return p.gps(item, arrival)
-    if kind == "attitude":
-        return p.attitude(item, arrival)
-    if kind == "altitude":
-        return p.altitude(item, arrival)
-    if kind == "integrity":
-        return p.integrity(item, arrival)
-    if kind == "rangefinder":
-        return p.rangefinder(item, arrival)
-    return p.frame(item, arrival)
+def merged_inputs(data: LogData | None, frames: Iterator[Frame]) -> Iterator[Input]:
+    """Telemetry and frames in the order they reached the companion (replay and `check` feed this);
+    at equal times, telemetry first, in `LogData.telemetry`'s order."""
+    telemetry: list[Iterable[Input]] = [] if data is None else list(data.telemetry())
+    return heapq.merge(*telemetry, ((f.time_s, f) for f in frames), key=lambda r: r[0])
 
 
 def _collect(
