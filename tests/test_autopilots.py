@@ -3,6 +3,7 @@
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mav
+from vospoof_companion.config.loader import defaults
 from vospoof_companion.config.sections import FailsafeConfig, FailsafeConfigError
 from vospoof_companion.daemon.failsafe import FailsafePolicy, Vehicle
 from vospoof_companion.mavlink.autopilots import (
@@ -20,13 +21,7 @@ QUAD, PLANE = mav.MAV_TYPE_QUADROTOR, mav.MAV_TYPE_FIXED_WING
 
 
 def config(**kw):
-    base = {
-        "action": "mode",
-        "mode": "ALT_HOLD",
-        "px4_mode": "ALTCTL",
-        "source_set": 2,
-        "require_armed": True,
-    }
+    base = {**defaults()["failsafe"], "action": "mode"}  # the defaults are the schema
     return FailsafeConfig.from_mapping({**base, **kw})
 
 

@@ -207,8 +207,8 @@ class FakeClock:
         self.now += s
 
 
-def action(results: list[int | None], mode: str = "ALT_HOLD", declared=lambda: True):
-    cfg = load_config(overrides={"failsafe": {"action": "mode", "mode": mode}})
+def action(results: list[int | None], mode: str = "ALT_HOLD", declared=lambda: True, **failsafe):
+    cfg = load_config(overrides={"failsafe": {"action": "mode", "mode": mode, **failsafe}})
     acks, clock = AckWaiter(), FakeClock()
     ap = FakeAutopilot(acks, results)
     gcs = GroundStation(ap.send, 100.0, clock, burst=100)

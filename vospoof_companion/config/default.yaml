@@ -182,15 +182,26 @@ mavlink:
   require_signed: false  # with a key: refuse every unsigned message (telemetry, HEARTBEATs, ACKs)
 
 failsafe:
-  # none | mode | ekf_source_set. Nothing is ever commanded with none (the default): the daemon
+  # none | mode | ekf_source_set | camera_nav. Nothing is ever commanded with none (the default): the daemon
   # only reports (STATUSTEXT, NAMED_VALUE_FLOAT). LAND, RTL, BRAKE and LOITER (PX4: POSCTL, MISSION,
   # RTL, LAND) still steer by the spoofed position: prefer ALT_HOLD or GUIDED_NOGPS (copter), ALTCTL
   # or STABILIZED (PX4) unless you have a non-GPS source. Which mode the connected autopilot has is
   # checked at its first HEARTBEAT and said then (STATUSTEXT and log).
+  # camera_nav: the daemon is the vehicle's camera navigation source. From the first frame it sends
+  # VISION_POSITION_ESTIMATE (NED from the EKF origin: GPS-consistent until the declared onset, then the
+  # last trusted fix carried forward by the camera) and VISION_SPEED_ESTIMATE, harmless while the active
+  # source set uses GPS; at a declaration it switches to `source_set` (MAV_CMD_SET_EKF_SOURCE_SET), then
+  # commands `camera_nav_mode`, which now steers by the camera (LOITER holds, RTL / SMART_RTL come home).
+  # At connection EK3_SRC<source_set>_POSXY/VELXY (6, ExternalNav), _YAW (not GPS) and VISO_TYPE (1) are
+  # read: where they cannot work, camera_nav is refused (said once) and a declaration commands `mode`;
+  # so does VO degrading (textureless ground, night) while spoofing lasts. ArduPilot only (sitl/README.md).
   action: none
   mode: ALT_HOLD  # on ArduPilot (a name from its tables for the vehicle type)
   px4_mode: ALTCTL  # on PX4 (MANUAL, STABILIZED, ACRO, ALTCTL, POSCTL, LOITER, RTL, LAND, ...)
-  source_set: 2  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*); ArduPilot only
+  # MAV_CMD_SET_EKF_SOURCE_SET 1..3: a set configured without GPS (EK3_SRC2_*); ArduPilot only. For
+  # camera_nav, the set that takes ExternalNav (EK3_SRC2_POSXY 6, EK3_SRC2_VELXY 6)
+  source_set: 2
+  camera_nav_mode: LOITER  # camera_nav: the mode commanded once the EKF uses the camera (ArduPilot)
   require_armed: true  # never command a disarmed vehicle
 
 record:

@@ -10,6 +10,8 @@ from typing import Any
 
 from vospoof_companion.mavlink.autopilots import ARDUPILOT_MODE_NAMES, PX4, PX4_MODE_NAMES
 
+ACTIONS = ("none", "mode", "ekf_source_set", "camera_nav")
+
 
 class FailsafeConfigError(ValueError):
     pass
@@ -19,11 +21,12 @@ class FailsafeConfigError(ValueError):
 class FailsafeConfig:
     """The `failsafe` section (its defaults and their reasons: config/default.yaml)."""
 
-    action: str  # none | mode | ekf_source_set
+    action: str  # none | mode | ekf_source_set | camera_nav
     mode: str  # on ArduPilot
     source_set: int
     require_armed: bool
     px4_mode: str  # on PX4
+    camera_nav_mode: str  # camera_nav, after the source set: ArduPilot's mode steering by the camera
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any]) -> FailsafeConfig:
@@ -33,14 +36,17 @@ class FailsafeConfig:
             int(m["source_set"]),
             bool(m["require_armed"]),
             str(m["px4_mode"]).upper(),
+            str(m["camera_nav_mode"]).upper(),
         )
-        if c.action not in ("none", "mode", "ekf_source_set"):
-            raise FailsafeConfigError(
-                f"failsafe.action: got {c.action!r}, expected none, mode or ekf_source_set"
-            )
-        if c.action == "ekf_source_set" and not 1 <= c.source_set <= 3:
+        if c.action not in ACTIONS:
+            raise FailsafeConfigError(f"failsafe.action: got {c.action!r}, expected {', '.join(ACTIONS)}")
+        if c.action in ("ekf_source_set", "camera_nav") and not 1 <= c.source_set <= 3:
             raise FailsafeConfigError(f"failsafe.source_set: got {c.source_set!r}, expected 1, 2 or 3")
-        if c.action == "mode":
+        if c.action == "camera_nav" and c.camera_nav_mode not in ARDUPILOT_MODE_NAMES:
+            raise FailsafeConfigError(
+                f"failsafe.camera_nav_mode: {c.camera_nav_mode!r} is not an ArduPilot mode name"
+            )
+        if c.action in ("mode", "camera_nav"):  # camera_nav falls back to the plain mode
             for key, name in (("failsafe.mode", c.mode), ("failsafe.px4_mode", c.px4_mode)):
                 if name not in ARDUPILOT_MODE_NAMES | PX4_MODE_NAMES:
                     raise FailsafeConfigError(

@@ -15,7 +15,9 @@ concern is a small class of its own:
 - `supervision`: when the camera, the receiver's flag and the link are said, and when systemd is told
   READY and fed its WATCHDOG (not while the autopilot has been silent for `mavlink.watchdog_silent_s`);
 - `failsafe.FailsafePolicy` (what to command, in the connected autopilot's vocabulary) and
-  `failsafe_action.FailsafeAction` (saying so at connection, and commanding it).
+  `failsafe_action.FailsafeAction` (saying so at connection, and commanding it);
+- `camera_nav.CameraNavLink` (`failsafe.action: camera_nav`): the camera's navigation estimate sent at
+  each frame, the EKF origin asked for and the parameters read at connection.
 
 The receiver's own spoofing flag (GNSS_INTEGRITY) goes to the pipeline like any telemetry; its first
 message says it is there, and its absence `supervision.RECEIVER_WAIT_S` after the first HEARTBEAT is
@@ -43,6 +45,8 @@ from vospoof_companion.camera.live import ThreadedCamera
 from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.daemon import ground_station as say
+from vospoof_companion.daemon.camera_nav import MESSAGES as NAV_MESSAGES
+from vospoof_companion.daemon.camera_nav import CameraNavLink
 from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.daemon.failsafe import FailsafePolicy
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
@@ -155,6 +159,11 @@ class Daemon:
             lambda: self.tracker.vehicle,
             lambda: self._declared,
         )
+        self.camera_nav = (
+            CameraNavLink(s.failsafe, self.send, self.acks, self.failsafe, lambda: self.tracker.vehicle)
+            if s.failsafe.action == "camera_nav"
+            else None
+        )
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
         self.guard = StreamGuard()
@@ -187,6 +196,8 @@ class Daemon:
         m = self.settings.mavlink
         self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id, signing=m.signing)
         self.gcs.mav = self.failsafe.mav = self._link.mav
+        if self.camera_nav is not None:
+            self.camera_nav.mav = self._link.mav
         self._loop = loop
         self.address = local_address(self._link)
         self.listening.set()
@@ -384,6 +395,8 @@ class Daemon:
                 v.autopilot,
             )
             self.failsafe.connected()
+            if self.camera_nav is not None:
+                self.camera_nav.connected()
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
         ours = v.system_id if v.seen else self.settings.mavlink.system_id
@@ -407,6 +420,8 @@ class Daemon:
             return
         if kind in self.camera.wanted_messages:
             self.camera.on_message(msg)
+        if self.camera_nav is not None and kind in NAV_MESSAGES:
+            self.camera_nav.message(msg)
         if kind in GUARDED and not self.guard.accept(kind, stream_stamp_s(msg), rx):
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         boot = boot_time_s(msg)
@@ -437,6 +452,8 @@ class Daemon:
     # -- acting on what the pipeline found ------------------------------------------------------------
 
     def _handle(self, out: PipelineOutput) -> None:
+        if self.camera_nav is not None:
+            self.camera_nav.outputs(out)  # first: a declaration's rebase before its failsafe
         self.clock_watch.tracks(out.tracks)
         self.recorder.outputs(out.windows, out.events)
         now = self.clock()

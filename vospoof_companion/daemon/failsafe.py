@@ -7,6 +7,10 @@
   PX4's POSCTL, MISSION, RTL, LAND) still steer by the (spoofed) position estimate.
 - `ekf_source_set`: ArduPilot's MAV_CMD_SET_EKF_SOURCE_SET to a source set without GPS; PX4 has no
   source sets, and is refused.
+- `camera_nav`: the daemon is the camera navigation source (`daemon/camera_nav.py` sends it): the
+  source set that takes ExternalNav, acknowledged, then `failsafe.camera_nav_mode` (LOITER, RTL, ...),
+  which then steers by the camera. Refused (`nav_refused`, from the parameters read at connection)
+  where the set cannot work, and then, as when VO degrades, the plain `mode` is commanded instead.
 
 A configured name must be some autopilot's mode name (a typo fails at start-up); whether the connected
 autopilot has it on this vehicle type is known only from its HEARTBEAT, so `check` says at connection
@@ -18,6 +22,7 @@ armed unless `require_armed` is false; never before the autopilot's HEARTBEAT ha
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import all as mav
@@ -73,6 +78,7 @@ class Command:
     params: tuple[float, ...]
     why: str
     mode: ModeCommand | None = None  # a mode switch, confirmed by the next HEARTBEAT's custom_mode
+    then: Command | None = None  # sent once this one is acknowledged (camera_nav: the mode after the set)
 
 
 @dataclass(frozen=True)
@@ -93,6 +99,9 @@ class FailsafePolicy:
     def __init__(self, config: FailsafeConfig) -> None:
         self.config = config
         self._acted = False
+        # camera_nav: why it cannot work on this vehicle (its parameters, read at connection); None:
+        # not known to be wrong (not read yet, or read and right)
+        self.nav_refused: str | None = None
 
     def on_cleared(self) -> None:
         self._acted = False
@@ -125,10 +134,31 @@ class FailsafePolicy:
         self._acted = True
         return Decision(command, f"commanding {command.why.removeprefix('spoofing declared: ')}")
 
+    def fallback(self, vehicle: Vehicle, why: str) -> Command | None:
+        """camera_nav cannot (or can no longer) steer: the plain `mode` action instead, saying why."""
+        command, _ = self._mode(vehicle)
+        if command is None:
+            return None
+        return dataclasses.replace(command, why=f"{why}: {command.why.removeprefix('spoofing declared: ')}")
+
     def _command(self, vehicle: Vehicle) -> tuple[Command | None, str]:
         """The command for this vehicle, or None and why not."""
         c = self.config
         ap = vehicle.autopilot
+        if c.action == "camera_nav":
+            if ap != ARDUPILOT:
+                return self._refused_nav(vehicle, f"camera_nav is ArduPilot's ({autopilot_name(ap)})")
+            if self.nav_refused is not None:
+                return self._refused_nav(vehicle, f"camera_nav refused ({self.nav_refused})")
+            mode = mode_command(ap, vehicle.mav_type, c.camera_nav_mode)
+            if mode is None:
+                what = vehicle_name(ap, vehicle.mav_type)
+                return None, f"{c.camera_nav_mode} is not a mode of {what} (failsafe.camera_nav_mode)"
+            then = Command(
+                mav.MAV_CMD_DO_SET_MODE, mode.params, f"mode {c.camera_nav_mode} on the camera", mode
+            )
+            why = f"spoofing declared: EKF source set {c.source_set} (camera), then mode {c.camera_nav_mode}"
+            return Command(mav.MAV_CMD_SET_EKF_SOURCE_SET, (float(c.source_set),), why, then=then), ""
         if c.action == "ekf_source_set":
             if ap != ARDUPILOT:
                 return None, f"ekf_source_set is ArduPilot's; {autopilot_name(ap)} has no EKF source sets"
@@ -140,6 +170,19 @@ class FailsafePolicy:
                 ),
                 "",
             )
+        return self._mode(vehicle)
+
+    def _refused_nav(self, vehicle: Vehicle, why: str) -> tuple[Command | None, str]:
+        command, problem = self._mode(vehicle)
+        if command is None:
+            return None, f"{why}; {problem}"
+        what = command.why.removeprefix("spoofing declared: ")
+        return dataclasses.replace(command, why=f"spoofing declared: {why}; {what}"), ""
+
+    def _mode(self, vehicle: Vehicle) -> tuple[Command | None, str]:
+        """The plain `mode` action's command (failsafe.mode, px4_mode), or None and why not."""
+        c = self.config
+        ap = vehicle.autopilot
         name, key = c.mode_for(ap)
         if not mode_names(ap, vehicle.mav_type):
             return None, f"no mode table for {vehicle_name(ap, vehicle.mav_type)}"

@@ -43,6 +43,7 @@ class FailsafeAction:
         self.ack_timeout_s = ack_timeout_s
         self.mav: Any = None  # set when the link is open
         self.results: list[CommandResult] = []
+        self._fell_back = False  # camera_nav gave way to the plain mode in this declaration
 
     def connected(self) -> None:
         """The autopilot's first HEARTBEAT: say what a declaration would command on it, or that nothing
@@ -62,6 +63,25 @@ class FailsafeAction:
 
     def cleared(self) -> None:
         self.policy.on_cleared()
+        self._fell_back = False
+
+    def nav_params(self, ok: bool, text: str) -> None:
+        """camera_nav's parameters, read (or not answered) after connection: a refusal is said once, with
+        what is wrong, long before a declaration needs them."""
+        self.policy.nav_refused = None if ok else text
+        (log.info if ok else log.error)("camera_nav: %s", text)
+        self.gcs.send_line(say.camera_nav_ready(ok, text))
+
+    def vo_degraded(self, reason: str) -> None:
+        """VO lost the ground while camera_nav steers: fall back to the plain mode, once, saying why."""
+        if self.policy.config.action != "camera_nav" or not self.still_declared() or self._fell_back:
+            return
+        cmd = self.policy.fallback(self.vehicle(), f"camera navigation lost (VO {reason})")
+        self._fell_back = True
+        if cmd is None:
+            self.gcs.send_line(say.failsafe_not_sent(f"VO {reason}; no fallback mode on this vehicle"))
+            return
+        asyncio.get_running_loop().create_task(self.run(cmd))
 
     async def run(self, cmd: Command) -> None:
         """Send until acknowledged or refused, while spoofing stays declared: after a round of retries
@@ -96,6 +116,9 @@ class FailsafeAction:
         if cmd.mode is not None:
             confirmed = await self._mode_shown(cmd.mode)
             self.gcs.send_line(say.failsafe_mode_shown(confirmed))
+        if cmd.then is not None and self.still_declared() and not self._fell_back:
+            self.gcs.send_line(say.failsafe_step_done(cmd.why.removeprefix("spoofing declared: ")))
+            await self.run(cmd.then)
 
     async def _mode_shown(self, mode: ModeCommand) -> bool:
         """The mode in the autopilot's own words: its HEARTBEAT's custom_mode, as that autopilot encodes

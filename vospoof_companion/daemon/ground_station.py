@@ -192,6 +192,17 @@ def failsafe_failed(result: str, retry_max_s: float) -> StatusLine:
     return StatusLine(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe command {result}{more}")
 
 
+def failsafe_step_done(what: str) -> StatusLine:
+    first = what.split(", then")[0]
+    return StatusLine(MAV_SEVERITY_CRITICAL, f"VOSPOOF failsafe {first} acknowledged")
+
+
+def camera_nav_ready(ok: bool, text: str) -> StatusLine:
+    if ok:
+        return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF camera_nav ready: {text}")
+    return StatusLine(MAV_SEVERITY_ERROR, f"VOSPOOF camera_nav refused: {text}")
+
+
 def failsafe_mode_shown(confirmed: bool) -> StatusLine:
     return StatusLine(
         MAV_SEVERITY_CRITICAL,

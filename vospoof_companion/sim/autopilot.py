@@ -2,7 +2,11 @@
 in time, `speed` times faster if asked (re-stamping every time field so the flight stays consistent),
 and answers commands as the autopilot of the tlog's HEARTBEATs would:
 
-- ArduPilot: COMMAND_ACK ACCEPTED; DO_SET_MODE's param2 is the next HEARTBEAT's custom_mode.
+- ArduPilot: COMMAND_ACK ACCEPTED; DO_SET_MODE's param2 is the next HEARTBEAT's custom_mode;
+  SET_EKF_SOURCE_SET 1..3 ACCEPTED (else DENIED) and nothing else said, as ArduPilot; PARAM_REQUEST_READ
+  of a parameter in `params` (ArduCopter's defaults for the EKF sources and VISO_TYPE unless given)
+  answered with its PARAM_VALUE, an unknown one not at all; REQUEST_MESSAGE GPS_GLOBAL_ORIGIN answered
+  with the first fix of the flight as the EKF origin. It fuses nothing: VISION_* are only counted.
 - PX4: DO_SET_MODE is read as PX4's commander reads it (param1 base mode with
   MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode, each cast to uint8), and a known
   main/sub mode shows in the next HEARTBEAT as main << 16 | sub << 24; an unknown one is ACCEPTED and
@@ -69,6 +73,18 @@ class Seen:
     named_values: list[tuple[str, float]] = field(default_factory=list)
     acks_sent: list[tuple[int, int]] = field(default_factory=list)
     targets: list[Any] = field(default_factory=list)  # GUIDED SET_POSITION_TARGET_*
+    source_sets: list[int] = field(default_factory=list)  # SET_EKF_SOURCE_SET accepted, in order
+    vision: list[Any] = field(default_factory=list)  # VISION_POSITION_ESTIMATE / VISION_SPEED_ESTIMATE
+    param_reads: list[str] = field(default_factory=list)
+
+
+# ArduCopter 4.x's defaults: source set 1 is GPS and compass, sets 2 and 3 are empty, no visual odometry
+ARDUPILOT_PARAMS = {
+    **{f"EK3_SRC1_{k}": v for k, v in (("POSXY", 3.0), ("VELXY", 3.0), ("POSZ", 1.0), ("YAW", 1.0))},
+    **{f"EK3_SRC{n}_{k}": 0.0 for n in (2, 3) for k in ("POSXY", "VELXY", "POSZ", "YAW")},
+    "VISO_TYPE": 0.0,
+}
+PX4_PARAMS = {"EKF2_EV_CTRL": 0.0}
 
 
 class SimAutopilot:
@@ -86,6 +102,7 @@ class SimAutopilot:
         signing_key: bytes | None = None,
         sitl: SitlSim | None = None,
         gps_unix_time: bool = False,
+        params: dict[str, float] | None = None,
     ) -> None:
         self.sitl = sitl
         self.gps_unix_time = gps_unix_time  # GPS_RAW_INT.time_usec in Unix time, as some receivers stamp
@@ -105,6 +122,9 @@ class SimAutopilot:
         self.mav_type = int(heartbeats[0].type) if heartbeats else mav.MAV_TYPE_QUADROTOR
         sent = {int(m.get_msgId()) for _, m in self.records}
         px4 = self.autopilot == mav.MAV_AUTOPILOT_PX4
+        self.params = {**(PX4_PARAMS if px4 else ARDUPILOT_PARAMS), **(params or {})}
+        fix = next((m for _, m in self.records if m.get_type() == "GPS_RAW_INT" and m.fix_type >= 3), None)
+        self.origin = None if fix is None else (int(fix.lat), int(fix.lon), int(fix.alt))
         self.no_stream = (ARDUPILOT_ONLY | (DEVELOPMENT_ONLY - sent)) if px4 else frozenset()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -252,6 +272,10 @@ class SimAutopilot:
             self._command(conn, m)
         elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
             self.seen.targets.append(m)
+        elif kind == "PARAM_REQUEST_READ":
+            self._param_read(conn, m)
+        elif kind in ("VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE"):
+            self.seen.vision.append(m)
         elif kind == "PARAM_SET" and self.sitl is not None:
             reply = self.sitl.param_set(m)
             if reply is not None:
@@ -274,6 +298,17 @@ class SimAutopilot:
             return
         if m.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             self.armed = m.param1 == 1
+        if m.command == mav.MAV_CMD_SET_EKF_SOURCE_SET:
+            ok = 1 <= int(m.param1) <= 3
+            if ok:
+                self.seen.source_sets.append(int(m.param1))
+            self._ack(conn, m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
+            return
+        if m.command == mav.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
+            self._ack(conn, m, mav.MAV_RESULT_ACCEPTED if self.origin else mav.MAV_RESULT_FAILED)
+            if self.origin is not None:
+                conn.mav.send(conn.mav.gps_global_origin_encode(*self.origin, int(self.clock() * 1e6)))
+            return
         if m.command == mav.MAV_CMD_DO_SET_MODE:
             mode = self._set_mode(m)
             self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
@@ -281,6 +316,24 @@ class SimAutopilot:
             self.say(f"autopilot COMMAND_ACK ACCEPTED; next HEARTBEAT: {shown}")
         else:
             self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
+
+    def _param_read(self, conn: Any, m: Any) -> None:
+        """PARAM_REQUEST_READ by name: its PARAM_VALUE (REAL32, as ArduPilot sends every value)."""
+        name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
+        name = name.rstrip("\0")
+        self.seen.param_reads.append(name)
+        if name not in self.params:
+            return  # ArduPilot says nothing of a parameter it does not have
+        names = sorted(self.params)
+        conn.mav.send(
+            conn.mav.param_value_encode(
+                name.encode(),
+                self.params[name],
+                mav.MAV_PARAM_TYPE_REAL32,
+                len(names),
+                names.index(name),
+            )
+        )
 
     def _set_mode(self, m: Any) -> int | None:
         """The HEARTBEAT custom_mode DO_SET_MODE leads to, or None when the mode stays as it was."""

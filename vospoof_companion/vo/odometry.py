@@ -78,6 +78,10 @@ class TrackResult:
     # what the camera saw turn, to align the camera's clock with the autopilot's yaw (pipeline/clock.py)
     heading_rad: float | None = None
     chain: int = 0
+    # the camera's motion from the current keyframe to this frame (as a keyframe step is: in the
+    # keyframe's frame and height units), so a navigation estimate can follow the vehicle at the frame
+    # rate between keyframes (nav/estimator.py); None on a bad frame, a new keyframe or a lost track
+    since_keyframe: VoStep | None = None
 
 
 class VisualOdometry:
@@ -107,6 +111,7 @@ class VisualOdometry:
         self._heading = 0.0  # the current keyframe's rotation from the chain's first
         self._rot_since_kf = 0.0  # the last frame's rotation from the current keyframe
         self._chain = 0
+        self._since_kf: VoStep | None = None  # this frame's motion from the keyframe (`_follow`)
 
     # -- public -------------------------------------------------------------------------------------
 
@@ -126,6 +131,7 @@ class VisualOdometry:
         if not problem and not self.stabilized and attitude_deg is None:
             problem = "no_attitude"
         tracked, overlap, kf = 0, 0.0, None
+        self._since_kf = None
         if problem:
             self._interval_problem = self._interval_problem or problem
             self._kf_norm = self._pts = None  # tracks cannot survive a blind frame
@@ -136,7 +142,8 @@ class VisualOdometry:
         self._prev = gray
         self._prev_att = attitude_deg
         heading = None if problem or self._kf_norm is None else self._heading + self._rot_since_kf
-        return TrackResult(self._frame, time_s, tracked, overlap, problem, kf, heading, self._chain)
+        since = None if kf is not None else self._since_kf
+        return TrackResult(self._frame, time_s, tracked, overlap, problem, kf, heading, self._chain, since)
 
     # -- internals ----------------------------------------------------------------------------------
 
@@ -228,9 +235,13 @@ class VisualOdometry:
         n_in = int(inliers.sum())
         overlap = self._overlap(m)
         self._rot_since_kf = math.atan2(float(m[1, 0]), float(m[0, 0]))  # VoStep's sign: similarity_y_up
+        a, b = similarity_y_up((float(m[0, 0]), float(m[1, 0]), float(m[0, 2]), float(m[1, 2])))
         if overlap >= self.p.keyframe_overlap and n_in >= self.p.min_tracked:
             # keep only the tracks that agree with the motion: a bad track never recovers
             self._pts, self._kf_norm = self._pts[inliers], self._kf_norm[inliers]
+            if not self._interval_problem:
+                ratio = n_in / max(1, len(inliers))
+                self._since_kf = step_from_similarity(a, b, StepQuality(inliers=n_in, inlier_ratio=ratio))
             return n_in, overlap, None
         resid = cur_norm[inliers] - (self._kf_norm[inliers] @ m[:, :2].T + m[:, 2])
         quality = StepQuality(
@@ -242,7 +253,6 @@ class VisualOdometry:
         )
         if n_in < self.p.min_inliers or quality.inlier_ratio < self.p.min_inlier_ratio:
             quality = quality.degrade("few_inliers")
-        a, b = similarity_y_up((float(m[0, 0]), float(m[1, 0]), float(m[0, 2]), float(m[1, 2])))
         step = step_from_similarity(a, b, quality)
         return len(self._pts), overlap, self._start_keyframe(gray, time_s, attitude_deg, step=step)
 

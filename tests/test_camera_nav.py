@@ -1,0 +1,405 @@
+"""failsafe.action camera_nav: the camera as the vehicle's navigation source.
+
+The messages' encoding (frames, units, covariance), the estimate carried forward from the last trusted
+fix against a simulated flight's truth, the parameter checks, the failsafe's steps with a fake autopilot
+(milliseconds), and the daemon against the simulated autopilot over loopback (realtime)."""
+
+from __future__ import annotations
+
+import asyncio
+import bisect
+import math
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import all as mavlink
+from vospoof_companion.camera.files import VideoFileSource
+from vospoof_companion.config.build import failsafe_config, settings
+from vospoof_companion.config.loader import ConfigError, load_config
+from vospoof_companion.config.sections import FailsafeConfigError
+from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
+from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
+from vospoof_companion.nav.estimator import CameraNav, NavEstimate, Origin, north_east
+from vospoof_companion.nav.messages import MonotonicStamps, pose_covariance, vision_position, vision_speed
+from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingDeclared
+from vospoof_companion.pipeline.pipeline import Pipeline
+from vospoof_companion.pipeline.timing import OffsetKnown
+from vospoof_companion.replay.log_data import load_log
+from vospoof_companion.replay.replay import merged_inputs
+from vospoof_companion.replay.truth import read_truth_csv
+from vospoof_companion.vo.odometry import KeyframeStep, TrackResult
+
+from daemon_harness import run_daemon, said
+from test_supervision import ARDUCOPTER, action, texts
+
+AP, PX4 = mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_AUTOPILOT_PX4
+READY = {"EK3_SRC2_POSXY": 6.0, "EK3_SRC2_VELXY": 6.0, "EK3_SRC2_YAW": 1.0, "VISO_TYPE": 1.0}
+LOITER = 5  # ArduCopter's custom_mode
+
+# -- the messages ----------------------------------------------------------------------------------
+
+
+def estimate(**kw) -> NavEstimate:
+    base = dict(
+        time_s=0.0, north_m=12.5, east_m=-3.25, down_m=-40.0, vn_mps=9.5, ve_mps=-0.5, vd_mps=0.1,
+        position_var_m2=2.25, velocity_var=0.04, carried=False, flown_m=0.0, resets=0,
+    )  # fmt: skip
+    return NavEstimate(**{**base, **kw})
+
+
+def decoded(msg, mav):
+    return mavlink.MAVLink(None).decode(bytearray(msg.pack(mav)))
+
+
+def test_vision_position_is_ned_metres_with_the_pose_covariance():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    e = estimate(resets=257)
+    m = decoded(vision_position(mav, e, 123_456_789, (0.01, -0.02, math.radians(90.0))), mav)
+    assert m.get_type() == "VISION_POSITION_ESTIMATE" and m.usec == 123_456_789
+    assert (m.x, m.y, m.z) == pytest.approx((12.5, -3.25, -40.0))  # north, east, down
+    assert m.yaw == pytest.approx(math.pi / 2) and m.roll == pytest.approx(0.01)
+    cov = list(m.covariance)
+    assert len(cov) == 21 and cov[0] == cov[6] == pytest.approx(2.25)  # x, y variances (row-major)
+    assert cov[11] > cov[0] and cov[15] == cov[18] == cov[20] > 0  # z, roll, pitch, yaw
+    assert sum(cov) == pytest.approx(cov[0] + cov[6] + cov[11] + cov[15] + cov[18] + cov[20])
+    assert m.reset_counter == 1  # 257 mod 256
+    assert pose_covariance(e)[1] == 0.0  # no correlation claimed
+
+
+def test_vision_speed_is_ned_metres_per_second():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    m = decoded(vision_speed(mav, estimate(), 5), mav)
+    assert m.get_type() == "VISION_SPEED_ESTIMATE"
+    assert (m.x, m.y, m.z) == pytest.approx((9.5, -0.5, 0.1))
+    cov = list(m.covariance)
+    assert len(cov) == 9 and cov[0] == cov[4] == pytest.approx(0.04) and cov[8] > cov[0]
+
+
+def test_stamps_never_go_backwards():
+    s = MonotonicStamps()
+    assert [s.stamp(t) for t in (1.0, 1.0, 0.5, 2.0)] == [1_000_000, 1_000_001, 1_000_002, 2_000_000]
+
+
+def test_camera_displacements_turn_north_by_the_compass():
+    # the top edge (y) points at the yaw: north at 0, east at 90; x is the right-hand edge
+    assert north_east(1j, 10.0, 0.0, 1.0) == pytest.approx((10.0, 0.0))
+    assert north_east(1j, 10.0, 90.0, 1.0) == pytest.approx((0.0, 10.0), abs=1e-9)
+    assert north_east(1 + 0j, 10.0, 0.0, 1.0) == pytest.approx((0.0, 10.0))
+    assert north_east(1 + 0j, 10.0, 90.0, 2.0) == pytest.approx((-20.0, 0.0), abs=1e-9)
+
+
+# -- the estimate, carried forward --------------------------------------------------------------------
+
+T0 = 1.8e9
+ORIGIN = Origin(-35.36, 149.16, 600.0)
+
+
+def fed(nav: CameraNav, kf: Keyframe, frame: int) -> None:
+    """A keyframe as the daemon feeds it: the frames since the last one at 10 Hz (each its motion since
+    that keyframe), the camera's new keyframe, then the pipeline's keyframe (with its fix, height and
+    yaw) a little later."""
+    if kf.step is not None:
+        for j in range(1, 20):
+            since = VoStep(kf.step.translation * j / 20, quality=kf.step.quality)
+            nav.track(TrackResult(frame, kf.time_s - 2.0 + j / 10, 100, 0.9, "", since_keyframe=since))
+    nav.track(TrackResult(frame, kf.time_s, 100, 0.7, "", KeyframeStep(frame, kf.time_s, kf.step)))
+    nav.keyframe(kf)
+
+
+def north_flight(n: int, spoof_from: int | None = None):
+    """Keyframes 2 s apart flying north at 10 m/s, 50 m up (VO steps of 20 m, 0.4 heights); from
+    `spoof_from` on the GPS is dragged east by 5 m per keyframe."""
+    plane = LocalTangentPlane(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+    good = StepQuality(inliers=120, inlier_ratio=0.95, residual_px=0.3)
+    out = []
+    for i in range(n):
+        drag = 0.0 if spoof_from is None or i < spoof_from else 5.0 * (i - spoof_from + 1)
+        lat, lon, _ = plane.to_geodetic(drag, 20.0 * i, 50.0)
+        step = None if i == 0 else VoStep(0.4j, quality=good)
+        fix = GpsFix(float(lat), float(lon), 650.0)
+        out.append(Keyframe(i, T0 + 2.0 * i, step, fix, agl_m=50.0, yaw_deg=0.0))
+    return out
+
+
+def test_before_a_declaration_the_position_is_the_gps_one():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(5, spoof_from=3)):
+        fed(nav, kf, i)
+    e = nav.at(T0 + 8.0)  # the newest frame: keyframe 3's fix moved by the camera's step since
+    assert e is not None and not e.carried
+    assert (e.north_m, e.east_m, e.down_m) == pytest.approx((80.0, 5.0, -50.0), abs=0.01)
+    assert (e.vn_mps, e.ve_mps) == pytest.approx((10.0, 0.0), abs=1e-6)  # the camera's: no drag in it
+
+
+def test_a_declaration_carries_the_last_trusted_fix_forward_by_the_camera():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(10, spoof_from=5)
+    for i, kf in enumerate(kfs[:8]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)  # keyframe 4 (8 s) is the last trusted fix
+    for i, kf in enumerate(kfs[8:], start=8):
+        fed(nav, kf, i)
+    e = nav.at(T0 + 18.0)
+    assert e is not None and e.carried and e.resets == 1
+    assert (e.north_m, e.east_m) == pytest.approx((180.0, 0.0), abs=0.01)  # the GPS says 30 m east
+    assert e.flown_m == pytest.approx(100.0)
+    assert math.sqrt(e.position_var_m2) > 1.5 + 0.01 * 100  # grows with the distance flown
+    nav.cleared()
+    e = nav.at(T0 + 18.0)
+    assert e is not None and not e.carried and e.resets == 2
+    assert e.east_m == pytest.approx(25.0, abs=0.01)  # the GPS's again
+
+
+def test_no_estimate_without_an_origin_a_height_or_a_fresh_frame():
+    nav = CameraNav()
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    assert nav.at(T0 + 4.0) is None  # no GPS_GLOBAL_ORIGIN yet
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, Keyframe(kf.index, kf.time_s, kf.step, kf.gps, agl_m=None, yaw_deg=0.0), i)
+    assert nav.at(T0 + 4.0) is None  # no height to scale the camera's track
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    assert nav.at(T0 + 4.0) is not None and nav.at(T0 + 6.0) is None  # the camera stalled
+
+
+def test_no_rebase_without_a_trusted_fix_before_the_onset():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    assert not nav.declared(onset_s=T0 - 1.0)
+    e = nav.at(T0 + 4.0)
+    assert e is not None and not e.carried
+
+
+def replayed(flight: Path):
+    """The simulated flight through the pipeline, the estimator fed as the daemon feeds it; each
+    frame's estimate beside the truth (north, east errors in metres), and the declaration's time."""
+    s = settings(load_config(flight / "replay.yaml"), "test", link=False)
+    data = load_log(flight / "flight.tlog")
+    pipeline = Pipeline(s.intrinsics, s.detector, s.vo, s.pipeline)
+    pipeline.camera_clock(OffsetKnown(0.0, "synthetic"))
+    first = data.fixes_3d[0]
+    nav = CameraNav()
+    nav.origin(Origin(first.lat_deg, first.lon_deg, first.alt_m))
+    plane = LocalTangentPlane(first.lat_deg, first.lon_deg, first.alt_m)
+    truth, _ = read_truth_csv(flight / "truth.csv")
+    times = [x.time_s for x in truth]
+    rows, declared = [], None
+    for arrival, item in merged_inputs(data, VideoFileSource(flight / "camera.avi", None).frames()):
+        out = pipeline.add(item, arrival)
+        for kf in out.keyframes:
+            nav.keyframe(kf)
+        for ev in out.events:
+            if isinstance(ev.payload, ReferencesLearned):
+                nav.references(ev.payload.references)
+            elif isinstance(ev.payload, SpoofingDeclared):
+                c = ev.payload.change
+                assert nav.declared(c.onset_time_s if c.onset_time_s is not None else c.time_s)
+                declared = ev.time_s
+        for r in out.tracks:
+            nav.track(r)
+            e = nav.at(r.time_s)
+            if e is None:
+                continue
+            j = min(bisect.bisect_left(times, r.time_s), len(times) - 1)
+            east, north, _ = plane.to_enu(truth[j].lat_deg, truth[j].lon_deg, first.alt_m)
+            rows.append((r.time_s, e.north_m - north, e.east_m - east, e))
+    return rows, declared
+
+
+@pytest.mark.realtime  # a rendered video flight through the pipeline
+def test_the_estimate_follows_the_truth_after_the_onset(attack):
+    """The attack flight (north at 10 m/s, redirected 20 deg from 18 s): the estimate stays on the
+    truth before the onset, departs with the spoofed GPS until the declaration, and is back on the
+    truth (within a few metres, from the last trusted fix) once carried by the camera."""
+    rows, declared = replayed(attack.out_dir)
+    assert declared is not None
+    onset = attack.onset_unix_s
+    before = [math.hypot(n, e) for t, n, e, _ in rows if t < onset]
+    carried = [(math.hypot(n, e), est) for t, n, e, est in rows if est.carried]
+    assert len(before) > 100 and max(before) < 2.5
+    assert carried and all(est.time_s > declared for _, est in carried)
+    assert max(err for err, _ in carried) < 3.0  # the spoofed GPS is >10 m off by then
+    spoofed = [math.hypot(n, e) for t, n, e, est in rows if onset + 4 < t < declared and not est.carried]
+    assert spoofed and max(spoofed) > 10.0
+    flown = [est.flown_m for _, est in carried]
+    assert flown == sorted(flown) and flown[-1] > 100.0
+    rate = len(rows) / (rows[-1][0] - rows[0][0])
+    assert rate >= 4.0  # an estimate at the camera's frame rate
+    speed = [math.hypot(est.vn_mps, est.ve_mps) for t, _, _, est in rows if 5 < t - rows[0][0] < 30]
+    assert speed and max(abs(v - 10.0) for v in speed) < 0.5
+
+
+# -- the parameter checks ------------------------------------------------------------------------------
+
+
+def test_the_parameters_read_for_the_configured_set():
+    assert nav_param_names(AP, 2) == ("EK3_SRC2_POSXY", "EK3_SRC2_VELXY", "EK3_SRC2_YAW", "VISO_TYPE")
+    assert nav_param_names(PX4, 2) == ("EKF2_EV_CTRL",)
+
+
+@pytest.mark.parametrize(
+    ("changes", "why"),
+    [
+        ({"EK3_SRC2_POSXY": 3.0}, "EK3_SRC2_POSXY 3 is GPS"),
+        ({"EK3_SRC2_VELXY": 3.0}, "EK3_SRC2_VELXY 3 is GPS"),
+        ({"EK3_SRC2_POSXY": 0.0}, "EK3_SRC2_POSXY 0 is not ExternalNav"),
+        ({"EK3_SRC2_VELXY": 5.0}, "EK3_SRC2_VELXY 5 is not ExternalNav"),
+        ({"EK3_SRC2_YAW": 2.0}, "EK3_SRC2_YAW 2 is GPS"),
+        ({"EK3_SRC2_YAW": 8.0}, "EK3_SRC2_YAW 8 is GSF"),
+        ({"VISO_TYPE": 0.0}, "VISO_TYPE 0 ignores external navigation"),
+    ],
+)
+def test_a_set_that_cannot_work_is_refused(changes, why):
+    r = nav_readiness(AP, 2, {**READY, **changes})
+    assert not r.ok and why in r.text
+
+
+def test_a_set_on_the_camera_is_ready_and_an_unanswered_one_is_not():
+    assert nav_readiness(AP, 2, READY).ok
+    assert nav_readiness(AP, 2, {**READY, "EK3_SRC2_YAW": 6.0}).ok  # yaw from ExternalNav too
+    r = nav_readiness(AP, 2, {k: v for k, v in READY.items() if k != "VISO_TYPE"})
+    assert not r.ok and "VISO_TYPE not answered" in r.text
+    assert not nav_readiness(AP, 3, READY).ok  # the set configured, not another
+
+
+def test_px4_must_fuse_external_vision_position_and_velocity():
+    assert nav_readiness(PX4, 2, {"EKF2_EV_CTRL": 15.0}).ok
+    r = nav_readiness(PX4, 2, {"EKF2_EV_CTRL": 1.0})
+    assert not r.ok and "EKF2_EV_CTRL 1" in r.text
+
+
+def test_camera_nav_config_is_checked():
+    cfg = load_config(overrides={"failsafe": {"action": "camera_nav", "camera_nav_mode": "rtl"}})
+    assert failsafe_config(cfg).camera_nav_mode == "RTL"
+    for bad in ({"camera_nav_mode": "RTLL"}, {"source_set": 4}):
+        with pytest.raises(ConfigError, match=r"camera_nav_mode|source_set"):
+            failsafe_config(load_config(overrides={"failsafe": {"action": "camera_nav", **bad}}))
+    assert issubclass(FailsafeConfigError, ValueError)
+
+
+# -- the failsafe's steps -------------------------------------------------------------------------------
+
+
+def nav_action(results, nav_mode="LOITER", declared=lambda: True):
+    a, ap, _ = action(results, declared=declared, action="camera_nav", camera_nav_mode=nav_mode)
+    return a, ap
+
+
+def settle(step) -> None:
+    async def main() -> None:
+        step()
+        while tasks := asyncio.all_tasks() - {asyncio.current_task()}:
+            await asyncio.gather(*tasks)
+
+    asyncio.run(main())
+
+
+def test_the_source_set_then_the_mode_each_said():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_ACCEPTED])
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_SET_EKF_SOURCE_SET, mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == LOITER
+    assert texts(a) == [
+        "VOSPOOF failsafe: spoofing declared: EKF source set 2 (camera), then mode LOITER",
+        "VOSPOOF failsafe EKF source set 2 (camera) acknowledged",
+        "VOSPOOF failsafe: mode LOITER on the camera",
+        "VOSPOOF failsafe mode confirmed by heartbeat",
+    ]
+
+
+def test_no_mode_when_the_source_set_is_refused():
+    a, ap = nav_action([mavlink.MAV_RESULT_DENIED])
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_SET_EKF_SOURCE_SET]
+    assert "VOSPOOF failsafe command DENIED" in texts(a)
+
+
+def test_refused_parameters_are_said_once_and_a_declaration_commands_the_plain_mode():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED])
+    ready = nav_readiness(AP, 2, {**READY, "EK3_SRC2_POSXY": 3.0})
+    a.nav_params(ready.ok, ready.text)
+    assert texts(a) == ["VOSPOOF camera_nav refused: EK3_SRC2_POSXY 3 is GPS"]
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == 2  # ALT_HOLD, failsafe.mode
+    assert "camera_nav refused (EK3_SRC2_POSXY 3 is GPS); mode ALT_HOLD" in texts(a)[1]
+
+
+def test_vo_degrading_falls_back_to_the_plain_mode_once():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 4)
+    settle(a.declared)
+    settle(lambda: a.vo_degraded("textureless"))
+    settle(lambda: a.vo_degraded("dark"))  # once per declaration
+    assert ap.commands[2:] == [mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == 2
+    assert any("camera navigation lost (VO textureless): mode ALT_HOLD" in t for t in texts(a))
+
+
+def test_vo_degrading_without_a_declaration_commands_nothing():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED], declared=lambda: False)
+    settle(lambda: a.vo_degraded("dark"))
+    assert ap.commands == []
+
+
+def test_camera_nav_on_px4_is_the_plain_mode():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED])
+    ap.vehicle = type(ARDUCOPTER)(**{**ARDUCOPTER.__dict__, "autopilot": PX4})
+    a.connected()
+    assert "camera_nav is ArduPilot's (PX4)" in texts(a)[0] and "mode ALTCTL" in texts(a)[0]
+
+
+# -- the daemon over loopback -----------------------------------------------------------------------------
+
+NAV_CFG = {"failsafe.action": "camera_nav", "failsafe.camera_nav_mode": "LOITER"}
+
+
+@pytest.mark.realtime
+def test_the_daemon_flies_the_failsafe_on_the_camera(attack, tmp_path):
+    run = run_daemon(
+        attack,
+        tmp_path,
+        cfg=NAV_CFG,
+        peer_kw={"params": READY, "armed": True},
+        until=said("confirmed by heartbeat"),
+    )
+    peer = run.peers[0]
+    assert set(peer.seen.param_reads) >= set(READY)
+    assert peer.seen.source_sets == [2]
+    modes = [c for c in run.seen_commands if c.command == mavlink.MAV_CMD_DO_SET_MODE]
+    assert len(modes) == 1 and modes[0].param2 == LOITER and peer.custom_mode == LOITER
+    said_ = [t for _, t in run.seen_statustexts]
+    assert any(t.startswith("VOSPOOF camera_nav ready") for t in said_)
+    order = [i for i, t in enumerate(said_) if "source set 2" in t or "LOITER" in t or "confirmed" in t]
+    assert len(order) >= 4 and order == sorted(order)
+    vision = peer.seen.vision
+    positions = [m for m in vision if m.get_type() == "VISION_POSITION_ESTIMATE"]
+    speeds = [m for m in vision if m.get_type() == "VISION_SPEED_ESTIMATE"]
+    assert len(positions) == len(speeds) > 50
+    stamps = [m.usec for m in positions]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    # the flight's time runs 4x faster than the wall's: >= 4 Hz of flight is >= 16 Hz of wall
+    span_s = (stamps[-1] - stamps[0]) / 1e6
+    assert len(positions) / span_s >= 16.0
+    assert max(abs(m.x) for m in positions) > 100.0  # metres north of the origin, flying north
+    assert positions[-1].reset_counter == 1  # rebased at the declaration
+
+
+@pytest.mark.realtime
+def test_the_daemon_refuses_camera_nav_on_a_gps_set_and_commands_the_plain_mode(attack, tmp_path):
+    run = run_daemon(attack, tmp_path, cfg=NAV_CFG, until=said("confirmed by heartbeat"))
+    said_ = [t for _, t in run.seen_statustexts]
+    refusals = [t for t in said_ if "camera_nav refused" in t]
+    assert refusals and refusals[0].startswith("VOSPOOF camera_nav refused: EK3_SRC2_POSXY 0")
+    assert len([t for t in said_ if t.startswith("VOSPOOF camera_nav refused")]) == 1  # said once
+    assert run.peers[0].seen.source_sets == []
+    assert run.peers[0].custom_mode == 2  # ALT_HOLD
