@@ -345,6 +345,14 @@ def test_vo_degrading_falls_back_to_the_plain_mode_once():
     assert any("camera navigation lost (VO textureless): mode ALT_HOLD" in t for t in texts(a))
 
 
+def test_vo_degrading_after_a_refusal_commands_nothing_more():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 2)
+    a.nav_params(False, "VISO_TYPE 0 ignores external navigation (set 1 and reboot)")
+    settle(a.declared)
+    settle(lambda: a.vo_degraded("dark"))
+    assert ap.commands == [mavlink.MAV_CMD_DO_SET_MODE]  # the plain mode, once
+
+
 def test_vo_degrading_without_a_declaration_commands_nothing():
     a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED], declared=lambda: False)
     settle(lambda: a.vo_degraded("dark"))

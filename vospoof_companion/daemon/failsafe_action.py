@@ -16,7 +16,7 @@ from typing import Any
 from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.failsafe import Command, FailsafePolicy, Vehicle
 from vospoof_companion.daemon.ground_station import GroundStation
-from vospoof_companion.mavlink.autopilots import ModeCommand
+from vospoof_companion.mavlink.autopilots import ARDUPILOT, ModeCommand
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
 
 log = logging.getLogger(__name__)
@@ -76,6 +76,8 @@ class FailsafeAction:
         """VO lost the ground while camera_nav steers: fall back to the plain mode, once, saying why."""
         if self.policy.config.action != "camera_nav" or not self.still_declared() or self._fell_back:
             return
+        if self.policy.nav_refused is not None or self.vehicle().autopilot != ARDUPILOT:
+            return  # the declaration commanded the plain mode already
         cmd = self.policy.fallback(self.vehicle(), f"camera navigation lost (VO {reason})")
         self._fell_back = True
         if cmd is None:

@@ -1,0 +1,220 @@
+"""The camera as the navigation source against a real ArduCopter SITL: does the failsafe bring it home?
+
+    SITL_BINARY=/path/to/arducopter SITL_DEFAULTS=/path/to/copter.parm \\
+        unshare -n sh -c 'ip link set lo up; exec .venv/bin/python benchmarks/sitl_nav.py'
+
+Everything on 127.0.0.1 inside the network namespace (SITL's TCP ports bind every interface). For each
+case a fresh SITL (eeprom wiped, wind 5 m/s) is started, this process is its ground station on SERIAL0
+(tcp 5760) and runs the daemon on SERIAL1 (5762) with the synthetic camera (rendered along SIMSTATE,
+where the vehicle truly is): GUIDED take-off to 40 m, a 500 m leg north at 10 m/s, a 2 m/s GPS drag east
+from mid-leg (SIM_GPS1_GLTCH_Y, kept on). Cases: `camera_nav` with LOITER, `camera_nav` with RTL, and
+`mode` ALT_HOLD for comparison; an RC override holds mid-throttle (a pilot's centred sticks) throughout.
+From SIMSTATE (the truth): LOITER's and ALT_HOLD's drift over 60 s after the mode is confirmed (and
+over its last 50 s, once LOITER has braked from 10 m/s), RTL's landing distance from home. Last line
+JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+from vospoof_companion.bench.sitl import M_PER_DEG, BenchError, DaemonThread, GroundLink
+from vospoof_companion.config.loader import load_config
+from vospoof_companion.daemon.app import Daemon
+from vospoof_companion.sim.sitl import GLITCH_Y
+
+ROOT = Path(__file__).resolve().parents[1]
+HOME = (-35.363261, 149.165230, 584.0, 0.0)  # SITL's CMAC
+ALT_M, SPEED_MPS, LEG_M, DRAG_MPS, HOLD_S, BRAKE_S = 40.0, 10.0, 500.0, 2.0, 60.0, 10.0
+PARAMS = {
+    "VISO_TYPE": 1,  # MAVLink visual odometry (needs a reboot: set before boot, as defaults)
+    "EK3_SRC2_POSXY": 6,
+    "EK3_SRC2_VELXY": 6,
+    "EK3_SRC2_POSZ": 1,
+    "EK3_SRC2_YAW": 1,
+    "SIM_WIND_SPD": 5,
+    "SIM_WIND_DIR": 90,  # from the east: pushes the vehicle west, against the drag
+    "SERIAL1_PROTOCOL": 2,
+    "ARMING_CHECK": 0,  # VisOdom is not healthy on the ground: the camera has no height to scale by
+}
+GCS_STREAMS = ((mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0), (mav.MAVLINK_MSG_ID_SIMSTATE, 10.0))
+
+
+@dataclass
+class Truth:
+    lat: float = math.nan
+    lon: float = math.nan
+
+
+class Ground(GroundLink):
+    """The bench's ground station, with SIMSTATE (the truth) and streams asked for on its own link."""
+
+    def __init__(self, connect: str) -> None:
+        super().__init__(connect, time.time)
+        self.truth = Truth()
+
+    def _note(self, m: Any) -> None:
+        super()._note(m)
+        if m.get_type() == "SIMSTATE":
+            self.truth = Truth(m.lat / 1e7, m.lng / 1e7)
+
+    def streams(self) -> None:
+        """ArduCopter's default stream rates are 0: the ground station asks for what it reads."""
+        for msg_id, hz in GCS_STREAMS:
+            self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 1e6 / hz)
+
+    def sticks(self) -> None:
+        self.conn.mav.rc_channels_override_send(*self.target, 1500, 1500, 1500, 1500, 0, 0, 0, 0)
+
+
+def each(*calls: Callable[[], object]) -> Callable[[], None]:
+    """One callable for `GroundLink.pump`'s `every` that makes each of `calls` in turn."""
+
+    def run() -> None:
+        for call in calls:
+            call()
+
+    return run
+
+
+def metres(a: Truth, b: Truth) -> float:
+    dn = (b.lat - a.lat) * M_PER_DEG
+    de = (b.lon - a.lon) * M_PER_DEG * math.cos(math.radians(a.lat))
+    return math.hypot(dn, de)
+
+
+def start_sitl(binary: str, defaults: str, work: Path) -> subprocess.Popen[bytes]:
+    extra = work / "bench.parm"
+    extra.write_text("".join(f"{k} {v}\n" for k, v in PARAMS.items()))
+    home = ",".join(str(x) for x in HOME)
+    cmd = [
+        binary,
+        "--model",
+        "+",
+        "--speedup",
+        "1",
+        "-w",
+        "--home",
+        home,
+        "--defaults",
+        f"{defaults},{extra}",
+    ]
+    return subprocess.Popen(cmd, cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def fly(binary: str, defaults: str, action: str, mode: str) -> dict[str, Any]:
+    with tempfile.TemporaryDirectory() as d:
+        work = Path(d)
+        sitl = start_sitl(binary, defaults, work)
+        try:
+            time.sleep(1.0)
+            gcs = Ground("tcp:127.0.0.1:5760")
+            return _fly(gcs, work, action, mode)
+        finally:
+            sitl.terminate()
+            sitl.wait(10)
+
+
+def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
+    if not gcs.pump(60.0, lambda: gcs.custom_mode is not None):
+        raise BenchError("no HEARTBEAT from SITL")
+    gcs.pump(15.0, every=gcs.streams)  # the boot, and its mode reset, pass
+    home = gcs.truth
+    cfg = load_config(ROOT / "configs" / "sitl.yaml")
+    fs = "camera_nav_mode" if action == "camera_nav" else "mode"
+    cfg["failsafe"] = {**cfg["failsafe"], "action": action, fs: mode}
+    cfg["record"] = {**cfg["record"], "dir": str(work / "runs")}
+    daemon = Daemon(cfg, "sitl_nav")
+    runner = DaemonThread(daemon)
+    runner.start()
+    out: dict[str, Any] = {"action": action, "mode": mode}
+    try:
+        guided = gcs.mode_number("GUIDED")
+        keep = each(gcs.sticks, gcs.streams)
+        set_guided = each(keep, lambda: gcs.command(mav.MAV_CMD_DO_SET_MODE, 1, guided))
+        if not gcs.pump(60.0, lambda: gcs.custom_mode == guided, every=set_guided):
+            raise BenchError("no GUIDED")
+        arm = each(keep, lambda: gcs.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+        if not gcs.pump(60.0, lambda: gcs.armed, every=arm):
+            raise BenchError("not armed")
+        gcs.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, ALT_M)
+        if not gcs.pump(60.0, lambda: gcs.relative_alt_m >= 0.9 * ALT_M, every=keep):
+            raise BenchError("no take-off")
+        start = gcs.truth
+        north = each(keep, lambda: gcs.velocity(SPEED_MPS, 0))
+        gcs.pump(60.0, lambda: metres(start, gcs.truth) >= LEG_M / 2, every=north)
+        t0 = time.time()
+        m_per_deg_lon = M_PER_DEG * math.cos(math.radians(HOME[0]))
+        target = gcs.mode_number(mode)
+
+        def attack() -> None:
+            keep()
+            gcs.param(GLITCH_Y, DRAG_MPS * (time.time() - t0) / m_per_deg_lon)
+            if gcs.custom_mode == guided:
+                gcs.velocity(SPEED_MPS, 0)
+
+        if not gcs.pump(60.0, lambda: gcs.custom_mode == target, every=attack):
+            raise BenchError(f"{mode} not reached in 60 s of drag")
+        out["declared_after_s"] = gcs.criticals[0][0] - t0 if gcs.criticals else None
+        out["mode_after_s"] = time.time() - t0
+        at = gcs.truth
+        if mode == "RTL":
+            gcs.pump(240.0, lambda: not gcs.armed, every=attack)
+            out["landed"] = not gcs.armed
+            out["from_home_m"] = metres(home, gcs.truth)
+        else:
+            gcs.pump(BRAKE_S, every=attack)
+            braked = gcs.truth  # LOITER brakes from 10 m/s first: the drift after it is the hold's own
+            gcs.pump(HOLD_S - BRAKE_S, every=attack)
+            out["drift_m_60s"] = metres(at, gcs.truth)
+            out["drift_after_braking_m"] = metres(braked, gcs.truth)
+        out["said"] = [
+            s.text for s in daemon.stats.statustexts if "camera_nav" in s.text or "failsafe" in s.text
+        ]
+        out["sent_vision"] = daemon.stats.sent["VISION_POSITION_ESTIMATE"]
+    finally:
+        runner.stop()
+        gcs.conn.close()
+    return out
+
+
+def main() -> int:
+    binary = os.environ.get("SITL_BINARY")
+    if not binary:
+        print("SITL_BINARY is not set: nothing to fly (an ArduCopter SITL binary, see sitl/README.md)")
+        return 0
+    defaults = os.environ.get("SITL_DEFAULTS") or str(
+        Path(binary).resolve().parents[3] / "Tools" / "autotest" / "default_params" / "copter.parm"
+    )
+    results = {}
+    for action, mode in (("camera_nav", "LOITER"), ("camera_nav", "RTL"), ("mode", "ALT_HOLD")):
+        try:
+            r = fly(binary, defaults, action, mode)
+        except BenchError as e:
+            r = {"action": action, "mode": mode, "error": str(e)}
+        print(json.dumps(r), flush=True)
+        results[(action, mode)] = r
+    summary = {
+        "loiter_drift_m_60s": results[("camera_nav", "LOITER")].get("drift_m_60s"),
+        "rtl_landing_from_home_m": results[("camera_nav", "RTL")].get("from_home_m"),
+        "alt_hold_drift_m_60s": results[("mode", "ALT_HOLD")].get("drift_m_60s"),
+        "loiter_drift_after_braking_m": results[("camera_nav", "LOITER")].get("drift_after_braking_m"),
+        "declared_after_s": results[("camera_nav", "LOITER")].get("declared_after_s"),
+    }
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
