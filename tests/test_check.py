@@ -38,10 +38,10 @@ def swaying(tmp_path_factory):
     return flight(tmp_path_factory, "strapdown", "strapdown", **{"flight.legs": [[0.0, 400.0]]})
 
 
-def check(f, tmp_path, video=None, edit_records=None, **overrides):
+def check(f, tmp_path, video=None, edit_records=None, params=None, **overrides):
     """Run the check against the simulated autopilot replaying `f`, its video as the camera."""
     start = time.time() + 1.0
-    ap = SimAutopilot(f.tlog, "tcpin:127.0.0.1:0", speed=SPEED, start_wall=start)
+    ap = SimAutopilot(f.tlog, "tcpin:127.0.0.1:0", speed=SPEED, start_wall=start, params=params)
     if edit_records:
         ap.records = edit_records(ap.records)
     port = ap.start().addresses[0][1]  # listening from here on
@@ -149,3 +149,11 @@ def test_a_companion_set_up_wrong_in_four_ways_gets_a_fix_for_each(good, tmp_pat
     assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
     assert "wait for a 3D fix" in fails["gps.fix"]
     assert "below record.min_free_mb" in fails["disk"]
+
+
+@pytest.mark.realtime
+def test_camera_nav_on_a_source_set_left_at_its_defaults_fails(good, tmp_path):
+    report = check(good, tmp_path, **{"failsafe.action": "camera_nav"})
+    line = failing(report)["failsafe"]
+    assert line.startswith("camera_nav refused: EK3_SRC2_POSXY 0 is not ExternalNav (6)")
+    assert "VISO_TYPE 0" in line

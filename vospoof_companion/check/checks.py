@@ -27,6 +27,7 @@ from vospoof_companion.daemon.streams import OPTIONAL
 from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.nav.autopilot_params import nav_readiness
 from vospoof_companion.vo.odometry import TrackResult
 
 SLOW_FPS = 0.8  # a camera below this fraction of camera.fps: warn
@@ -345,6 +346,9 @@ def failsafe_line(r: Report, s: Settings, link: LinkRecord) -> None:
     if f.action == "none":
         r.add("failsafe", "ok", "none: the daemon reports and commands nothing")
         return
+    if f.action == "camera_nav":
+        camera_nav_line(r, s, link)
+        return
     if f.action != "mode":
         r.add("failsafe", "ok", f"{f.action} (source set {f.source_set})")
         return
@@ -362,3 +366,19 @@ def failsafe_line(r: Report, s: Settings, link: LinkRecord) -> None:
             f"{link.heartbeat.mav_type}): set failsafe.mode to one of "
             f"{', '.join(sorted(modes)) or 'its modes'}",
         )
+
+
+def camera_nav_line(r: Report, s: Settings, link: LinkRecord) -> None:
+    """camera_nav's parameters as the autopilot answered them: a failsafe that cannot work is known
+    before take-off (the daemon says the same at connection)."""
+    f = s.failsafe
+    if link.heartbeat is None:
+        r.add("failsafe", "warn", "camera_nav: not checked without the autopilot's HEARTBEAT")
+        return
+    ready = nav_readiness(link.heartbeat.autopilot, f.source_set, link.params)
+    if ready.ok:
+        r.add(
+            "failsafe", "ok", f"camera_nav, source set {f.source_set} then {f.camera_nav_mode}: {ready.text}"
+        )
+    else:
+        r.add("failsafe", "fail", f"camera_nav refused: {ready.text} (sitl/README.md has the parameters)")

@@ -33,8 +33,10 @@ from vospoof_companion.mavlink.messages import (
     system_time_unix_s,
 )
 from vospoof_companion.mavlink.tlog import TlogWriter
+from vospoof_companion.nav.autopilot_params import nav_param_names
 
 SETTLE_S = 1.0  # rates are counted from this long after the stream requests
+PARAM_RETRY_S = 2.0  # camera_nav's parameters are asked for again this often until answered
 
 
 @dataclass
@@ -64,6 +66,7 @@ class LinkRecord:
     gps: Any = None  # the last GPS_RAW_INT
     rangefinder_m: float | None = None
     clock_offsets_s: list[float] = field(default_factory=list)  # companion clock - SYSTEM_TIME
+    params: dict[str, float] = field(default_factory=dict)  # PARAM_VALUEs (failsafe camera_nav's)
     error: str = ""
 
 
@@ -128,7 +131,7 @@ def _listen(s: Settings, tlog: Path, deadline: float, clock: Callable[[], float]
     streams = StreamRequests(m.stream_rates_hz)
     rec.requested = dict(streams.rates_hz)
     count_from: float | None = None
-    next_heartbeat = 0.0
+    next_heartbeat = next_params = 0.0
     try:
         with TlogWriter(tlog, m.system_id or 1, m.component_id) as out:
             while (now := clock()) < deadline:
@@ -140,11 +143,17 @@ def _listen(s: Settings, tlog: Path, deadline: float, clock: Callable[[], float]
                         )
                     )
                     next_heartbeat = now + 1.0
+                if rec.heartbeat is not None and s.failsafe.action == "camera_nav" and now >= next_params:
+                    _ask_params(link, rec, s.failsafe.source_set)
+                    next_params = now + PARAM_RETRY_S
                 msg = link.recv_match(blocking=True, timeout=0.05)
                 if msg is None or msg.get_type() == "BAD_DATA":
                     continue
                 rx = clock()
                 out.write_raw(rx, bytes(msg.get_msgbuf()))
+                if msg.get_type() == "PARAM_VALUE":
+                    name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+                    rec.params[name.rstrip("\0")] = float(msg.param_value)
                 if rec.heartbeat is None and msg.get_type() == "HEARTBEAT":
                     rec.heartbeat = autopilot_heartbeat(msg)
                     if rec.heartbeat is not None:
@@ -161,6 +170,17 @@ def _listen(s: Settings, tlog: Path, deadline: float, clock: Callable[[], float]
         except (OSError, AttributeError):
             pass
     return rec
+
+
+def _ask_params(link: Any, rec: LinkRecord, source_set: int) -> None:
+    """PARAM_REQUEST_READ for what camera_nav needs and has not been answered yet."""
+    hb = rec.heartbeat
+    assert hb is not None
+    for name in nav_param_names(hb.autopilot, source_set):
+        if name not in rec.params:
+            link.mav.send(
+                link.mav.param_request_read_encode(hb.system_id, hb.component_id, name.encode(), -1)
+            )
 
 
 def _request(link: Any, hb: Heartbeat, streams: StreamRequests) -> None:
