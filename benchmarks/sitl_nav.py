@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from vospoof_companion.bench.sitl import M_PER_DEG, BenchError, DaemonThread, GroundLink
 from vospoof_companion.config.loader import load_config
 from vospoof_companion.daemon.app import Daemon
+from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingDeclared
 from vospoof_companion.sim.sitl import GLITCH_Y
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,11 +64,14 @@ class Ground(GroundLink):
     def __init__(self, connect: str) -> None:
         super().__init__(connect, time.time)
         self.truth = Truth()
+        self.autopilot_said: list[str] = []  # the autopilot's own STATUSTEXTs (EKF, failsafes, landing)
 
     def _note(self, m: Any) -> None:
         super()._note(m)
         if m.get_type() == "SIMSTATE":
             self.truth = Truth(m.lat / 1e7, m.lng / 1e7)
+        elif m.get_type() == "STATUSTEXT" and m.get_srcComponent() == 1:
+            self.autopilot_said.append(f"{time.time():.1f} {m.text}")
 
     def streams(self) -> None:
         """ArduCopter's default stream rates are 0: the ground station asks for what it reads."""
@@ -173,6 +177,7 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
             gcs.pump(240.0, lambda: not gcs.armed, every=attack)
             out["landed"] = not gcs.armed
             out["from_home_m"] = metres(home, gcs.truth)
+            out["from_declaration_m"] = metres(at, gcs.truth)
         else:
             gcs.pump(BRAKE_S, every=attack)
             braked = gcs.truth  # LOITER brakes from 10 m/s first: the drift after it is the hold's own
@@ -183,6 +188,18 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
             s.text for s in daemon.stats.statustexts if "camera_nav" in s.text or "failsafe" in s.text
         ]
         out["sent_vision"] = daemon.stats.sent["VISION_POSITION_ESTIMATE"]
+        out["autopilot_said"] = gcs.autopilot_said[-30:]
+        # VO's scale against genuine GPS (the speed reference), learned before the declaration or not
+        learned = [e for e in daemon.stats.events if isinstance(e.payload, ReferencesLearned)]
+        declared = [e for e in daemon.stats.events if isinstance(e.payload, SpoofingDeclared)]
+        out["speed_reference"] = next(
+            (
+                e.payload.references.get("speed_log_scale")
+                for e in learned
+                if declared and e.time_s <= declared[0].time_s
+            ),
+            None,
+        )
     finally:
         runner.stop()
         gcs.conn.close()
