@@ -266,11 +266,11 @@ def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
         **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
     )
     # the last turn ends with the flight: the estimate may come a few seconds after the camera's last frame
-    run = run_daemon(survey, tmp_path, until=said("camera clock"), drain_s=6.0)
+    run = run_daemon(survey, tmp_path, until=said("VOSPOOF camera clock "), drain_s=6.0)
     clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
     assert len(clock) == 1 and clock[0].observable, clock
     assert abs(clock[0].offset_s) < 0.15
-    assert any("camera clock" in t for _, t in run.seen_statustexts)
+    assert any(t.startswith("VOSPOOF camera clock ") for _, t in run.seen_statustexts)
 
 
 def test_the_watchdog_is_fed_only_while_the_camera_and_reader_threads_run(clean, tmp_path):
