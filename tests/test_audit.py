@@ -32,9 +32,10 @@ def fleet(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def audit_one(fleet, tmp_path_factory) -> tuple[Path, int]:
-    """The CLI, a pool of two workers: the reference every other run must reproduce byte for byte."""
+    """The CLI, a pool of two workers: the reference every other run must reproduce byte for byte.
+    Without plots (three quarters of a flight's time here); `test_plots_...` draws them for one flight."""
     out = tmp_path_factory.mktemp("audit_w2")
-    code = main(["audit", str(fleet), "--out", str(out), "--workers", "2"])
+    code = main(["audit", str(fleet), "--out", str(out), "--workers", "2", "--no-plots"])
     return out, code
 
 
@@ -75,10 +76,16 @@ def test_every_flight_is_a_row_attacks_declared_clean_flights_quiet_broken_ones_
     # a straight line does not turn the camera enough to align its clock; a recorded run says it itself
     assert good["clock_offset_s"] == "" and good["clock_offset"].startswith("unknown: the camera turned")
     assert rows[RUN]["clock_offset"] == "recorded" and abs(float(rows[RUN]["clock_offset_s"])) < 0.05
-    # each judged flight's replay outputs in its own folder, and the page's thumbnails exist
+    # each judged flight's replay outputs in its own folder
     assert (out / "fleet/drone1/redirection/events.jsonl").is_file()
-    assert (out / "fleet/drone1/redirection/report.png").is_file()
-    assert (out / "fleet/drone1/redirection/track.png").is_file()
+
+
+def test_plots_are_drawn_per_flight_and_shown_on_the_page(fleet, tmp_path):
+    result = run_audit([fleet / "drone1" / "redirection"], tmp_path, workers=1)
+    assert result.replayed == 1
+    for name in ("report.png", "track.png"):
+        assert (tmp_path / "redirection" / name).stat().st_size > 1000
+        assert f"redirection/{name}" in (tmp_path / "audit.html").read_text()
 
 
 def test_table_order_is_declared_then_not_judged_then_clean(audit_one):
@@ -95,7 +102,8 @@ def test_same_csv_from_one_worker_a_pool_of_two_and_a_dask_local_cluster(fleet, 
     pool's rows for the same flights."""
     distributed = pytest.importorskip("distributed")
     reference = (audit_one[0] / "audit.csv").read_bytes()
-    alone = run_audit([fleet / "drone1", fleet / "drone3" / "corrupt-video"], tmp_path / "w1", workers=1)
+    some = [fleet / "drone1", fleet / "drone3" / "corrupt-video"]
+    alone = run_audit(some, tmp_path / "w1", workers=1, plots=False)
     assert alone.replayed == 5
     pooled = {r["flight"]: r for r in read_rows(audit_one[0] / "audit.csv")}
     for row in read_rows(tmp_path / "w1" / "audit.csv"):
@@ -112,7 +120,7 @@ def test_same_csv_from_one_worker_a_pool_of_two_and_a_dask_local_cluster(fleet, 
         ) as cluster,
         caplog.at_level(logging.WARNING, logger="vospoof_companion.audit.runners"),
     ):
-        on_dask = run_audit([fleet], tmp_path / "dask", scheduler=cluster.scheduler_address)
+        on_dask = run_audit([fleet], tmp_path / "dask", scheduler=cluster.scheduler_address, plots=False)
     assert on_dask.replayed == REPLAYABLE
     assert (tmp_path / "dask" / "audit.csv").read_bytes() == reference
     said = [r.getMessage() for r in caplog.records if r.name == "vospoof_companion.audit.runners"]
@@ -134,14 +142,14 @@ def test_workers_without_malloc_trim_are_not_warned_about(caplog):
 def test_a_rerun_replays_nothing_and_a_new_flight_only_that(fleet, audit_one, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(audit_one[0], out)
-    again = run_audit([fleet], out, workers=2)
+    again = run_audit([fleet], out, workers=2, plots=False)
     assert again.replayed == 0 and again.reused == REPLAYABLE
     assert (out / "audit.csv").read_bytes() == (audit_one[0] / "audit.csv").read_bytes()
     # the next evening: one more flight
     more = tmp_path / "fleet"
     shutil.copytree(fleet, more)
     shutil.copytree(fleet / "drone1" / "clean-north", more / "drone4" / "new-flight")
-    nightly = run_audit([more], out, workers=2)
+    nightly = run_audit([more], out, workers=2, plots=False)
     assert nightly.replayed == 1 and nightly.reused == REPLAYABLE
     assert "fleet/drone4/new-flight" in [r.flight_id for r in nightly.rows]
 
@@ -149,10 +157,11 @@ def test_a_rerun_replays_nothing_and_a_new_flight_only_that(fleet, audit_one, tm
 @pytest.mark.realtime
 def test_a_different_config_replays_again_the_same_config_does_not(fleet, tmp_path):
     flight = fleet / "drone1" / "redirection"
-    first = run_audit([flight], tmp_path, workers=1, overrides={"detector.thresholds.sedcp": 0.5})
+    stricter = {"detector.thresholds.sedcp": 0.5}
+    first = run_audit([flight], tmp_path, workers=1, overrides=stricter, plots=False)
     assert first.replayed == 1 and first.rows[0].declared
-    changed = run_audit([flight], tmp_path, workers=1)
-    same = run_audit([flight], tmp_path, workers=1)
+    changed = run_audit([flight], tmp_path, workers=1, plots=False)
+    same = run_audit([flight], tmp_path, workers=1, plots=False)
     assert changed.replayed == 1 and same.replayed == 0 and same.reused == 1
     peaks = {p.measure: p for p in changed.rows[0].peaks}
     assert peaks["sedcp"].threshold == 0.31 and (peaks["sedcp"].largest or 0.0) > 0.31
@@ -161,7 +170,7 @@ def test_a_different_config_replays_again_the_same_config_does_not(fleet, tmp_pa
 @pytest.mark.realtime
 def test_cli_exit_codes_and_errors(fleet, tmp_path, capsys):
     clean = [str(fleet / "drone1" / "clean-north"), str(fleet / "drone1" / "clean-east")]
-    assert main(["audit", *clean, "--out", str(tmp_path / "clean"), "--workers", "2"]) == 0
+    assert main(["audit", *clean, "--out", str(tmp_path / "clean"), "--workers", "2", "--no-plots"]) == 0
     assert "2 flights: 0 with spoofing declared, 0 could not be judged, 2 clean" in capsys.readouterr().out
     assert main(["audit", str(tmp_path / "nowhere"), "--out", str(tmp_path / "x")]) == 2
     assert main(["audit", clean[0], "--out", str(tmp_path / "x"), "--workers", "0"]) == 2
