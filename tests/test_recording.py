@@ -15,7 +15,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs
 from vospoof_companion.mavlink.tlog import read_tlog
 
-from daemon_harness import daemon_process, run_daemon, small_flight
+from daemon_harness import both, daemon_process, declared, run_daemon, said, small_flight
 
 
 def settings(root: Path, **kw) -> RecordSettings:
@@ -135,12 +135,11 @@ def test_a_read_only_record_dir_is_said_once(tmp_path):
 
 
 @pytest.mark.realtime
-def test_the_daemon_keeps_detecting_on_a_full_disk(tmp_path):
-    flight = small_flight(
-        tmp_path / "f", "redirection", **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0}
-    )
+def test_the_daemon_keeps_detecting_on_a_full_disk(attack, tmp_path):
     with tmpfs(tmp_path / "disk", "192k") as root:
-        run = run_daemon(flight, tmp_path, cfg={"record.dir": str(root)})
+        run = run_daemon(
+            attack, tmp_path, cfg={"record.dir": str(root)}, until=both(declared, said("recording stopped"))
+        )
     texts = [t for _, t in run.seen_statustexts]
     assert sum("recording stopped" in t for t in texts) == 1
     assert any("GPS SPOOFING" in t for t in texts)
