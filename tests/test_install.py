@@ -70,7 +70,7 @@ def test_install_writes_the_unit_config_state_dir_and_user(root, capsys):
     assert "ProtectSystem=strict" in unit  # the template's hardening is kept
     assert "Type=notify" in unit and "WatchdogSec=" in unit and "Restart=on-failure" in unit
     assert mode(root / UNIT) == 0o644
-    assert mode(root / CONFIG) == 0o644 and "connect: /dev/ttyAMA0,921600" in (root / CONFIG).read_text()
+    assert mode(root / CONFIG) == 0o640 and "connect: /dev/ttyAMA0,921600" in (root / CONFIG).read_text()
     assert mode(root / STATE) == 0o750
     assert not (root / DROPIN).exists()  # not a Jetson
     if IS_ROOT:
@@ -79,6 +79,7 @@ def test_install_writes_the_unit_config_state_dir_and_user(root, capsys):
         uid, gid = ids
         assert (root / STATE).stat().st_uid == uid and (root / STATE).stat().st_gid == gid
         assert (root / UNIT).stat().st_uid == 0 and (root / CONFIG).stat().st_uid == 0
+        assert (root / CONFIG).stat().st_gid == gid  # the service reads it through its group
         assert {"video", "dialout"} == {g for g, members in groups(root).items() if "vospoof" in members}
         assert "/usr/sbin/nologin" in (root / "etc/passwd").read_text()
     if shutil.which("systemctl"):
@@ -151,6 +152,21 @@ def test_an_operators_config_is_kept_and_the_new_one_goes_beside_it(root, tmp_pa
     assert (root / CONFIG).read_text() == mine
     assert (root / "etc/vospoof-companion/config.yaml.new").read_text() == given.read_text()
     assert "config.yaml.new beside it" in capsys.readouterr().out
+
+
+def test_the_config_is_never_readable_by_others_and_a_tighter_mode_is_kept(root, tmp_path, capsys):
+    """The config may hold the signing passphrase (as ssh treats its keys)."""
+    given = tmp_path / "signed.yaml"
+    given.write_text("mavlink:\n  signing_passphrase: hunter2\n")
+    assert install(root, "--no-start", "--config", str(given)) == 0
+    assert mode(root / CONFIG) == 0o640
+    os.chmod(root / CONFIG, 0o600)  # the operator's choice
+    assert install(root, "--no-start", "--config", str(given)) == 0
+    assert mode(root / CONFIG) == 0o600
+    given.write_text("mavlink:\n  signing_passphrase: hunter3\n")
+    assert install(root, "--no-start", "--config", str(given)) == 0
+    assert mode(root / "etc/vospoof-companion/config.yaml.new") == 0o640
+    assert "kept the tighter mode 0600" in capsys.readouterr().out
 
 
 def test_a_bad_config_stops_the_install_before_anything_is_written(root, tmp_path):

@@ -183,3 +183,19 @@ def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     run = run_dirs(tmp_path / "runs")[0]
     stamps = [t for t, _ in read_tlog(run / "flight.tlog")]
     assert stamps and killed_at - stamps[-1] < 2.2  # a HEARTBEAT a second, flushed every second
+
+
+def test_a_run_directory_never_records_a_secret(tmp_path):
+    """The signing passphrase is key material: the run says one was set, never what it was."""
+    from vospoof_companion.config.loader import load_config
+
+    cfg = load_config(overrides={"mavlink.signing_passphrase": "hunter2-very-secret"})
+    failures: list[str] = []
+    r = Recorder(settings(tmp_path), cfg, (1, 191), ("test", 64, 48, 10.0), failures.append, lambda: 1.8e9)
+    run = r.start()
+    r.close()
+    assert run is not None and failures == []
+    assert not any(b"hunter2" in p.read_bytes() for p in run.iterdir())
+    recorded = load_config(run / "config.yaml")  # still a valid config for replay
+    assert recorded["mavlink"]["signing_passphrase"] == "<set; not recorded>"
+    assert cfg["mavlink"]["signing_passphrase"] == "hunter2-very-secret"  # the daemon's own is untouched

@@ -4,7 +4,8 @@ One directory per run under `record.dir`, named `run-NNNNNN-YYYYmmdd-HHMMSS` (NN
 order of runs is known even on a companion without a real-time clock, whose date may repeat):
 
 - `run.json`: what the run is (the software, when it started, the camera, the vehicle);
-- `config.yaml`: the resolved configuration it ran with;
+- `config.yaml`: the resolved configuration it ran with, its secrets replaced by a note that one was
+  set (`redacted`): the directory is what operators copy home, share and audit;
 - `flight.tlog`: every MAVLink message received and sent, stamped on the companion's clock;
 - `video-NNNN.avi` + `video-NNNN.times.csv`: the camera, in segments of `record.segment_s`; MJPG as the
   camera delivered it (no re-encoding), or encoded here (JPEG) for cameras that deliver images. The
@@ -52,6 +53,9 @@ TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s"]
 FLUSH_S = 1.0
 QUEUE_ITEMS = 2000  # ~1 min of telemetry, or seconds of video, before anything is shed
 DIR_MODE, FILE_MODE = 0o750, 0o640
+# Keys whose value is a secret (key material): a run records that one was set, never the value.
+SECRET_KEYS = frozenset({"signing_passphrase"})
+SECRET_SET = "<set; not recorded>"
 
 
 @dataclass
@@ -67,6 +71,20 @@ def run_dirs(root: Path) -> list[Path]:
     """The recorded runs under `root`, oldest first (by their sequence number, not the clock)."""
     runs = [p for p in root.glob("run-*") if (p / MANIFEST).is_file()]
     return sorted(runs, key=lambda p: p.name)
+
+
+def redacted(config: dict[str, Any]) -> dict[str, Any]:
+    """The config with every secret's value replaced by `SECRET_SET` (an empty one stays empty, so the
+    record still says whether a secret was in use); a copy, the daemon's own config is untouched."""
+    out: dict[str, Any] = {}
+    for key, value in config.items():
+        if isinstance(value, dict):
+            out[key] = redacted(value)
+        elif key in SECRET_KEYS and value:
+            out[key] = SECRET_SET
+        else:
+            out[key] = value
+    return out
 
 
 class Recorder:
@@ -172,7 +190,7 @@ class Recorder:
             "video": "video-*.avi" if self.s.video else None,
         }
         self._write_text(MANIFEST, json.dumps(manifest, indent=2) + "\n")
-        self._write_text("config.yaml", yaml.safe_dump(self.config, sort_keys=False))
+        self._write_text("config.yaml", yaml.safe_dump(redacted(self.config), sort_keys=False))
 
     def _write_text(self, name: str, text: str) -> None:
         assert self.run_dir is not None

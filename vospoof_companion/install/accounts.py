@@ -28,6 +28,14 @@ def lookup_user(root: Path, name: str) -> tuple[int, int] | None:
     return None
 
 
+def lookup_group(root: Path, name: str) -> int | None:
+    """The gid of group `name` in ROOT/etc/group, or None when it is not there."""
+    for row in _rows(root / "etc" / "group"):
+        if len(row) >= 3 and row[0] == name:
+            return int(row[2])
+    return None
+
+
 def groups(root: Path) -> dict[str, set[str]]:
     """Every group in ROOT/etc/group with its listed members."""
     return {

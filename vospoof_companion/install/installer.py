@@ -31,6 +31,7 @@ JETSON_DROPIN = "jetson-argus.conf"
 PREFLIGHT_DROPIN = "preflight.conf"
 DROPINS = (JETSON_DROPIN, PREFLIGHT_DROPIN)
 PREFLIGHT_SECONDS = 10
+CONFIG_MODE = 0o640  # root:<the service user's group>
 
 STARTER_CONFIG = """\
 # vospoof-companion configuration, written by `vospoof-companion install`. Every key, its default and
@@ -187,14 +188,20 @@ def _config_steps(opts: InstallOptions) -> list[Step]:
         source = "the starter config"
     installed = under(opts.root, CONFIG_PATH)
     if not installed.exists() or installed.read_text() == text:
-        return [WriteFile(installed, text, 0o644, "root", show=opts.config is None)]
+        return [_config_file(installed, text, opts, show=opts.config is None)]
     if opts.config is None:
         return [Note(f"kept {installed}")]
     new = installed.with_name(installed.name + ".new")
     return [
-        WriteFile(new, text, 0o644, "root", show=False),
+        _config_file(new, text, opts, show=False),
         Note(f"kept {installed} (it differs from {source}, which is now {new.name} beside it)"),
     ]
+
+
+def _config_file(path: Path, text: str, opts: InstallOptions, show: bool) -> WriteFile:
+    """The config may hold the signing passphrase: root's, readable by the service's group only, and
+    an operator's tighter mode is kept on every re-install."""
+    return WriteFile(path, text, CONFIG_MODE, "root", show=show, group=opts.user, never_loosen=True)
 
 
 def _user_steps(opts: InstallOptions, wanted: list[str]) -> list[Step]:

@@ -7,14 +7,16 @@ install twice changes nothing the second time.
 
 from __future__ import annotations
 
+import dataclasses
 import os
+import stat
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
-from vospoof_companion.install.accounts import lookup_user
+from vospoof_companion.install.accounts import lookup_group, lookup_user
 
 
 class InstallError(RuntimeError):
@@ -28,6 +30,8 @@ class WriteFile:
     mode: int
     owner: str  # a user name under the install root
     show: bool = True  # print the text in --dry-run (not for a copied config)
+    group: str = ""  # a group under the install root ("" or absent there: the owner's own)
+    never_loosen: bool = False  # an existing file keeps any permission bit `mode` would add
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,12 @@ def _would(dry_run: bool, verb: str) -> str:
 
 
 def _write(step: WriteFile, root: Path, dry_run: bool, out: TextIO) -> None:
-    label = f"{step.path} ({step.mode:04o} {step.owner})"
+    if step.never_loosen and step.path.is_file():
+        tighter = step.mode & stat.S_IMODE(step.path.stat().st_mode)
+        if tighter != step.mode:
+            step = dataclasses.replace(step, mode=tighter)
+            print(f"note: kept the tighter mode {tighter:04o} of {step.path}", file=out)
+    label = f"{step.path} ({step.mode:04o} {step.owner}{':' + step.group if step.group else ''})"
     if step.path.is_file() and step.path.read_text() == step.text and _attrs_ok(step.path, step, root):
         print(f"unchanged {label}", file=out)
         return
@@ -90,9 +99,11 @@ def _write(step: WriteFile, root: Path, dry_run: bool, out: TextIO) -> None:
         return
     step.path.parent.mkdir(parents=True, exist_ok=True)
     tmp = step.path.with_name(step.path.name + ".tmp")
-    tmp.write_text(step.text)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)  # never readable before its chmod
+    with os.fdopen(fd, "w") as f:
+        f.write(step.text)
     os.chmod(tmp, step.mode)
-    _chown(tmp, step.owner, root)
+    _chown(tmp, step.owner, root, step.group)
     os.replace(tmp, step.path)
 
 
@@ -137,19 +148,21 @@ def _run(step: Run, dry_run: bool, out: TextIO) -> None:
         print(f"  ({msg})", file=out)
 
 
-def _owner_ids(owner: str, root: Path) -> tuple[int, int] | None:
-    return lookup_user(root, owner) if os.geteuid() == 0 else None
+def _owner_ids(owner: str, root: Path, group: str = "") -> tuple[int, int] | None:
+    ids = lookup_user(root, owner) if os.geteuid() == 0 else None
+    gid = lookup_group(root, group) if ids is not None and group else None
+    return ids if ids is None or gid is None else (ids[0], gid)
 
 
 def _attrs_ok(path: Path, step: WriteFile | MakeDir, root: Path) -> bool:
     st = path.stat()
     if st.st_mode & 0o7777 != step.mode:
         return False
-    ids = _owner_ids(step.owner, root)
+    ids = _owner_ids(step.owner, root, step.group if isinstance(step, WriteFile) else "")
     return ids is None or (st.st_uid, st.st_gid) == ids
 
 
-def _chown(path: Path, owner: str, root: Path) -> None:
-    ids = _owner_ids(owner, root)
+def _chown(path: Path, owner: str, root: Path, group: str = "") -> None:
+    ids = _owner_ids(owner, root, group)
     if ids is not None:
         os.chown(path, *ids)
