@@ -28,33 +28,50 @@ def default_times_path(video: Path) -> Path:
     return video.with_name(video.stem + ".times.csv")
 
 
-def read_times_csv(path: Path) -> list[float]:
-    """Frame times from `frame,time_unix_s`; errors name the file and the line."""
+def read_times_csv(path: Path, torn_tail: list[str] | None = None) -> list[float]:
+    """Frame times from `frame,time_unix_s`; errors name the file and the line.
+
+    `torn_tail`: a recording's last row may be torn by a power cut; given a list, a bad last row is
+    dropped (and said there) instead of failing the whole file: everything up to it is kept.
+    """
     try:
         text = path.read_text()
     except OSError as e:
         raise FrameSourceError(f"{path}: cannot read frame times: {e.strerror or e}") from e
+    except UnicodeDecodeError as e:
+        raise FrameSourceError(f"{path}: not a text (CSV) file: {e.reason} at byte {e.start}") from e
     rows = list(csv.reader(text.splitlines()))
     if not rows or [c.strip() for c in rows[0][:2]] != ["frame", "time_unix_s"]:
         raise FrameSourceError(
             f"{path}: expected the header 'frame,time_unix_s', got {rows[0] if rows else 'nothing'}"
         )
+    last = max((i for i, row in enumerate(rows) if "".join(row).strip()), default=0)
     times: list[float] = []
     for line_no, row in enumerate(rows[1:], start=2):
         if not row or not "".join(row).strip():
             continue
         try:
-            frame, t = int(row[0]), float(row[1])
-        except (ValueError, IndexError) as e:
-            raise FrameSourceError(f"{path}:{line_no}: expected 'frame,time_unix_s', got {row!r}") from e
-        if frame != len(times):
-            raise FrameSourceError(f"{path}:{line_no}: frame {frame} out of sequence (expected {len(times)})")
-        if not math.isfinite(t) or (times and t <= times[-1]):
-            raise FrameSourceError(f"{path}:{line_no}: time {t} is not after the previous frame's")
-        times.append(t)
+            times.append(_time_row(path, line_no, row, times))
+        except FrameSourceError as e:
+            if torn_tail is None or line_no != last + 1:
+                raise
+            torn_tail.append(f"{e} (the last row, torn: dropped, the {len(times)} before it kept)")
     if not times:
         raise FrameSourceError(f"{path}: no frame times")
     return times
+
+
+def _time_row(path: Path, line_no: int, row: list[str], times: list[float]) -> float:
+    """One row's time, after the previous row's."""
+    try:
+        frame, t = int(row[0]), float(row[1])
+    except (ValueError, IndexError) as e:
+        raise FrameSourceError(f"{path}:{line_no}: expected 'frame,time_unix_s', got {row!r}") from e
+    if frame != len(times):
+        raise FrameSourceError(f"{path}:{line_no}: frame {frame} out of sequence (expected {len(times)})")
+    if not math.isfinite(t) or (times and t <= times[-1]):
+        raise FrameSourceError(f"{path}:{line_no}: time {t} is not after the previous frame's")
+    return t
 
 
 def write_times_csv(path: Path, times: list[float]) -> None:
@@ -84,12 +101,21 @@ class VideoFileSource:
     then decode the same bytes the same way, so the replay reproduces the live run.
     """
 
-    def __init__(self, video: str | Path, times_csv: str | Path | None = None, reduce: int = 1) -> None:
+    def __init__(
+        self,
+        video: str | Path,
+        times_csv: str | Path | None = None,
+        reduce: int = 1,
+        recorded: bool = False,
+    ) -> None:
+        """`recorded`: a segment the daemon wrote, whose last times row a power cut may have torn
+        (dropped, and said in `notes`)."""
         self.path = Path(video)
         if not self.path.is_file():
-            raise FrameSourceError(f"{self.path}: no such video file")
+            raise FrameSourceError(f"{self.path}: no such video file (or not a regular file)")
         self.times_path = Path(times_csv) if times_csv else default_times_path(self.path)
-        self.times = read_times_csv(self.times_path)
+        self.notes: list[str] = []
+        self.times = read_times_csv(self.times_path, self.notes if recorded else None)
         cv = cv2()
         self._cap = cv.VideoCapture(str(self.path))
         if not self._cap.isOpened():

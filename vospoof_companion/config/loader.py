@@ -52,6 +52,8 @@ def load_layers(
             raise ConfigError(f"{source}: not a text (YAML) file: {e.reason} at byte {e.start}") from e
         except yaml.YAMLError as e:
             raise ConfigError(f"{source}: not valid YAML: {e}") from e
+        except RecursionError as e:  # a crafted file (thousands of nested brackets), not a config
+            raise ConfigError(f"{source}: nested too deep to be a config") from e
         if loaded is not None:
             if not isinstance(loaded, dict):
                 raise ConfigError(
@@ -72,8 +74,8 @@ def parse_set(items: list[str]) -> dict[str, Any]:
             raise ConfigError(f"command line: --set expects key=value, got {item!r}")
         try:
             out[key.strip()] = yaml.safe_load(raw)
-        except yaml.YAMLError as e:
-            raise ConfigError(f"command line: --set {key}: not a valid value: {raw!r}") from e
+        except (yaml.YAMLError, RecursionError) as e:
+            raise ConfigError(f"command line: --set {key}: not a valid value: {raw[:80]!r}") from e
     return out
 
 

@@ -33,6 +33,7 @@ from vospoof_companion.pipeline.events import (
     GpsLost,
     GpsRecovered,
     HeadingFault,
+    InputSkipped,
     LatencyEstimated,
     Payload,
     ReceiverSpoofing,
@@ -125,6 +126,8 @@ def event_text(e: Event) -> StatusLine | None:
             return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")
         case ReferencesNotLearned():
             return None  # in the log and events.jsonl: the operator needs no line for it in flight
+        case InputSkipped():
+            return None  # replay's alone: a recording read back, never a live flight
         case _:
             assert_never(p)
 

@@ -25,6 +25,7 @@ from vospoof_companion.pipeline.events import (
     GpsLost,
     GpsRecovered,
     HeadingFault,
+    InputSkipped,
     LatencyEstimated,
     Payload,
     ReceiverSpoofing,
@@ -293,6 +294,16 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("why", "why turns are not judged; empty when on"),
         ),
     ),
+    InputSkipped.kind: (
+        "a run directory's file was skipped, or cut at a torn last row, when the replay reached it",
+        (
+            ("file", "its name in the run directory (video-NNNN.avi, video-NNNN.times.csv)"),
+            (
+                "why",
+                "what was skipped and why: the whole segment, a torn last row, frames that do not decode",
+            ),
+        ),
+    ),
 }
 
 
@@ -404,6 +415,8 @@ def _payload_json(p: Payload) -> dict[str, Any]:
                 "max_s": p.max_s,
                 "why": p.why,
             }
+        case InputSkipped():
+            return {"file": p.file, "why": p.why}
         case ReferencesNotLearned():
             return dict(p.reasons)
         case ReferencesLearned():

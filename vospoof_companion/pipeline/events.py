@@ -19,6 +19,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `references_not_learned`| `ReferencesNotLearned` | the trusted period could not yield a reference   |
 | `gnss_spoofing_state`   | `ReceiverSpoofing`  | a receiver's GNSS_INTEGRITY.spoofing_state changed |
 | `turn_check`            | `TurnCheck`         | turns start (or stop) being judged, and why       |
+| `input_skipped`         | `InputSkipped`      | a recorded file (or its torn end) not replayed, and why |
 """
 
 from __future__ import annotations
@@ -133,6 +134,13 @@ class TurnCheck:
     why: str  # why not on; empty when on
 
 
+@dataclass(frozen=True)
+class InputSkipped:
+    kind: ClassVar[str] = "input_skipped"
+    file: str  # its name in the run directory
+    why: str  # e.g. the torn last row dropped, or the whole segment skipped because it cannot be read
+
+
 Payload = (
     SpoofingDeclared
     | SpoofingCleared
@@ -147,6 +155,7 @@ Payload = (
     | ReferencesNotLearned
     | ReceiverSpoofing
     | TurnCheck
+    | InputSkipped
 )
 
 # in the order of the Payload union above, which is the one list of them

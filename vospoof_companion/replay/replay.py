@@ -28,6 +28,7 @@ from vospoof_companion.pipeline.events import (
     ClockAligned,
     Event,
     GpsLost,
+    InputSkipped,
     ReceiverSpoofing,
     ReferencesLearned,
     ReferencesNotLearned,
@@ -43,7 +44,13 @@ from vospoof_companion.replay.clock_align import estimate_clock_offset
 from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.render_video import synthetic_camera_source
-from vospoof_companion.replay.run_dir import RecordedVideo, is_run_dir, load_run
+from vospoof_companion.replay.run_dir import (
+    RecordedVideo,
+    Skipped,
+    is_run_dir,
+    load_run,
+    refuse_own_record,
+)
 from vospoof_companion.replay.truth import truth_motion
 from vospoof_companion.vo.odometry import VoParams
 
@@ -65,6 +72,7 @@ class ReplayResult:
     clock: Event[ClockAligned] | None = None  # the camera clock's offset (videos only)
     vo_degraded_frames: int = 0  # frames VO could not use (a tracking problem): blind, never judged
     gps_latency_s: float | None = None  # the GPS latency in use at the end: configured, or estimated
+    skipped: list[Skipped] = field(default_factory=list)  # a recording's files not (all) replayed
 
     @property
     def declarations(self) -> list[Event[SpoofingDeclared]]:
@@ -90,11 +98,12 @@ def replay(
     # built once, here, unless the caller has (it checked them before writing anything)
     s = cfg if isinstance(cfg, Settings) else settings(cfg, source, link=False)  # offline: no link
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     run = None
     if is_run_dir(tlog):  # a run the daemon recorded: its tlog, its video segments and their times
         run = load_run(tlog)
+        refuse_own_record(run.path, out)
         tlog = run.tlog
+    out.mkdir(parents=True, exist_ok=True)
     det, intr, vop, pip = s.detector, s.intrinsics, s.vo, s.pipeline
     data = load_log(tlog, live_clock=run is not None)
     result = ReplayResult("ok", "", out, data, s)
@@ -136,11 +145,14 @@ def replay(
         reduce = getattr(frames_src, "reduce", 1)
         offset = 0.0 if result.clock is None else result.clock.payload.offset_s
         frames = _shifted(_checked_size(frames_src.frames(), intr, reduce), offset)
+        arrival = span[0]
         for arrival, item in merged_inputs(data, frames):
             o = pipeline.add(item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
+            _skipped(result, frames_src, arrival, events_jsonl)
             if progress and isinstance(item, Frame):
                 progress.update((item.time_s - span[0]) / max(1e-9, span[1] - span[0]))
+        _skipped(result, frames_src, arrival, events_jsonl)
         _collect(result, pipeline.finish(), windows_csv, events_jsonl)
         if progress:
             progress.done()
@@ -177,6 +189,17 @@ def replay(
         report_png(out / "report.png", result.windows, result.events, det.thresholds, title)
         track_png(out / "track.png", result.keyframes, result.events, title)
     return result
+
+
+def _skipped(result: ReplayResult, frames: FrameSource, time_s: float, events_jsonl: EventsJsonl) -> None:
+    """The recording's files skipped since the last call, as events when the replay reached them."""
+    new = getattr(frames, "skipped", [])[len(result.skipped) :]
+    for sk in new:
+        log.warning("%s: %s", sk.file, sk.why)
+    events = [Event(time_s, None, None, InputSkipped(sk.file, sk.why)) for sk in new]
+    result.skipped += new
+    result.events += events
+    events_jsonl.write(events)
 
 
 def _clock(
@@ -268,6 +291,7 @@ def summary(r: ReplayResult) -> str:
         f"{len(d.fixes_3d)} 3D GPS fixes, time base: {d.timebase.source}"
     ]
     lines.append(receiver_summary(r))
+    lines += [f"NOT ALL REPLAYED {sk.file}: {sk.why}" for sk in r.skipped]
     if r.status != "ok":
         lines.append(r.message)
         return "\n".join(lines)
