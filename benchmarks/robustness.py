@@ -9,9 +9,11 @@
 - a signed link poisoned by someone without the key (`sim/signing_attack.py`): 256 packets from 1/1 with
   the signed flag, a random signature and timestamp 2^48 - 2 (one per link id), and 10 wrong-key packets
   1 ms ahead of the autopilot's stream: the autopilot's genuine messages lost after them (goal 0);
-- a soak: the daemon on a long clean flight, resident memory sampled, its slope per minute.
+- a soak: the daemon on a long clean flight, resident memory sampled, its slope per minute;
+- the fleet audit with one of its two workers SIGKILLed mid-audit (as the OOM killer would): the flights
+  whose row was lost (`audit_rows_lost_worker_killed`, goal 0).
 
-Run: python benchmarks/robustness.py [--soak-minutes 10] [--unknown 1000000]
+Run: python benchmarks/robustness.py [--soak-minutes 10] [--unknown 1000000] [--only-audit]
 Last line: one JSON object with the figures.
 """
 
@@ -32,6 +34,7 @@ from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from vospoof_companion.audit.audit import run_audit
 from vospoof_companion.daemon.app import Daemon, RunLimits
 from vospoof_companion.daemon.loopback import Loopback
 from vospoof_companion.mavlink.connection import Reader, local_address, open_link
@@ -243,14 +246,44 @@ def heartbeat_gaps(peer: SimAutopilot) -> float:
     return float(np.max(np.diff(t))) if len(t) > 1 else float("inf")
 
 
+def audit_worker_killed(tmp: Path, flights: int = 6) -> int:
+    """Rows lost when a worker of a pool of two is killed mid-audit: flights without a judged row."""
+    import shutil
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from fleet import SMALL, kill_a_worker_while_busy
+
+    one = simulate(load_scenario("clean", {**SMALL, "flight.legs": [[0.0, 200.0]]}), tmp / "one").out_dir
+    for i in range(flights):
+        shutil.copytree(one, tmp / "fleet" / f"f{i}", ignore=shutil.ignore_patterns("replay", "truth*"))
+    done, killed = threading.Event(), list[int]()
+    killer = threading.Thread(target=kill_a_worker_while_busy, args=(done, killed))
+    killer.start()
+    try:
+        a = run_audit([tmp / "fleet"], tmp / "out", workers=2, plots=False)
+    finally:
+        done.set()
+        killer.join()
+    lost = flights - sum(1 for r in a.rows if not r.error)
+    print(f"audit of {flights} flights, {len(killed)} worker SIGKILLed: {lost} rows lost (goal 0)")
+    return lost
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--unknown", type=int, default=1_000_000)
     ap.add_argument("--random-bytes", type=int, default=1_000_000)
     ap.add_argument("--corrupt", type=int, default=100_000)
     ap.add_argument("--soak-minutes", type=float, default=10.0)
+    ap.add_argument("--only-audit", action="store_true", help="the audit's figure alone")
     args = ap.parse_args()
     fig: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp_s:
+        fig["audit_rows_lost_worker_killed"] = audit_worker_killed(Path(tmp_s))
+    if args.only_audit:
+        print(json.dumps(fig))
+        return
     fig["rss_mb_peak_unknown_ids_1e6"] = round(unknown_ids(args.unknown), 1)
     fig["gps_loss_pct_random_bytes_1e6"] = round(
         gps_loss(lambda i: os.urandom(40), args.random_bytes // 40, 5), 2

@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
+import signal
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -107,3 +111,34 @@ def _without_fix(src: Path, dst: Path) -> None:
                 msg.fix_type = mav.GPS_FIX_TYPE_NO_FIX
             w.mav.srcSystem, w.mav.srcComponent = msg.get_srcSystem(), msg.get_srcComponent()
             w.write(t, msg)
+
+
+def worker_pids() -> list[int]:
+    """This process's spawned pool workers (not the resource tracker)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (d / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == os.getpid() and b"spawn_main" in cmd:
+            pids.append(int(d.name))
+    return pids
+
+
+def kill_a_worker_while_busy(done: threading.Event, killed: list[int]) -> None:
+    """SIGKILL one worker 1.5 s after the pool is up (as the OOM killer would), once."""
+    deadline = time.monotonic() + 60
+    while not done.is_set() and time.monotonic() < deadline:
+        pids = worker_pids()
+        if len(pids) >= 2:
+            time.sleep(1.5)
+            pids = worker_pids()
+            if pids:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+            return
+        time.sleep(0.05)

@@ -275,19 +275,3 @@ def test_the_page_in_a_headless_browser_shows_audit_csv_and_sorts_by_a_clicked_c
     assert durations == sorted(durations, reverse=True) and durations[0] > durations[-1]
     assert shown[len(durations) :] == [""] * (len(shown) - len(durations))
     assert sorted(cells[:-1] for _, cells, _ in by_duration.rows) == sorted(rows)
-
-
-def test_a_worker_that_dies_loses_its_flight_not_the_audit(fleet, tmp_path):
-    """BrokenProcessPool (the worker killed: out of memory, a signal) makes that flight a row, not a crash."""
-    from concurrent.futures import Future
-    from concurrent.futures.process import BrokenProcessPool
-
-    from vospoof_companion.audit.job import FlightJob
-    from vospoof_companion.audit.runners import _result
-
-    [flight] = discover([fleet / "drone1" / "velocity"])
-    died: Future = Future()
-    died.set_exception(BrokenProcessPool("A process in the process pool was terminated abruptly"))
-    r = _result(died, FlightJob(flight, tmp_path))
-    assert r.row.flight_id == "velocity" and r.row.error.startswith("worker lost: BrokenProcessPool")
-    assert not r.row.declared and not r.reused

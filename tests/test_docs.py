@@ -25,6 +25,7 @@ from vospoof_companion.outputs.files import (
 )
 from vospoof_companion.pipeline.events import (
     EVENT_TYPES,
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
@@ -208,6 +209,7 @@ SAMPLES: list[Payload] = [
     ReferencesNotLearned({"course_offset_deg": "too few straight windows", "speed_log_scale": "no height"}),
     ReceiverSpoofing(0, 3, 1),
     TurnCheck(False, 0.13, 0.003, 0.13, 0.03, "time offset known to 133 ms, 30 ms needed"),
+    CameraMirrored(40.0, 42.0),
     InputSkipped("video-0002.avi", "skipped: OpenCV cannot open this video"),
 ]
 

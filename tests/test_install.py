@@ -256,3 +256,51 @@ def test_a_loopback_endpoint_gets_a_loopback_only_unit(root, tmp_path):
     unit, notes = unit_text(InstallOptions(root=root, config=cfg), ["video"])
     assert "IPAddressDeny=any\n" in unit and "IPAddressAllow=localhost\n" in unit and notes == []
     assert "SystemCallFilter=@system-service" in unit
+
+
+@pytest.mark.skipif(not IS_ROOT, reason="useradd --root needs root")
+def test_uninstall_purge_removes_only_a_user_install_created(root, capsys):
+    (root / "etc/passwd").write_text(
+        "root:x:0:0:root:/root:/bin/bash\npilot:x:1000:1000::/home/pilot:/bin/bash\n"
+    )
+    (root / "etc/group").write_text((root / "etc/group").read_text() + "pilot:x:1000:\n")
+    assert install(root, "--no-start", "--user", "pilot") == 0  # an existing login user as the service's
+    assert main(["uninstall", "--root", str(root), "--purge", "--user", "pilot"]) == 0
+    assert lookup_user(root, "pilot") == (1000, 1000)
+    assert "kept user pilot: it was there before install" in capsys.readouterr().out
+    assert install(root, "--no-start") == 0  # vospoof, created by install: removed by --purge
+    assert main(["uninstall", "--root", str(root), "--purge"]) == 0
+    assert lookup_user(root, "vospoof") is None and not (root / CONFIG).parent.exists()
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze is not installed")
+def test_a_percent_and_a_dollar_in_the_interpreters_path_reach_systemd_as_they_are(tmp_path):
+    """systemd expands `%h` and `$VAR` in ExecStart: the unit must name the interpreter that exists."""
+    from vospoof_companion.install.installer import InstallOptions, unit_text
+
+    script = tmp_path / "venv 50%h $HOME" / "bin" / "vospoof-companion"
+    script.parent.mkdir(parents=True)
+    script.write_text("#!/bin/sh\n")
+    script.chmod(0o755)
+    unit, _ = unit_text(InstallOptions(program=(str(script), "--set", "x=$HOME 5%")), [])
+    assert '"--set" "x=$$HOME 5%%"' not in unit and '"x=$$HOME 5%%"' in unit
+    path = tmp_path / "vospoof-companion.service"
+    path.write_text(unit)
+    assert_verifies(path)  # systemd finds the executable: %% and the literal $ were read back right
+    path.write_text(unit.replace("%%h", "%h"))
+    r = subprocess.run(["systemd-analyze", "verify", str(path)], capture_output=True, text=True, timeout=60)
+    assert "is not executable" in r.stderr  # what the unescaped unit did: %h became a home directory
+
+
+def test_an_interpreter_path_systemd_refuses_is_said_before_anything_is_written(root):
+    from vospoof_companion.install.installer import InstallOptions, install_steps
+
+    with pytest.raises(InstallError, match="quote or a backslash"):
+        install_steps(InstallOptions(root=root, program=('/opt/a"b/bin/vospoof-companion',)))
+
+
+def test_a_missing_config_is_a_clear_error(root, tmp_path, caplog):
+    before = tree(root)
+    assert install(root, "--config", str(tmp_path / "missing.yaml")) == 2
+    assert "missing.yaml: cannot read: No such file or directory" in caplog.text
+    assert tree(root) == before

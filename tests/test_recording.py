@@ -5,6 +5,7 @@ while detection goes on (a small tmpfs; skipped where this user cannot mount one
 import contextlib
 import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from daemon_harness import daemon_process, run_daemon, small_flight
 
 def settings(root: Path, **kw) -> RecordSettings:
     base = {"enabled": True, "dir": str(root), "video": True, "every_n": 1, "segment_s": 180.0, "max_mb": 0.0}
+    base["min_free_mb"] = 0.0
     return RecordSettings(**{**base, **kw})
 
 
@@ -199,3 +201,74 @@ def test_a_run_directory_never_records_a_secret(tmp_path):
     recorded = load_config(run / "config.yaml")  # still a valid config for replay
     assert recorded["mavlink"]["signing_passphrase"] == "<set; not recorded>"
     assert cfg["mavlink"]["signing_passphrase"] == "hunter2-very-secret"  # the daemon's own is untouched
+
+
+@pytest.mark.parametrize("fps", [0, -5, float("nan")])
+def test_a_camera_fps_the_recorder_cannot_use_is_a_config_error(fps):
+    from vospoof_companion.config.build import settings
+    from vospoof_companion.config.loader import ConfigError, load_config
+
+    with pytest.raises(ConfigError, match=r"camera\.fps"):
+        settings(load_config(overrides={"camera.fps": fps}))
+
+
+def test_any_failure_of_the_writer_is_said_once_and_recording_stops(tmp_path):
+    """Not only OSError: a writer that raises anything stops, says so once, and is no longer active."""
+    failures: list[str] = []
+    camera = ("test", 64, 48, 0.0)  # as the config no longer allows: the writer itself fails
+    r = Recorder(settings(tmp_path), {"k": 1}, (1, 191), camera, failures.append, lambda: 1.8e9)
+    assert r.start() is not None
+    for f in frames(5):
+        r.frame(f, None)
+    r.close()
+    assert len(failures) == 1 and "fps must be > 0" in failures[0]
+    assert not r.active
+
+
+def test_a_segment_never_grows_past_the_avi_limit(tmp_path):
+    from vospoof_companion.replay.run_dir import RecordedVideo, load_run
+
+    failures: list[str] = []
+    r = recorder(tmp_path, failures, max_segment_bytes=60_000)
+    run = r.start()
+    for f in frames(40):
+        r.frame(f, None)
+    r.close()
+    assert failures == [] and run is not None
+    avis = sorted(run.glob("video-*.avi"))
+    assert len(avis) > 2 and all(p.stat().st_size <= 60_000 for p in avis)
+    src = RecordedVideo(load_run(run))
+    assert [f.index for f in src.frames()] == list(range(40)) and src.skipped == []
+
+
+def test_min_free_mb_is_kept_free_while_recording(tmp_path):
+    failures: list[str] = []
+    with tmpfs(tmp_path / "card", "2m") as root:
+        r = recorder(root, failures, min_free_mb=1.0)
+        assert r.start() is not None
+        for f in frames(400):  # ~3.6 MB of JPEG: the reserve would be eaten, then the card filled
+            r.frame(f, None)
+        r.close()
+        free_mb = shutil.disk_usage(root).free / 1e6
+    assert len(failures) == 1 and "below record.min_free_mb" in failures[0], failures
+    assert free_mb >= 0.7  # at most a quarter of the reserve went before it stopped
+
+
+def test_an_unset_quota_is_half_the_card(tmp_path):
+    failures: list[str] = []
+    with tmpfs(tmp_path / "card", "4m") as root:
+        r = recorder(root, failures, max_mb=None)
+        assert r.start() is not None
+        assert r.quota_mb() == pytest.approx(0.5 * shutil.disk_usage(root).total / 1e6)
+        r.close()
+
+
+@pytest.mark.realtime
+def test_a_card_full_at_start_up_is_said_once_the_vehicle_is_heard(tmp_path):
+    flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 150.0]]})
+    with tmpfs(tmp_path / "disk", "256k") as root:
+        with contextlib.suppress(OSError):
+            (root / "filler").write_bytes(b"\0" * 400_000)  # the card is full before the daemon starts
+        run = run_daemon(flight, tmp_path, cfg={"record.dir": str(root), "record.min_free_mb": 0.0})
+    texts = [t for _, t in run.seen_statustexts]
+    assert sum("recording stopped" in t for t in texts) == 1, texts

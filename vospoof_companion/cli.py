@@ -244,6 +244,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
             config=Path(args.config) if args.config else None,
             overrides=overrides(args),
             plots=not args.no_plots,
+            time_limit_s=args.flight_time_limit,
             progress=lambda done, total: bar.update(done / total, f"{done}/{total} flights"),
         )
     except (FileNotFoundError, ValueError, RuntimeError, OSError) as e:
@@ -547,6 +548,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_flags(au, (), "any config key, over both")
     au.add_argument("--no-plots", action="store_true", help="skip each flight's report.png and track.png")
+    au.add_argument(
+        "--flight-time-limit",
+        type=float,
+        default=3600.0,
+        metavar="S",
+        help="a flight still being judged after S seconds is a row saying so (local workers; default 3600)",
+    )
     au.set_defaults(func=cmd_audit)
 
     cal = sub.add_parser(

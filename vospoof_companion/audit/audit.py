@@ -44,15 +44,25 @@ def run_audit(
     config: Path | None = None,
     overrides: Mapping[str, Any] | None = None,
     plots: bool = True,
+    time_limit_s: float = 3600.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> AuditResult:
     if workers is not None and workers < 1:
         raise ValueError(f"--workers must be at least 1, got {workers}")
+    if not time_limit_s > 0:
+        raise ValueError(f"--flight-time-limit must be > 0 seconds, got {time_limit_s}")
     load_layers(load_config(), config, overrides)  # a bad --config or --set fails here, not per flight
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     jobs = [
-        FlightJob(f, out, config.resolve() if config else None, tuple((overrides or {}).items()), plots)
+        FlightJob(
+            f,
+            out,
+            config.resolve() if config else None,
+            tuple((overrides or {}).items()),
+            plots,
+            time_limit_s,
+        )
         for f in discover(paths)
     ]
     # longest first (by video size): the last flight to finish is a short one, so the workers end together

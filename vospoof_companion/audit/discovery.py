@@ -16,6 +16,7 @@ A directory that is neither is searched, recursively, for flights.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,10 +78,10 @@ def flight_in_dir(d: Path, base: Path) -> FlightInputs | None:
     video of different stems (a tlog and a video of the same stem are a pair, wherever they are, so a
     flight's id does not change when another pair joins its directory)."""
     if is_run_dir(d):
-        files = (d / MANIFEST, *sorted(d.glob("*.tlog")), *sorted(d.glob("video-*")))
+        files = (d / MANIFEST, *_regular(d.glob("*.tlog")), *_regular(d.glob("video-*")))
         recorded = d / "config.yaml"  # the configuration the run was recorded with
         return FlightInputs(_id(d, base), d, None, None, recorded if recorded.is_file() else None, files)
-    tlogs = sorted(d.glob("*.tlog"))
+    tlogs = _regular(d.glob("*.tlog"))
     videos = _videos(d)
     if len(tlogs) != 1 or len(videos) != 1 or tlogs[0].stem == videos[0].stem:
         return None
@@ -90,7 +91,7 @@ def flight_in_dir(d: Path, base: Path) -> FlightInputs | None:
 
 def pairs_in_dir(d: Path, base: Path) -> list[FlightInputs]:
     """`x.tlog` + `x.<video>` pairs in one directory (not its subdirectories)."""
-    return [_pair(t, base) for t in sorted(d.glob("*.tlog"))]
+    return [_pair(t, base) for t in _regular(d.glob("*.tlog"))]
 
 
 def _pair(tlog: Path, base: Path) -> FlightInputs:
@@ -110,6 +111,12 @@ def _flight(fid: str, tlog: Path, video: Path, config: Path | None) -> FlightInp
     times = default_times_path(video)
     inputs = tuple(p for p in (tlog, video, times) if p.is_file())
     return FlightInputs(fid, tlog, video, times, config, inputs)
+
+
+def _regular(paths: Iterable[Path]) -> list[Path]:
+    """Regular files only (a link to one too), sorted: a FIFO or a link to /dev/zero among a flight's
+    files would hang the audit that reads it."""
+    return sorted(p for p in paths if p.is_file())
 
 
 def _videos(d: Path) -> list[Path]:

@@ -25,6 +25,7 @@ from vospoof_companion.config.build import settings
 from vospoof_companion.config.loader import Config, ConfigError, load_config, load_layers
 from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.mavlink.timebase import plausible_unix
 from vospoof_companion.pipeline.events import LatencyEstimated
 from vospoof_companion.replay.log_data import LogData
 from vospoof_companion.replay.replay import ReplayResult, replay
@@ -44,6 +45,7 @@ class FlightJob:
     config: Path | None = None  # the audit's --config, over the flight's own config
     overrides: tuple[tuple[str, Any], ...] = ()  # --set key=value, over both
     plots: bool = True
+    time_limit_s: float = 3600.0  # a local worker stops a flight that takes longer (a FIFO among its files)
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,13 @@ def flight_row(f: FlightInputs, r: ReplayResult, out_dir: Path) -> FlightRow:
         distance_m=_track_length(d),
         time_base=d.timebase.source,
     )
+    if base.start_unix_s is not None and not (
+        plausible_unix(base.start_unix_s) and plausible_unix(base.start_unix_s + (base.duration_s or 0.0))
+    ):
+        return dataclasses.replace(
+            base,
+            error=f"implausible time stamps: GPS from {base.start_unix_s!r} for {base.duration_s!r} s",
+        )
     if r.status == "nothing_judged":  # replay's own verdict: windows, none judgeable, and why
         return dataclasses.replace(base, windows=len(r.windows), judged_share=0.0, error=r.message)
     if r.status != "ok":

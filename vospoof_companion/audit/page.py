@@ -8,6 +8,7 @@ cells last), and `audit.html#sort=COLUMN` (or `#sort=-COLUMN`, descending) opens
 from __future__ import annotations
 
 import html
+import urllib.parse
 from pathlib import Path
 
 from vospoof_companion.audit.table import COLUMNS, FlightRow, cells, ordered
@@ -83,8 +84,15 @@ def _row(r: FlightRow) -> str:
     kind = "declared" if r.declared else "error" if r.error else "clean"
     tds = "".join(f"<td>{e(c[k])}</td>" for k in COLUMNS)
     plots = "".join(
-        f'<a href="{e(p)}"><img src="{e(p)}" alt="{name}" loading="lazy"></a>'
-        for name, p in (("report", r.report_png), ("track", r.track_png))
-        if p
+        f'<a href="{e(u)}"><img src="{e(u)}" alt="{name}" loading="lazy"></a>'
+        for name, u in (("report", relative_url(r.report_png)), ("track", relative_url(r.track_png)))
+        if u
     )
     return f'<tr class="{kind}">{tds}<td class="plots">{plots}</td></tr>'
+
+
+def relative_url(path: str) -> str:
+    """A path below --out as a link that can only be relative: `./` first and every character but
+    letters, digits, `/` and `-._~` percent-encoded, so a folder named `javascript:alert(1)` is a
+    folder, not a script."""
+    return "./" + urllib.parse.quote(path, safe="/") if path else ""

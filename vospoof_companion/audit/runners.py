@@ -3,6 +3,13 @@
 Both run the same `judge_flight` on the same `FlightJob`s and yield each `JobResult` as it completes (the
 order of completion does not matter: the table is sorted afterwards). A worker that dies takes only its
 flight with it: that flight becomes a row with the reason, and the audit goes on.
+
+A local worker killed (the OOM killer, a signal) breaks the whole pool, and every flight still pending
+in it fails with it. So each worker says which flight it starts; after a break, the flights that never
+started go to a fresh pool, and those that were running are judged again one at a time, each alone in a
+pool of its own: one that kills its worker there is the one that does, and only it is lost. A local
+worker also holds each flight to `FlightJob.time_limit_s` (a FIFO or /dev/zero among its files would
+otherwise hang it).
 """
 
 from __future__ import annotations
@@ -10,8 +17,12 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import signal
+from collections import Counter, deque
 from collections.abc import Iterator
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
 
 from vospoof_companion.audit.job import FlightJob, JobResult, judge_flight
 from vospoof_companion.audit.table import FlightRow
@@ -21,15 +32,94 @@ MALLOC_TRIM = "MALLOC_TRIM_THRESHOLD_"
 
 
 def run_local(jobs: list[FlightJob], workers: int) -> Iterator[JobResult]:
-    """A pool of `workers` processes. Spawned, not forked: a worker starts clean, whatever threads the
-    parent runs (a Dask client, a test's cluster); the cost is an import per worker, once."""
-    if not jobs:
+    """Pools of `workers` processes, a fresh one after a worker is killed (see above). Spawned, not
+    forked: a worker starts clean, whatever threads the parent runs (a Dask client, a test's cluster);
+    the cost is an import per worker, once per pool."""
+    waiting, suspects = list(jobs), deque[FlightJob]()
+    breaks: Counter[str] = Counter()  # pools broken under a flight before it said it started
+    while waiting or suspects:
+        alone = bool(suspects)
+        batch = [suspects.popleft()] if alone else waiting
+        broken = _Broken()
+        yield from _pool(batch, 1 if alone else workers, broken)
+        if alone and broken.started:  # it killed its worker with nothing beside it: it is the one
+            yield _lost(batch[0], broken.error or BrokenProcessPool("the worker was killed"))
+            continue
+        breaks.update(j.flight.flight_id for j in broken.not_started)
+        suspects += broken.started + [j for j in broken.not_started if breaks[j.flight.flight_id] >= 3]
+        waiting = [j for j in broken.not_started if breaks[j.flight.flight_id] < 3] if not alone else waiting
+
+
+class _Broken:
+    """What a broken pool left: the flights it had started (suspects) and those it never started."""
+
+    def __init__(self) -> None:
+        self.started: list[FlightJob] = []
+        self.not_started: list[FlightJob] = []
+        self.error: BaseException | None = None
+
+
+def _pool(batch: list[FlightJob], workers: int, broken: _Broken) -> Iterator[JobResult]:
+    """One pool over `batch`: every result, and in `broken` the flights a killed worker left undone."""
+    if not batch:
         return
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-        futures = {pool.submit(judge_flight, j): j for j in jobs}
+    started_q = ctx.SimpleQueue()  # written before the flight starts, unbuffered: survives a SIGKILL
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(batch)),
+        mp_context=ctx,
+        initializer=_worker_init,
+        initargs=(started_q,),
+    )
+    with pool:
+        futures = {pool.submit(_judge_in_worker, j): j for j in batch}
+        undone: list[FlightJob] = []
         for fut in as_completed(futures):
-            yield _result(fut, futures[fut])
+            job = futures[fut]
+            try:
+                yield fut.result()
+            except BrokenProcessPool as e:
+                broken.error = e
+                undone.append(job)
+            except Exception as e:  # the pickling of a result, or anything else: that flight only
+                yield _lost(job, e)
+    started = set()
+    while not started_q.empty():
+        started.add(started_q.get())
+    broken.started = [j for j in undone if j.flight.flight_id in started]
+    broken.not_started = [j for j in undone if j.flight.flight_id not in started]
+
+
+_started_q: Any = None
+
+
+def _worker_init(q: Any) -> None:
+    global _started_q
+    _started_q = q
+
+
+class FlightTimeLimit(BaseException):
+    """Not an Exception: replay's own `except Exception` must not take it for a bad flight's error."""
+
+
+def _judge_in_worker(job: FlightJob) -> JobResult:
+    """judge_flight in a pool's worker: said started first, and held to the flight's time limit."""
+    if _started_q is not None:
+        _started_q.put(job.flight.flight_id)
+
+    def expired(signum: int, frame: Any) -> None:
+        raise FlightTimeLimit(f"took longer than {job.time_limit_s:g} s (the audit's per-flight limit)")
+
+    previous = signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, job.time_limit_s)
+    try:
+        return judge_flight(job)
+    except FlightTimeLimit as e:
+        f = job.flight
+        return JobResult(FlightRow(f.flight_id, str(f.tlog), error=str(e)), replayed=True)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def run_dask(jobs: list[FlightJob], scheduler: str) -> Iterator[JobResult]:
@@ -54,13 +144,6 @@ def run_dask(jobs: list[FlightJob], scheduler: str) -> Iterator[JobResult]:
                 yield fut.result()
             except Exception as e:  # a lost worker (KilledWorker) loses one flight, not the audit
                 yield _lost(job, e)
-
-
-def _result(fut: Future[JobResult], job: FlightJob) -> JobResult:
-    try:
-        return fut.result()
-    except Exception as e:  # BrokenProcessPool: the worker died (out of memory, a signal)
-        return _lost(job, e)
 
 
 def _lost(job: FlightJob, e: BaseException) -> JobResult:

@@ -138,16 +138,34 @@ def write_csv(path: Path, rows: list[FlightRow]) -> None:
         w = csv.DictWriter(f, fieldnames=COLUMNS, lineterminator="\n")
         w.writeheader()
         for r in ordered(rows):
-            w.writerow(cells(r))
+            w.writerow({k: not_a_formula(v) for k, v in cells(r).items()})
     tmp.replace(path)
+
+
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
+
+
+def not_a_formula(cell: str) -> str:
+    """A text cell a spreadsheet would run as a formula (a flight folder named `=HYPERLINK(...)`) gets
+    a leading `'`; numbers, negative ones too, stay numbers."""
+    if not cell.startswith(FORMULA_STARTS):
+        return cell
+    try:
+        float(cell)
+        return cell
+    except ValueError:
+        return "'" + cell
 
 
 def utc(t: float | None) -> str:
     """ISO 8601 in UTC to a tenth of a second."""
     if t is None:
         return ""
-    tenths = round(t * 10)
-    stamp = datetime.datetime.fromtimestamp(tenths // 10, datetime.timezone.utc)
+    try:
+        tenths = round(t * 10)
+        stamp = datetime.datetime.fromtimestamp(tenths // 10, datetime.timezone.utc)
+    except (OverflowError, ValueError, OSError):  # a crafted time: said, never the table's end
+        return f"invalid time {t!r}"
     return f"{stamp:%Y-%m-%dT%H:%M:%S}.{tenths % 10}Z"
 
 

@@ -34,6 +34,8 @@ def read_times_csv(path: Path, torn_tail: list[str] | None = None) -> list[float
     `torn_tail`: a recording's last row may be torn by a power cut; given a list, a bad last row is
     dropped (and said there) instead of failing the whole file: everything up to it is kept.
     """
+    if not path.is_file():  # a FIFO, or a link to /dev/zero, would never end
+        raise FrameSourceError(f"{path}: cannot read frame times: no such regular file")
     try:
         text = path.read_text()
     except OSError as e:

@@ -1,7 +1,8 @@
 """An AVI (MJPG) written from JPEG bytes as they are, so a camera's own MJPG frames are recorded
 without decoding and re-encoding (OpenCV's VideoWriter only takes decoded images).
 
-Plain RIFF AVI 1.0 with one video stream, `00dc` chunks and an `idx1` index written at `close`. Until
+Plain RIFF AVI 1.0 with one video stream, `00dc` chunks and an `idx1` index written at `close`, never
+past `MAX_FILE_BYTES` (its sizes are 32 bits: a writer that went on would fail in `struct.pack`). Until
 then `flush` keeps the header's sizes and frame count current, so a file cut short by a crash or a power
 loss still opens (readers scan an AVI without an index) and loses at most what was not yet flushed.
 """
@@ -14,6 +15,14 @@ from typing import BinaryIO
 
 AVIF_HASINDEX = 0x10
 AVIIF_KEYFRAME = 0x10
+# RIFF sizes are 32 bits; readers that take them as signed stop at 2 GiB. A writer refuses to grow a
+# file past this (the recorder starts a new segment before it); the index, 16 bytes a frame, fits in
+# what is left below 2 GiB for 2^20 frames.
+MAX_FILE_BYTES = 2**31 - 2**25
+
+
+class AviFull(OSError):
+    """One more frame would take the file past MAX_FILE_BYTES."""
 
 
 def _chunk(fourcc: bytes, data: bytes) -> bytes:
@@ -25,7 +34,12 @@ def _list(kind: bytes, body: bytes) -> bytes:
 
 
 class MjpegAviWriter:
-    def __init__(self, path: str | Path, width: int, height: int, fps: float) -> None:
+    def __init__(
+        self, path: str | Path, width: int, height: int, fps: float, max_bytes: int = MAX_FILE_BYTES
+    ) -> None:
+        if not fps > 0:
+            raise ValueError(f"{path}: fps must be > 0, got {fps!r}")
+        self.max_bytes = max_bytes
         self.path = Path(path)
         self.width, self.height, self.fps = width, height, fps
         self.frames = 0
@@ -34,8 +48,18 @@ class MjpegAviWriter:
         self._f.write(self._header())
         self._movi_start = self._f.tell() - 4  # the 'movi' fourcc: idx1 offsets count from it
 
+    def room_for(self, jpeg_bytes: int) -> bool:
+        """Whether one more frame of this size (and its index entry) keeps the file within the limit."""
+        return self.size + 8 + jpeg_bytes + 1 + 16 * (len(self._index) + 1) + 8 <= self.max_bytes
+
+    @property
+    def size(self) -> int:
+        return self._f.tell()
+
     def write(self, jpeg: bytes) -> None:
         """One frame, as the camera encoded it."""
+        if not self.room_for(len(jpeg)):
+            raise AviFull(f"{self.path}: one more frame would take it past {self.max_bytes} bytes")
         self._index.append((self._f.tell() - self._movi_start, len(jpeg)))
         self._f.write(_chunk(b"00dc", jpeg))
         self.frames += 1

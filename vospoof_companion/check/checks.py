@@ -27,12 +27,13 @@ from vospoof_companion.daemon.streams import OPTIONAL
 from vospoof_companion.detection.types import Keyframe
 from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.pipeline.rotation import MIN_TURN_DEG, MIRRORED_REASON, Sense, rotation_sense
 from vospoof_companion.vo.odometry import TrackResult
 
 SLOW_FPS = 0.8  # a camera below this fraction of camera.fps: warn
 STREAM_WARN, STREAM_FAIL = 0.75, 0.3  # measured / requested rate
 MIN_SATELLITES = 6
-YAW_TURN_DEG = 20.0  # the drone turned at least this much during the check (by hand, or flying)
+YAW_TURN_DEG = MIN_TURN_DEG  # 20: the drone turned at least this much during the check (by hand, or flying)
 MIN_STEP_M = 5.0  # GPS displacement for a keyframe step's course to count
 COURSE_OFF_DEG = 30.0
 STABILIZED_BETTER = 0.6  # the other `stabilized` setting fits the GPS with this fraction of the residual
@@ -201,8 +202,8 @@ def step_geometry(keyframes: Sequence[Keyframe], yaw_at: Callable[[float], float
     out = []
     for a, b in itertools.pairwise(keyframes):
         st = b.step
-        if st is None or st.quality.degraded:
-            continue
+        if st is None or (st.quality.degraded and st.quality.reason != MIRRORED_REASON):
+            continue  # (a step not judged for the mirror is still the camera's rotation)
         yaw_a, yaw_b = yaw_at(a.time_s), yaw_at(b.time_s)
         vo = gps = None
         if a.gps is not None and b.gps is not None and a.agl_m:
@@ -227,7 +228,8 @@ def rotation_lines(r: Report, steps: Sequence[StepGeometry], yaw_span_deg: float
     r.add("attitude.yaw", "ok", f"ATTITUDE yaw moved {yaw_span_deg:.0f} deg")
     turned = sum(st.yaw_change_deg for st in steps)
     seen = sum(st.rotation_deg for st in steps)
-    if abs(turned) < YAW_TURN_DEG:
+    sense = rotation_sense(seen, turned)  # the pipeline's own judgement (pipeline/rotation.py)
+    if sense is None:
         r.add(
             "camera.rotation",
             "warn",
@@ -235,15 +237,14 @@ def rotation_lines(r: Report, steps: Sequence[StepGeometry], yaw_span_deg: float
             "the check turning slowly over textured ground",
         )
         return
-    ratio = seen / -turned  # the image turns against the nose
-    if ratio < -0.5:
+    if sense is Sense.MIRRORED:
         r.add(
             "camera.rotation",
             "fail",
             f"the image turns the wrong way ({seen:+.0f} deg for a {turned:+.0f} deg "
             "turn): it is mirrored; turn off the camera's flip/mirror setting",
         )
-    elif abs(ratio) < 0.5:
+    elif sense is Sense.HELD:
         r.add(
             "camera.rotation",
             "fail",

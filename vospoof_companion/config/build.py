@@ -156,6 +156,9 @@ class Settings:
 def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
     c = cfg["camera"]
     offset = c["clock_offset_s"]
+    fps = float(c["fps"])
+    if not 0.1 <= fps <= 1000.0:  # 0 divides by zero in the recorder, NaN compares false everywhere
+        raise ConfigError(f"{source}: 'camera.fps' must be in [0.1, 1000] frames a second, got {c['fps']!r}")
     if offset is not None and (isinstance(offset, bool) or not isinstance(offset, (int, float))):
         raise ConfigError(
             f"{source}: 'camera.clock_offset_s' must be a number of seconds or null, got {offset!r}"
@@ -165,7 +168,7 @@ def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
         "camera",
         lambda: CameraSettings(
             str(c["source"]),
-            float(c["fps"]),
+            fps,
             bool(c["stabilized"]),
             None if offset is None else float(offset),
         ),
@@ -261,15 +264,24 @@ def record_settings(cfg: Config, source: str = "config") -> RecordSettings:
             raise ConfigError(
                 f"{source}: 'record.segment_s' must be in [1, 3600] seconds, got {r['segment_s']!r}"
             )
-        if r["max_mb"] < 0:
-            raise ConfigError(f"{source}: 'record.max_mb' must be >= 0 (0: no quota), got {r['max_mb']!r}")
+        quota = r["max_mb"]
+        if quota is not None and (
+            isinstance(quota, bool) or not isinstance(quota, (int, float)) or not quota >= 0
+        ):
+            raise ConfigError(
+                f"{source}: 'record.max_mb' must be >= 0 MB (0: no quota) or null (half the card), "
+                f"got {quota!r}"
+            )
+        if not r["min_free_mb"] >= 0:
+            raise ConfigError(f"{source}: 'record.min_free_mb' must be >= 0, got {r['min_free_mb']!r}")
         return RecordSettings(
             bool(r["enabled"]),
             str(r["dir"]),
             bool(r["video"]),
             int(r["every_n"]),
             float(r["segment_s"]),
-            float(r["max_mb"]),
+            None if quota is None else float(quota),
+            float(r["min_free_mb"]),
         )
 
     return _build(source, "record", make)

@@ -203,8 +203,12 @@ record:
   video: true  # false: the tlog, config and outputs only
   every_n: 1  # record every n-th frame (the pipeline still gets every frame; 1 keeps replays exact)
   segment_s: 180.0  # a new video segment this often: a crash loses at most the open one's last second
-  max_mb: 16000  # the oldest runs are deleted first to stay under this many MB (0: no quota)
-  min_free_mb: 500.0  # `vospoof-companion check` fails with less free space than this for `dir`
+  # the oldest runs are deleted first to stay under this many MB (0: no quota; null: half the size
+  # of the card `dir` is on)
+  max_mb: null
+  # kept free on the card while recording (checked every 10 s: the oldest runs go first, then the
+  # recording stops); `vospoof-companion check` fails with less free space than this for `dir`
+  min_free_mb: 500.0
 
 log:
   statustext_rate_hz: 1.0  # at most this many STATUSTEXTs a second after a burst of 5

@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from vospoof_companion.camera.mjpeg_avi import MAX_FILE_BYTES
 from vospoof_companion.mavlink.autopilots import ARDUPILOT_MODE_NAMES, PX4, PX4_MODE_NAMES
 
 
@@ -63,4 +64,6 @@ class RecordSettings:
     video: bool
     every_n: int
     segment_s: float
-    max_mb: float  # 0: no quota
+    max_mb: float | None  # 0: no quota; None: half the card's size (daemon/recording.py CARD_SHARE)
+    min_free_mb: float = 0.0  # kept free on the card while recording
+    max_segment_bytes: int = MAX_FILE_BYTES

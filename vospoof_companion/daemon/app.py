@@ -165,6 +165,7 @@ class Daemon:
         self.camera_watch = CameraWatch()
         self.receiver_watch = ReceiverWatch()
         self.watchdog = Watchdog(s.mavlink.watchdog_silent_s)
+        self._unheard: list[StatusLine] = []  # what could not be said yet: no autopilot heard
         self._link: Link | None = None
         self._reader: Reader | None = None
         self.recorder = Recorder(
@@ -240,9 +241,18 @@ class Daemon:
         """From the recorder, on any thread: said once to the ground station; detection goes on."""
         line = say.recording_stopped(why)
         if self._loop is not None and self._loop.is_running():
-            self._loop.call_soon_threadsafe(self.gcs.send_line, line)
+            self._loop.call_soon_threadsafe(self._say_once_heard, line)
         else:
+            self._say_once_heard(line)
+
+    def _say_once_heard(self, line: StatusLine) -> None:
+        """Said now when the vehicle is heard, else when it first is (a card full at start-up fails
+        before any peer is known, and on udpin pymavlink drops what is sent to nobody)."""
+        if self.tracker.vehicle.seen:
             self.gcs.send_line(line)
+        else:
+            log.warning("%s (said once the autopilot is heard)", line.text)
+            self._unheard.append(line)
 
     # -- sending ------------------------------------------------------------------------------------
 
@@ -384,6 +394,9 @@ class Daemon:
                 v.autopilot,
             )
             self.failsafe.connected()
+            for line in self._unheard:
+                self.gcs.send_line(line)
+            self._unheard.clear()
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
         ours = v.system_id if v.seen else self.settings.mavlink.system_id

@@ -28,6 +28,7 @@ from vospoof_companion.mavlink.messages import (
 )
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
@@ -98,6 +99,12 @@ def event_text(e: Event) -> StatusLine | None:
             return StatusLine(
                 MAV_SEVERITY_WARNING,
                 f"VOSPOOF heading fault: compass yaw stepped {p.step_deg:+.0f} deg, the camera saw no turn",
+            )
+        case CameraMirrored():
+            return StatusLine(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF camera mirrored: image turned {p.image_deg:+.0f} deg for a "
+                f"{p.compass_deg:+.0f} deg turn; not judging (turn off its flip/mirror setting)",
             )
         case LatencyEstimated():
             note = "" if p.observable else " (configured; not observable yet)"

@@ -14,8 +14,11 @@ order of runs is known even on a companion without a real-time clock, whose date
 
 Files are written on a thread of their own, so a slow card never stalls the loop; the tlog and the
 times are flushed every second and fsynced at each segment and at the end, so a crash or a power cut
-loses at most a second. The quota (`record.max_mb`) deletes the oldest runs first. A full or read-only
-disk stops the recording, which is said once (`on_failure`); detection goes on regardless.
+loses at most a second. A segment ends after `record.segment_s` or before its AVI would pass
+`MAX_FILE_BYTES`, whichever comes first. The quota (`record.max_mb`; unset: half the card) deletes the
+oldest runs first, and `record.min_free_mb` is kept free on the card, checked every `FREE_CHECK_S`. A
+full or read-only disk, or any failure of the writer, stops the recording, which is said once
+(`on_failure`); detection goes on regardless.
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ MANIFEST = "run.json"
 TLOG = "flight.tlog"
 TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s"]
 FLUSH_S = 1.0
+FREE_CHECK_S = 10.0  # how often the card's free space is checked against record.min_free_mb
+CARD_SHARE = 0.5  # record.max_mb unset: the recordings may use this share of the card
 QUEUE_ITEMS = 2000  # ~1 min of telemetry, or seconds of video, before anything is shed
 DIR_MODE, FILE_MODE = 0o750, 0o640
 # Keys whose value is a secret (key material): a run records that one was set, never the value.
@@ -117,8 +122,8 @@ class Recorder:
         try:
             self.run_dir = self._make_run_dir(Path(self.s.dir))
             self._write_small_files()
-        except OSError as e:
-            self._failed(f"cannot record in {self.s.dir}: {e.strerror or e}")
+        except Exception as e:  # a full or read-only card, or anything else: said once
+            self._failed(f"cannot record in {self.s.dir}: {_why(e)}")
             return None
         self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
         self._thread.start()
@@ -198,22 +203,50 @@ class Recorder:
         path.write_text(text)
         os.chmod(path, FILE_MODE)
 
+    def quota_mb(self) -> float:
+        """record.max_mb, or where it is not set CARD_SHARE of the card the runs are on (0: none)."""
+        if self.s.max_mb is not None:
+            return self.s.max_mb
+        assert self.run_dir is not None
+        return CARD_SHARE * shutil.disk_usage(self.run_dir).total / 1e6
+
     def _enforce_quota(self) -> None:
-        if self.s.max_mb <= 0 or self.run_dir is None:
+        if self.run_dir is None:
+            return
+        quota = self.quota_mb()
+        if quota <= 0:
             return
         runs = run_dirs(self.run_dir.parent)
         sizes = {r: sum(f.stat().st_size for f in r.iterdir() if f.is_file()) for r in runs}
         total = sum(sizes.values())
         for r in runs:
-            if total <= self.s.max_mb * 1e6:
+            if total <= quota * 1e6:
                 return
             if r == self.run_dir:
-                raise _QuotaFull(f"this run alone is over record.max_mb ({self.s.max_mb:g} MB)")
+                raise _QuotaFull(f"this run alone is over the recording quota ({quota:g} MB)")
             shutil.rmtree(r, ignore_errors=True)
             total -= sizes[r]
             self.stats.deleted_runs += 1
-            log.warning(
-                "recording quota (record.max_mb %g): deleted the oldest run %s", self.s.max_mb, r.name
+            log.warning("recording quota (%g MB): deleted the oldest run %s", quota, r.name)
+
+    def _check_free(self) -> None:
+        """record.min_free_mb stays free on the card while recording: the oldest runs go first, then
+        this recording stops (the card is the companion's too)."""
+        if self.s.min_free_mb <= 0 or self.run_dir is None:
+            return
+        for r in run_dirs(self.run_dir.parent):
+            free_mb = shutil.disk_usage(self.run_dir).free / 1e6
+            if free_mb >= self.s.min_free_mb:
+                return
+            if r == self.run_dir:
+                break
+            shutil.rmtree(r, ignore_errors=True)
+            self.stats.deleted_runs += 1
+            log.warning("%.0f MB free, below record.min_free_mb: deleted the oldest run %s", free_mb, r.name)
+        free_mb = shutil.disk_usage(self.run_dir).free / 1e6
+        if free_mb < self.s.min_free_mb:
+            raise _QuotaFull(
+                f"{free_mb:.0f} MB free on the card, below record.min_free_mb ({self.s.min_free_mb:g})"
             )
 
     # -- the writer thread --------------------------------------------------------------------------
@@ -222,8 +255,10 @@ class Recorder:
         w = _Writers(self)
         try:
             self._enforce_quota()
+            self._check_free()
             w.open()
             next_flush = time.monotonic() + FLUSH_S
+            next_free = time.monotonic() + FREE_CHECK_S
             while True:
                 try:
                     kind, item = self._q.get(timeout=FLUSH_S)
@@ -235,19 +270,25 @@ class Recorder:
                 if time.monotonic() >= next_flush:
                     w.flush()
                     next_flush = time.monotonic() + FLUSH_S
+                if time.monotonic() >= next_free or w.written > self.s.min_free_mb * 1e6 / 4:
+                    self._check_free()  # often enough that a quarter of the reserve is the most used
+                    next_free, w.written = time.monotonic() + FREE_CHECK_S, 0
             w.close(sync=True)
-        except (OSError, _QuotaFull) as e:
-            why = (
-                e.args[0]
-                if isinstance(e, _QuotaFull)
-                else f"{e.strerror or e} ({getattr(e, 'filename', '')})"
-            )
+        except Exception as e:  # a full card, or anything else: said once, and detection goes on
             w.close(sync=False)
-            self._failed(why)
+            self._failed(_why(e))
 
 
 class _QuotaFull(Exception):
     pass
+
+
+def _why(e: Exception) -> str:
+    if isinstance(e, _QuotaFull):
+        return str(e.args[0])
+    if isinstance(e, OSError) and e.strerror:
+        return f"{e.strerror} ({e.filename or ''})"
+    return f"{type(e).__name__}: {e}"  # a bug in the writer: said, never a silent thread's end
 
 
 class _Writers:
@@ -264,6 +305,7 @@ class _Writers:
         self.segment = -1
         self.segment_start = 0.0
         self.segment_frames = 0
+        self.written = 0  # bytes since the free space was last checked
 
     def open(self) -> None:
         d = self.r.run_dir
@@ -278,6 +320,7 @@ class _Writers:
     def handle(self, kind: str, item: Any) -> None:
         if kind == "msg" and self.tlog is not None:
             self.tlog.write_raw(*item)
+            self.written += 8 + len(item[1])
             self.r.stats.messages += 1
         elif kind == "frame":
             self._frame(*item)
@@ -286,11 +329,16 @@ class _Writers:
             self.events.write(item[1])
 
     def _frame(self, f: Frame, boot_s: float | None) -> None:
-        if self.video is None or f.time_s - self.segment_start >= self.r.s.segment_s:
+        jpeg = f.jpeg if f.jpeg is not None else _encode(f.image)
+        if (
+            self.video is None
+            or f.time_s - self.segment_start >= self.r.s.segment_s
+            or not self.video.room_for(len(jpeg))  # a new segment before the AVI's 32-bit sizes end
+        ):
             self._next_segment(f.time_s)
         assert self.video is not None and self.times_csv is not None
-        jpeg = f.jpeg if f.jpeg is not None else _encode(f.image)
         self.video.write(jpeg)
+        self.written += len(jpeg) + 40
         self.times_csv.writerow(
             [self.segment_frames, f"{f.time_s:.6f}", "" if boot_s is None else f"{boot_s:.6f}"]
         )
@@ -305,7 +353,7 @@ class _Writers:
         self.segment += 1
         _, width, height, fps = self.r.camera
         stem = f"video-{self.segment:04d}"
-        self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps)
+        self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps, self.r.s.max_segment_bytes)
         self.times = (d / f"{stem}.times.csv").open("w", newline="")
         self.times_csv = csv.writer(self.times)
         self.times_csv.writerow(TIMES_HEADER)
@@ -340,7 +388,7 @@ class _Writers:
             for out in (self.windows, self.events):
                 if out is not None:
                     out.close()
-        except OSError:
+        except Exception:
             if sync:
                 raise
         finally:

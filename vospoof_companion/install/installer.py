@@ -32,6 +32,8 @@ PREFLIGHT_DROPIN = "preflight.conf"
 DROPINS = (JETSON_DROPIN, PREFLIGHT_DROPIN)
 PREFLIGHT_SECONDS = 10
 CONFIG_MODE = 0o640  # root:<the service user's group>
+# what install created and uninstall may remove: the user, when install made it (one name a line)
+CREATED_USERS_PATH = PurePosixPath("/etc/vospoof-companion/.created-users")
 
 STARTER_CONFIG = """\
 # vospoof-companion configuration, written by `vospoof-companion install`. Every key, its default and
@@ -76,8 +78,20 @@ def systemd_running(root: Path) -> bool:
     return root == Path("/") and Path("/run/systemd/system").is_dir()
 
 
-def _quote(arg: str) -> str:
-    return f'"{arg}"' if any(c.isspace() for c in arg) else arg
+def _quote(arg: str, executable: bool = False) -> str:
+    """One word of ExecStart as systemd.syntax(7) reads it back: `%` (a specifier, `%h` is a home) as
+    `%%`; in an argument `$` (an environment variable) as `$$`, and `\\` and `\"` in double quotes;
+    quoted when it has a space, a quote, a backslash or a `;`. systemd takes an executable's `$`
+    literally and refuses one with a quote or a backslash: that is an InstallError, said plainly."""
+    if executable and any(c in "\"'\\" for c in arg):
+        raise InstallError(
+            f"the interpreter's path {arg!r} has a quote or a backslash, which systemd does not run: "
+            "install from a venv at a plain path (/opt/vospoof-companion/.venv)"
+        )
+    word = arg.replace("%", "%%") if executable else arg.replace("%", "%%").replace("$", "$$")
+    if not any(c.isspace() or c in "\"'\\;" for c in arg):
+        return word
+    return '"' + word.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def render_unit(template: str, values: dict[str, str]) -> str:
@@ -100,7 +114,8 @@ def package_text(name: str) -> str:
 
 
 def _command(program: tuple[str, ...], *args: str) -> str:
-    return " ".join(_quote(a) for a in (*program, *args, "--config", str(CONFIG_PATH)))
+    words = (*program, *args, "--config", str(CONFIG_PATH))
+    return " ".join(_quote(a, executable=i == 0) for i, a in enumerate(words))
 
 
 def preflight_text(opts: InstallOptions) -> str:
@@ -179,8 +194,8 @@ def _config_steps(opts: InstallOptions) -> list[Step]:
     from vospoof_companion.config import load_config
 
     if opts.config is not None:
+        load_config(opts.config)  # a bad or missing config stops the install, not the service at its start
         text = opts.config.read_text()
-        load_config(opts.config)  # a bad config stops the install, not the service at its start
         source = str(opts.config)
     else:
         defaults = resources.files("vospoof_companion.config").joinpath("default.yaml")
@@ -234,6 +249,13 @@ def install_steps(opts: InstallOptions) -> list[Step]:
     ]
     steps += _user_steps(opts, wanted)
     steps.append(MakeDir(under(root, CONFIG_PATH.parent), 0o755, "root"))
+    if any(isinstance(st, Run) and st.argv[0] == "useradd" for st in steps):
+        created = created_users(root) | {opts.user}
+        steps.append(
+            WriteFile(
+                under(root, CREATED_USERS_PATH), "".join(f"{u}\n" for u in sorted(created)), 0o644, "root"
+            )
+        )
     steps += _config_steps(opts)
     steps.append(MakeDir(under(root, STATE_DIR), 0o750, opts.user))
     unit, notes = unit_text(opts, wanted)
@@ -271,6 +293,14 @@ def _systemctl_install(opts: InstallOptions) -> list[Step]:
     ]
 
 
+def created_users(root: Path) -> set[str]:
+    """The users install created under `root` (recorded when it ran `useradd`)."""
+    path = under(root, CREATED_USERS_PATH)
+    if not path.is_file():
+        return set()
+    return {line.strip() for line in path.read_text().splitlines() if line.strip()}
+
+
 def uninstall_steps(root: Path = Path("/"), user: str = "vospoof", purge: bool = False) -> list[Step]:
     unit = under(root, UNIT_PATH)
     dropins = unit.with_name(SERVICE + ".d")
@@ -287,10 +317,12 @@ def uninstall_steps(root: Path = Path("/"), user: str = "vospoof", purge: bool =
     config = under(root, CONFIG_PATH)
     steps.append(Remove(config.with_name(config.name + ".new")))
     if purge:
-        steps += [Remove(config), Remove(config.parent)]
-        if lookup_user(root, user) is not None:
+        steps += [Remove(config), Remove(under(root, CREATED_USERS_PATH)), Remove(config.parent)]
+        if lookup_user(root, user) is not None and user in created_users(root):
             prefix = () if root == Path("/") else ("--root", str(root))
             steps.append(Run(("userdel", *prefix, user)))
+        elif lookup_user(root, user) is not None:
+            steps.append(Note(f"kept user {user}: it was there before install (install did not create it)"))
     else:
         steps.append(Note(f"kept {config} and user {user} (--purge removes them)"))
     steps.append(Note(f"kept the recordings in {under(root, STATE_DIR)}"))

@@ -6,7 +6,9 @@ ArduPilot); SYSTEM_TIME gives the offset from boot time to Unix time. Reception 
 delay and jitter, and in a SITL run with speed-up they run at a different rate altogether. So:
 
 - boot -> Unix: the median offset `time_unix_usec - time_boot_ms` over SYSTEM_TIME messages with a real
-  Unix time; without any, the offset of the first boot-stamped message's reception.
+  Unix time; without any, the offset of the first boot-stamped message's reception. A SYSTEM_TIME
+  outside `PLAUSIBLE_UNIX_S` (a crafted 2^63 us is the year 294,247) or whose offset is more than
+  `AGREE_S` from the others' median is refused and counted (`rejected`), never the time base.
 - messages without a boot time of their own (SIMSTATE, GPS_RAW_INT on some firmwares, frames) get one
   by interpolating reception time -> boot time between the nearest boot-stamped messages.
 
@@ -23,6 +25,13 @@ from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+PLAUSIBLE_UNIX_S = (946684800.0, 7258118400.0)  # 2000-01-01 to 2200-01-01
+AGREE_S = 60.0  # SYSTEM_TIME's offset from boot is one number; a minute away is another clock
+
+
+def plausible_unix(t: float) -> bool:
+    return PLAUSIBLE_UNIX_S[0] <= t < PLAUSIBLE_UNIX_S[1]
+
 
 @dataclass
 class TimeBase:
@@ -32,6 +41,7 @@ class TimeBase:
     boot: list[float]
     offset_s: float  # unix = boot + offset
     source: str  # "system_time" | "reception"
+    rejected: int = 0  # SYSTEM_TIMEs refused: an implausible Unix time, or far from the others
 
     @classmethod
     def from_log(cls, samples: Iterable[tuple[float, float | None, float | None]]) -> TimeBase:
@@ -39,19 +49,25 @@ class TimeBase:
         rx: list[float] = []
         boot: list[float] = []
         offsets: list[float] = []
+        rejected = 0
         for t_rx, t_boot, unix in samples:
             if t_boot is None:
                 continue
-            if unix is not None:
+            if unix is not None and plausible_unix(unix):
                 offsets.append(unix - t_boot)
+            elif unix is not None:
+                rejected += 1
             if rx and (t_rx < rx[-1] or t_boot < boot[-1]):
                 continue  # keep the mapping monotonic (reboots, reordered packets)
             rx.append(t_rx)
             boot.append(t_boot)
         if offsets:
-            return cls(rx, boot, statistics.median(offsets), "system_time")
+            middle = statistics.median(offsets)
+            agreeing = [o for o in offsets if abs(o - middle) <= AGREE_S]
+            rejected += len(offsets) - len(agreeing)
+            return cls(rx, boot, statistics.median(agreeing), "system_time", rejected)
         offset = (rx[0] - boot[0]) if rx else 0.0
-        return cls(rx, boot, offset, "reception")
+        return cls(rx, boot, offset, "reception", rejected)
 
     def boot_from_rx(self, t_rx: float) -> float:
         """Estimated boot time of a message received at `t_rx` (interpolated; clamped rate at the ends)."""

@@ -20,6 +20,7 @@ from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
@@ -294,6 +295,14 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("why", "why turns are not judged; empty when on"),
         ),
     ),
+    CameraMirrored.kind: (
+        "the image turned with the compass, not against it, over the first 20+ degrees of turns: it is "
+        "mirrored (a flip setting, a mirror), and no window is judged from here on",
+        (
+            ("image_deg", "the image's rotation over those turns, counter-clockwise degrees"),
+            ("compass_deg", "ATTITUDE yaw's change over them, clockwise degrees"),
+        ),
+    ),
     InputSkipped.kind: (
         "a run directory's file was skipped, or cut at a torn last row, when the replay reached it",
         (
@@ -415,6 +424,8 @@ def _payload_json(p: Payload) -> dict[str, Any]:
                 "max_s": p.max_s,
                 "why": p.why,
             }
+        case CameraMirrored():
+            return {"image_deg": round(p.image_deg, 1), "compass_deg": round(p.compass_deg, 1)}
         case InputSkipped():
             return {"file": p.file, "why": p.why}
         case ReferencesNotLearned():

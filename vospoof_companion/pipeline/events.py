@@ -19,6 +19,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | `references_not_learned`| `ReferencesNotLearned` | the trusted period could not yield a reference   |
 | `gnss_spoofing_state`   | `ReceiverSpoofing`  | a receiver's GNSS_INTEGRITY.spoofing_state changed |
 | `turn_check`            | `TurnCheck`         | turns start (or stop) being judged, and why       |
+| `camera_mirrored`       | `CameraMirrored`    | the image turns the wrong way (mirrored): not judged |
 | `input_skipped`         | `InputSkipped`      | a recorded file (or its torn end) not replayed, and why |
 """
 
@@ -135,6 +136,13 @@ class TurnCheck:
 
 
 @dataclass(frozen=True)
+class CameraMirrored:
+    kind: ClassVar[str] = "camera_mirrored"
+    image_deg: float  # the image's rotation (counter-clockwise) while...
+    compass_deg: float  # ...the compass turned this much (clockwise): the same sense, so it is mirrored
+
+
+@dataclass(frozen=True)
 class InputSkipped:
     kind: ClassVar[str] = "input_skipped"
     file: str  # its name in the run directory
@@ -155,6 +163,7 @@ Payload = (
     | ReferencesNotLearned
     | ReceiverSpoofing
     | TurnCheck
+    | CameraMirrored
     | InputSkipped
 )
 

@@ -21,6 +21,7 @@ from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
 from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     Event,
     GpsLost,
     GpsRecovered,
@@ -39,6 +40,7 @@ from vospoof_companion.pipeline.events import (
 )
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.receiver import ReceiverFlags
+from vospoof_companion.pipeline.rotation import MIRRORED_REASON, RotationSum, Sense
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
     AttitudeSample,
@@ -145,6 +147,7 @@ class Pipeline:
         self._good_run = 0
         self._last_yaw: float | None = None
         self._yaw_correction = 0.0  # the heading faults so far: compass yaw steps the camera did not see
+        self._rotation = RotationSum()  # the image's sense of rotation against the compass (a mirror)
         self.counts = PipelineCounts()
 
     # -- inputs -------------------------------------------------------------------------------------
@@ -309,10 +312,14 @@ class Pipeline:
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
             agl = self._height(k.time_s, att)
             yaw = self._heading(k, att, out)
+            step = k.step
+            if self._rotation.sense is Sense.MIRRORED and step is not None:
+                # a mirrored image is not the ground's motion: never judged (the event said why)
+                step = dataclasses.replace(step, quality=step.quality.degrade(MIRRORED_REASON))
             receiver = self.receiver.worst(self._last_kf_time, k.time_s) if self.receiver.seen else None
             self._say_turn_check(k.time_s, out)
             timing = self.timing.bound_s
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw, receiver, timing)
+            kf = Keyframe(self._kf_index, k.time_s, step, fix, agl, yaw, receiver, timing)
             self._last_kf_time = k.time_s
             self._kf_index += 1
             self.counts.keyframes += 1
@@ -348,11 +355,21 @@ class Pipeline:
             return (yaw - self._yaw_correction) % 360.0
         seen = -math.degrees(step.rotation_rad)  # VO turns counter-clockwise positive, the compass clockwise
         unexplained = wrap_deg(yaw - last - seen)
-        if abs(unexplained) <= self.p.heading_step_deg:
+        mirrored = abs(wrap_deg(yaw - last + seen)) <= self.p.heading_step_deg  # the turn, the wrong way
+        if abs(unexplained) <= self.p.heading_step_deg or mirrored:
+            self._sense(k.time_s, -seen, wrap_deg(yaw - last), out)
+        if abs(unexplained) <= self.p.heading_step_deg or self._rotation.sense is Sense.MIRRORED:
             return (yaw - self._yaw_correction) % 360.0
         self._yaw_correction += unexplained
         out.events.append(self._event(k.time_s, HeadingFault(unexplained, yaw - last, seen)))
         return None
+
+    def _sense(self, t: float, image_deg: float, compass_deg: float, out: PipelineOutput) -> None:
+        """The image's sense of rotation against the compass (`pipeline/rotation.py`, as `check`
+        judges it): once mirrored, said once, and no keyframe is judged from then on."""
+        if self._rotation.add(image_deg, compass_deg) is Sense.MIRRORED:
+            r = self._rotation
+            out.events.append(self._event(t, CameraMirrored(r.image_deg, r.compass_deg)))
 
     def _height(self, t: float, att: AttitudeSample | None) -> float | None:
         """Height above ground at `t`: the rangefinder's range levelled by the attitude while it is fresh

@@ -25,6 +25,7 @@ from vospoof_companion.detection.types import Keyframe, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.outputs.files import EventsJsonl, WindowsCsv, event_json
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
@@ -289,9 +290,21 @@ def summary(r: ReplayResult) -> str:
     lines = [
         f"{d.path.name}: {d.stats.messages} messages, {d.stats.bad_data} bad bytes skipped, "
         f"{len(d.fixes_3d)} 3D GPS fixes, time base: {d.timebase.source}"
+        + (
+            f" ({d.timebase.rejected} SYSTEM_TIME refused: implausible, or far from the others)"
+            if d.timebase.rejected
+            else ""
+        )
     ]
     lines.append(receiver_summary(r))
     lines += [f"NOT ALL REPLAYED {sk.file}: {sk.why}" for sk in r.skipped]
+    lines += [
+        f"CAMERA MIRRORED at {e.time_s:.1f}: the image turned {e.payload.image_deg:+.0f} deg for a "
+        f"{e.payload.compass_deg:+.0f} deg turn of the compass (camera_mirrored); no window judged from "
+        "then on: turn off the camera's flip/mirror setting"
+        for e in r.events
+        if isinstance(e.payload, CameraMirrored)
+    ]
     if r.status != "ok":
         lines.append(r.message)
         return "\n".join(lines)
@@ -319,7 +332,14 @@ def summary(r: ReplayResult) -> str:
             f"{c.onset_index}, {ONSET_SOURCE.get(c.onset_source, 'first flagged window')})"
         )
     # what the trusted period yielded (or why not), then what went wrong
-    noted = (ReferencesLearned, ReferencesNotLearned, SpoofingCleared, VoDegraded, GpsLost, ReceiverSpoofing)
+    noted = (
+        ReferencesLearned,
+        ReferencesNotLearned,
+        SpoofingCleared,
+        VoDegraded,
+        GpsLost,
+        ReceiverSpoofing,
+    )
     notes = [e for e in r.events if isinstance(e.payload, noted)]
     for e in notes[:8]:
         lines.append(f"  {e.type} at {e.time_s:.1f}: {event_json(e)}")
