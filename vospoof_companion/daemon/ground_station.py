@@ -28,11 +28,13 @@ from vospoof_companion.mavlink.messages import (
 )
 from vospoof_companion.mavlink.statustext import RateLimiter, statustext_fields
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
     HeadingFault,
+    InputSkipped,
     LatencyEstimated,
     Payload,
     ReceiverSpoofing,
@@ -98,6 +100,12 @@ def event_text(e: Event) -> StatusLine | None:
                 MAV_SEVERITY_WARNING,
                 f"VOSPOOF heading fault: compass yaw stepped {p.step_deg:+.0f} deg, the camera saw no turn",
             )
+        case CameraMirrored():
+            return StatusLine(
+                MAV_SEVERITY_WARNING,
+                f"VOSPOOF camera mirrored: image turned {p.image_deg:+.0f} deg for a "
+                f"{p.compass_deg:+.0f} deg turn; not judging (turn off its flip/mirror setting)",
+            )
         case LatencyEstimated():
             note = "" if p.observable else " (configured; not observable yet)"
             return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
@@ -125,6 +133,8 @@ def event_text(e: Event) -> StatusLine | None:
             return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")
         case ReferencesNotLearned():
             return None  # in the log and events.jsonl: the operator needs no line for it in flight
+        case InputSkipped():
+            return None  # replay's alone: a recording read back, never a live flight
         case _:
             assert_never(p)
 

@@ -20,11 +20,13 @@ from vospoof_companion.detection.params import MEASURES
 from vospoof_companion.detection.types import StateChange, WindowResult
 from vospoof_companion.mavlink.messages import spoofing_state_name
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
     HeadingFault,
+    InputSkipped,
     LatencyEstimated,
     Payload,
     ReceiverSpoofing,
@@ -293,6 +295,24 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("why", "why turns are not judged; empty when on"),
         ),
     ),
+    CameraMirrored.kind: (
+        "the image turned with the compass, not against it, over the first 20+ degrees of turns: it is "
+        "mirrored (a flip setting, a mirror), and no window is judged from here on",
+        (
+            ("image_deg", "the image's rotation over those turns, counter-clockwise degrees"),
+            ("compass_deg", "ATTITUDE yaw's change over them, clockwise degrees"),
+        ),
+    ),
+    InputSkipped.kind: (
+        "a run directory's file was skipped, or cut at a torn last row, when the replay reached it",
+        (
+            ("file", "its name in the run directory (video-NNNN.avi, video-NNNN.times.csv)"),
+            (
+                "why",
+                "what was skipped and why: the whole segment, a torn last row, frames that do not decode",
+            ),
+        ),
+    ),
 }
 
 
@@ -404,6 +424,10 @@ def _payload_json(p: Payload) -> dict[str, Any]:
                 "max_s": p.max_s,
                 "why": p.why,
             }
+        case CameraMirrored():
+            return {"image_deg": round(p.image_deg, 1), "compass_deg": round(p.compass_deg, 1)}
+        case InputSkipped():
+            return {"file": p.file, "why": p.why}
         case ReferencesNotLearned():
             return dict(p.reasons)
         case ReferencesLearned():
