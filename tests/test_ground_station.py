@@ -15,11 +15,13 @@ from vospoof_companion.mavlink.messages import (
     MAV_SEVERITY_WARNING,
 )
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     ClockAligned,
     Event,
     GpsLost,
     GpsRecovered,
     HeadingFault,
+    InputSkipped,
     LatencyEstimated,
     Payload,
     ReceiverSpoofing,
@@ -92,6 +94,15 @@ CASES: list[tuple[Payload, StatusLine | None]] = [
         TurnCheck(True, 0.0345, 0.01, 0.02, 0.1, ""),
         StatusLine(MAV_SEVERITY_INFO, "VOSPOOF turn check on: timing known to 34 ms"),
     ),
+    (
+        CameraMirrored(-88.0, -90.0),
+        StatusLine(
+            MAV_SEVERITY_WARNING,
+            "VOSPOOF camera mirrored: image turned -88 deg for a -90 deg turn; not judging "
+            "(turn off its flip/mirror setting)",
+        ),
+    ),
+    (InputSkipped("video-0001.times.csv", "its torn last row dropped"), None),
 ]
 
 # the variants of a type whose wording depends on its fields

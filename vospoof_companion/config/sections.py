@@ -65,5 +65,5 @@ class RecordSettings:
     every_n: int
     segment_s: float
     max_mb: float | None  # 0: no quota; None: half the card's size (daemon/recording.py CARD_SHARE)
-    min_free_mb: float = 0.0  # kept free on the card while recording
+    min_free_mb: float  # kept free on the card while recording
     max_segment_bytes: int = MAX_FILE_BYTES
