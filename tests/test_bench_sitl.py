@@ -1,22 +1,43 @@
-"""`bench-sitl` against the simulated autopilot standing in for ArduPilot SITL: two channels (the bench's
-ground station, the daemon), SIMSTATE for the synthetic camera, GUIDED, arming and the GPS glitch."""
+"""`bench-sitl` against the simulated autopilot standing in for ArduPilot SITL, made as strict as ArduCopter
+(boot on connection with its mode reset, no stream unasked, GNSS_INTEGRITY refused, delayed mode changes,
+arming and take-off only where ArduCopter does them): two channels (the bench's ground station, the
+daemon), SIMSTATE for the synthetic camera, GUIDED, arming and the GPS glitch."""
 
+import math
 import socket
 import time
 
-from vospoof_companion.bench.sitl import BenchOptions, run_bench
+import pytest
+from vospoof_companion.bench.sitl import M_PER_DEG, BenchOptions, run_bench
 from vospoof_companion.config import load_config
 from vospoof_companion.replay.truth import read_truth_csv
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.sitl import GLITCH_Y, SitlSim
+from vospoof_companion.sim.strict import StrictArduPilot
 
 from daemon_harness import SPEED, free_port, small_flight
 
 
+class TimedSitl(SitlSim):
+    """SitlSim noting when each glitch parameter was set (wall time), to measure the drag applied."""
+
+    def __init__(self, *a, **kw) -> None:
+        super().__init__(*a, **kw)
+        self.timed: list[tuple[float, str, float]] = []
+
+    def param_set(self, msg):
+        reply = super().param_set(msg)
+        if reply is not None:
+            self.timed.append((time.time(), *self.history[-1]))
+        return reply
+
+
+@pytest.mark.realtime
 def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     f = small_flight(tmp_path / "flight", "clean", **{"flight.legs": [[0.0, 1300.0]]})
     gcs_port, daemon_port = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_STREAM)
-    sitl = SitlSim(read_truth_csv(f.truth)[0])
+    truth = read_truth_csv(f.truth)[0]
+    sitl = TimedSitl(truth)
     ap = SimAutopilot(
         f.tlog,
         [f"tcpin:127.0.0.1:{gcs_port}", f"tcpin:127.0.0.1:{daemon_port}"],
@@ -24,6 +45,7 @@ def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
         start_wall=time.time() + 1.0,
         armed=False,
         sitl=sitl,
+        strict=StrictArduPilot(),
     )
     cfg = load_config(
         f.out_dir / "replay.yaml",
@@ -52,3 +74,12 @@ def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     assert len(ap.seen.targets) > 10  # GUIDED velocity targets
     drags = [v for name, v in sitl.history if name == GLITCH_Y]
     assert max(drags) > 0 and drags[-1] == 0.0  # the glitch ramped, then was reset
+    st = ap.strict
+    assert st is not None and st.took_off and st.mode == 2  # armed in GUIDED, took off, then ALT_HOLD
+    assert st.refusals == ["stream 441"]  # the daemon's GNSS_INTEGRITY, asked once
+    assert ap.texts_sent == ["No ap_message for mavlink id (441)"]
+    # the drag east, in metres at the flight's latitude, is the one asked for (not 1.63 of 2 m/s)
+    ramp = [(t, v) for t, name, v in sitl.timed if name == GLITCH_Y and v > 0]
+    (t0, v0), (t1, v1) = ramp[0], ramp[-1]
+    m_per_deg = M_PER_DEG * math.cos(math.radians(truth[0].lat_deg))
+    assert (v1 - v0) * m_per_deg / (t1 - t0) == pytest.approx(o.drag_mps, rel=0.05)

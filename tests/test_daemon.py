@@ -9,10 +9,12 @@ import time
 from pathlib import Path
 
 import pytest
+from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.cli import main
 from vospoof_companion.daemon.ground_station import NAMED_VALUES
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.mavlink.tlog import read_tlog
+from vospoof_companion.sim.strict import StrictArduPilot
 
 from daemon_harness import SPEED, run_daemon, small_flight
 
@@ -159,6 +161,26 @@ def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
     assert any("recovered" in t for _, t in run.peers[1].seen.statustexts)
     assert run.peers[1].seen.heartbeats  # the daemon kept beating to the new autopilot
     assert run.stats.declared >= 1  # and kept judging after the gap
+
+
+@pytest.mark.realtime
+def test_against_an_autopilot_as_strict_as_ardupilot(attack, tmp_path):
+    """Boot on connection, nothing streamed unasked, GNSS_INTEGRITY refused: the daemon still declares
+    and asks for the refused stream once, however often it re-asserts the rest (`test_bench_sitl.py` arms
+    the strict autopilot and sees the daemon's mode command confirmed)."""
+    strict = StrictArduPilot()
+    run = run_daemon(
+        attack, tmp_path, transport="tcp", cfg={"failsafe.action": "mode"}, peer_kw={"strict": strict}
+    )
+    ap = run.peers[0]
+    asked = [i for i, _ in ap.seen.message_intervals]
+    assert asked.count(mav.MAVLINK_MSG_ID_ATTITUDE) >= 2  # re-asserted at least once
+    assert asked.count(mav.MAVLINK_MSG_ID_GNSS_INTEGRITY) == 1
+    assert ap.texts_sent == ["No ap_message for mavlink id (441)"]
+    warnings = [t for sev, t in ap.seen.statustexts if "refused" in t]
+    assert warnings == []  # an optional stream: done without, in the log only
+    assert run.stats.declared >= 1
+    assert any("vehicle disarmed" in t for _, t in ap.seen.statustexts)  # nobody armed it
 
 
 def test_tcp_link(clean, tmp_path):

@@ -1,6 +1,9 @@
-"""Stream requests: another client lowering the rates is reported once and not fought over."""
+"""Stream requests: another client lowering the rates is reported once and not fought over; a refused
+stream is not asked for again until a reconnection or a reboot."""
 
+from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.daemon.streams import StreamRequests
+from vospoof_companion.mavlink.commands import CommandResult
 
 RATES = {"GPS_RAW_INT": 5.0, "ATTITUDE": 10.0, "SYSTEM_TIME": 1.0}
 
@@ -52,3 +55,29 @@ def test_a_ground_station_setting_4_hz_is_reported_once_and_not_fought():
     slow_again = s.review(counted(s, 30.0, {"GPS_RAW_INT": 0.0, "ATTITUDE": 4.0, "SYSTEM_TIME": 0.0}, counts))
     assert slow_again is None
     assert [r.name for r in s.due()] == ["GPS_RAW_INT", "SYSTEM_TIME"]
+
+
+def refusal(result="DENIED"):
+    return CommandResult(mav.MAV_CMD_SET_MESSAGE_INTERVAL, False, result, 1)
+
+
+def test_a_refused_stream_is_asked_for_again_only_after_a_reconnection_or_a_reboot():
+    s = StreamRequests({**RATES, "GNSS_INTEGRITY": 1.0})
+    assert s.answered("GNSS_INTEGRITY", refusal()) is True  # said once
+    for _ in range(3):  # every re-assertion: the others, never the refused one (ArduPilot prints each)
+        assert [r.name for r in s.due()] == list(RATES)
+    s.reset()  # the link came back
+    assert "GNSS_INTEGRITY" in [r.name for r in s.due()]
+    assert s.answered("GNSS_INTEGRITY", refusal()) is False  # refused again: not said again
+    assert "GNSS_INTEGRITY" not in [r.name for r in s.due()]
+    # a reboot: the autopilot's time since boot goes back (jitter and a few seconds back are not one)
+    assert not any(s.autopilot_clock(t) for t in (100.0, 100.5, 99.9, 96.0, 200.0))
+    assert "GNSS_INTEGRITY" not in [r.name for r in s.due()]
+    assert s.autopilot_clock(3.0) is True
+    assert "GNSS_INTEGRITY" in [r.name for r in s.due()]
+
+
+def test_no_ack_is_no_refusal():
+    s = StreamRequests({"GNSS_INTEGRITY": 1.0})
+    assert s.answered("GNSS_INTEGRITY", refusal("NO_ACK")) is False
+    assert [r.name for r in s.due()] == ["GNSS_INTEGRITY"]

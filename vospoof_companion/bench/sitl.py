@@ -1,12 +1,18 @@
 """`vospoof-companion bench-sitl`: the daemon against a running ArduPilot SITL, attacked, timed.
 
-As a ground station on SITL's first port (`--connect`, SERIAL0) it switches to GUIDED, arms, takes off and
-flies north at `--speed` with velocity targets; the daemon runs in this process on SITL's second port
+As a ground station on SITL's first port (`--connect`, SERIAL0) it waits for the autopilot's boot (SITL
+boots only once something connects to SERIAL0, and resets the mode at the end of its boot), asks for
+the streams it reads (ArduCopter's default rates are 0), switches to GUIDED and sees it in HEARTBEAT, arms,
+takes off (each command's COMMAND_ACK checked) and flies north at `--speed` with velocity targets; the
+daemon runs in this process on SITL's second port
 (`--daemon-connect`, SERIAL1: the companion's own port, whose messages ArduPilot forwards to the ground
 station) with the synthetic camera (rendered from SIMSTATE, where the vehicle really is) and a mode
 failsafe. After `--clean-s` of flight it drags the GPS east at `--drag-mps` with SIM_GPS1_GLTCH_Y (and
 north with `--drag-north`) and prints how long until the ground station saw the daemon's CRITICAL
 STATUSTEXT and until the autopilot's HEARTBEAT showed the failsafe mode. The glitch is reset at the end.
+The glitch is in degrees (SITL adds it to the GPS's latitude and longitude): the drag east is converted
+at the vehicle's latitude, so the bench needs a position before it drags (at an unknown latitude taken as
+0, 2 m/s at CMAC's 35.4 deg S came out as 1.63 m/s).
 """
 
 from __future__ import annotations
@@ -26,7 +32,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 import vospoof_companion.mavlink  # noqa: F401  (MAVLINK20 before pymavlink)
 from vospoof_companion.config.loader import Config
 from vospoof_companion.daemon.app import Daemon
-from vospoof_companion.mavlink.messages import MAV_SEVERITY_WARNING, autopilot_heartbeat
+from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
+from vospoof_companion.mavlink.messages import MAV_SEVERITY_WARNING, autopilot_heartbeat, message_id
 from vospoof_companion.sim.sitl import GLITCH_X, GLITCH_Y
 
 COMPANION = 191
@@ -41,6 +48,10 @@ VELOCITY_ONLY = (
     | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
     | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 )
+STREAMS_HZ = {"GLOBAL_POSITION_INT": 5.0}  # what the bench reads besides HEARTBEAT (always sent)
+BOOT_S = 60.0  # SITL's boot, from the connection to a HEARTBEAT not in MAV_STATE_BOOT
+ARM_S = 60.0  # pre-arm checks (EKF, GPS) pass within this
+MODE_S = 5.0  # a mode ACKed shows in HEARTBEAT within this
 
 
 class BenchError(RuntimeError):
@@ -98,9 +109,11 @@ class GroundLink:
         self.target = (1, 1)
         self.mav_type = 0
         self.custom_mode: int | None = None
+        self.system_status: int | None = None
         self.armed = False
         self.relative_alt_m = 0.0
-        self.lat_deg = 0.0
+        self.lat_deg: float | None = None  # none until a GLOBAL_POSITION_INT has come
+        self.acks = AckWaiter()
         self.criticals: list[tuple[float, str]] = []  # the companion's CRITICAL STATUSTEXTs, with time
 
     def pump(self, seconds: float, until: Callable[[], bool] = lambda: False, every: Any = None) -> bool:
@@ -124,6 +137,9 @@ class GroundLink:
             if hb is not None:
                 self.target, self.mav_type = (hb.system_id, hb.component_id), hb.mav_type
                 self.custom_mode, self.armed = hb.custom_mode, hb.armed
+                self.system_status = int(m.system_status)
+        elif kind == "COMMAND_ACK":
+            self.acks.feed(m)
         elif kind == "GLOBAL_POSITION_INT" and m.get_srcComponent() != COMPANION:
             self.relative_alt_m, self.lat_deg = m.relative_alt / 1e3, m.lat / 1e7
         elif kind == "STATUSTEXT" and m.get_srcComponent() == COMPANION and m.severity <= 2:
@@ -135,9 +151,33 @@ class GroundLink:
             raise BenchError(f"no mode {name} on MAV_TYPE {self.mav_type}")
         return int(modes[name])
 
-    def command(self, command: int, *params: float) -> None:
-        p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
-        self.conn.mav.command_long_send(*self.target, command, 0, *p)
+    def command(self, command: int, *params: float) -> CommandResult:
+        """Send `command` and wait for its COMMAND_ACK (`commands.command_long`, its retries), reading the
+        link meanwhile."""
+
+        async def pump() -> None:
+            while True:
+                m = self.conn.recv_match(blocking=False)
+                if m is None:
+                    await asyncio.sleep(0.01)
+                else:
+                    self._note(m)
+
+        async def send() -> CommandResult:
+            reader = asyncio.create_task(pump())
+            try:
+                mav = self.conn.mav
+                return await command_long(mav.send, mav, self.acks, *self.target, command, params)
+            finally:
+                reader.cancel()
+
+        return asyncio.run(send())
+
+    def require(self, what: str, command: int, *params: float) -> None:
+        """`command`, which must be ACCEPTED."""
+        r = self.command(command, *params)
+        if not r.ok:
+            raise BenchError(f"{what}: {r.result} after {r.attempts} attempt(s)")
 
     def velocity(self, north: float, east: float) -> None:
         frame, mask = mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY
@@ -153,6 +193,10 @@ def run_bench(cfg: Config, o: BenchOptions, clock: Callable[[], float] = time.ti
     gcs = GroundLink(o.connect, clock)
     if not gcs.pump(30.0, lambda: gcs.custom_mode is not None):
         raise BenchError(f"no autopilot HEARTBEAT on {o.connect} in 30 s: is SITL running?")
+    if not gcs.pump(BOOT_S, lambda: gcs.system_status != mavlink.MAV_STATE_BOOT):
+        raise BenchError(f"the autopilot did not finish its boot in {BOOT_S:g} s")
+    for name, hz in STREAMS_HZ.items():
+        gcs.require(f"stream {name}", mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, message_id(name), 1e6 / hz)
     cfg = {**cfg, "mavlink": {**cfg["mavlink"], "connect": o.daemon_connect}}
     cfg["camera"] = {**cfg["camera"], "source": "synthetic"}
     cfg["failsafe"] = {**cfg["failsafe"], "action": "mode", "mode": o.mode}
@@ -175,16 +219,27 @@ def run_bench(cfg: Config, o: BenchOptions, clock: Callable[[], float] = time.ti
 
 
 def _take_off(gcs: GroundLink, o: BenchOptions) -> None:
+    """GUIDED (after the boot, confirmed by HEARTBEAT), armed in it, the take-off ACCEPTED, the altitude
+    reached. Arming is retried while the pre-arm checks fail (EKF and GPS settling after the boot)."""
     guided = gcs.mode_number("GUIDED")
-    set_guided = lambda: gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, guided)  # noqa: E731
-    if not gcs.pump(15.0, lambda: gcs.custom_mode == guided, every=set_guided):
-        raise BenchError("the autopilot did not switch to GUIDED")
-    arm = lambda: gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # noqa: E731
-    if not gcs.pump(30.0, lambda: gcs.armed, every=arm):
-        raise BenchError("the autopilot did not arm (pre-arm checks: wait for the EKF and GPS, then retry)")
-    gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, o.altitude_m)
+    gcs.require("GUIDED", mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, guided)
+    if not gcs.pump(MODE_S, lambda: gcs.custom_mode == guided):
+        raise BenchError(f"GUIDED was ACCEPTED but HEARTBEAT shows mode {gcs.custom_mode}")
+    end = gcs.clock() + ARM_S
+    while not gcs.armed:
+        r = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        if r.ok:
+            gcs.pump(MODE_S, lambda: gcs.armed)
+        elif gcs.clock() > end:
+            raise BenchError(f"the autopilot did not arm in {ARM_S:g} s ({r.result}: pre-arm checks)")
+        else:
+            gcs.pump(2.0)
+    if gcs.custom_mode != guided:
+        raise BenchError(f"armed, but in mode {gcs.custom_mode}, not GUIDED")
+    gcs.require("take-off", mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, o.altitude_m)
     if not gcs.pump(90.0, lambda: gcs.relative_alt_m >= 0.9 * o.altitude_m):
-        raise BenchError(f"no take-off to {o.altitude_m:g} m in 90 s")
+        seen = "no GLOBAL_POSITION_INT" if gcs.lat_deg is None else f"at {gcs.relative_alt_m:.1f} m"
+        raise BenchError(f"no take-off to {o.altitude_m:g} m in 90 s ({seen})")
 
 
 def _attack(gcs: GroundLink, o: BenchOptions, result: BenchResult) -> None:
@@ -192,6 +247,8 @@ def _attack(gcs: GroundLink, o: BenchOptions, result: BenchResult) -> None:
     start = gcs.clock()
     result.false_alerts = len(gcs.criticals)
     gcs.criticals.clear()
+    if gcs.lat_deg is None:
+        raise BenchError("no GLOBAL_POSITION_INT: the drag east cannot be converted to degrees")
     m_per_deg_lon = M_PER_DEG * max(0.01, math.cos(math.radians(gcs.lat_deg)))
 
     def step() -> None:

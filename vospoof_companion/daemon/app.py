@@ -8,8 +8,8 @@ concern is a small class of its own:
 - `vehicle.VehicleTracker`: which system is our vehicle, link loss (no HEARTBEAT for
   `mavlink.link_timeout_s`) and recovery;
 - `streams.StreamRequests`: MAV_CMD_SET_MESSAGE_INTERVAL for the configured streams and those the camera
-  needs, re-asserted every 10 s, measured rates logged, refusals reported once; another client lowering
-  them is reported once and not fought over;
+  needs, re-asserted every 10 s, measured rates logged, refusals reported once and asked again only after
+  a reconnection or a reboot; another client lowering them is reported once and not fought over;
 - `ground_station.GroundStation`: STATUSTEXT wording, chunking and rate, NAMED_VALUE_FLOAT per window;
 - `failsafe.FailsafePolicy` (what to command, in the connected autopilot's vocabulary) and
   `failsafe_action.FailsafeAction` (saying so at connection, and commanding it).
@@ -408,6 +408,7 @@ class Daemon:
             log.warning("autopilot link lost: no HEARTBEAT for %.1f s", c.silent_s)
         else:
             log.info("autopilot link recovered")
+            self.streams.reset()
             self.gcs.say(MAV_SEVERITY_INFO, "VOSPOOF link to autopilot recovered")
 
     # -- receiving ----------------------------------------------------------------------------------
@@ -431,6 +432,8 @@ class Daemon:
         boot = boot_time_s(msg)
         if kind in GUARDED and not self.guard.accept(kind, boot, rx):
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
+        if boot is not None and self.streams.autopilot_clock(boot):
+            log.info("autopilot rebooted: its streams are asked for again")
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         t = self.timebase.to_wall(boot, rx)

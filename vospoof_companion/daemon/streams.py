@@ -6,8 +6,11 @@ may ask for other rates (MAVProxy sets every stream to 4 Hz every 15 s): a strea
 `TOLERANCE` slower than asked is reported once, and from then on only streams below `FLOOR` of their
 rate (short of data, or forgotten by a reboot) are asked for again, so the two clients do not take turns
 setting the rates and the feeds do not cycle. Each request's COMMAND_ACK is kept: PX4 answers FAILED for
-a message it has no stream for (ArduPilot's SIMSTATE, GNSS_INTEGRITY on a build without it), and a
-refusal is reported once. Pure: given the time, the counts and the answers.
+a message it has no stream for (ArduPilot's SIMSTATE, GNSS_INTEGRITY on a build without it), ArduPilot
+DENIED (GNSS_INTEGRITY, and SITL prints "No ap_message for mavlink id (441)" on every ground station at
+each request); a refusal is reported once, and the refused stream is asked for again only when the
+autopilot may have changed its mind: after a reconnection (`reset`) or a reboot (its time since boot
+going back, `autopilot_clock`). Pure: given the time, the counts and the answers.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ class StreamRequest:
 
 TOLERANCE = 0.25  # measured this much slower than asked: another client sets the rates
 FLOOR = 0.3  # below this fraction of the asked rate a stream is short of data: ask again (4 of 10 Hz is not)
+REBOOT_BACK_S = 5.0  # the autopilot's time since boot went back this far: it rebooted
 
 
 @dataclass(frozen=True)
@@ -50,6 +54,8 @@ class StreamRequests:
         self.reassert_s = reassert_s
         self.add(rates_hz)
         self.refused: dict[str, str] = {}  # stream -> the MAV_RESULT name of its refusal
+        self._not_again: set[str] = set()  # refused since the last reconnection or reboot
+        self._boot_s: float | None = None
         self._last_counts: dict[str, int] | None = None
         self._last_t = 0.0
         self.overridden = False  # another client has been seen setting the rates
@@ -69,9 +75,24 @@ class StreamRequests:
     def due(self) -> list[StreamRequest]:
         """What to ask for now: everything until another client is seen setting the rates, then only the
         streams short of data (below FLOOR of their rate, or not measured yet)."""
+        asked = [r for r in self.requests if r.name not in self._not_again]
         if not self.overridden:
-            return self.requests
-        return [r for r in self.requests if self._measured.get(r.name, 0.0) < FLOOR * self.rates_hz[r.name]]
+            return asked
+        return [r for r in asked if self._measured.get(r.name, 0.0) < FLOOR * self.rates_hz[r.name]]
+
+    def reset(self) -> None:
+        """The link came back, or the autopilot rebooted: a refused stream may be there now."""
+        self._not_again.clear()
+
+    def autopilot_clock(self, boot_s: float) -> bool:
+        """The autopilot's time since boot (of a message accepted as the vehicle's): True, and `reset`,
+        when it went back by more than REBOOT_BACK_S (a reboot forgets every request)."""
+        latest = self._boot_s
+        rebooted = latest is not None and boot_s < latest - REBOOT_BACK_S
+        self._boot_s = boot_s if latest is None or rebooted else max(latest, boot_s)
+        if rebooted:
+            self.reset()
+        return rebooted
 
     def review(self, rates: Mapping[str, float]) -> SlowStreams | None:
         """Note the measured `rates`; the streams slower than asked the first time any is (else None)."""
@@ -91,6 +112,7 @@ class StreamRequests:
             return False
         first = name not in self.refused
         self.refused[name] = result.result
+        self._not_again.add(name)
         return first
 
     def measure(self, now: float, counts: Mapping[str, int]) -> dict[str, float] | None:

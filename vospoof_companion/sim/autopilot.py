@@ -15,6 +15,10 @@ ports: telemetry goes out on every channel, and what arrives on one is forwarded
 ArduPilot's routing rules (`routing.py`), so a ground station on one channel hears a companion on another.
 With `sitl` (`sitl.py`) it also plays what `bench-sitl` needs of ArduPilot SITL: SIMSTATE, the GPS glitch
 parameters, arming, take-off and GUIDED targets (recorded, not flown: the flight is the replayed one).
+With `strict` (`strict.py`) it is as unforgiving as ArduCopter: it boots only once its first channel is
+connected to (and resets the mode at the end of its boot), streams nothing but HEARTBEAT that a channel
+did not ask for, refuses GNSS_INTEGRITY, changes modes after a delay and arms and takes off only where
+ArduCopter does.
 
 Used by `vospoof-companion demo` and by the daemon's end-to-end tests; it prints (or records) what a
 ground station on the link would see from the companion.
@@ -38,6 +42,7 @@ from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.routing import Router
 from vospoof_companion.sim.sitl import SitlSim
+from vospoof_companion.sim.strict import ChannelStreams, StrictArduPilot, StrictState
 
 TELEMETRY = {
     "HEARTBEAT",
@@ -84,8 +89,12 @@ class SimAutopilot:
         clock: Callable[[], float] = time.time,
         signing_key: bytes | None = None,
         sitl: SitlSim | None = None,
+        strict: StrictArduPilot | None = None,
     ) -> None:
         self.sitl = sitl
+        self.strict = None if strict is None else StrictState(strict)
+        self.channel_streams: list[ChannelStreams] = []
+        self.texts_sent: list[str] = []  # the autopilot's own STATUSTEXTs (strict: stream refusals)
         self.records = [(t, m) for t, m in read_tlog(tlog) if m.get_type() in TELEMETRY]
         self.connect, self.speed, self.withhold, self.armed = connect, speed, withhold_acks, armed
         self.start_at_s = start_at_s
@@ -130,6 +139,7 @@ class SimAutopilot:
                 conn.setup_signing(self.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
                 conn.mav.robust_parsing = True  # an unsigned message is bad data, not an exception
         self.router = Router(len(conns))
+        self.channel_streams = [ChannelStreams() for _ in conns]
         try:
             self._replay(conns)
         finally:
@@ -144,7 +154,13 @@ class SimAutopilot:
         boot0 = next((m.time_boot_ms for _, m in self.records if hasattr(m, "time_boot_ms")), 0) / 1e3
         if self.start_wall is not None:  # a shared start with a paced camera keeps both on one timeline
             time.sleep(max(0.0, self.start_wall - self.clock()))
-        start = (self.start_wall or self.clock()) - self.start_at_s / self.speed
+        start_wall = self.start_wall or self.clock()
+        if self.strict is not None:
+            contact = self._await_contact(conns)
+            if contact is None:
+                return
+            start_wall = max(start_wall, contact)
+        start = start_wall - self.start_at_s / self.speed
         for i, (t, msg) in enumerate(self.records):
             if (t - t0) < self.start_at_s:
                 continue
@@ -160,21 +176,36 @@ class SimAutopilot:
                 return
             if self.sitl is not None:
                 self.sitl.shift(msg)
-            self._send(conns, msg, boot0)
+            self._send(conns, msg, boot0, t)
             if self.sitl is not None and msg.get_type() == "ATTITUDE":
                 truth = self.sitl.simstate(t)
                 if truth is not None:
-                    self._send(conns, truth, boot0)
+                    self._send(conns, truth, boot0, t)
         end = self.clock() + 2.0
         while self.clock() < end and not self._stop.is_set():
             self._serve(conns)
             time.sleep(0.005)
 
+    def _await_contact(self, conns: list[Any]) -> float | None:
+        """Strict: silence until the first channel is connected to (TCP) or heard from; its time."""
+        first = conns[0]
+        while not self._stop.is_set():
+            heard = self._serve(conns)
+            listener = getattr(first, "listen", None) is not None
+            if (listener and first.port is not None) or (not listener and heard):
+                now = self.clock()
+                assert self.strict is not None
+                self.strict.contact(now)
+                return now
+            time.sleep(0.005)
+        return None
+
     def _restamp(self, value_s: float, boot0: float) -> float:
         return boot0 + (value_s - boot0) / self.speed
 
-    def _send(self, conns: list[Any], msg: Any, boot0: float) -> None:
-        """Re-stamp `msg` once, then send it on every channel."""
+    def _send(self, conns: list[Any], msg: Any, boot0: float, t: float) -> None:
+        """Re-stamp `msg` once, then send it on every channel (strict: on those that asked for it by
+        `t`, the flight's time)."""
         kind = msg.get_type()
         if hasattr(msg, "time_boot_ms"):
             msg.time_boot_ms = int(self._restamp(msg.time_boot_ms / 1e3, boot0) * 1e3)
@@ -183,20 +214,41 @@ class SimAutopilot:
         elif kind == "SYSTEM_TIME":
             msg.time_unix_usec = int(self.clock() * 1e6)
         elif kind == "HEARTBEAT":
+            if self.strict is not None:
+                self.custom_mode, self.armed = self.strict.mode, self.strict.armed
+                msg.system_status = self.strict.system_status()
             if self.custom_mode is not None:
                 msg.custom_mode = self.custom_mode
             if self.armed is not None:
                 armed = mav.MAV_MODE_FLAG_SAFETY_ARMED
                 msg.base_mode = (msg.base_mode | armed) if self.armed else (msg.base_mode & ~armed)
-        for conn in conns:
+        for channel, conn in enumerate(conns):
+            if self.strict is not None:
+                rules = self.strict.rules
+                if not self.channel_streams[channel].due(int(msg.get_msgId()), t, rules.early):
+                    continue
             try:
                 conn.mav.send(msg)
             except OSError:
                 pass  # the companion is not listening (yet)
 
-    def _serve(self, conns: list[Any]) -> None:
+    def _say_everywhere(self, conns: list[Any], text: str) -> None:
+        """A STATUSTEXT of the autopilot's own, on every channel (ArduPilot's GCS_SEND_TEXT)."""
+        self.texts_sent.append(text)
+        for conn in conns:
+            try:
+                conn.mav.statustext_send(mav.MAV_SEVERITY_INFO, text.encode())
+            except OSError:
+                pass
+
+    def _serve(self, conns: list[Any]) -> bool:
+        """Handle what has arrived on every channel; whether anything had."""
+        heard = False
+        if self.strict is not None:
+            self.strict.tick(self.clock())
         for channel, conn in enumerate(conns):
             while (m := conn.recv_match(blocking=False)) is not None:
+                heard = True
                 routing = self.router.route(channel, m)
                 for out in routing.forward_to:
                     try:
@@ -204,10 +256,12 @@ class SimAutopilot:
                     except OSError:
                         pass  # nobody on that channel yet
                 if routing.local:
-                    self._handle(conn, m)
+                    self._handle(conns, channel, m)
+        return heard
 
-    def _handle(self, conn: Any, m: Any) -> None:
+    def _handle(self, conns: list[Any], channel: int, m: Any) -> None:
         """A message for the autopilot itself (or a broadcast); replies go back on its channel."""
+        conn = conns[channel]
         kind = m.get_type()
         if kind == "HEARTBEAT":
             if not self.seen.heartbeats:
@@ -230,7 +284,7 @@ class SimAutopilot:
             name = m.name if isinstance(m.name, str) else m.name.decode()
             self.seen.named_values.append((name.rstrip("\0"), m.value))
         elif kind == "COMMAND_LONG":
-            self._command(conn, m)
+            self._command(conns, channel, m)
         elif kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
             self.seen.targets.append(m)
         elif kind == "PARAM_SET" and self.sitl is not None:
@@ -238,10 +292,19 @@ class SimAutopilot:
             if reply is not None:
                 conn.mav.send(reply)
 
-    def _command(self, conn: Any, m: Any) -> None:
+    def _command(self, conns: list[Any], channel: int, m: Any) -> None:
+        conn = conns[channel]
         self.seen.commands.append(m)
         if m.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
             self.seen.message_intervals.append((int(m.param1), float(m.param2)))
+            if self.strict is not None:
+                result = self.strict.stream(int(m.param1))
+                if result == mav.MAV_RESULT_ACCEPTED:
+                    self.channel_streams[channel].ask(int(m.param1), float(m.param2))
+                else:
+                    self._say_everywhere(conns, f"No ap_message for mavlink id ({int(m.param1)})")
+                self._ack(conn, m, result)
+                return
             refused = int(m.param1) in self.no_stream
             self._ack(conn, m, mav.MAV_RESULT_FAILED if refused else mav.MAV_RESULT_ACCEPTED)
             return
@@ -253,6 +316,9 @@ class SimAutopilot:
             self.withhold -= 1
             self.say("          (the autopilot withholds this ACK)")
             return
+        if self.strict is not None:
+            self._strict_command(conn, m, self.strict)
+            return
         if m.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
             self.armed = m.param1 == 1
         if m.command == mav.MAV_CMD_DO_SET_MODE:
@@ -262,6 +328,20 @@ class SimAutopilot:
             self.say(f"autopilot COMMAND_ACK ACCEPTED; next HEARTBEAT: {shown}")
         else:
             self._ack(conn, m, mav.MAV_RESULT_ACCEPTED)
+
+    def _strict_command(self, conn: Any, m: Any, st: StrictState) -> None:
+        """Arming, take-off and mode changes as ArduCopter answers them; anything else ACCEPTED."""
+        now = self.clock()
+        if m.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            result = st.arm(now, m.param1 == 1)
+        elif m.command == mav.MAV_CMD_NAV_TAKEOFF:
+            result = st.takeoff()
+        elif m.command == mav.MAV_CMD_DO_SET_MODE:
+            result = st.set_mode(now, int(m.param2))
+        else:
+            result = int(mav.MAV_RESULT_ACCEPTED)
+        self._ack(conn, m, result)
+        self.say(f"autopilot COMMAND_ACK {result} to {m.command}")
 
     def _set_mode(self, m: Any) -> int | None:
         """The HEARTBEAT custom_mode DO_SET_MODE leads to, or None when the mode stays as it was."""
