@@ -8,15 +8,18 @@ import numpy as np
 import pytest
 from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.pipeline.pipeline import Pipeline, PipelineParams
+from vospoof_companion.detection.types import VoStep
+from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput, PipelineParams
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
+    ArmedSample,
     AttitudeSample,
     GpsSample,
     Series,
     extrapolate_gps,
     interpolate_gps,
 )
+from vospoof_companion.vo.odometry import KeyframeStep
 
 T0 = 1.8e9
 
@@ -147,3 +150,23 @@ def test_a_strapdown_frame_waits_at_most_attitude_wait_s_then_is_tracked_without
 
 def test_a_stabilized_frame_does_not_wait_for_attitude():
     assert len(pipeline().frame(Frame(0, T0, TEXTURE)).tracks) == 1
+
+
+def _yaw_steps(armed: bool | None, translation: complex) -> list:
+    """Keyframes 1 s apart on which ATTITUDE yaw steps 20 degrees twice (the attitude estimator settling
+    after a boot) while the camera sees no turn; `armed` None: no HEARTBEAT seen."""
+    p = Pipeline(Intrinsics.nominal())
+    if armed is not None:
+        p.armed(ArmedSample(0.0, armed))
+    out = PipelineOutput()
+    for i, yaw in enumerate((90.0, 110.0, 130.0, 130.0)):
+        step = None if i == 0 else VoStep(translation)
+        p._heading(KeyframeStep(i, float(i), step), AttitudeSample(float(i), 0, 0, yaw), out)
+    return [e.payload for e in out.events]
+
+
+def test_a_disarmed_still_vehicle_s_settling_yaw_is_no_heading_fault():
+    assert _yaw_steps(armed=False, translation=0.001 + 0j) == []
+    assert len(_yaw_steps(armed=True, translation=0.001 + 0j)) == 2  # in flight: a fault each time
+    assert len(_yaw_steps(armed=None, translation=0.001 + 0j)) == 2  # armed state unknown: as before
+    assert len(_yaw_steps(armed=False, translation=0.5 + 0j)) == 2  # disarmed, carried: the camera moved

@@ -60,6 +60,7 @@ from vospoof_companion.mavlink.messages import (
     MAV_STATE_STANDBY,
     MAV_TYPE_ONBOARD_CONTROLLER,
     altitude_sample,
+    armed_sample,
     attitude_sample,
     boot_time_s,
     gps_sample,
@@ -421,6 +422,9 @@ class Daemon:
             change = self.tracker.heartbeat(rx, msg)
             if change is not None:
                 self._link_change(change)
+            armed = armed_sample(msg, self.timebase.to_wall(None, rx))
+            if armed is not None and self.tracker.is_ours(msg):
+                self._handle(self.pipeline.armed(armed, rx))
             return
         if not self.tracker.is_ours(msg):
             return  # telemetry of another system, or before we know which vehicle is ours

@@ -14,7 +14,13 @@ from typing import Any
 
 from pymavlink.dialects.v20 import all as mavlink  # DIALECT: ardupilotmega and development
 
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
+from vospoof_companion.pipeline.telemetry import (
+    AltitudeSample,
+    ArmedSample,
+    AttitudeSample,
+    GpsSample,
+    IntegritySample,
+)
 
 # MAVLink names the rest of the package uses (pymavlink's constants, re-exported under their own names)
 MAV_TYPE_ONBOARD_CONTROLLER = mavlink.MAV_TYPE_ONBOARD_CONTROLLER
@@ -159,6 +165,13 @@ def rangefinder_sample(msg: Any, time_s: float) -> AltitudeSample | None:
 def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
     """GLOBAL_POSITION_INT.relative_alt: height above home, barometric on ArduPilot by default."""
     return AltitudeSample(time_s, msg.relative_alt / 1e3)
+
+
+def armed_sample(msg: Any, time_s: float) -> ArmedSample | None:
+    """An autopilot HEARTBEAT's armed flag (no time of its own), stamped at `time_s` (its arrival); None
+    for a HEARTBEAT that is not an autopilot's."""
+    hb = autopilot_heartbeat(msg)
+    return None if hb is None else ArmedSample(time_s, hb.armed)
 
 
 def integrity_sample(msg: Any, time_s: float) -> IntegritySample:

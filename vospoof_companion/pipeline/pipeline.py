@@ -18,7 +18,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.detection.detector import Detector
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
+from vospoof_companion.detection.types import DetectorOutput, Keyframe, VoStep, WindowResult
 from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.pipeline.events import (
     Event,
@@ -40,6 +40,7 @@ from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.receiver import ReceiverFlags
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
+    ArmedSample,
     AttitudeSample,
     GpsSample,
     IntegritySample,
@@ -51,6 +52,13 @@ from vospoof_companion.pipeline.telemetry import (
 )
 from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus
 from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdometry, VoParams
+
+STILL_MOVE = 0.05  # a VO step shorter than this (in heights) and no turn: the camera did not move
+
+
+def _still(step: VoStep, turn_deg: float) -> bool:
+    """The camera saw the vehicle neither move nor turn by `turn_deg` between two keyframes."""
+    return abs(step.translation) < STILL_MOVE and abs(math.degrees(step.rotation_rad)) < turn_deg
 
 
 @dataclass(frozen=True)
@@ -139,6 +147,7 @@ class Pipeline:
         self._good_run = 0
         self._last_yaw: float | None = None
         self._yaw_correction = 0.0  # the heading faults so far: compass yaw steps the camera did not see
+        self._armed: list[ArmedSample] = []  # each change of the armed state (none known: armed)
         self.counts = PipelineCounts()
 
     # -- inputs -------------------------------------------------------------------------------------
@@ -195,6 +204,19 @@ class Pipeline:
         out = PipelineOutput()
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
+
+    def armed(self, s: ArmedSample, arrival_s: float | None = None) -> PipelineOutput:
+        """The vehicle's armed state (HEARTBEAT), kept as its changes so that a keyframe judged later is
+        judged by the state at its own time."""
+        if not self._armed or self._armed[-1].armed != s.armed:
+            self._armed.append(s)
+        out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        return out
+
+    def _disarmed_at(self, t: float) -> bool:
+        state = next((s for s in reversed(self._armed) if s.time_s <= t), None)
+        return state is not None and not state.armed
 
     def frame(self, f: Frame, arrival_s: float | None = None) -> PipelineOutput:
         self._frames.append(f)
@@ -312,7 +334,10 @@ class Pipeline:
         """The keyframe's compass heading, checked against what the camera saw turn: a yaw change the
         images do not show (an EKF yaw reset, a compass switch) is a heading-source fault, not a turn of
         the GPS course. That keyframe's heading abstains, the step is reported, and later headings are
-        corrected by it, so the course goes on against the same reference."""
+        corrected by it, so the course goes on against the same reference. On a vehicle disarmed and
+        still (the camera saw it neither turn nor move) the step is its attitude estimator settling after
+        the autopilot's boot (ArduCopter SITL: two steps of about 20 degrees at each boot): no fault,
+        nothing to correct, that keyframe's heading abstains."""
         if att is None:
             self._last_yaw = None
             return None
@@ -325,6 +350,8 @@ class Pipeline:
         unexplained = wrap_deg(yaw - last - seen)
         if abs(unexplained) <= self.p.heading_step_deg:
             return (yaw - self._yaw_correction) % 360.0
+        if self._disarmed_at(k.time_s) and _still(step, self.p.heading_step_deg):
+            return None
         self._yaw_correction += unexplained
         out.events.append(self._event(k.time_s, HeadingFault(unexplained, yaw - last, seen)))
         return None

@@ -44,6 +44,15 @@ class AltitudeSample:
 
 
 @dataclass(frozen=True)
+class ArmedSample:
+    """Whether the vehicle's motors are armed (its autopilot's HEARTBEAT; no time field: stamped at
+    arrival). Disarmed, it is on the ground or carried: its attitude estimator may still be settling."""
+
+    time_s: float
+    armed: bool
+
+
+@dataclass(frozen=True)
 class IntegritySample:
     """GNSS_INTEGRITY: the receiver's own view of its signal (no time field: stamped at arrival)."""
 

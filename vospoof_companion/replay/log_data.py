@@ -10,6 +10,7 @@ from typing import Any
 from vospoof_companion.mavlink.messages import (
     Heartbeat,
     altitude_sample,
+    armed_sample,
     attitude_sample,
     autopilot_heartbeat,
     boot_time_s,
@@ -20,7 +21,13 @@ from vospoof_companion.mavlink.messages import (
 )
 from vospoof_companion.mavlink.timebase import LIVE_TIMEBASE_TYPES, LiveTimeBase, TimeBase
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
-from vospoof_companion.pipeline.telemetry import AltitudeSample, AttitudeSample, GpsSample, IntegritySample
+from vospoof_companion.pipeline.telemetry import (
+    AltitudeSample,
+    ArmedSample,
+    AttitudeSample,
+    GpsSample,
+    IntegritySample,
+)
 
 WANTED = {
     "GPS_RAW_INT",
@@ -58,6 +65,7 @@ class LogData:
     rangefinder: list[tuple[float, AltitudeSample]] = field(default_factory=list)  # downward, in range
     simstate: list[TruthSample] = field(default_factory=list)
     integrity: list[tuple[float, IntegritySample]] = field(default_factory=list)  # GNSS_INTEGRITY
+    armed: list[tuple[float, ArmedSample]] = field(default_factory=list)  # the vehicle's HEARTBEATs
     vehicle: Heartbeat | None = None  # the vehicle's last HEARTBEAT
 
     @property
@@ -87,6 +95,7 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
                 system_id = hb.system_id
             if hb is not None and hb.system_id == system_id:
                 vehicle = hb
+                raw.append((rx, msg))
             continue
         raw.append((rx, msg))
     if system_id is not None:
@@ -114,7 +123,11 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
         else:
             t = tb.to_unix(rx, boot)
             arrival = t
-        if kind == "GPS_RAW_INT":
+        if kind == "HEARTBEAT":  # no time of its own: stamped at reception, as the daemon does
+            armed = armed_sample(m, t)
+            if armed is not None:
+                data.armed.append((arrival, armed))
+        elif kind == "GPS_RAW_INT":
             data.gps.append((arrival, gps_sample(m, t)))
         elif kind == "ATTITUDE":
             a = attitude_sample(m, t)
@@ -139,6 +152,6 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
                     math.degrees(m.yaw) % 360.0,
                 )
             )
-    for series in (data.gps, data.attitude, data.altitude, data.rangefinder, data.integrity):
+    for series in (data.gps, data.attitude, data.altitude, data.rangefinder, data.integrity, data.armed):
         series.sort(key=lambda r: r[0])
     return data

@@ -242,6 +242,7 @@ def merged_inputs(data: LogData, frames: Iterator[Frame]) -> Iterator[tuple[floa
         ((t, "altitude", s) for t, s in data.altitude),
         ((t, "integrity", s) for t, s in data.integrity),
         ((t, "rangefinder", s) for t, s in data.rangefinder),
+        ((t, "armed", s) for t, s in data.armed),
         ((f.time_s, "frame", f) for f in frames),
     ]
     return heapq.merge(*streams, key=lambda r: r[0])
@@ -258,6 +259,8 @@ def feed(p: Pipeline, kind: str, item: Any, arrival: float) -> PipelineOutput:
         return p.integrity(item, arrival)
     if kind == "rangefinder":
         return p.rangefinder(item, arrival)
+    if kind == "armed":
+        return p.armed(item, arrival)
     return p.frame(item, arrival)
 
 
