@@ -12,6 +12,7 @@ from vospoof_companion.check.run import run_check
 from vospoof_companion.config import load_config
 from vospoof_companion.cvcompat import cv2
 from vospoof_companion.sim.autopilot import SimAutopilot
+from vospoof_companion.sim.strict import StrictArduPilot
 
 from daemon_harness import SPEED, free_port, small_flight
 
@@ -39,8 +40,9 @@ def swaying(tmp_path_factory):
     return flight(tmp_path_factory, "strapdown", "strapdown", **{"flight.legs": [[0.0, 400.0]]})
 
 
-def check(f, tmp_path, video=None, edit_records=None, **overrides):
-    """Run the check against the simulated autopilot replaying `f`, its video as the camera."""
+def check(f, tmp_path, video=None, edit_records=None, peer=None, **overrides):
+    """Run the check against the simulated autopilot replaying `f` (`peer`: its keyword arguments), its
+    video as the camera (none with camera.source synthetic)."""
     port = free_port(socket.SOCK_STREAM)
     cfg = load_config(
         f.out_dir / "replay.yaml",
@@ -54,13 +56,14 @@ def check(f, tmp_path, video=None, edit_records=None, **overrides):
         },
     )
     start = time.time() + 1.0
-    ap = SimAutopilot(f.tlog, f"tcpin:127.0.0.1:{port}", speed=SPEED, start_wall=start)
+    ap = SimAutopilot(f.tlog, f"tcpin:127.0.0.1:{port}", speed=SPEED, start_wall=start, **(peer or {}))
     if edit_records:
         ap.records = edit_records(ap.records)
     ap.start()
     try:
         time.sleep(0.3)
-        camera = PacedFileCamera(video or f.video, speed=SPEED, start_wall=start)
+        synthetic = cfg["camera"]["source"] == "synthetic"
+        camera = None if synthetic else PacedFileCamera(video or f.video, speed=SPEED, start_wall=start)
         return run_check(cfg, "test", SECONDS, camera=camera)
     finally:
         ap.stop()
@@ -127,6 +130,26 @@ def test_a_mirrored_image(good, tmp_path):
 def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
     r = check(swaying, tmp_path, **{"camera.stabilized": True})
     assert "set camera.stabilized: false" in failing(r)["camera.stabilized"]
+
+
+@pytest.mark.realtime
+def test_a_companion_clock_3_s_off_the_vehicle_s_gps_time_wants_ntp(good, tmp_path):
+    r = check(good, tmp_path, peer={"strict": StrictArduPilot(system_time_offset_s=3.0)})
+    clock = r.line("clock")
+    assert clock.status == "warn" and "-3.0" in clock.text and "run NTP" in clock.text, r.text()
+
+
+@pytest.mark.realtime
+def test_against_sitl_its_gps_clock_is_not_judged_and_the_skipped_camera_check_is_said(good, tmp_path):
+    """SITL (the synthetic camera): SYSTEM_TIME is its simulated GPS's clock, 3 s off; no camera to check."""
+    strict = StrictArduPilot(system_time_offset_s=3.0)
+    r = check(good, tmp_path, peer={"strict": strict}, **{"camera.source": "synthetic"})
+    clock = r.line("clock")
+    assert clock.status == "ok" and "NTP" not in clock.text and "simulated GPS" in clock.text, r.text()
+    camera = r.line("camera")
+    assert camera.status == "skip" and "not run" in camera.text and "synthetic" in camera.text
+    assert not any(ln.check.startswith("camera.") for ln in r.lines)
+    assert "SKIP  camera" in r.text()
 
 
 def test_streams_not_arriving(good, tmp_path):

@@ -155,13 +155,24 @@ def link_lines(r: Report, s: Settings, link: LinkRecord, seconds: float) -> None
     else:
         r.add("rangefinder", "ok", "none: the height above ground is GLOBAL_POSITION_INT's height above home")
     if link.clock_offsets_s:
-        off = sorted(link.clock_offsets_s)[len(link.clock_offsets_s) // 2]
-        status: Status = "warn" if abs(off) > CLOCK_WARN_S else "ok"
-        fix = ": frames and recordings are stamped by the companion's clock; run NTP (chrony)"
-        fix = fix if status == "warn" else ""
+        clock_line(r, s, link)
+
+
+def clock_line(r: Report, s: Settings, link: LinkRecord) -> None:
+    """The companion's clock against the autopilot's SYSTEM_TIME (its GPS's time on a vehicle). SITL's is
+    its simulated GPS's clock, seconds off the host's: nothing to set right on the companion."""
+    off = sorted(link.clock_offsets_s)[len(link.clock_offsets_s) // 2]
+    said = f"the companion's clock is {off:+.2f} s from the autopilot's (SYSTEM_TIME)"
+    if s.camera.source == "synthetic" or link.counts.get("SIMSTATE", 0):
+        r.add("clock", "ok", f"{said}: not judged, SITL's SYSTEM_TIME is its simulated GPS's clock")
+    elif abs(off) > CLOCK_WARN_S:
         r.add(
-            "clock", status, f"the companion's clock is {off:+.2f} s from the autopilot's (SYSTEM_TIME){fix}"
+            "clock",
+            "warn",
+            f"{said}: frames and recordings are stamped by the companion's clock; run NTP (chrony)",
         )
+    else:
+        r.add("clock", "ok", said)
 
 
 def gps_lines(r: Report, link: LinkRecord) -> None:

@@ -1,4 +1,5 @@
-"""A check's outcome: one line each (ok / warn / fail with what to change), and the whole as JSON."""
+"""A check's outcome: one line each (ok / warn / fail with what to change, skip with why it was not
+run), and the whole as JSON."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import json
 from dataclasses import asdict, dataclass, field
 from typing import Literal
 
-Status = Literal["ok", "warn", "fail"]
+Status = Literal["ok", "warn", "fail", "skip"]
 
 
 @dataclass(frozen=True)

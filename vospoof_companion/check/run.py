@@ -36,7 +36,13 @@ def run_check(
     s = settings(cfg, source)
     report = Report()
     if s.camera.source == "synthetic":
-        report.add("camera.open", "ok", "synthetic (SITL): renders SIMSTATE; camera checks skipped")
+        report.add(
+            "camera",
+            "skip",
+            "not run (size, frame rate, image, rotation, course, camera.stabilized): camera.source is "
+            "synthetic, frames rendered along SITL's SIMSTATE with nothing of a real camera in them; "
+            "check the real camera before flying",
+        )
     cam_source = camera or (None if s.camera.source == "synthetic" else open_camera(s.camera, s.intrinsics))
     with tempfile.TemporaryDirectory(prefix="vospoof-check-") as tmp:
         cam, link = record(s, seconds, Path(tmp), cam_source, clock)

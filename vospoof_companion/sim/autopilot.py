@@ -212,7 +212,8 @@ class SimAutopilot:
         if kind == "GPS_RAW_INT" and msg.time_usec:
             msg.time_usec = int(self._restamp(msg.time_usec / 1e6, boot0) * 1e6)
         elif kind == "SYSTEM_TIME":
-            msg.time_unix_usec = int(self.clock() * 1e6)
+            ahead = 0.0 if self.strict is None else self.strict.rules.system_time_offset_s
+            msg.time_unix_usec = int((self.clock() + ahead) * 1e6)
         elif kind == "HEARTBEAT":
             if self.strict is not None:
                 self.custom_mode, self.armed = self.strict.mode, self.strict.armed
