@@ -3,12 +3,16 @@
 arming and take-off only where ArduCopter does them): two channels (the bench's ground station, the
 daemon), SIMSTATE for the synthetic camera, GUIDED, arming and the GPS glitch."""
 
+import csv
+import json
 import math
 import socket
 import time
+from pathlib import Path
 
 import pytest
 from vospoof_companion.bench.sitl import M_PER_DEG, BenchOptions, run_bench
+from vospoof_companion.cli import main
 from vospoof_companion.config import load_config
 from vospoof_companion.replay.truth import read_truth_csv
 from vospoof_companion.sim.autopilot import SimAutopilot
@@ -83,3 +87,26 @@ def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     (t0, v0), (t1, v1) = ramp[0], ramp[-1]
     m_per_deg = M_PER_DEG * math.cos(math.radians(truth[0].lat_deg))
     assert (v1 - v0) * m_per_deg / (t1 - t0) == pytest.approx(o.drag_mps, rel=0.05)
+    # the synthetic camera's run replays exactly: the same declarations at the same keyframes and times
+    (run_dir,) = (tmp_path / "runs").glob("run-*")
+    assert main(["replay", str(run_dir), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
+    assert declared(tmp_path / "r" / "events.jsonl") == declared(run_dir / "events.jsonl") != []
+    # the measures as judged live: 0.6-0.8 % apart when live judged the raw images and replay the JPEG
+    live, replayed = windows(run_dir / "windows.csv"), windows(tmp_path / "r" / "windows.csv")
+    assert live.keys() == replayed.keys() and live
+    for k, row in live.items():
+        assert replayed[k] == pytest.approx(row, rel=1e-3, nan_ok=True), k
+
+
+def windows(path: Path) -> dict[str, list[float]]:
+    """keyframe -> the window's SEDCP, HOD AD and TD and course measures (NaN where not judged)."""
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    cols = ("sedcp", "hod_ad", "hod_td", "course")
+    return {r["keyframe"]: [float(r[c]) if r[c] else math.nan for c in cols] for r in rows}
+
+
+def declared(events: Path) -> list[tuple[int, float]]:
+    """(keyframe, time) of each declaration in an events.jsonl."""
+    rows = [json.loads(line) for line in events.read_text().splitlines()]
+    return [(r["center_index"], r["time_unix_s"]) for r in rows if r["type"] == "spoofing_declared"]

@@ -181,3 +181,25 @@ def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     run = run_dirs(tmp_path / "runs")[0]
     stamps = [t for t, _ in read_tlog(run / "flight.tlog")]
     assert stamps and killed_at - stamps[-1] < 2.2  # a HEARTBEAT a second, flushed every second
+
+
+def test_an_image_is_judged_live_as_its_recording_replays(tmp_path):
+    """A camera that delivers images (the synthetic one): the pipeline gets the recorded JPEG decoded,
+    exactly the image a replay of the run directory decodes, not the raw image."""
+    failures: list[str] = []
+    r = recorder(tmp_path, failures)
+    run = r.start()
+    assert run is not None
+    raw = list(frames(5))
+    live = [r.as_recorded(f) for f in raw]
+    for f in live:
+        r.frame(f, None)
+    r.close()
+    src = VideoFileSource(run / "video-0000.avi")
+    replayed = list(src.frames())
+    src.close()
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(live, replayed, strict=True))
+    assert not np.array_equal(raw[0].image, live[0].image)  # JPEG is not the raw image
+    # a camera's own JPEG is left as it came; nothing recorded: the raw image
+    assert r.as_recorded(live[0]) is live[0]
+    assert recorder(tmp_path / "off", failures, video=False).as_recorded(raw[0]) is raw[0]

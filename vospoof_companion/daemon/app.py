@@ -463,6 +463,7 @@ class Daemon:
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
+        frame = self.recorder.as_recorded(frame)  # what the pipeline judges is what replay will
         offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
         self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
         configured = self.settings.camera.clock_offset_s

@@ -7,7 +7,8 @@ order of runs is known even on a companion without a real-time clock, whose date
 - `config.yaml`: the resolved configuration it ran with;
 - `flight.tlog`: every MAVLink message received and sent, stamped on the companion's clock;
 - `video-NNNN.avi` + `video-NNNN.times.csv`: the camera, in segments of `record.segment_s`; MJPG as the
-  camera delivered it (no re-encoding), or encoded here (JPEG) for cameras that deliver images. The
+  camera delivered it (no re-encoding), or encoded (JPEG) for cameras that deliver images, before the
+  pipeline sees them (`as_recorded`: live judges the decoded JPEG, exactly what a replay decodes). The
   times CSV has the companion's capture time and the autopilot boot time it maps to at that moment;
 - `windows.csv`, `events.jsonl`: the live verdicts, as replay writes them.
 
@@ -20,6 +21,7 @@ disk stops the recording, which is said once (`on_failure`); detection goes on r
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import logging
 import os
@@ -32,6 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
 import yaml
 
 from vospoof_companion import __version__
@@ -118,6 +121,17 @@ class Recorder:
 
     def message(self, time_s: float, packet: bytes) -> None:
         self._put("msg", (time_s, packet))
+
+    def as_recorded(self, f: Frame) -> Frame:
+        """The frame as its recording replays: a camera's own JPEG as it came; an image (the synthetic
+        camera, picamera2, GStreamer) encoded here and decoded back, so that the pipeline judges live
+        what replay will judge (quality-90 JPEG is not the raw image: replays of synthetic-camera runs
+        declared 0.2-1.3 s apart from the live run). Unchanged when every frame's video is not recorded."""
+        if f.jpeg is not None or not (self.s.enabled and self.s.video and self.s.every_n <= 1):
+            return f
+        jpeg = _encode(f.image)
+        image = cv2().imdecode(np.frombuffer(jpeg, np.uint8), cv2().IMREAD_COLOR)
+        return dataclasses.replace(f, image=image, jpeg=jpeg)
 
     def frame(self, f: Frame, autopilot_boot_s: float | None) -> None:
         self._frames_seen += 1
