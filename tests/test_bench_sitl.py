@@ -80,7 +80,8 @@ def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     assert max(drags) > 0 and drags[-1] == 0.0  # the glitch ramped, then was reset
     st = ap.strict
     assert st is not None and st.took_off and st.mode == 2  # armed in GUIDED, took off, then ALT_HOLD
-    assert st.refusals == ["stream 441"]  # the daemon's GNSS_INTEGRITY, asked once
+    assert [r for r in st.refusals if r.startswith("stream")] == ["stream 441"]  # GNSS_INTEGRITY, once
+    assert any(r.startswith("arm") for r in st.refusals)  # retried until the EKF had a position
     assert ap.texts_sent == ["No ap_message for mavlink id (441)"]
     # the drag east, in metres at the flight's latitude, is the one asked for (not 1.63 of 2 m/s)
     ramp = [(t, v) for t, name, v in sitl.timed if name == GLITCH_Y and v > 0]

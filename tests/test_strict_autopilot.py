@@ -18,7 +18,8 @@ GUIDED, RTL = MODES["GUIDED"], MODES["RTL"]
 
 
 def booted(**kw) -> StrictState:
-    st = StrictState(StrictArduPilot(**kw))
+    """Booted at 2 s, a position from 5 s."""
+    st = StrictState(StrictArduPilot(**{"boot_s": 2.0, "position_s": 3.0, **kw}))
     st.contact(0.0)
     st.tick(10.0)
     return st
@@ -35,6 +36,14 @@ def test_a_mode_set_during_the_boot_is_reset_to_stabilize_at_its_end():
     assert st.mode == GUIDED  # accepted and shown during the boot...
     st.tick(2.0)
     assert st.mode == STABILIZE and st.system_status() == mav.MAV_STATE_STANDBY  # ...and reset by its end
+
+
+def test_guided_and_arming_wait_for_the_ekf_s_position():
+    st = booted(mode_delay_s=0.0)
+    assert st.set_mode(4.0, GUIDED) == mav.MAV_RESULT_ACCEPTED  # disarmed: any mode
+    st.tick(4.0)
+    assert st.arm(4.0, True) == mav.MAV_RESULT_FAILED  # pre-arm checks: no position yet
+    assert st.arm(5.0, True) == mav.MAV_RESULT_ACCEPTED
 
 
 def test_a_mode_change_shows_after_its_delay():

@@ -50,7 +50,7 @@ VELOCITY_ONLY = (
 )
 STREAMS_HZ = {"GLOBAL_POSITION_INT": 5.0}  # what the bench reads besides HEARTBEAT (always sent)
 BOOT_S = 60.0  # SITL's boot, from the connection to a HEARTBEAT not in MAV_STATE_BOOT
-ARM_S = 60.0  # pre-arm checks (EKF, GPS) pass within this
+ARM_S = 90.0  # the EKF has a position and the pre-arm checks pass within this after the boot
 MODE_S = 5.0  # a mode ACKed shows in HEARTBEAT within this
 
 
@@ -222,10 +222,16 @@ def _take_off(gcs: GroundLink, o: BenchOptions) -> None:
     """GUIDED (after the boot, confirmed by HEARTBEAT), armed in it, the take-off ACCEPTED, the altitude
     reached. Arming is retried while the pre-arm checks fail (EKF and GPS settling after the boot)."""
     guided = gcs.mode_number("GUIDED")
-    gcs.require("GUIDED", mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, guided)
+    end = gcs.clock() + ARM_S
+    while True:  # refused (FAILED) until the EKF has a position
+        r = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, guided)
+        if r.ok:
+            break
+        if gcs.clock() > end:
+            raise BenchError(f"GUIDED refused for {ARM_S:g} s ({r.result}: no position yet?)")
+        gcs.pump(2.0)
     if not gcs.pump(MODE_S, lambda: gcs.custom_mode == guided):
         raise BenchError(f"GUIDED was ACCEPTED but HEARTBEAT shows mode {gcs.custom_mode}")
-    end = gcs.clock() + ARM_S
     while not gcs.armed:
         r = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         if r.ok:

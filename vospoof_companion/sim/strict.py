@@ -9,6 +9,9 @@ Each is what ArduCopter SITL 4.7.0-dev did to `bench-sitl` and the daemon (issue
   by MAV_CMD_SET_MESSAGE_INTERVAL (the rate is per channel, as ArduPilot's are);
 - a message it has no stream for (GNSS_INTEGRITY, id 441) is refused with MAV_RESULT_DENIED, and SITL
   says "No ap_message for mavlink id (441)" on every channel each time;
+- until its EKF has a position (SITL: some 20 s after the boot) arming is refused (MAV_RESULT_FAILED,
+  the pre-arm checks); disarmed, any mode is accepted (`Copter::set_mode` ignores the checks), armed, a
+  mode that needs a position (GUIDED, LOITER, RTL, ...) is refused without one;
 - a mode change shows in HEARTBEAT a little after its ACK; arming is refused (MAV_RESULT_FAILED) in a mode
   ArduCopter does not arm in (RTL, LAND, BRAKE, ...), NAV_TAKEOFF outside the modes with a user take-off
   (STABILIZE has none) or disarmed, and a vehicle armed without a take-off disarms itself after
@@ -31,6 +34,10 @@ ARMABLE = frozenset(
     _COPTER[n]
     for n in ("STABILIZE", "ACRO", "ALT_HOLD", "GUIDED", "LOITER", "DRIFT", "SPORT", "POSHOLD", "FLOWHOLD")
 )
+# Mode::requires_GPS true (ArduCopter/mode.h; AUTO: with a mission), those a bench or a failsafe may ask for
+POSITIONED = frozenset(
+    _COPTER[n] for n in ("AUTO", "GUIDED", "LOITER", "RTL", "CIRCLE", "POSHOLD", "BRAKE", "SMART_RTL")
+)
 # Mode::has_user_takeoff true
 TAKEOFF = frozenset(_COPTER[n] for n in ("ALT_HOLD", "GUIDED", "LOITER", "SPORT", "POSHOLD", "FLOWHOLD"))
 
@@ -38,6 +45,7 @@ TAKEOFF = frozenset(_COPTER[n] for n in ("ALT_HOLD", "GUIDED", "LOITER", "SPORT"
 @dataclass(frozen=True)
 class StrictArduPilot:
     boot_s: float = 2.0  # wall seconds from the first connection to the end of the boot
+    position_s: float = 3.0  # wall seconds from the end of the boot until the EKF has a position
     mode_delay_s: float = 0.3  # a mode change shows in HEARTBEAT this long after its ACK
     disarm_delay_s: float = 10.0  # DISARM_DELAY: armed and no take-off this long, it disarms
     refused_streams: frozenset[int] = frozenset({mav.MAVLINK_MSG_ID_GNSS_INTEGRITY})
@@ -108,8 +116,12 @@ class StrictState:
             return int(mav.MAV_STATE_BOOT)
         return int(mav.MAV_STATE_ACTIVE if self.armed else mav.MAV_STATE_STANDBY)
 
+    def positioned(self, now: float) -> bool:
+        """The EKF has a position (and the pre-arm checks pass)."""
+        return self.booted and self.booted_at is not None and now >= self.booted_at + self.rules.position_s
+
     def set_mode(self, now: float, mode: int) -> int:
-        if mode not in _COPTER.values():
+        if mode not in _COPTER.values() or (self.armed and mode in POSITIONED and not self.positioned(now)):
             return self._refuse(f"mode {mode}", mav.MAV_RESULT_FAILED)
         self.pending = (now + self.rules.mode_delay_s, mode)
         return int(mav.MAV_RESULT_ACCEPTED)
@@ -118,7 +130,7 @@ class StrictState:
         if not arm:
             self.armed = False
             return int(mav.MAV_RESULT_ACCEPTED)
-        if not self.booted or self.mode not in ARMABLE:
+        if not self.positioned(now) or self.mode not in ARMABLE:
             return self._refuse(f"arm in mode {self.mode}", mav.MAV_RESULT_FAILED)
         if not self.armed:
             self.armed, self.armed_at, self.took_off = True, now, False
