@@ -95,16 +95,23 @@ def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     # the measures as judged live: 0.6-0.8 % apart when live judged the raw images and replay the JPEG
     live, replayed = windows(run_dir / "windows.csv"), windows(tmp_path / "r" / "windows.csv")
     assert live.keys() == replayed.keys() and live
-    for k, row in live.items():
-        assert replayed[k] == pytest.approx(row, rel=1e-3, nan_ok=True), k
+    for k, (sedcp_hod, course) in live.items():
+        assert replayed[k][0] == pytest.approx(sedcp_hod, rel=1e-3, nan_ok=True), k
+        assert replayed[k][1] == pytest.approx(course, abs=0.01, nan_ok=True), k  # degrees, near 0
 
 
-def windows(path: Path) -> dict[str, list[float]]:
-    """keyframe -> the window's SEDCP, HOD AD and TD and course measures (NaN where not judged)."""
+def windows(path: Path) -> dict[str, tuple[list[float], float]]:
+    """keyframe -> the window's SEDCP, HOD AD and TD, and its course measure (NaN where not judged)."""
     with path.open() as f:
         rows = list(csv.DictReader(f))
-    cols = ("sedcp", "hod_ad", "hod_td", "course")
-    return {r["keyframe"]: [float(r[c]) if r[c] else math.nan for c in cols] for r in rows}
+
+    def value(v: str) -> float:
+        return float(v) if v else math.nan
+
+    return {
+        r["keyframe"]: ([value(r[c]) for c in ("sedcp", "hod_ad", "hod_td")], value(r["course"]))
+        for r in rows
+    }
 
 
 def declared(events: Path) -> list[tuple[int, float]]:
