@@ -49,6 +49,7 @@ VELOCITY_ONLY = (
     | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 )
 STREAMS_HZ = {"GLOBAL_POSITION_INT": 5.0}  # what the bench reads besides HEARTBEAT (always sent)
+CONNECT_S = 30  # attempts, a second apart, to reach SITL's SERIAL0 (started beside the bench, no sleep)
 BOOT_S = 60.0  # SITL's boot, from the connection to a HEARTBEAT not in MAV_STATE_BOOT
 ARM_S = 90.0  # the EKF has a position and the pre-arm checks pass within this after the boot
 MODE_S = 5.0  # a mode ACKed shows in HEARTBEAT within this
@@ -102,8 +103,9 @@ class GroundLink:
     """The bench's ground-station side: what the autopilot says, and commands to it."""
 
     def __init__(self, connect: str, clock: Callable[[], float]) -> None:
+        # TCP: SITL may not listen yet when the bench starts beside it (one attempt a second, CONNECT_S)
         self.conn = mavutil.mavlink_connection(
-            connect, source_system=255, source_component=190, dialect="ardupilotmega"
+            connect, source_system=255, source_component=190, dialect="ardupilotmega", retries=CONNECT_S
         )
         self.clock = clock
         self.target = (1, 1)
