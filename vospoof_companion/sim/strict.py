@@ -49,7 +49,7 @@ class StrictArduPilot:
     mode_delay_s: float = 0.3  # a mode change shows in HEARTBEAT this long after its ACK
     disarm_delay_s: float = 10.0  # DISARM_DELAY: armed and no take-off this long, it disarms
     refused_streams: frozenset[int] = frozenset({mav.MAVLINK_MSG_ID_GNSS_INTEGRITY})
-    system_time_offset_s: float = 0.0  # SYSTEM_TIME ahead of the host clock (SITL's GPS clock: 3 s seen)
+    system_time_offset_s: float = 0.0  # SYSTEM_TIME ahead of the host clock (SITL's GPS clock: 2-3 s)
     early: float = 0.25  # a message this fraction of its interval before it is due goes (the tlog's jitter)
 
 
