@@ -9,6 +9,7 @@ import pytest
 from numpy.typing import NDArray
 from vospoof_companion.camera.frames import Frame, FrameSourceError
 from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
+from vospoof_companion.config.build import shipped_settings
 
 
 class Counting(ThreadedCamera):
@@ -34,6 +35,7 @@ class Counting(ThreadedCamera):
         return np.full((4, 4), self.n % 256, np.uint8)
 
 
+@pytest.mark.realtime
 def test_a_busy_loop_gets_the_newest_frame_and_a_failed_device_is_reopened():
     got: list[Frame] = []
 
@@ -130,11 +132,12 @@ def test_frames_queued_in_a_burst_are_marked_uncertain_and_vo_does_not_use_them(
     assert (
         uncertain and set(uncertain) <= {10, 11, 12, 13, 14} and not any(f.time_uncertain for f in got[-5:])
     )
-    vo = VisualOdometry(Intrinsics.nominal(64, 48, 65.0))
+    vo = VisualOdometry(Intrinsics.nominal(64, 48, 65.0), shipped_settings().vo)
     r = vo.track(np.zeros((48, 64), np.uint8), 1.0, blind="time_uncertain")
     assert r.problem == "time_uncertain" and r.heading_rad is None
 
 
+@pytest.mark.realtime
 def test_a_paced_file_camera_stamps_frames_when_due_however_late_the_grab(tmp_path):
     """A loaded CPU grabs late; the frame's time is when it was exposed (its due time), not the grab."""
     from vospoof_companion.camera.files import VideoWriter

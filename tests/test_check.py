@@ -2,7 +2,6 @@
 ok on a good setup, and a failing line that names the fix for each fault an operator makes."""
 
 import json
-import socket
 import time
 
 import pytest
@@ -14,7 +13,7 @@ from vospoof_companion.cvcompat import cv2
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.strict import StrictArduPilot
 
-from daemon_harness import SPEED, free_port, small_flight
+from daemon_harness import SPEED, small_flight
 
 SIDE = 240  # square frames, so that a video turned 90 deg keeps its size
 # 15 s north, a 90 deg turn to the east, 12 s east: movement for the course, a turn for the rotation
@@ -43,7 +42,11 @@ def swaying(tmp_path_factory):
 def check(f, tmp_path, video=None, edit_records=None, peer=None, **overrides):
     """Run the check against the simulated autopilot replaying `f` (`peer`: its keyword arguments), its
     video as the camera (none with camera.source synthetic)."""
-    port = free_port(socket.SOCK_STREAM)
+    start = time.time() + 1.0
+    ap = SimAutopilot(f.tlog, "tcpin:127.0.0.1:0", speed=SPEED, start_wall=start, **(peer or {}))
+    if edit_records:
+        ap.records = edit_records(ap.records)
+    port = ap.start().addresses[0][1]  # listening from here on
     cfg = load_config(
         f.out_dir / "replay.yaml",
         {
@@ -55,13 +58,7 @@ def check(f, tmp_path, video=None, edit_records=None, peer=None, **overrides):
             **overrides,
         },
     )
-    start = time.time() + 1.0
-    ap = SimAutopilot(f.tlog, f"tcpin:127.0.0.1:{port}", speed=SPEED, start_wall=start, **(peer or {}))
-    if edit_records:
-        ap.records = edit_records(ap.records)
-    ap.start()
     try:
-        time.sleep(0.3)
         synthetic = cfg["camera"]["source"] == "synthetic"
         camera = None if synthetic else PacedFileCamera(video or f.video, speed=SPEED, start_wall=start)
         return run_check(cfg, "test", SECONDS, camera=camera)
@@ -73,6 +70,7 @@ def failing(report):
     return {ln.check: ln.text for ln in report.lines if ln.status == "fail"}
 
 
+@pytest.mark.realtime
 def test_a_good_setup_is_all_ok(good, tmp_path):
     r = check(good, tmp_path, **{"camera.fx": 180.0, "camera.fy": 180.0})
     assert not r.failed, r.text()
@@ -98,11 +96,6 @@ def test_a_good_setup_is_all_ok(good, tmp_path):
     assert as_json["ok"] is True and len(as_json["checks"]) == len(r.lines)
 
 
-def test_wrong_size(good, tmp_path):
-    r = check(good, tmp_path, **{"camera.width": 320, "camera.height": 240})
-    assert "set camera.width: 240 and camera.height: 240" in failing(r)["camera.size"]
-
-
 def transformed(f, tmp_path, transform):
     """The flight's video with every frame transformed, at the same frame times."""
     src = VideoFileSource(f.video)
@@ -115,6 +108,7 @@ def transformed(f, tmp_path, transform):
     return out
 
 
+@pytest.mark.realtime
 def test_a_camera_turned_90_deg(good, tmp_path):
     turned = transformed(good, tmp_path, lambda im: cv2().rotate(im, cv2().ROTATE_90_CLOCKWISE))
     r = check(good, tmp_path, video=turned)
@@ -122,11 +116,13 @@ def test_a_camera_turned_90_deg(good, tmp_path):
     assert "turned about" in fix and "90 deg on its mount" in fix and "toward the nose" in fix
 
 
+@pytest.mark.realtime
 def test_a_mirrored_image(good, tmp_path):
     r = check(good, tmp_path, video=transformed(good, tmp_path, lambda im: cv2().flip(im, 1)))
     assert "mirrored" in failing(r)["camera.rotation"]
 
 
+@pytest.mark.realtime
 def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
     r = check(swaying, tmp_path, **{"camera.stabilized": True})
     assert "set camera.stabilized: false" in failing(r)["camera.stabilized"]
@@ -152,23 +148,27 @@ def test_against_sitl_its_gps_clock_is_not_judged_and_the_skipped_camera_check_i
     assert "SKIP  camera" in r.text()
 
 
-def test_streams_not_arriving(good, tmp_path):
-    r = check(good, tmp_path, edit_records=lambda recs: [r for r in recs if r[1].get_type() != "ATTITUDE"])
-    fix = failing(r)["stream.ATTITUDE"]
-    assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
+@pytest.mark.realtime
+def test_a_companion_set_up_wrong_in_four_ways_gets_a_fix_for_each(good, tmp_path):
+    """One check, four faults an operator makes at once: the camera's size configured wrong, ATTITUDE not
+    streamed, no GPS fix yet, a disk below the quota. Each is its own failing line, naming its fix."""
 
-
-def test_no_gps_fix(good, tmp_path):
-    def no_fix(recs):
-        for _, m in recs:
+    def no_attitude_no_fix(recs):
+        kept = [r for r in recs if r[1].get_type() != "ATTITUDE"]
+        for _, m in kept:
             if m.get_type() == "GPS_RAW_INT":
                 m.fix_type, m.satellites_visible = 1, 3
-        return recs
+        return kept
 
-    r = check(good, tmp_path, edit_records=no_fix)
-    assert "wait for a 3D fix" in failing(r)["gps.fix"]
-
-
-def test_disk_below_the_quota(good, tmp_path):
-    r = check(good, tmp_path, **{"record.min_free_mb": 1e12})
-    assert "below record.min_free_mb" in failing(r)["disk"]
+    r = check(
+        good,
+        tmp_path,
+        edit_records=no_attitude_no_fix,
+        **{"camera.width": 320, "camera.height": 240, "record.min_free_mb": 1e12},
+    )
+    fails = failing(r)
+    assert "set camera.width: 240 and camera.height: 240" in fails["camera.size"]
+    fix = fails["stream.ATTITUDE"]
+    assert "0.0 Hz after SET_MESSAGE_INTERVAL" in fix and "stream-rate requests" in fix
+    assert "wait for a 3D fix" in fails["gps.fix"]
+    assert "below record.min_free_mb" in fails["disk"]

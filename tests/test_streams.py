@@ -1,6 +1,7 @@
 """Stream requests: another client lowering the rates is reported once and not fought over; a refused
 stream is not asked for again until a reconnection or a reboot."""
 
+import pytest
 from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.mavlink.commands import CommandResult
@@ -41,6 +42,7 @@ def test_faster_than_asked_is_no_override():
     assert len(s.due()) == len(RATES)
 
 
+@pytest.mark.realtime
 def test_a_ground_station_setting_4_hz_is_reported_once_and_not_fought():
     s = StreamRequests(RATES)
     counts: dict[str, int] = {}

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from vospoof_companion.camera.intrinsics import Intrinsics
-from vospoof_companion.config.loader import Config, ConfigError
-from vospoof_companion.daemon.failsafe import FailsafeConfig, FailsafeConfigError
-from vospoof_companion.daemon.recording import RecordSettings
+from vospoof_companion.config.loader import Config, ConfigError, defaults
+from vospoof_companion.config.secrets import check_secret_file
+from vospoof_companion.config.sections import FailsafeConfig, FailsafeConfigError, RecordSettings
 from vospoof_companion.detection.params import DetectorParams, ParamError
 from vospoof_companion.mavlink.signing import Signing, key_from_passphrase
 from vospoof_companion.pipeline.lag import LagParams
@@ -133,6 +134,7 @@ class MavlinkSettings:
     component_id: int
     stream_rates_hz: dict[str, float]
     link_timeout_s: float
+    watchdog_silent_s: float  # 0: the watchdog is not starved by a silent autopilot
     statustext_rate_hz: float
     signing: Signing | None = None
 
@@ -170,7 +172,9 @@ def camera_settings(cfg: Config, source: str = "config") -> CameraSettings:
     )
 
 
-def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
+def mavlink_settings(cfg: Config, source: str = "config", link: bool = True) -> MavlinkSettings:
+    """The link's settings; without `link` (replay, calibrate, audit: offline, no link to sign) the
+    signing key is neither read nor required, so a signed run replays off the drone, without its key."""
     m = cfg["mavlink"]
 
     def make() -> MavlinkSettings:
@@ -191,14 +195,21 @@ def mavlink_settings(cfg: Config, source: str = "config") -> MavlinkSettings:
                 message_id(name)
             except KeyError as e:
                 raise ConfigError(f"{source}: 'mavlink.stream_rates_hz.{name}': {e.args[0]}") from e
-        signing = signing_settings(m, source)
+        timeout, silent = float(m["link_timeout_s"]), float(m["watchdog_silent_s"])
+        if not (silent == 0 or silent > timeout > 0):
+            raise ConfigError(
+                f"{source}: 'mavlink.watchdog_silent_s' must be 0 (never) or more than "
+                f"'mavlink.link_timeout_s' ({timeout:g} s, which must be > 0), got {silent:g}"
+            )
+        signing = signing_settings(m, source) if link else None
         return MavlinkSettings(
             str(m["connect"]),
             int(m["baud"]),
             system,
             component,
             {str(n): float(hz) for n, hz in m["stream_rates_hz"].items()},
-            float(m["link_timeout_s"]),
+            timeout,
+            silent,
             float(cfg["log"]["statustext_rate_hz"]),
             signing,
         )
@@ -224,6 +235,7 @@ def signing_settings(m: dict[str, Any], source: str) -> Signing | None:
         return None
     if phrase:
         return Signing(key_from_passphrase(phrase), required)
+    check_secret_file(Path(path), "'mavlink.signing_key_file'", source)
     try:
         raw = Path(path).read_bytes()
     except OSError as e:
@@ -267,15 +279,23 @@ def failsafe_config(cfg: Config, source: str = "config") -> FailsafeConfig:
     return _build(source, "failsafe", lambda: FailsafeConfig.from_mapping(cfg["failsafe"]))
 
 
-def settings(cfg: Config, source: str = "config") -> Settings:
-    """Build every part once, so that a bad value fails at start-up, not half-way through a flight."""
+@functools.cache
+def shipped_settings() -> Settings:
+    """The shipped defaults (config/default.yaml), built once: for a test or a tool that runs a part
+    as shipped. Every default is in the YAML, none in the parameter classes."""
+    return settings(defaults(), "default.yaml")
+
+
+def settings(cfg: Config, source: str = "config", link: bool = True) -> Settings:
+    """Build every part once, so that a bad value fails at start-up, not half-way through a flight.
+    `link=False` for the offline tools: the link's signing is not theirs (`mavlink_settings`)."""
     return Settings(
         detector_params(cfg, source),
         intrinsics(cfg, source),
         vo_params(cfg, source),
         pipeline_params(cfg, source),
         camera_settings(cfg, source),
-        mavlink_settings(cfg, source),
+        mavlink_settings(cfg, source, link),
         failsafe_config(cfg, source),
         record_settings(cfg, source),
     )

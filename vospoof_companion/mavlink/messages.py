@@ -9,6 +9,7 @@ Pure functions of the message; the time base is given.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,6 +21,8 @@ from vospoof_companion.pipeline.telemetry import (
     AttitudeSample,
     GpsSample,
     IntegritySample,
+    RangeSample,
+    TelemetrySample,
 )
 
 # MAVLink names the rest of the package uses (pymavlink's constants, re-exported under their own names)
@@ -126,6 +129,19 @@ def boot_time_s(msg: Any) -> float | None:
     return None
 
 
+def stream_stamp_s(msg: Any) -> float | None:
+    """A message's own time stamp in seconds on whatever clock it runs: the autopilot's boot time, or a
+    receiver's Unix time in GPS_RAW_INT.time_usec (None: no stamp). Not a time base (`boot_time_s` is):
+    what the stream guard holds to moving forward within its stream, so that an old fix sent again is
+    refused whichever clock stamped it."""
+    t = getattr(msg, "time_boot_ms", None)
+    if t is not None:
+        return float(t) / 1e3
+    if msg.get_type() == "GPS_RAW_INT" and msg.time_usec > 0:
+        return float(msg.time_usec) / 1e6
+    return None
+
+
 def system_time_unix_s(msg: Any) -> float | None:
     """SYSTEM_TIME's Unix time, when the autopilot has one."""
     return msg.time_unix_usec / 1e6 if msg.time_unix_usec > 0 else None
@@ -152,14 +168,14 @@ def attitude_sample(msg: Any, time_s: float) -> AttitudeSample | None:
     return AttitudeSample(time_s, math.degrees(roll), math.degrees(pitch), math.degrees(yaw) % 360.0)
 
 
-def rangefinder_sample(msg: Any, time_s: float) -> AltitudeSample | None:
+def rangefinder_sample(msg: Any, time_s: float) -> RangeSample | None:
     """DISTANCE_SENSOR of a downward rangefinder (orientation PITCH_270) in range: the slant range along
     the airframe's down axis (the pipeline levels it with the attitude). None otherwise."""
     if msg.orientation != mavlink.MAV_SENSOR_ROTATION_PITCH_270:
         return None
     if not msg.min_distance <= msg.current_distance <= msg.max_distance or msg.max_distance <= 0:
         return None  # out of range: ArduPilot reports max + 1
-    return AltitudeSample(time_s, msg.current_distance / 100.0)
+    return RangeSample(time_s, msg.current_distance / 100.0)
 
 
 def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
@@ -178,3 +194,15 @@ def integrity_sample(msg: Any, time_s: float) -> IntegritySample:
     """GNSS_INTEGRITY (development dialect; no time of its own): the receiver's own spoofing and jamming
     states, stamped at `time_s` (its arrival)."""
     return IntegritySample(time_s, int(msg.id), int(msg.spoofing_state), int(msg.jamming_state))
+
+
+# the messages the pipeline reads, each with what makes its sample (None: not one, e.g. out of range);
+# the daemon and replay both read telemetry through this one table
+SAMPLERS: dict[str, Callable[[Any, float], TelemetrySample | None]] = {
+    "GPS_RAW_INT": gps_sample,
+    "ATTITUDE": attitude_sample,
+    "GLOBAL_POSITION_INT": altitude_sample,
+    "GNSS_INTEGRITY": integrity_sample,  # no time of its own: stamped at arrival
+    "DISTANCE_SENSOR": rangefinder_sample,
+    "HEARTBEAT": armed_sample,  # no time of its own: stamped at arrival
+}

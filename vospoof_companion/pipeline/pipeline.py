@@ -35,6 +35,7 @@ from vospoof_companion.pipeline.events import (
     TurnCheck,
     VoDegraded,
     VoRecovered,
+    assert_never,
 )
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.receiver import ReceiverFlags
@@ -44,7 +45,9 @@ from vospoof_companion.pipeline.telemetry import (
     AttitudeSample,
     GpsSample,
     IntegritySample,
+    RangeSample,
     Series,
+    TelemetrySample,
     extrapolate_gps,
     interpolate_altitude,
     interpolate_attitude,
@@ -63,20 +66,23 @@ def _still(step: VoStep, turn_deg: float) -> bool:
 
 @dataclass(frozen=True)
 class PipelineParams:
-    stabilized: bool = True
-    gps_latency_s: float = 0.1  # GPS_RAW_INT describes a moment this long before its time stamp
-    gps_max_gap_s: float = 1.5  # fixes further apart than this do not interpolate
-    gps_lost_after_s: float = 2.0  # no 3D fix for this long: GPS lost
-    attitude_wait_s: float = 0.5  # a strapdown frame waits at most this long for its attitude
-    attitude_max_gap_s: float = 0.5
-    gps_wait_s: float = 2.0  # a keyframe waits at most this long for the GPS fix after it
-    gps_extrapolate_s: float = 0.0  # >0: a keyframe this much newer than the last fix does not wait
-    vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
-    rangefinder_fresh_s: float = 0.5  # a downward rangefinder this recent gives the height above ground
+    """From `camera.stabilized`, `gps` and `pipeline` (their defaults: config/default.yaml only,
+    `config.build.shipped`); the last three are the pipeline's own constants."""
+
+    stabilized: bool
+    gps_latency_s: float  # GPS_RAW_INT describes a moment this long before its time stamp
+    gps_max_gap_s: float  # fixes further apart than this do not interpolate
+    gps_lost_after_s: float  # no 3D fix for this long: GPS lost
+    attitude_wait_s: float  # a strapdown frame waits at most this long for its attitude
+    gps_wait_s: float  # a keyframe waits at most this long for the GPS fix after it
+    gps_extrapolate_s: float  # >0: a keyframe this much newer than the last fix does not wait
     # a compass yaw change between keyframes that differs from the camera's own rotation by more than this
     # is a heading fault (an EKF yaw reset, a compass switch), not a turn
-    heading_step_deg: float = 10.0
-    lag: LagParams = field(default_factory=LagParams)  # the GPS latency, estimated over the trusted period
+    heading_step_deg: float
+    lag: LagParams  # the GPS latency, estimated over the trusted period
+    attitude_max_gap_s: float = 0.5
+    vo_recovered_after: int = 5  # good frames in a row before VO counts as recovered
+    rangefinder_fresh_s: float = 0.5  # a downward rangefinder this recent gives the height above ground
 
 
 @dataclass
@@ -103,16 +109,16 @@ class PipelineOutput:
 
 
 class Pipeline:
-    """Drive with `gps`, `attitude`, `altitude` and `frame` in arrival order; `finish` at the end."""
+    """Drive with `add` (each sample and frame, in arrival order), `finish` at the end."""
 
     def __init__(
         self,
         intrinsics: Intrinsics,
-        detector: DetectorParams | None = None,
-        vo: VoParams | None = None,
-        params: PipelineParams | None = None,
+        detector: DetectorParams,
+        vo: VoParams,
+        params: PipelineParams,
     ) -> None:
-        self.p = params or PipelineParams()
+        self.p = params
         self.vo = VisualOdometry(intrinsics, vo, stabilized=self.p.stabilized)
         self.detector = Detector(detector)
         self.lag = LagEstimator(self.p.lag, self.detector.params, self.p.gps_latency_s, self.p.gps_max_gap_s)
@@ -154,6 +160,27 @@ class Pipeline:
 
     # Each input may carry its arrival time (when it reached the companion, on the data's time base);
     # waiting and timeouts are measured in arrival time. Without it, the sample's own time is used.
+
+    def add(self, item: TelemetrySample | Frame, arrival_s: float | None = None) -> PipelineOutput:
+        """Any input, by its type: the one dispatch of telemetry that replay, `check` and the daemon use
+        (a new sample type is a mypy error here until it has its input)."""
+        match item:
+            case GpsSample():
+                return self.gps(item, arrival_s)
+            case AttitudeSample():
+                return self.attitude(item, arrival_s)
+            case RangeSample():  # before AltitudeSample, which it is too
+                return self.rangefinder(item, arrival_s)
+            case AltitudeSample():
+                return self.altitude(item, arrival_s)
+            case IntegritySample():
+                return self.integrity(item, arrival_s)
+            case ArmedSample():
+                return self.armed(item, arrival_s)
+            case Frame():
+                return self.frame(item, arrival_s)
+            case _:
+                assert_never(item)
 
     @property
     def gps_ok(self) -> bool:
@@ -198,7 +225,7 @@ class Pipeline:
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
 
-    def rangefinder(self, s: AltitudeSample, arrival_s: float | None = None) -> PipelineOutput:
+    def rangefinder(self, s: RangeSample, arrival_s: float | None = None) -> PipelineOutput:
         """A downward rangefinder in range (DISTANCE_SENSOR): preferred to `altitude` while fresh."""
         self._range.add(s)
         out = PipelineOutput()

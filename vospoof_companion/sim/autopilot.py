@@ -39,6 +39,7 @@ from pymavlink.dialects.v20 import ardupilotmega, common, development
 
 from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
+from vospoof_companion.mavlink.connection import local_address
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.routing import Router
 from vospoof_companion.sim.sitl import SitlSim
@@ -89,9 +90,11 @@ class SimAutopilot:
         clock: Callable[[], float] = time.time,
         signing_key: bytes | None = None,
         sitl: SitlSim | None = None,
+        gps_unix_time: bool = False,
         strict: StrictArduPilot | None = None,
     ) -> None:
         self.sitl = sitl
+        self.gps_unix_time = gps_unix_time  # GPS_RAW_INT.time_usec in Unix time, as some receivers stamp
         self.strict = None if strict is None else StrictState(strict)
         self.channel_streams: list[ChannelStreams] = []
         self.texts_sent: list[str] = []  # the autopilot's own STATUSTEXTs (strict: stream refusals)
@@ -114,21 +117,29 @@ class SimAutopilot:
         self.no_stream = (ARDUPILOT_ONLY | (DEVELOPMENT_ONLY - sent)) if px4 else frozenset()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._conns: list[Any] = []
         self.finished = threading.Event()
         self.position = 0
         self.router = Router(1)  # one per channel once the connections are open
 
     def start(self) -> SimAutopilot:
+        """Open the channels (a listener is bound when this returns: `addresses`), then replay."""
+        self._conns = self._open()
         self._thread = threading.Thread(target=self._run, name="sim-autopilot", daemon=True)
         self._thread.start()
         return self
+
+    @property
+    def addresses(self) -> list[tuple[str, int]]:
+        """Each channel's own socket address (`tcpin:127.0.0.1:0` binds a free port: this is it)."""
+        return [a for a in (local_address(c) for c in self._conns) if a is not None]
 
     def stop(self) -> None:
         self._stop.set()
         if self._thread:
             self._thread.join(timeout=5.0)
 
-    def _run(self) -> None:
+    def _open(self) -> list[Any]:
         channels = [self.connect] if isinstance(self.connect, str) else list(self.connect)
         conns = [
             mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect=DIALECT)
@@ -138,6 +149,10 @@ class SimAutopilot:
             if self.signing_key is not None:
                 conn.setup_signing(self.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
                 conn.mav.robust_parsing = True  # an unsigned message is bad data, not an exception
+        return conns
+
+    def _run(self) -> None:
+        conns = self._conns
         self.router = Router(len(conns))
         self.channel_streams = [ChannelStreams() for _ in conns]
         try:
@@ -210,7 +225,11 @@ class SimAutopilot:
         if hasattr(msg, "time_boot_ms"):
             msg.time_boot_ms = int(self._restamp(msg.time_boot_ms / 1e3, boot0) * 1e3)
         if kind == "GPS_RAW_INT" and msg.time_usec:
-            msg.time_usec = int(self._restamp(msg.time_usec / 1e6, boot0) * 1e6)
+            msg.time_usec = (
+                int(self.clock() * 1e6)
+                if self.gps_unix_time
+                else int(self._restamp(msg.time_usec / 1e6, boot0) * 1e6)
+            )
         elif kind == "SYSTEM_TIME":
             ahead = 0.0 if self.strict is None else self.strict.rules.system_time_offset_s
             msg.time_unix_usec = int((self.clock() + ahead) * 1e6)
