@@ -12,6 +12,7 @@ from vospoof_companion.mavlink.messages import SAMPLERS
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
+    ArmedSample,
     AttitudeSample,
     GpsSample,
     IntegritySample,
@@ -47,6 +48,9 @@ class Recording(Pipeline):
     def integrity(self, s, arrival_s=None):
         return self._note("integrity", s, arrival_s)
 
+    def armed(self, s, arrival_s=None):
+        return self._note("armed", s, arrival_s)
+
     def frame(self, f, arrival_s=None):
         return self._note("frame", f, arrival_s)
 
@@ -59,6 +63,7 @@ def test_add_takes_each_input_by_its_type():
         ("altitude", AltitudeSample(1.0, 50.0)),
         ("rangefinder", RangeSample(1.0, 49.0)),  # an AltitudeSample too, and not the baro's
         ("integrity", IntegritySample(1.0, 0, 1, 1)),
+        ("armed", ArmedSample(1.0, True)),
         ("frame", Frame(0, 1.0, np.zeros((4, 4), np.uint8))),
     ]
     for i, (_, item) in enumerate(items):
@@ -87,6 +92,16 @@ def test_each_telemetry_message_reads_into_its_sample():
             RangeSample,
         ),
     }
+    autopilot = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    heartbeat = autopilot.heartbeat_encode(
+        mavlink.MAV_TYPE_QUADROTOR,
+        mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+        0,
+        mavlink.MAV_STATE_ACTIVE,
+    )
+    heartbeat.pack(autopilot)  # its source: the autopilot's component
+    messages["HEARTBEAT"] = (heartbeat, ArmedSample)
     assert set(SAMPLERS) == set(messages)
     for name, (msg, kind) in messages.items():
         sample = SAMPLERS[name](msg, 5.0)

@@ -8,8 +8,8 @@ concern is a small class of its own:
 - `vehicle.VehicleTracker`: which system is our vehicle, link loss (no HEARTBEAT for
   `mavlink.link_timeout_s`) and recovery;
 - `streams.StreamRequests`: MAV_CMD_SET_MESSAGE_INTERVAL for the configured streams and those the camera
-  needs, re-asserted every 10 s, measured rates logged, refusals reported once; another client lowering
-  them is reported once and not fought over;
+  needs, re-asserted every 10 s, measured rates logged, refusals reported once and asked again only after
+  a reconnection or a reboot; another client lowering them is reported once and not fought over;
 - `ground_station`: the wording of every STATUSTEXT, its chunking and rate, NAMED_VALUE_FLOAT per
   window;
 - `supervision`: when the camera, the receiver's flag and the link are said, and when systemd is told
@@ -71,6 +71,7 @@ from vospoof_companion.mavlink.messages import (
     MAV_STATE_STANDBY,
     MAV_TYPE_ONBOARD_CONTROLLER,
     SAMPLERS,
+    armed_sample,
     boot_time_s,
     stream_stamp_s,
 )
@@ -399,6 +400,8 @@ class Daemon:
             self._unheard.clear()
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
+        elif c.kind == "recovered":
+            self.streams.reset()  # a refused stream may be there now
         ours = v.system_id if v.seen else self.settings.mavlink.system_id
         self.gcs.send_line(link_line(c, ours))
 
@@ -412,6 +415,9 @@ class Daemon:
             change = self.tracker.heartbeat(rx, msg)
             if change is not None:
                 self._link_change(change)
+            armed = armed_sample(msg, self.timebase.to_wall(None, rx))
+            if armed is not None and self.tracker.is_ours(msg):
+                self._handle(self.pipeline.armed(armed, rx))
             return
         if not self.tracker.is_ours(msg):
             return  # telemetry of another system, or before we know which vehicle is ours
@@ -423,6 +429,8 @@ class Daemon:
         if kind in GUARDED and not self.guard.accept(kind, stream_stamp_s(msg), rx):
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         boot = boot_time_s(msg)
+        if boot is not None and self.streams.autopilot_clock(boot):
+            log.info("autopilot rebooted: its streams are asked for again")
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         sampler = SAMPLERS.get(kind)
@@ -440,6 +448,7 @@ class Daemon:
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
+        frame = self.recorder.as_recorded(frame)  # what the pipeline judges is what replay will
         offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
         self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
         configured = self.settings.camera.clock_offset_s

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import all as mavlink  # DIALECT: ardupilotmega and 
 
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
+    ArmedSample,
     AttitudeSample,
     GpsSample,
     IntegritySample,
@@ -182,6 +183,13 @@ def altitude_sample(msg: Any, time_s: float) -> AltitudeSample:
     return AltitudeSample(time_s, msg.relative_alt / 1e3)
 
 
+def armed_sample(msg: Any, time_s: float) -> ArmedSample | None:
+    """An autopilot HEARTBEAT's armed flag (no time of its own), stamped at `time_s` (its arrival); None
+    for a HEARTBEAT that is not an autopilot's."""
+    hb = autopilot_heartbeat(msg)
+    return None if hb is None else ArmedSample(time_s, hb.armed)
+
+
 def integrity_sample(msg: Any, time_s: float) -> IntegritySample:
     """GNSS_INTEGRITY (development dialect; no time of its own): the receiver's own spoofing and jamming
     states, stamped at `time_s` (its arrival)."""
@@ -196,4 +204,5 @@ SAMPLERS: dict[str, Callable[[Any, float], TelemetrySample | None]] = {
     "GLOBAL_POSITION_INT": altitude_sample,
     "GNSS_INTEGRITY": integrity_sample,  # no time of its own: stamped at arrival
     "DISTANCE_SENSOR": rangefinder_sample,
+    "HEARTBEAT": armed_sample,  # no time of its own: stamped at arrival
 }

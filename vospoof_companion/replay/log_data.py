@@ -19,6 +19,7 @@ from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
 from vospoof_companion.pipeline.events import assert_never
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
+    ArmedSample,
     AttitudeSample,
     GpsSample,
     IntegritySample,
@@ -46,6 +47,7 @@ Timed = (
     | list[tuple[float, AltitudeSample]]
     | list[tuple[float, RangeSample]]
     | list[tuple[float, IntegritySample]]
+    | list[tuple[float, ArmedSample]]
 )
 
 
@@ -61,6 +63,7 @@ class LogData:
     rangefinder: list[tuple[float, RangeSample]] = field(default_factory=list)  # downward, in range
     simstate: list[TruthSample] = field(default_factory=list)
     integrity: list[tuple[float, IntegritySample]] = field(default_factory=list)  # GNSS_INTEGRITY
+    armed: list[tuple[float, ArmedSample]] = field(default_factory=list)  # the vehicle's HEARTBEATs
     vehicle: Heartbeat | None = None  # the vehicle's last HEARTBEAT
 
     @property
@@ -80,13 +83,15 @@ class LogData:
                 self.altitude.append((arrival, s))
             case IntegritySample():
                 self.integrity.append((arrival, s))
+            case ArmedSample():
+                self.armed.append((arrival, s))
             case _:
                 assert_never(s)
 
     def telemetry(self) -> list[Timed]:
         """Each series, each in arrival order; at equal arrival times the pipeline takes them in this
         order (replay's merge keeps it)."""
-        return [self.gps, self.attitude, self.altitude, self.integrity, self.rangefinder]
+        return [self.gps, self.attitude, self.altitude, self.integrity, self.rangefinder, self.armed]
 
 
 def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = False) -> LogData:
@@ -111,6 +116,7 @@ def load_log(path: str | Path, system_id: int | None = None, live_clock: bool = 
                 system_id = hb.system_id
             if hb is not None and hb.system_id == system_id:
                 vehicle = hb
+                raw.append((rx, msg))
             continue
         raw.append((rx, msg))
     if system_id is not None:
