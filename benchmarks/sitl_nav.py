@@ -145,7 +145,7 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
     out: dict[str, Any] = {"action": action, "mode": mode}
     try:
         guided = gcs.mode_number("GUIDED")
-        keep = each(gcs.sticks, gcs.streams)
+        keep = gcs.sticks  # the streams were asked for after the boot (each request waits for its ACK)
         set_guided = each(keep, lambda: gcs.command(mav.MAV_CMD_DO_SET_MODE, 1, guided))
         if not gcs.pump(60.0, lambda: gcs.custom_mode == guided, every=set_guided):
             raise BenchError("no GUIDED")

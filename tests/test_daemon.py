@@ -9,10 +9,12 @@ import time
 from pathlib import Path
 
 import pytest
+from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.cli import main
 from vospoof_companion.daemon.ground_station import NAMED_VALUES
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
 from vospoof_companion.mavlink.tlog import read_tlog
+from vospoof_companion.sim.strict import StrictArduPilot
 
 from daemon_harness import SPEED, both, confirmed, declared, run_daemon, said, small_flight, then_for, windows
 
@@ -180,6 +182,26 @@ def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
 
 
 @pytest.mark.realtime
+def test_against_an_autopilot_as_strict_as_ardupilot(attack, tmp_path):
+    """Boot on connection, nothing streamed unasked, GNSS_INTEGRITY refused: the daemon still declares
+    and asks for the refused stream once, however often it re-asserts the rest (`test_bench_sitl.py` arms
+    the strict autopilot and sees the daemon's mode command confirmed)."""
+    strict = StrictArduPilot()
+    run = run_daemon(
+        attack, tmp_path, transport="tcp", cfg={"failsafe.action": "mode"}, peer_kw={"strict": strict}
+    )
+    ap = run.peers[0]
+    asked = [i for i, _ in ap.seen.message_intervals]
+    assert asked.count(mav.MAVLINK_MSG_ID_ATTITUDE) >= 2  # re-asserted at least once
+    assert asked.count(mav.MAVLINK_MSG_ID_GNSS_INTEGRITY) == 1
+    assert ap.texts_sent == ["No ap_message for mavlink id (441)"]
+    warnings = [t for sev, t in ap.seen.statustexts if "refused" in t]
+    assert warnings == []  # an optional stream: done without, in the log only
+    assert run.stats.declared >= 1
+    assert any("vehicle disarmed" in t for _, t in ap.seen.statustexts)  # nobody armed it
+
+
+@pytest.mark.realtime
 def test_tcp_link(clean, tmp_path):
     run = run_daemon(clean, tmp_path, transport="tcp", until=windows(6))
     assert run.peers[0].seen.heartbeats and run.stats.windows > 5
@@ -266,11 +288,11 @@ def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
         **{"flight.legs": [[0.0, 100.0], [80.0, 100.0], [80.0, 0.0], [160.0, 0.0]], "flight.hover_s": 1.0},
     )
     # the last turn ends with the flight: the estimate may come a few seconds after the camera's last frame
-    run = run_daemon(survey, tmp_path, until=said("camera clock"), drain_s=6.0)
+    run = run_daemon(survey, tmp_path, until=said("VOSPOOF camera clock "), drain_s=6.0)
     clock = [e.payload for e in run.stats.events if e.type == "clock_offset_estimated"]
     assert len(clock) == 1 and clock[0].observable, clock
     assert abs(clock[0].offset_s) < 0.15
-    assert any("camera clock" in t for _, t in run.seen_statustexts)
+    assert any(t.startswith("VOSPOOF camera clock ") for _, t in run.seen_statustexts)
 
 
 def test_the_watchdog_is_fed_only_while_the_camera_and_reader_threads_run(clean, tmp_path):

@@ -5,6 +5,7 @@ while detection goes on (a small tmpfs; skipped where this user cannot mount one
 import contextlib
 import json
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -15,11 +16,12 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs
 from vospoof_companion.mavlink.tlog import read_tlog
 
-from daemon_harness import daemon_process, run_daemon, small_flight
+from daemon_harness import both, daemon_process, declared, run_daemon, said, small_flight
 
 
 def settings(root: Path, **kw) -> RecordSettings:
     base = {"enabled": True, "dir": str(root), "video": True, "every_n": 1, "segment_s": 180.0, "max_mb": 0.0}
+    base["min_free_mb"] = 0.0
     return RecordSettings(**{**base, **kw})
 
 
@@ -135,12 +137,11 @@ def test_a_read_only_record_dir_is_said_once(tmp_path):
 
 
 @pytest.mark.realtime
-def test_the_daemon_keeps_detecting_on_a_full_disk(tmp_path):
-    flight = small_flight(
-        tmp_path / "f", "redirection", **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0}
-    )
+def test_the_daemon_keeps_detecting_on_a_full_disk(attack, tmp_path):
     with tmpfs(tmp_path / "disk", "192k") as root:
-        run = run_daemon(flight, tmp_path, cfg={"record.dir": str(root)})
+        run = run_daemon(
+            attack, tmp_path, cfg={"record.dir": str(root)}, until=both(declared, said("recording stopped"))
+        )
     texts = [t for _, t in run.seen_statustexts]
     assert sum("recording stopped" in t for t in texts) == 1
     assert any("GPS SPOOFING" in t for t in texts)
@@ -183,3 +184,112 @@ def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     run = run_dirs(tmp_path / "runs")[0]
     stamps = [t for t, _ in read_tlog(run / "flight.tlog")]
     assert stamps and killed_at - stamps[-1] < 2.2  # a HEARTBEAT a second, flushed every second
+
+
+def test_a_run_directory_never_records_a_secret(tmp_path):
+    """The signing passphrase is key material: the run says one was set, never what it was."""
+    from vospoof_companion.config.loader import load_config
+
+    cfg = load_config(overrides={"mavlink.signing_passphrase": "hunter2-very-secret"})
+    failures: list[str] = []
+    r = Recorder(settings(tmp_path), cfg, (1, 191), ("test", 64, 48, 10.0), failures.append, lambda: 1.8e9)
+    run = r.start()
+    r.close()
+    assert run is not None and failures == []
+    assert not any(b"hunter2" in p.read_bytes() for p in run.iterdir())
+    recorded = load_config(run / "config.yaml")  # still a valid config for replay
+    assert recorded["mavlink"]["signing_passphrase"] == "<set; not recorded>"
+    assert cfg["mavlink"]["signing_passphrase"] == "hunter2-very-secret"  # the daemon's own is untouched
+
+
+@pytest.mark.parametrize("fps", [0, -5, float("nan")])
+def test_a_camera_fps_the_recorder_cannot_use_is_a_config_error(fps):
+    from vospoof_companion.config.build import settings
+    from vospoof_companion.config.loader import ConfigError, load_config
+
+    with pytest.raises(ConfigError, match=r"camera\.fps"):
+        settings(load_config(overrides={"camera.fps": fps}))
+
+
+def test_any_failure_of_the_writer_is_said_once_and_recording_stops(tmp_path):
+    """Not only OSError: a writer that raises anything stops, says so once, and is no longer active."""
+    failures: list[str] = []
+    camera = ("test", 64, 48, 0.0)  # as the config no longer allows: the writer itself fails
+    r = Recorder(settings(tmp_path), {"k": 1}, (1, 191), camera, failures.append, lambda: 1.8e9)
+    assert r.start() is not None
+    for f in frames(5):
+        r.frame(f, None)
+    r.close()
+    assert len(failures) == 1 and "fps must be > 0" in failures[0]
+    assert not r.active
+
+
+def test_a_segment_never_grows_past_the_avi_limit(tmp_path):
+    from vospoof_companion.replay.run_dir import RecordedVideo, load_run
+
+    failures: list[str] = []
+    r = recorder(tmp_path, failures, max_segment_bytes=60_000)
+    run = r.start()
+    for f in frames(40):
+        r.frame(f, None)
+    r.close()
+    assert failures == [] and run is not None
+    avis = sorted(run.glob("video-*.avi"))
+    assert len(avis) > 2 and all(p.stat().st_size <= 60_000 for p in avis)
+    src = RecordedVideo(load_run(run))
+    assert [f.index for f in src.frames()] == list(range(40)) and src.skipped == []
+
+
+def test_min_free_mb_is_kept_free_while_recording(tmp_path):
+    failures: list[str] = []
+    with tmpfs(tmp_path / "card", "2m") as root:
+        r = recorder(root, failures, min_free_mb=1.0)
+        assert r.start() is not None
+        for f in frames(400):  # ~3.6 MB of JPEG: the reserve would be eaten, then the card filled
+            r.frame(f, None)
+        r.close()
+        free_mb = shutil.disk_usage(root).free / 1e6
+    assert len(failures) == 1 and "below record.min_free_mb" in failures[0], failures
+    assert free_mb >= 0.7  # at most a quarter of the reserve went before it stopped
+
+
+def test_an_unset_quota_is_half_the_card(tmp_path):
+    failures: list[str] = []
+    with tmpfs(tmp_path / "card", "4m") as root:
+        r = recorder(root, failures, max_mb=None)
+        assert r.start() is not None
+        assert r.quota_mb() == pytest.approx(0.5 * shutil.disk_usage(root).total / 1e6)
+        r.close()
+
+
+@pytest.mark.realtime
+def test_a_card_full_at_start_up_is_said_once_the_vehicle_is_heard(tmp_path):
+    flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 150.0]]})
+    with tmpfs(tmp_path / "disk", "256k") as root:
+        with contextlib.suppress(OSError):
+            (root / "filler").write_bytes(b"\0" * 400_000)  # the card is full before the daemon starts
+        run = run_daemon(flight, tmp_path, cfg={"record.dir": str(root), "record.min_free_mb": 0.0})
+    texts = [t for _, t in run.seen_statustexts]
+    assert sum("recording stopped" in t for t in texts) == 1, texts
+
+
+def test_an_image_is_judged_live_as_its_recording_replays(tmp_path):
+    """A camera that delivers images (the synthetic one): the pipeline gets the recorded JPEG decoded,
+    exactly the image a replay of the run directory decodes, not the raw image."""
+    failures: list[str] = []
+    r = recorder(tmp_path, failures)
+    run = r.start()
+    assert run is not None
+    raw = list(frames(5))
+    live = [r.as_recorded(f) for f in raw]
+    for f in live:
+        r.frame(f, None)
+    r.close()
+    src = VideoFileSource(run / "video-0000.avi")
+    replayed = list(src.frames())
+    src.close()
+    assert all(np.array_equal(a.image, b.image) for a, b in zip(live, replayed, strict=True))
+    assert not np.array_equal(raw[0].image, live[0].image)  # JPEG is not the raw image
+    # a camera's own JPEG is left as it came; nothing recorded: the raw image
+    assert r.as_recorded(live[0]) is live[0]
+    assert recorder(tmp_path / "off", failures, video=False).as_recorded(raw[0]) is raw[0]

@@ -8,8 +8,8 @@ concern is a small class of its own:
 - `vehicle.VehicleTracker`: which system is our vehicle, link loss (no HEARTBEAT for
   `mavlink.link_timeout_s`) and recovery;
 - `streams.StreamRequests`: MAV_CMD_SET_MESSAGE_INTERVAL for the configured streams and those the camera
-  needs, re-asserted every 10 s, measured rates logged, refusals reported once; another client lowering
-  them is reported once and not fought over;
+  needs, re-asserted every 10 s, measured rates logged, refusals reported once and asked again only after
+  a reconnection or a reboot; another client lowering them is reported once and not fought over;
 - `ground_station`: the wording of every STATUSTEXT, its chunking and rate, NAMED_VALUE_FLOAT per
   window;
 - `supervision`: when the camera, the receiver's flag and the link are said, and when systemd is told
@@ -75,6 +75,7 @@ from vospoof_companion.mavlink.messages import (
     MAV_STATE_STANDBY,
     MAV_TYPE_ONBOARD_CONTROLLER,
     SAMPLERS,
+    armed_sample,
     boot_time_s,
     stream_stamp_s,
 )
@@ -174,6 +175,7 @@ class Daemon:
         self.camera_watch = CameraWatch()
         self.receiver_watch = ReceiverWatch()
         self.watchdog = Watchdog(s.mavlink.watchdog_silent_s)
+        self._unheard: list[StatusLine] = []  # what could not be said yet: no autopilot heard
         self._link: Link | None = None
         self._reader: Reader | None = None
         self.recorder = Recorder(
@@ -251,9 +253,18 @@ class Daemon:
         """From the recorder, on any thread: said once to the ground station; detection goes on."""
         line = say.recording_stopped(why)
         if self._loop is not None and self._loop.is_running():
-            self._loop.call_soon_threadsafe(self.gcs.send_line, line)
+            self._loop.call_soon_threadsafe(self._say_once_heard, line)
         else:
+            self._say_once_heard(line)
+
+    def _say_once_heard(self, line: StatusLine) -> None:
+        """Said now when the vehicle is heard, else when it first is (a card full at start-up fails
+        before any peer is known, and on udpin pymavlink drops what is sent to nobody)."""
+        if self.tracker.vehicle.seen:
             self.gcs.send_line(line)
+        else:
+            log.warning("%s (said once the autopilot is heard)", line.text)
+            self._unheard.append(line)
 
     # -- sending ------------------------------------------------------------------------------------
 
@@ -395,10 +406,15 @@ class Daemon:
                 v.autopilot,
             )
             self.failsafe.connected()
+            for line in self._unheard:
+                self.gcs.send_line(line)
+            self._unheard.clear()
             if self.camera_nav is not None:
                 self.camera_nav.connected()
         elif c.kind == "lost":
             self.notifier.status("autopilot link lost")
+        elif c.kind == "recovered":
+            self.streams.reset()  # a refused stream may be there now
         ours = v.system_id if v.seen else self.settings.mavlink.system_id
         self.gcs.send_line(link_line(c, ours))
 
@@ -412,6 +428,9 @@ class Daemon:
             change = self.tracker.heartbeat(rx, msg)
             if change is not None:
                 self._link_change(change)
+            armed = armed_sample(msg, self.timebase.to_wall(None, rx))
+            if armed is not None and self.tracker.is_ours(msg):
+                self._handle(self.pipeline.armed(armed, rx))
             return
         if not self.tracker.is_ours(msg):
             return  # telemetry of another system, or before we know which vehicle is ours
@@ -425,6 +444,8 @@ class Daemon:
         if kind in GUARDED and not self.guard.accept(kind, stream_stamp_s(msg), rx):
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         boot = boot_time_s(msg)
+        if boot is not None and self.streams.autopilot_clock(boot):
+            log.info("autopilot rebooted: its streams are asked for again")
         if boot is not None and kind in LIVE_TIMEBASE_TYPES:
             self.timebase.observe(rx, boot)
         sampler = SAMPLERS.get(kind)
@@ -442,6 +463,7 @@ class Daemon:
     def _on_frame(self, frame: Frame) -> None:
         self.stats.frames += 1
         self._first_frame = True
+        frame = self.recorder.as_recorded(frame)  # what the pipeline judges is what replay will
         offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
         self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
         configured = self.settings.camera.clock_offset_s

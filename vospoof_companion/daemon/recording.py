@@ -4,22 +4,28 @@ One directory per run under `record.dir`, named `run-NNNNNN-YYYYmmdd-HHMMSS` (NN
 order of runs is known even on a companion without a real-time clock, whose date may repeat):
 
 - `run.json`: what the run is (the software, when it started, the camera, the vehicle);
-- `config.yaml`: the resolved configuration it ran with;
+- `config.yaml`: the resolved configuration it ran with, its secrets replaced by a note that one was
+  set (`redacted`): the directory is what operators copy home, share and audit;
 - `flight.tlog`: every MAVLink message received and sent, stamped on the companion's clock;
 - `video-NNNN.avi` + `video-NNNN.times.csv`: the camera, in segments of `record.segment_s`; MJPG as the
-  camera delivered it (no re-encoding), or encoded here (JPEG) for cameras that deliver images. The
+  camera delivered it (no re-encoding), or encoded (JPEG) for cameras that deliver images, before the
+  pipeline sees them (`as_recorded`: live judges the decoded JPEG, exactly what a replay decodes). The
   times CSV has the companion's capture time and the autopilot boot time it maps to at that moment;
 - `windows.csv`, `events.jsonl`: the live verdicts, as replay writes them.
 
 Files are written on a thread of their own, so a slow card never stalls the loop; the tlog and the
 times are flushed every second and fsynced at each segment and at the end, so a crash or a power cut
-loses at most a second. The quota (`record.max_mb`) deletes the oldest runs first. A full or read-only
-disk stops the recording, which is said once (`on_failure`); detection goes on regardless.
+loses at most a second. A segment ends after `record.segment_s` or before its AVI would pass
+`MAX_FILE_BYTES`, whichever comes first. The quota (`record.max_mb`; unset: half the card) deletes the
+oldest runs first, and `record.min_free_mb` is kept free on the card, checked every `FREE_CHECK_S`. A
+full or read-only disk, or any failure of the writer, stops the recording, which is said once
+(`on_failure`); detection goes on regardless.
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import logging
 import os
@@ -32,6 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
 import yaml
 
 from vospoof_companion import __version__
@@ -50,8 +57,13 @@ MANIFEST = "run.json"
 TLOG = "flight.tlog"
 TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s"]
 FLUSH_S = 1.0
+FREE_CHECK_S = 10.0  # how often the card's free space is checked against record.min_free_mb
+CARD_SHARE = 0.5  # record.max_mb unset: the recordings may use this share of the card
 QUEUE_ITEMS = 2000  # ~1 min of telemetry, or seconds of video, before anything is shed
 DIR_MODE, FILE_MODE = 0o750, 0o640
+# Keys whose value is a secret (key material): a run records that one was set, never the value.
+SECRET_KEYS = frozenset({"signing_passphrase"})
+SECRET_SET = "<set; not recorded>"
 
 
 @dataclass
@@ -67,6 +79,20 @@ def run_dirs(root: Path) -> list[Path]:
     """The recorded runs under `root`, oldest first (by their sequence number, not the clock)."""
     runs = [p for p in root.glob("run-*") if (p / MANIFEST).is_file()]
     return sorted(runs, key=lambda p: p.name)
+
+
+def redacted(config: dict[str, Any]) -> dict[str, Any]:
+    """The config with every secret's value replaced by `SECRET_SET` (an empty one stays empty, so the
+    record still says whether a secret was in use); a copy, the daemon's own config is untouched."""
+    out: dict[str, Any] = {}
+    for key, value in config.items():
+        if isinstance(value, dict):
+            out[key] = redacted(value)
+        elif key in SECRET_KEYS and value:
+            out[key] = SECRET_SET
+        else:
+            out[key] = value
+    return out
 
 
 class Recorder:
@@ -99,8 +125,8 @@ class Recorder:
         try:
             self.run_dir = self._make_run_dir(Path(self.s.dir))
             self._write_small_files()
-        except OSError as e:
-            self._failed(f"cannot record in {self.s.dir}: {e.strerror or e}")
+        except Exception as e:  # a full or read-only card, or anything else: said once
+            self._failed(f"cannot record in {self.s.dir}: {_why(e)}")
             return None
         self._thread = threading.Thread(target=self._run, name="recorder", daemon=True)
         self._thread.start()
@@ -109,6 +135,17 @@ class Recorder:
 
     def message(self, time_s: float, packet: bytes) -> None:
         self._put("msg", (time_s, packet))
+
+    def as_recorded(self, f: Frame) -> Frame:
+        """The frame as its recording replays: a camera's own JPEG as it came; an image (the synthetic
+        camera, picamera2, GStreamer) encoded here and decoded back, so that the pipeline judges live
+        what replay will judge (quality-90 JPEG is not the raw image: replays of synthetic-camera runs
+        declared 0.2-1.3 s apart from the live run). Unchanged when every frame's video is not recorded."""
+        if f.jpeg is not None or not (self.s.enabled and self.s.video and self.s.every_n <= 1):
+            return f
+        jpeg = _encode(f.image)
+        image = cv2().imdecode(np.frombuffer(jpeg, np.uint8), cv2().IMREAD_COLOR)
+        return dataclasses.replace(f, image=image, jpeg=jpeg)
 
     def frame(self, f: Frame, autopilot_boot_s: float | None) -> None:
         self._frames_seen += 1
@@ -172,7 +209,7 @@ class Recorder:
             "video": "video-*.avi" if self.s.video else None,
         }
         self._write_text(MANIFEST, json.dumps(manifest, indent=2) + "\n")
-        self._write_text("config.yaml", yaml.safe_dump(self.config, sort_keys=False))
+        self._write_text("config.yaml", yaml.safe_dump(redacted(self.config), sort_keys=False))
 
     def _write_text(self, name: str, text: str) -> None:
         assert self.run_dir is not None
@@ -180,22 +217,50 @@ class Recorder:
         path.write_text(text)
         os.chmod(path, FILE_MODE)
 
+    def quota_mb(self) -> float:
+        """record.max_mb, or where it is not set CARD_SHARE of the card the runs are on (0: none)."""
+        if self.s.max_mb is not None:
+            return self.s.max_mb
+        assert self.run_dir is not None
+        return CARD_SHARE * shutil.disk_usage(self.run_dir).total / 1e6
+
     def _enforce_quota(self) -> None:
-        if self.s.max_mb <= 0 or self.run_dir is None:
+        if self.run_dir is None:
+            return
+        quota = self.quota_mb()
+        if quota <= 0:
             return
         runs = run_dirs(self.run_dir.parent)
         sizes = {r: sum(f.stat().st_size for f in r.iterdir() if f.is_file()) for r in runs}
         total = sum(sizes.values())
         for r in runs:
-            if total <= self.s.max_mb * 1e6:
+            if total <= quota * 1e6:
                 return
             if r == self.run_dir:
-                raise _QuotaFull(f"this run alone is over record.max_mb ({self.s.max_mb:g} MB)")
+                raise _QuotaFull(f"this run alone is over the recording quota ({quota:g} MB)")
             shutil.rmtree(r, ignore_errors=True)
             total -= sizes[r]
             self.stats.deleted_runs += 1
-            log.warning(
-                "recording quota (record.max_mb %g): deleted the oldest run %s", self.s.max_mb, r.name
+            log.warning("recording quota (%g MB): deleted the oldest run %s", quota, r.name)
+
+    def _check_free(self) -> None:
+        """record.min_free_mb stays free on the card while recording: the oldest runs go first, then
+        this recording stops (the card is the companion's too)."""
+        if self.s.min_free_mb <= 0 or self.run_dir is None:
+            return
+        for r in run_dirs(self.run_dir.parent):
+            free_mb = shutil.disk_usage(self.run_dir).free / 1e6
+            if free_mb >= self.s.min_free_mb:
+                return
+            if r == self.run_dir:
+                break
+            shutil.rmtree(r, ignore_errors=True)
+            self.stats.deleted_runs += 1
+            log.warning("%.0f MB free, below record.min_free_mb: deleted the oldest run %s", free_mb, r.name)
+        free_mb = shutil.disk_usage(self.run_dir).free / 1e6
+        if free_mb < self.s.min_free_mb:
+            raise _QuotaFull(
+                f"{free_mb:.0f} MB free on the card, below record.min_free_mb ({self.s.min_free_mb:g})"
             )
 
     # -- the writer thread --------------------------------------------------------------------------
@@ -204,8 +269,10 @@ class Recorder:
         w = _Writers(self)
         try:
             self._enforce_quota()
+            self._check_free()
             w.open()
             next_flush = time.monotonic() + FLUSH_S
+            next_free = time.monotonic() + FREE_CHECK_S
             while True:
                 try:
                     kind, item = self._q.get(timeout=FLUSH_S)
@@ -217,19 +284,25 @@ class Recorder:
                 if time.monotonic() >= next_flush:
                     w.flush()
                     next_flush = time.monotonic() + FLUSH_S
+                if time.monotonic() >= next_free or w.written > self.s.min_free_mb * 1e6 / 4:
+                    self._check_free()  # often enough that a quarter of the reserve is the most used
+                    next_free, w.written = time.monotonic() + FREE_CHECK_S, 0
             w.close(sync=True)
-        except (OSError, _QuotaFull) as e:
-            why = (
-                e.args[0]
-                if isinstance(e, _QuotaFull)
-                else f"{e.strerror or e} ({getattr(e, 'filename', '')})"
-            )
+        except Exception as e:  # a full card, or anything else: said once, and detection goes on
             w.close(sync=False)
-            self._failed(why)
+            self._failed(_why(e))
 
 
 class _QuotaFull(Exception):
     pass
+
+
+def _why(e: Exception) -> str:
+    if isinstance(e, _QuotaFull):
+        return str(e.args[0])
+    if isinstance(e, OSError) and e.strerror:
+        return f"{e.strerror} ({e.filename or ''})"
+    return f"{type(e).__name__}: {e}"  # a bug in the writer: said, never a silent thread's end
 
 
 class _Writers:
@@ -246,6 +319,7 @@ class _Writers:
         self.segment = -1
         self.segment_start = 0.0
         self.segment_frames = 0
+        self.written = 0  # bytes since the free space was last checked
 
     def open(self) -> None:
         d = self.r.run_dir
@@ -260,6 +334,7 @@ class _Writers:
     def handle(self, kind: str, item: Any) -> None:
         if kind == "msg" and self.tlog is not None:
             self.tlog.write_raw(*item)
+            self.written += 8 + len(item[1])
             self.r.stats.messages += 1
         elif kind == "frame":
             self._frame(*item)
@@ -268,11 +343,16 @@ class _Writers:
             self.events.write(item[1])
 
     def _frame(self, f: Frame, boot_s: float | None) -> None:
-        if self.video is None or f.time_s - self.segment_start >= self.r.s.segment_s:
+        jpeg = f.jpeg if f.jpeg is not None else _encode(f.image)
+        if (
+            self.video is None
+            or f.time_s - self.segment_start >= self.r.s.segment_s
+            or not self.video.room_for(len(jpeg))  # a new segment before the AVI's 32-bit sizes end
+        ):
             self._next_segment(f.time_s)
         assert self.video is not None and self.times_csv is not None
-        jpeg = f.jpeg if f.jpeg is not None else _encode(f.image)
         self.video.write(jpeg)
+        self.written += len(jpeg) + 40
         self.times_csv.writerow(
             [self.segment_frames, f"{f.time_s:.6f}", "" if boot_s is None else f"{boot_s:.6f}"]
         )
@@ -287,7 +367,7 @@ class _Writers:
         self.segment += 1
         _, width, height, fps = self.r.camera
         stem = f"video-{self.segment:04d}"
-        self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps)
+        self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps, self.r.s.max_segment_bytes)
         self.times = (d / f"{stem}.times.csv").open("w", newline="")
         self.times_csv = csv.writer(self.times)
         self.times_csv.writerow(TIMES_HEADER)
@@ -322,7 +402,7 @@ class _Writers:
             for out in (self.windows, self.events):
                 if out is not None:
                     out.close()
-        except OSError:
+        except Exception:
             if sync:
                 raise
         finally:

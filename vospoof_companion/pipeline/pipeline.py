@@ -18,9 +18,10 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.detection.detector import Detector
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.types import DetectorOutput, Keyframe, WindowResult
+from vospoof_companion.detection.types import DetectorOutput, Keyframe, VoStep, WindowResult
 from vospoof_companion.geometry.angles import wrap_deg
 from vospoof_companion.pipeline.events import (
+    CameraMirrored,
     Event,
     GpsLost,
     GpsRecovered,
@@ -39,8 +40,10 @@ from vospoof_companion.pipeline.events import (
 )
 from vospoof_companion.pipeline.lag import LagEstimate, LagEstimator, LagParams
 from vospoof_companion.pipeline.receiver import ReceiverFlags
+from vospoof_companion.pipeline.rotation import MIRRORED_REASON, RotationSum, Sense
 from vospoof_companion.pipeline.telemetry import (
     AltitudeSample,
+    ArmedSample,
     AttitudeSample,
     GpsSample,
     IntegritySample,
@@ -54,6 +57,13 @@ from vospoof_companion.pipeline.telemetry import (
 )
 from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus
 from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdometry, VoParams
+
+STILL_MOVE = 0.05  # a VO step shorter than this (in heights) and no turn: the camera did not move
+
+
+def _still(step: VoStep, turn_deg: float) -> bool:
+    """The camera saw the vehicle neither move nor turn by `turn_deg` between two keyframes."""
+    return abs(step.translation) < STILL_MOVE and abs(math.degrees(step.rotation_rad)) < turn_deg
 
 
 @dataclass(frozen=True)
@@ -145,6 +155,8 @@ class Pipeline:
         self._good_run = 0
         self._last_yaw: float | None = None
         self._yaw_correction = 0.0  # the heading faults so far: compass yaw steps the camera did not see
+        self._rotation = RotationSum()  # the image's sense of rotation against the compass (a mirror)
+        self._armed: list[ArmedSample] = []  # each change of the armed state (none known: armed)
         self.counts = PipelineCounts()
 
     # -- inputs -------------------------------------------------------------------------------------
@@ -166,6 +178,8 @@ class Pipeline:
                 return self.altitude(item, arrival_s)
             case IntegritySample():
                 return self.integrity(item, arrival_s)
+            case ArmedSample():
+                return self.armed(item, arrival_s)
             case Frame():
                 return self.frame(item, arrival_s)
             case _:
@@ -220,6 +234,19 @@ class Pipeline:
         out = PipelineOutput()
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
+
+    def armed(self, s: ArmedSample, arrival_s: float | None = None) -> PipelineOutput:
+        """The vehicle's armed state (HEARTBEAT), kept as its changes so that a keyframe judged later is
+        judged by the state at its own time."""
+        if not self._armed or self._armed[-1].armed != s.armed:
+            self._armed.append(s)
+        out = PipelineOutput()
+        self._advance(s.time_s if arrival_s is None else arrival_s, out)
+        return out
+
+    def _disarmed_at(self, t: float) -> bool:
+        state = next((s for s in reversed(self._armed) if s.time_s <= t), None)
+        return state is not None and not state.armed
 
     def frame(self, f: Frame, arrival_s: float | None = None) -> PipelineOutput:
         self._frames.append(f)
@@ -309,10 +336,14 @@ class Pipeline:
             att = interpolate_attitude(self._att, k.time_s, self.p.attitude_max_gap_s)
             agl = self._height(k.time_s, att)
             yaw = self._heading(k, att, out)
+            step = k.step
+            if self._rotation.sense is Sense.MIRRORED and step is not None:
+                # a mirrored image is not the ground's motion: never judged (the event said why)
+                step = dataclasses.replace(step, quality=step.quality.degrade(MIRRORED_REASON))
             receiver = self.receiver.worst(self._last_kf_time, k.time_s) if self.receiver.seen else None
             self._say_turn_check(k.time_s, out)
             timing = self.timing.bound_s
-            kf = Keyframe(self._kf_index, k.time_s, k.step, fix, agl, yaw, receiver, timing)
+            kf = Keyframe(self._kf_index, k.time_s, step, fix, agl, yaw, receiver, timing)
             self._last_kf_time = k.time_s
             self._kf_index += 1
             self.counts.keyframes += 1
@@ -337,7 +368,10 @@ class Pipeline:
         """The keyframe's compass heading, checked against what the camera saw turn: a yaw change the
         images do not show (an EKF yaw reset, a compass switch) is a heading-source fault, not a turn of
         the GPS course. That keyframe's heading abstains, the step is reported, and later headings are
-        corrected by it, so the course goes on against the same reference."""
+        corrected by it, so the course goes on against the same reference. On a vehicle disarmed and
+        still (the camera saw it neither turn nor move) the step is its attitude estimator settling after
+        the autopilot's boot (ArduCopter SITL: two steps of about 20 degrees at each boot): no fault,
+        nothing to correct, that keyframe's heading abstains."""
         if att is None:
             self._last_yaw = None
             return None
@@ -348,11 +382,23 @@ class Pipeline:
             return (yaw - self._yaw_correction) % 360.0
         seen = -math.degrees(step.rotation_rad)  # VO turns counter-clockwise positive, the compass clockwise
         unexplained = wrap_deg(yaw - last - seen)
-        if abs(unexplained) <= self.p.heading_step_deg:
+        mirrored = abs(wrap_deg(yaw - last + seen)) <= self.p.heading_step_deg  # the turn, the wrong way
+        if abs(unexplained) <= self.p.heading_step_deg or mirrored:
+            self._sense(k.time_s, -seen, wrap_deg(yaw - last), out)
+        if abs(unexplained) <= self.p.heading_step_deg or self._rotation.sense is Sense.MIRRORED:
             return (yaw - self._yaw_correction) % 360.0
+        if self._disarmed_at(k.time_s) and _still(step, self.p.heading_step_deg):
+            return None
         self._yaw_correction += unexplained
         out.events.append(self._event(k.time_s, HeadingFault(unexplained, yaw - last, seen)))
         return None
+
+    def _sense(self, t: float, image_deg: float, compass_deg: float, out: PipelineOutput) -> None:
+        """The image's sense of rotation against the compass (`pipeline/rotation.py`, as `check`
+        judges it): once mirrored, said once, and no keyframe is judged from then on."""
+        if self._rotation.add(image_deg, compass_deg) is Sense.MIRRORED:
+            r = self._rotation
+            out.events.append(self._event(t, CameraMirrored(r.image_deg, r.compass_deg)))
 
     def _height(self, t: float, att: AttitudeSample | None) -> float | None:
         """Height above ground at `t`: the rangefinder's range levelled by the attitude while it is fresh

@@ -50,6 +50,15 @@ class RangeSample(AltitudeSample):
 
 
 @dataclass(frozen=True)
+class ArmedSample:
+    """Whether the vehicle's motors are armed (its autopilot's HEARTBEAT; no time field: stamped at
+    arrival). Disarmed, it is on the ground or carried: its attitude estimator may still be settling."""
+
+    time_s: float
+    armed: bool
+
+
+@dataclass(frozen=True)
 class IntegritySample:
     """GNSS_INTEGRITY: the receiver's own view of its signal (no time field: stamped at arrival)."""
 
@@ -60,7 +69,7 @@ class IntegritySample:
 
 
 # what the vehicle's telemetry gives the pipeline: `Pipeline.add` takes each by its type
-TelemetrySample = GpsSample | AttitudeSample | AltitudeSample | RangeSample | IntegritySample
+TelemetrySample = GpsSample | AttitudeSample | AltitudeSample | RangeSample | IntegritySample | ArmedSample
 
 S = TypeVar("S", GpsSample, AttitudeSample, AltitudeSample)
 
