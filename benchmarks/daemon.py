@@ -14,6 +14,11 @@ Start-up (imports, config, link) and the 3 s the daemon waits for the last telem
 The recording's cost is the difference between runs with and without it (`record.enabled`),
 alternated in the same command, and the run directory's size a minute.
 
+The camera's frames are decoded as the daemon decodes a USB camera's MJPG: straight to grey at half
+size, VO's working width (`camera/files.py`, `decode_reduction`); and, alternated with those in the
+same command, as before, in full colour for VO to convert and shrink (the `full_decode_` figures), so
+that the two are compared under the same load on a shared machine.
+
 Run: python benchmarks/daemon.py [--seconds S] [--repeats N]
 Last line: one JSON object with the figures.
 """
@@ -32,7 +37,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.live import PacedFileCamera
+from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.daemon.loopback import Loopback
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
@@ -85,7 +92,7 @@ class Measured:
     record_bytes: int  # the run directory's size (0 without recording)
 
 
-def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float) -> Measured:
+def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float, reduce: int) -> Measured:
     runs = tmp / f"runs-{time.monotonic_ns()}"
     loop = Loopback(
         flight,
@@ -94,7 +101,7 @@ def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float) -> Me
         source="benchmark",
         lead_s=3.0,  # the autopilot (a process of its own) and the camera start their timelines together
         in_process=False,
-        camera=lambda start_wall: SteadyStateCamera(flight.video, start_wall=start_wall),
+        camera=lambda start_wall: SteadyStateCamera(flight.video, start_wall=start_wall, reduce=reduce),
     )
     daemon = loop.build()
     camera = daemon.camera
@@ -156,21 +163,33 @@ def main() -> None:
         sc = load_scenario("clean", {"flight.legs": [[0.0, 10.0 * args.seconds]], "camera.fps": 30.0})
         flight = simulate(sc, Path(tmp) / "flight")
         rss_before = rss_mb()
+        cam = sc["camera"]
+        reduced = decode_reduction(cam["width"], cam["height"], shipped_settings().vo.work_width)
         off: list[Measured] = []
         on: list[Measured] = []
-        for _ in range(args.repeats):  # alternated, so a load burst on the machine hits both alike
-            off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate))
-            on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate))
+        full_off: list[Measured] = []
+        full_on: list[Measured] = []
+        for _ in range(args.repeats):  # alternated, so a load burst on the machine hits all alike
+            off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced))
+            full_off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, 1))
+            on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, reduced))
+            full_on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, 1))
     base = off[0]
     lat = np.concatenate([m.latency_ms for m in off])
     share_off = float(np.mean([m.cpu_share for m in off]))
     share_on = float(np.mean([m.cpu_share for m in on]))
     mb_per_min = float(np.mean([m.record_bytes / 1e6 / (m.wall_s / 60.0) for m in on]))
+    full_off_share = float(np.mean([m.cpu_share for m in full_off]))
+    full_on_share = float(np.mean([m.cpu_share for m in full_on]))
     fig = {
         "cpu_core_share_30fps": round(share_off, 3),
         "cpu_core_share_whole_run": round(float(np.mean([m.whole_share for m in off])), 3),
         "record_cpu_core_share_30fps": round(share_on - share_off, 3),
         "record_mb_per_min": round(mb_per_min, 1),
+        "decode_reduce": reduced,
+        "full_decode_cpu_core_share_30fps": round(full_off_share, 3),
+        "full_decode_record_cpu_core_share_30fps": round(full_on_share - full_off_share, 3),
+        "decode_cpu_ratio": round(share_off / full_off_share, 2),
         "rss_mb": round(max(m.rss_peak_mb for m in off), 1),
         "rss_mb_recording": round(max(m.rss_peak_mb for m in on), 1),
         "rss_mb_before_start": round(rss_before, 1),
@@ -194,6 +213,11 @@ def main() -> None:
         f"recording (MJPG passed through, tlog, outputs): +{fig['record_cpu_core_share_30fps']:.1%} of one "
         f"core ({share_on:.1%} against {share_off:.1%}, {args.repeats} runs each, alternated), "
         f"{fig['record_mb_per_min']} MB a minute, RSS {fig['rss_mb_recording']} MB"
+    )
+    print(
+        f"decode: grey at 1/{reduced} size {share_off:.1%} of one core against {full_off_share:.1%} "
+        f"decoding in full colour (x{fig['decode_cpu_ratio']}); recording "
+        f"{share_on:.1%} against {full_on_share:.1%}; same runs, alternated"
     )
     print(
         f"verdict delay over {len(lat)} windows: p50 {fig['verdict_latency_ms_p50']} ms, "

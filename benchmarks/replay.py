@@ -1,6 +1,8 @@
 """Replay speed at 640x480: frames per second through the whole pipeline, the share spent decoding,
 in VO and in the rest (tlog parsing, merging, GPS interpolation, the detection core), and the multiple
-of real time for a 10 fps camera. One core (cv2.setNumThreads(1)).
+of real time for a 10 fps camera. One core (cv2.setNumThreads(1)). The same multiple by the process's
+CPU time (`realtime_factor_10fps_cpu`) is what a quiet machine's wall clock would show: on a shared
+machine, the wall clock also counts the other processes' turns.
 
 Run: python benchmarks/replay.py [--seconds S]
 Last line: one JSON object with the figures.
@@ -56,15 +58,16 @@ def main() -> None:
             )
             - decode_s
         )
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = replay(flight.tlog, cfg, Path(tmp) / "out", video=flight.video, show_progress=False, plots=False)
-        total_s = time.perf_counter() - t0
+        total_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     n = r.frames
     fps = n / total_s
     rest_s = max(0.0, total_s - decode_s - vo_s)  # tlog parsing, merging, interpolation, the core
     fig = {
         "replay_fps_640x480": round(fps, 1),
         "realtime_factor_10fps": round(fps / 10.0, 1),
+        "realtime_factor_10fps_cpu": round(n / cpu_s / 10.0, 1),
         "decode_share": round(decode_s / total_s, 3),
         "vo_share": round(vo_s / total_s, 3),
         "rest_share": round(rest_s / total_s, 3),

@@ -7,8 +7,18 @@ import time
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.frames import Frame, FrameSourceError
-from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
+from vospoof_companion.camera.live import (
+    Grab,
+    OpenCvCamera,
+    PacedFileCamera,
+    ThreadedCamera,
+    gray_pipeline,
+    picamera2_config,
+    picamera2_grab,
+    sensor_wall,
+)
 from vospoof_companion.config.build import shipped_settings
 
 
@@ -152,3 +162,99 @@ def test_a_paced_file_camera_stamps_frames_when_due_however_late_the_grab(tmp_pa
     time.sleep(0.35)  # the thread was starved for a third of a second
     late = cam.grab()
     assert late.exposed_wall - first.exposed_wall == pytest.approx(0.1, abs=1e-6)
+
+
+def test_the_decode_is_as_small_as_vo_still_works_from():
+    assert decode_reduction(640, 480, 320) == 2
+    assert decode_reduction(1280, 720, 320) == 4
+    assert decode_reduction(1920, 1080, 320) == 4  # 480 wide, shrunk by VO; 1/8 would be 240
+    assert decode_reduction(2592, 1944, 320) == 8
+    assert decode_reduction(320, 240, 320) == 1
+    assert decode_reduction(640, 481, 320) == 1  # libjpeg would round 240.5 up: the sizes would not match
+
+
+def mjpg_video(tmp_path, n=3):
+    from vospoof_companion.camera.files import VideoWriter
+
+    rng = np.random.default_rng(2)
+    w = VideoWriter(tmp_path / "cam.avi", 64, 48, 10.0)
+    for i in range(n):
+        w.write(rng.integers(0, 255, (48, 64, 3), dtype=np.uint8), 1.8e9 + i * 0.1)
+    w.close()
+    return tmp_path / "cam.avi"
+
+
+@pytest.mark.parametrize("reduce", [1, 2])
+def test_v4l2_mjpg_is_decoded_straight_to_grey_at_the_working_size_and_recorded_as_it_came(tmp_path, reduce):
+    """OpenCV hands V4L2's MJPG over as one row of JPEG bytes (CONVERT_RGB off); an AVI read with
+    CAP_PROP_FORMAT -1 gives the same rows, so the camera's own grab runs on them here."""
+    import cv2
+
+    cam = OpenCvCamera("v4l2:/dev/video-none", 64, 48, 10.0, reduce=reduce)
+    cam._cap = cv2.VideoCapture(str(mjpg_video(tmp_path)))
+    assert cam._cap.set(cv2.CAP_PROP_FORMAT, -1)
+    cam._raw_mjpeg = True
+    g = cam.grab()
+    cam.release()
+    assert isinstance(g, Grab) and g.jpeg is not None and g.reduce == reduce
+    whole = cv2.imdecode(np.frombuffer(g.jpeg, np.uint8), cv2.IMREAD_COLOR)
+    assert whole is not None and whole.shape == (48, 64, 3)  # the recording: the camera's bytes, in full
+    if reduce == 1:
+        assert np.array_equal(g.image, whole)
+    else:
+        assert g.image.shape == (24, 32) and g.image.dtype == np.uint8
+        grey = cv2.resize(cv2.cvtColor(whole, cv2.COLOR_BGR2GRAY), (32, 24), interpolation=cv2.INTER_AREA)
+        assert np.abs(g.image.astype(int) - grey).mean() < 8  # the same picture, another decoder scale
+
+
+def test_a_gstreamer_pipeline_is_asked_for_grey_at_the_working_size_before_its_appsink():
+    p = gray_pipeline("v4l2src ! image/jpeg,width=640 ! jpegdec ! appsink drop=true max-buffers=1", 320, 240)
+    assert p == (
+        "v4l2src ! image/jpeg,width=640 ! jpegdec ! videoconvert ! videoscale ! "
+        "video/x-raw,format=GRAY8,width=320,height=240 ! appsink drop=true max-buffers=1"
+    )
+    assert gray_pipeline("videotestsrc ! fakesink", 320, 240) is None
+
+
+class StandInRequest:
+    """picamera2's CompletedRequest as the adapter uses it: make_array(stream), get_metadata(), release()."""
+
+    def __init__(self, arrays, metadata):
+        self.arrays, self.metadata, self.released = arrays, metadata, False
+
+    def make_array(self, stream):
+        return self.arrays[stream]
+
+    def get_metadata(self):
+        return self.metadata
+
+    def release(self):
+        self.released = True
+
+
+def test_picamera2_gives_the_lores_y_plane_at_its_sensor_time():
+    w, h, stride = 32, 24, 64  # the lores stream, rows padded to the stride as the ISP writes them
+    yuv = np.zeros((h * 3 // 2, stride), np.uint8)
+    yuv[:h, :w] = np.arange(w * h, dtype=np.uint32).reshape(h, w) % 251
+    yuv[:h, w:] = 255  # padding
+    yuv[h:] = 128  # U and V
+    boot = time.clock_gettime(time.CLOCK_BOOTTIME)
+    req = StandInRequest({"lores": yuv}, {"SensorTimestamp": int((boot - 0.05) * 1e9)})
+    g = picamera2_grab(req, 64, 48, 2, clock=lambda: 1.8e9)
+    assert req.released and g.reduce == 2 and g.jpeg is None
+    assert g.image.shape == (h, w) and g.image.flags["C_CONTIGUOUS"]
+    assert np.array_equal(g.image, yuv[:h, :w])
+    assert g.exposed_wall == pytest.approx(1.8e9 - 0.05, abs=0.01)
+    cfg = picamera2_config(64, 48, 30.0, 2)
+    assert cfg["lores"] == {"size": (32, 24), "format": "YUV420"} and cfg["main"]["size"] == (64, 48)
+    assert "lores" not in picamera2_config(64, 48, 30.0, 1)
+    with pytest.raises(FrameSourceError, match="Y plane"):
+        picamera2_grab(StandInRequest({"lores": yuv[:10]}, {}), 64, 48, 2)
+
+
+def test_picamera2_sensor_times_that_cannot_be_a_recent_frame_are_not_used():
+    assert sensor_wall(None, 100.0, 1.8e9) is None
+    assert sensor_wall(0, 100.0, 1.8e9) is None
+    assert sensor_wall(int(99.5e9), 100.0, 1.8e9) == pytest.approx(1.8e9 - 0.5)
+    assert sensor_wall(int(97e9), 100.0, 1.8e9) is None  # 3 s old
+    assert sensor_wall(int(101e9), 100.0, 1.8e9) is None  # in the future

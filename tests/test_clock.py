@@ -3,6 +3,7 @@
 import json
 import math
 import shutil
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -13,16 +14,19 @@ from vospoof_companion.camera.files import (
     read_times_csv,
     write_times_csv,
 )
+from vospoof_companion.camera.frames import Frame
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import settings
 from vospoof_companion.pipeline.clock import ClockOffsetEstimator
 from vospoof_companion.pipeline.events import ClockAligned
-from vospoof_companion.replay.clock_align import estimate_clock_offset
+from vospoof_companion.pipeline.pipeline import Pipeline
+from vospoof_companion.replay.clock_align import align, estimate_clock_offset
 from vospoof_companion.replay.log_data import load_log
 from vospoof_companion.replay.render_video import render_camera
 from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
+from vospoof_companion.vo.odometry import KeyframeStep, TrackedFrame, TrackResult, VisualOdometry
 
 OFFSETS = (-3.0, -1.24, 0.0, 0.7, 3.0)  # camera clock minus telemetry clock, seconds
 
@@ -140,6 +144,68 @@ def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
     assert r0.clock is not None and isinstance(r0.clock.payload, ClockAligned)
     assert r0.clock.payload.source == "configured"
     assert r0.declarations, "unaligned frames 1.24 s late should look like spoofing at the turns"
+
+
+def test_replay_decodes_and_tracks_each_frame_once(survey, tmp_path, monkeypatch):
+    """The clock alignment's tracks are the detection's (a stabilized camera): one pass over the video."""
+    reads: Counter[Path] = Counter()
+    tracks: Counter[str] = Counter()
+    read, track = VideoFileSource._read, VisualOdometry.track
+
+    def counted_read(self):
+        reads[self.path] += 1
+        return read(self)
+
+    def counted_track(self, *a, **kw):
+        tracks["vo"] += 1
+        return track(self, *a, **kw)
+
+    monkeypatch.setattr(VideoFileSource, "_read", counted_read)
+    monkeypatch.setattr(VisualOdometry, "track", counted_track)
+    cfg = load_config(survey.out_dir / "replay.yaml")
+    r = replay(survey.tlog, cfg, tmp_path, video=survey.video, show_progress=False, plots=False)
+    assert r.clock is not None and r.clock.payload.observable and r.windows
+    assert r.frames > 100
+    assert reads[survey.video] == r.frames + 1  # and the read that finds the end
+    assert tracks["vo"] == r.frames
+
+
+def test_a_strapdown_camera_is_decoded_once_unless_it_turns_too_little_to_hold(survey):
+    """A strapdown camera's frames seen while aligning are held for the pipeline to track with the
+    attitude; past `max_held_bytes` the video is read again instead: the same offset, the same frames."""
+    s = settings(load_config(survey.out_dir / "replay.yaml"))
+    data = load_log(survey.tlog)
+    results = []
+    for held in (10**9, 0):
+        sources: list[VideoFileSource] = []
+
+        def read(sources=sources):
+            sources.append(VideoFileSource(survey.video))
+            return sources[-1].frames()
+
+        a = align(read(), (a for _, a in data.attitude), s.intrinsics, s.vo, False, read, max_held_bytes=held)
+        frames = [(f.index, f.time_s) for f in a.frames if isinstance(f, Frame)]  # images not kept
+        for src in sources:
+            src.close()
+        results.append((a.clock, frames, len(sources)))
+    (held_clock, held_frames, held_reads), (cut_clock, cut_frames, cut_reads) = results
+    assert held_clock.observable and held_clock == cut_clock
+    assert (
+        held_frames
+        == cut_frames
+        == [(i, t) for i, t in enumerate(read_times_csv(default_times_path(survey.video)))]
+    )
+    assert (held_reads, cut_reads) == (1, 2)
+
+
+def test_tracked_frames_shift_with_their_keyframes_and_only_for_a_stabilized_camera():
+    kf = KeyframeStep(3, 10.0, None)
+    f = TrackedFrame(TrackResult(3, 10.0, 50, 0.9, "", kf)).shifted(-1.5)
+    assert f.time_s == 8.5 and f.result.keyframe is not None and f.result.keyframe.time_s == 8.5
+    s = settings(load_config(None, {"camera.stabilized": False}))
+    p = Pipeline(s.intrinsics, s.detector, s.vo, s.pipeline)
+    with pytest.raises(ValueError, match="strapdown"):
+        p.add(f, 8.5)
 
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "tlogs" / "sitl"

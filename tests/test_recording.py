@@ -8,6 +8,7 @@ import os
 import subprocess
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from vospoof_companion.camera.files import VideoFileSource
@@ -183,3 +184,32 @@ def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     run = run_dirs(tmp_path / "runs")[0]
     stamps = [t for t, _ in read_tlog(run / "flight.tlog")]
     assert stamps and killed_at - stamps[-1] < 2.2  # a HEARTBEAT a second, flushed every second
+
+
+def test_a_run_replays_decoded_as_the_daemon_decoded_it(tmp_path):
+    """A camera's own MJPG is recorded whole and replayed grey at half size, VO's working width; a
+    camera that delivered grey frames at half size (GStreamer, picamera2) is recorded at that size."""
+    from vospoof_companion.replay.run_dir import RecordedVideo, load_run
+
+    rng = np.random.default_rng(1)
+    runs = {}
+    for kind in ("mjpg", "grey"):
+        r = recorder(tmp_path / kind, [])
+        assert r.start() is not None
+        for i in range(5):
+            full = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+            if kind == "mjpg":
+                _, buf = cv2.imencode(".jpg", full)
+                f = Frame(i, 1.8e9 + i * 0.1, full, buf.tobytes())
+            else:
+                f = Frame(i, 1.8e9 + i * 0.1, full[::2, ::2, 0].copy(), reduce=2)
+            r.frame(f, None)
+        r.close()
+        runs[kind] = run_dirs(tmp_path / kind)[0]
+    for kind, path in runs.items():
+        src = RecordedVideo(load_run(path), 64, 48, work_width=32)
+        got = list(src.frames())
+        src.close()
+        assert len(got) == 5 and all(f.reduce == 2 for f in got), kind
+        assert got[0].image.shape[:2] == (24, 32), kind
+    assert got[0].image.ndim == 3  # the grey JPEG as any recorded JPEG: VO takes its grey

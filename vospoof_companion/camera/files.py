@@ -72,6 +72,25 @@ REDUCED_GRAY = {
 }
 
 
+def decode_reduction(width: int, height: int, work_width: int) -> int:
+    """The largest of 1/8, 1/4, 1/2 of the camera's size that is still VO's working width or wider
+    (1 if none): VO works on grey at `work_width` and would shrink a full decode anyway, and libjpeg
+    decodes to grey at those sizes from the DCT data directly, several times cheaper (`docs/daemon.md`)."""
+    for r in (8, 4, 2):
+        if width % r == 0 and height % r == 0 and width // r >= work_width:
+            return r
+    return 1
+
+
+def decode_jpeg(data: NDArray[np.uint8], reduce: int = 1) -> NDArray[np.uint8] | None:
+    """JPEG bytes (a 1-D uint8 array) to BGR at full size (`reduce` 1), or grey at 1/reduce of it;
+    None when they do not decode."""
+    cv = cv2()
+    flag = cv.IMREAD_COLOR if reduce == 1 else getattr(cv, REDUCED_GRAY[reduce])
+    out = cv.imdecode(data.reshape(-1), flag)
+    return None if out is None else np.asarray(out, dtype=np.uint8)
+
+
 class VideoFileSource:
     """A video file (anything OpenCV's FFmpeg backend reads) with its frame times.
 
@@ -98,6 +117,7 @@ class VideoFileSource:
         if reduce not in (1, *REDUCED_GRAY):
             raise ValueError(f"reduce must be 1, 2, 4 or 8, got {reduce}")
         self.reduce = reduce
+        self.width = int(self._cap.get(cv.CAP_PROP_FRAME_WIDTH))  # the container's, 0 when it says none
         fourcc = int(self._cap.get(cv.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("ascii", "replace")
         self._raw_jpeg = fourcc.upper() == "MJPG" and bool(self._cap.set(cv.CAP_PROP_FORMAT, -1))
         self._jpeg: bytes | None = None
@@ -111,8 +131,7 @@ class VideoFileSource:
             return False, None
         if self._raw_jpeg:
             self._jpeg = img.reshape(-1).tobytes()
-            flag = cv.IMREAD_COLOR if self.reduce == 1 else getattr(cv, REDUCED_GRAY[self.reduce])
-            out = cv.imdecode(img.reshape(-1), flag)
+            out = decode_jpeg(img, self.reduce)
             if out is None:
                 self.decode_errors += 1
                 log.warning("%s: a frame does not decode; skipped (%d so far)", self.path, self.decode_errors)
@@ -136,7 +155,7 @@ class VideoFileSource:
                 )
                 return
             if img is not None:
-                yield Frame(i, t, img, self._jpeg)
+                yield Frame(i, t, img, self._jpeg, reduce=self.reduce)
         ok, _ = self._read()
         if ok:
             log.warning(

@@ -22,6 +22,9 @@ class Frame:
     # the time is only when the frame was grabbed, and frames came in a burst (queued in the driver
     # after a stall): when it was exposed is unknown, so VO does not use it
     time_uncertain: bool = False
+    # the image is 1/reduce of the camera's size, grey: decoded straight at VO's working size or larger
+    # (`files.decode_reduction`), or delivered so by the camera; the camera's size is the config's
+    reduce: int = 1
 
 
 class FrameSource(Protocol):

@@ -21,7 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vospoof_companion.camera.files import VideoFileSource
+import numpy as np
+
+from vospoof_companion.camera.files import VideoFileSource, decode_jpeg
 from vospoof_companion.camera.frames import Frame, FrameSourceError
 from vospoof_companion.cvcompat import cv2
 
@@ -39,6 +41,7 @@ class Grab:
     image: Any
     jpeg: bytes | None = None
     exposed_wall: float | None = None
+    reduce: int = 1  # the image is grey at 1/reduce of the camera's size (`Frame.reduce`)
 
 
 BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
@@ -131,11 +134,11 @@ class ThreadedCamera:
         grabbed_after = None if self._last_grab is None else now - self._last_grab
         self._last_grab = now
         if g.exposed_wall is not None:
-            return Frame(self.frames, g.exposed_wall, g.image, g.jpeg)
+            return Frame(self.frames, g.exposed_wall, g.image, g.jpeg, reduce=g.reduce)
         burst = self.fps > 0 and grabbed_after is not None and grabbed_after < BURST_FRACTION / self.fps
         if burst:
             self.uncertain += 1
-        return Frame(self.frames, now, g.image, g.jpeg, time_uncertain=burst)
+        return Frame(self.frames, now, g.image, g.jpeg, time_uncertain=burst, reduce=g.reduce)
 
     def _run(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
         backoff = 0.5
@@ -172,11 +175,13 @@ class ThreadedCamera:
 
 
 class OpenCvCamera(ThreadedCamera):
-    """V4L2 or a GStreamer pipeline through OpenCV."""
+    """V4L2 or a GStreamer pipeline through OpenCV. `reduce` > 1: frames grey at 1/reduce of the size,
+    what VO uses (`files.decode_reduction`): V4L2's MJPG decoded straight at that size, a GStreamer
+    pipeline asked for GRAY8 at that size before its appsink."""
 
-    def __init__(self, spec: str, width: int, height: int, fps: float, **kw: Any) -> None:
+    def __init__(self, spec: str, width: int, height: int, fps: float, reduce: int = 1, **kw: Any) -> None:
         super().__init__(**kw)
-        self.spec, self.width, self.height, self.fps = spec, width, height, fps
+        self.spec, self.width, self.height, self.fps, self.reduce = spec, width, height, fps, reduce
         self.name = spec
         self._pts_base: float | None = None  # GStreamer: wall time of PTS 0
         self._cap: Any = None
@@ -191,7 +196,10 @@ class OpenCvCamera(ThreadedCamera):
     def open(self) -> None:
         cv = cv2()
         if self.spec.startswith("gst:"):
-            cap = cv.VideoCapture(self.spec[4:], cv.CAP_GSTREAMER)
+            pipeline = gray_pipeline(self.spec[4:], self.width // self.reduce, self.height // self.reduce)
+            if pipeline is None or self.reduce == 1:
+                self.reduce, pipeline = 1, self.spec[4:]  # no appsink at its end: taken as it is
+            cap = cv.VideoCapture(pipeline, cv.CAP_GSTREAMER)
         else:
             device = self.spec.split(":", 1)[1]
             cap = cv.VideoCapture(int(device) if device.isdigit() else device, cv.CAP_V4L2)
@@ -226,11 +234,12 @@ class OpenCvCamera(ThreadedCamera):
         exposed = self._exposure()
         if self._raw_mjpeg and img.ndim == 2 and img.shape[0] == 1:  # one row of JPEG bytes
             jpeg = img.reshape(-1).tobytes()
-            decoded = cv2().imdecode(img.reshape(-1), cv2().IMREAD_COLOR)
+            decoded = decode_jpeg(img, self.reduce)
             if decoded is None:
                 raise FrameSourceError(f"{self.spec}: a frame's JPEG does not decode")
-            return Grab(decoded, jpeg, exposed)
-        return Grab(img, None, exposed)
+            return Grab(decoded, jpeg, exposed, self.reduce)
+        gray = self.spec.startswith("gst:") and self.reduce > 1
+        return Grab(img, None, exposed, self.reduce if gray else 1)
 
     def _exposure(self) -> float | None:
         """The driver's time stamp of the frame on the wall clock: V4L2's buffer time is CLOCK_MONOTONIC;
@@ -252,12 +261,26 @@ class OpenCvCamera(ThreadedCamera):
             self._cap = None
 
 
+def gray_pipeline(pipeline: str, width: int, height: int) -> str | None:
+    """A GStreamer pipeline ending in `appsink`, with a conversion to GRAY8 at width x height before
+    it (done in GStreamer, where a Jetson's `nvvidconv` would do it in hardware); None when it does
+    not end in an appsink."""
+    head, sep, sink = pipeline.rpartition("!")
+    if not sep or not sink.strip().startswith("appsink"):
+        return None
+    caps = f"video/x-raw,format=GRAY8,width={width},height={height}"
+    return f"{head.rstrip()} ! videoconvert ! videoscale ! {caps} ! {sink.strip()}"
+
+
 class Picamera2Camera(ThreadedCamera):
-    """Raspberry Pi CSI cameras through picamera2 (only when it is importable)."""
+    """Raspberry Pi CSI cameras through picamera2 (only when it is importable). With `reduce` > 1 the
+    frames are the lores stream's Y plane (YUV420: the grey image, scaled by the ISP at no CPU cost)
+    at 1/reduce of the size; else the main stream in full colour. The conversions are `y_plane` and
+    `sensor_wall`, tested with a stand-in of picamera2's request (it cannot be installed off a Pi)."""
 
     name = "picamera2"
 
-    def __init__(self, width: int, height: int, fps: float, **kw: Any) -> None:
+    def __init__(self, width: int, height: int, fps: float, reduce: int = 1, **kw: Any) -> None:
         super().__init__(**kw)
         try:
             import picamera2  # noqa: F401
@@ -266,7 +289,7 @@ class Picamera2Camera(ThreadedCamera):
                 "picamera2: not importable (apt install python3-picamera2, and a venv with "
                 "--system-site-packages)"
             ) from e
-        self.width, self.height, self.fps = width, height, fps
+        self.width, self.height, self.fps, self.reduce = width, height, fps, reduce
         self._cam: Any = None
 
     def open(self) -> None:
@@ -274,26 +297,13 @@ class Picamera2Camera(ThreadedCamera):
 
         cam = Picamera2()
         cam.configure(
-            cam.create_video_configuration(
-                main={"size": (self.width, self.height), "format": "RGB888"},
-                controls={"FrameRate": self.fps},
-                buffer_count=2,
-            )
+            cam.create_video_configuration(**picamera2_config(self.width, self.height, self.fps, self.reduce))
         )
         cam.start()
         self._cam = cam
 
     def grab(self) -> Any:
-        request = self._cam.capture_request()
-        try:
-            image = request.make_array("main")
-            ns = request.get_metadata().get("SensorTimestamp")  # CLOCK_BOOTTIME, nanoseconds
-        finally:
-            request.release()
-        if not ns:
-            return Grab(image)
-        age = time.clock_gettime(time.CLOCK_BOOTTIME) - ns / 1e9
-        return Grab(image, None, self.clock() - age if 0.0 <= age < 2.0 else None)
+        return picamera2_grab(self._cam.capture_request(), self.width, self.height, self.reduce, self.clock)
 
     def release(self) -> None:
         if self._cam is not None:
@@ -302,13 +312,68 @@ class Picamera2Camera(ThreadedCamera):
             self._cam = None
 
 
+def picamera2_config(width: int, height: int, fps: float, reduce: int) -> dict[str, Any]:
+    """`create_video_configuration`'s arguments: the main stream at the camera's size, and with
+    `reduce` > 1 a lores stream in YUV420 at 1/reduce of it, which is what is read."""
+    config: dict[str, Any] = {
+        "main": {"size": (width, height), "format": "RGB888"},
+        "controls": {"FrameRate": fps},
+        "buffer_count": 2,
+    }
+    if reduce > 1:
+        config["lores"] = {"size": (width // reduce, height // reduce), "format": "YUV420"}
+    return config
+
+
+def picamera2_grab(
+    request: Any, width: int, height: int, reduce: int, clock: Callable[[], float] = time.time
+) -> Grab:
+    """One picamera2 request as a `Grab`: the lores Y plane (`reduce` > 1) or the main image, at its
+    sensor time on the wall clock; the request is released whatever happens."""
+    try:
+        if reduce > 1:
+            image = y_plane(request.make_array("lores"), width // reduce, height // reduce)
+        else:
+            image = request.make_array("main")
+        ns = request.get_metadata().get("SensorTimestamp")  # CLOCK_BOOTTIME, nanoseconds
+    finally:
+        request.release()
+    return Grab(image, None, sensor_wall(ns, time.clock_gettime(time.CLOCK_BOOTTIME), clock()), reduce)
+
+
+def y_plane(yuv420: Any, width: int, height: int) -> Any:
+    """The grey image in a YUV420 array as picamera2 makes it: (height * 3 / 2, stride) bytes, the Y
+    plane in the first `height` rows, each row padded to the stride; a copy, so the buffer can go."""
+    rows = np.asarray(yuv420)
+    if rows.ndim != 2 or rows.shape[0] < height or rows.shape[1] < width:
+        raise FrameSourceError(
+            f"picamera2: a lores array of shape {rows.shape} has no {width}x{height} Y plane"
+        )
+    return np.ascontiguousarray(rows[:height, :width], dtype=np.uint8)
+
+
+def sensor_wall(sensor_ns: int | None, boottime_s: float, wall_s: float) -> float | None:
+    """picamera2's SensorTimestamp (CLOCK_BOOTTIME, ns) on the wall clock, given both clocks now; None
+    when there is none, or one that cannot be a recent frame's (over 2 s old, or in the future)."""
+    if not sensor_ns:
+        return None
+    age = boottime_s - sensor_ns / 1e9
+    return wall_s - age if 0.0 <= age < 2.0 else None
+
+
 class PacedFileCamera(ThreadedCamera):
     """A video file played as if live: frame i is delivered at open + (t_i - t_0) / speed."""
 
     def __init__(
-        self, path: str | Path, speed: float = 1.0, start_wall: float | None = None, **kw: Any
+        self,
+        path: str | Path,
+        speed: float = 1.0,
+        start_wall: float | None = None,
+        reduce: int = 1,
+        **kw: Any,
     ) -> None:
         super().__init__(**kw)
+        self.reduce = reduce  # decoded grey at 1/reduce of the size (`files.decode_reduction`)
         self.start_wall = start_wall  # when the first frame is due (default: when the source opens)
         self.path = Path(path)
         self.name = f"file:{self.path}"
@@ -326,7 +391,7 @@ class PacedFileCamera(ThreadedCamera):
 
     def open(self) -> None:
         if self._src is None:
-            self._src = VideoFileSource(self.path)
+            self._src = VideoFileSource(self.path, reduce=self.reduce)
             self._it = self._src.frames()
             self._start = self.start_wall if self.start_wall is not None else self.clock()
 
@@ -342,7 +407,7 @@ class PacedFileCamera(ThreadedCamera):
         wait = due - self.clock()
         if wait > 0:
             self._stop.wait(wait)
-        return Grab(f.image, f.jpeg, due)  # exposed when due, however late the grab (a loaded CPU)
+        return Grab(f.image, f.jpeg, due, f.reduce)  # exposed when due, however late the grab (a loaded CPU)
 
     def release(self) -> None:
         if self._done and self._src is not None:

@@ -137,7 +137,7 @@ class Daemon:
         # the live camera's capture delay against the telemetry is known only where it is configured
         # (the estimate below is reported, not applied), and so the turn check runs only then
         self.pipeline.camera_clock(live_clock_known(s.camera.clock_offset_s))
-        self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock)
+        self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock, work_width=s.vo.work_width)
         self.link_factory = link_factory
         self.notifier = notifier or SystemdNotifier()
         self.limits = limits

@@ -269,7 +269,7 @@ class _Writers:
 
     def _frame(self, f: Frame, boot_s: float | None) -> None:
         if self.video is None or f.time_s - self.segment_start >= self.r.s.segment_s:
-            self._next_segment(f.time_s)
+            self._next_segment(f)
         assert self.video is not None and self.times_csv is not None
         jpeg = f.jpeg if f.jpeg is not None else _encode(f.image)
         self.video.write(jpeg)
@@ -279,13 +279,15 @@ class _Writers:
         self.segment_frames += 1
         self.r.stats.frames += 1
 
-    def _next_segment(self, t: float) -> None:
+    def _next_segment(self, f: Frame) -> None:
         self._close_segment(sync=True)
         self.r._enforce_quota()
         d = self.r.run_dir
         assert d is not None
         self.segment += 1
         _, width, height, fps = self.r.camera
+        if f.jpeg is None:  # encoded here, at the size it came (grey at 1/reduce: `Frame.reduce`)
+            height, width = f.image.shape[:2]
         stem = f"video-{self.segment:04d}"
         self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps)
         self.times = (d / f"{stem}.times.csv").open("w", newline="")
@@ -293,7 +295,7 @@ class _Writers:
         self.times_csv.writerow(TIMES_HEADER)
         for name in (f"{stem}.avi", f"{stem}.times.csv"):
             os.chmod(d / name, FILE_MODE)
-        self.segment_start, self.segment_frames = t, 0
+        self.segment_start, self.segment_frames = f.time_s, 0
 
     def flush(self) -> None:
         for f in (self.tlog, self.windows, self.events, self.times):

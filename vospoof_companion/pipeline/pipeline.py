@@ -53,7 +53,7 @@ from vospoof_companion.pipeline.telemetry import (
     interpolate_gps,
 )
 from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus
-from vospoof_companion.vo.odometry import KeyframeStep, TrackResult, VisualOdometry, VoParams
+from vospoof_companion.vo.odometry import KeyframeStep, TrackedFrame, TrackResult, VisualOdometry, VoParams
 
 
 @dataclass(frozen=True)
@@ -132,7 +132,7 @@ class Pipeline:
         self._att: Series[AttitudeSample] = Series(10.0)
         self._alt: Series[AltitudeSample] = Series(30.0)
         self._range: Series[AltitudeSample] = Series(10.0)  # slant range along the airframe's down axis
-        self._frames: deque[Frame] = deque()
+        self._frames: deque[Frame | TrackedFrame] = deque()
         self._keyframes: deque[KeyframeStep] = deque()
         self._kf_index = 0
         self._last_kf_time: float | None = None
@@ -152,7 +152,9 @@ class Pipeline:
     # Each input may carry its arrival time (when it reached the companion, on the data's time base);
     # waiting and timeouts are measured in arrival time. Without it, the sample's own time is used.
 
-    def add(self, item: TelemetrySample | Frame, arrival_s: float | None = None) -> PipelineOutput:
+    def add(
+        self, item: TelemetrySample | Frame | TrackedFrame, arrival_s: float | None = None
+    ) -> PipelineOutput:
         """Any input, by its type: the one dispatch of telemetry that replay, `check` and the daemon use
         (a new sample type is a mypy error here until it has its input)."""
         match item:
@@ -166,7 +168,7 @@ class Pipeline:
                 return self.altitude(item, arrival_s)
             case IntegritySample():
                 return self.integrity(item, arrival_s)
-            case Frame():
+            case Frame() | TrackedFrame():
                 return self.frame(item, arrival_s)
             case _:
                 assert_never(item)
@@ -221,7 +223,10 @@ class Pipeline:
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
 
-    def frame(self, f: Frame, arrival_s: float | None = None) -> PipelineOutput:
+    def frame(self, f: Frame | TrackedFrame, arrival_s: float | None = None) -> PipelineOutput:
+        """A frame, or one already tracked (replay's one pass; a stabilized camera only)."""
+        if isinstance(f, TrackedFrame) and not self.p.stabilized:
+            raise ValueError("a strapdown camera's frames are tracked here, with the attitude at their time")
         self._frames.append(f)
         self.counts.frames += 1
         out = PipelineOutput()
@@ -267,7 +272,7 @@ class Pipeline:
                 a = interpolate_attitude(self._att, f.time_s, self.p.attitude_max_gap_s)
                 attitude = None if a is None else (a.roll_deg, a.pitch_deg)
             self._frames.popleft()
-            r = self.vo.track(f.image, f.time_s, attitude, blind="time_uncertain" if f.time_uncertain else "")
+            r = f.result if isinstance(f, TrackedFrame) else track(self.vo, f, attitude)
             out.tracks.append(r)
             self._vo_state(r, out)
             if r.keyframe is not None:
@@ -406,3 +411,9 @@ class Pipeline:
                 else SpoofingCleared(c)
             )
             out.events.append(Event(w.end_time_s, c.lat_deg, c.lon_deg, payload))
+
+
+def track(vo: VisualOdometry, f: Frame, attitude_deg: tuple[float, float] | None = None) -> TrackResult:
+    """One frame through VO, as the pipeline tracks it (replay's one pass tracks the same way): a frame
+    whose time is uncertain is blind."""
+    return vo.track(f.image, f.time_s, attitude_deg, blind="time_uncertain" if f.time_uncertain else "")

@@ -1,22 +1,81 @@
-"""Replay's first pass: the camera clock's offset from the telemetry's, from a video and a tlog.
+"""Replay's clock alignment: the camera clock's offset from the telemetry's, from a video and a tlog,
+in the same pass over the video as the detection.
 
-The video's frames are tracked (VO only, no detection) until the camera has turned enough to tell, and
-their headings are matched against the log's ATTITUDE yaw (`pipeline/clock.py`). Works the same for
-any recorder: the daemon's own recordings, or an action camera's video with a ground station's tlog
-(give its frame times with `--frame-times`; a rough start time is enough, within `max_offset_s`).
+The video's frames are tracked until the camera has turned enough to tell, and their headings matched
+against the log's ATTITUDE yaw (`pipeline/clock.py`). A stabilized camera's tracks do not depend on the
+offset (only the frames' times do), so those tracks are the pipeline's: each frame is decoded and
+tracked once, the offset estimated, then every frame handed on with its time shifted. A strapdown
+camera's tracking needs the roll and pitch at each frame's time, which the offset decides: the frames
+seen while aligning are held (decoded) and tracked again, with the attitude, by the pipeline; a flight
+that turns too little for that within `MAX_HELD_BYTES` is read a second time instead.
+
+Works the same for any recorder: the daemon's own recordings, or an action camera's video with a
+ground station's tlog (give its frame times with `--frame-times`; a rough start time is enough, within
+`max_offset_s`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import itertools
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
 
 from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.pipeline.clock import ClockOffset, ClockOffsetEstimator, ClockParams
+from vospoof_companion.pipeline.pipeline import track
 from vospoof_companion.pipeline.telemetry import AttitudeSample
-from vospoof_companion.vo.odometry import VisualOdometry, VoParams
+from vospoof_companion.vo.odometry import TrackedFrame, VisualOdometry, VoParams
 
-ENOUGH_TURN = 4.0  # stop the first pass once the camera has turned this many times min_turn_deg
+ENOUGH_TURN = 4.0  # the offset is estimated once the camera has turned this many times min_turn_deg
+# a strapdown camera's frames held while aligning (work-size grey: 77 kB at 320x240, about 3,500 frames)
+MAX_HELD_BYTES = 256 * 2**20
+
+
+@dataclass
+class Aligned:
+    """The offset, and every frame of the video once, in order, on the camera's own clock: tracked
+    (a stabilized camera) or still to track (a strapdown one)."""
+
+    clock: ClockOffset
+    frames: Iterator[Frame | TrackedFrame]
+
+
+def align(
+    frames: Iterator[Frame],
+    attitude: Iterable[AttitudeSample],
+    intrinsics: Intrinsics,
+    vo: VoParams,
+    stabilized: bool,
+    reread: Callable[[], Iterator[Frame]],
+    params: ClockParams | None = None,
+    max_held_bytes: int = MAX_HELD_BYTES,
+) -> Aligned:
+    """Track `frames` until the offset can be told, estimate it, and hand every frame on. `reread`
+    opens the video again from its start: only for a strapdown camera's long flight without turns."""
+    est = ClockOffsetEstimator(params)
+    for a in attitude:
+        est.add_attitude(a.time_s, a.yaw_deg)
+    # the rotation about the optical axis is what is matched, so roll/pitch compensation (which needs
+    # the attitude at a frame time not yet known) is left out: a stabilized camera's tracking exactly
+    odometry = VisualOdometry(intrinsics, vo, stabilized=True)
+    held: list[Frame | TrackedFrame] | None = []
+    held_bytes = 0
+    for f in frames:
+        r = track(odometry, f)
+        est.add_frame(f.time_s, r.heading_rad, r.chain)
+        if held is not None:
+            held_bytes += 0 if stabilized else f.image.nbytes
+            held.append(TrackedFrame(r) if stabilized else f)
+            if held_bytes > max_held_bytes:
+                held = None  # the strapdown frames are read again after the estimate
+        if est.turn_deg >= ENOUGH_TURN * est.p.min_turn_deg:
+            break
+    clock = est.estimate()
+    if held is None:
+        return Aligned(clock, iter(reread()))
+    rest = (TrackedFrame(track(odometry, f)) for f in frames) if stabilized else frames
+    return Aligned(clock, itertools.chain(held, rest))
 
 
 def estimate_clock_offset(
@@ -26,15 +85,5 @@ def estimate_clock_offset(
     vo: VoParams,
     params: ClockParams | None = None,
 ) -> ClockOffset:
-    est = ClockOffsetEstimator(params)
-    for a in attitude:
-        est.add_attitude(a.time_s, a.yaw_deg)
-    # the rotation about the optical axis is what is matched, so roll/pitch compensation (which would
-    # need the attitude at a frame time not yet known) is left out
-    odometry = VisualOdometry(intrinsics, vo, stabilized=True)
-    for f in frames:
-        r = odometry.track(f.image, f.time_s)
-        est.add_frame(f.time_s, r.heading_rad, r.chain)
-        if est.turn_deg >= ENOUGH_TURN * est.p.min_turn_deg:
-            break
-    return est.estimate()
+    """The offset alone (the frames after the estimate are left unread)."""
+    return align(iter(frames), attitude, intrinsics, vo, True, lambda: iter(()), params).clock

@@ -11,14 +11,13 @@ import heapq
 import logging
 import math
 from collections import Counter
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vospoof_companion.camera.files import VideoFileSource
+from vospoof_companion.camera.files import VideoFileSource, decode_reduction
 from vospoof_companion.camera.frames import Frame, FrameSource, FrameSourceError
-from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.detection.types import Keyframe, WindowResult
@@ -39,13 +38,13 @@ from vospoof_companion.pipeline.events import (
 from vospoof_companion.pipeline.pipeline import Pipeline, PipelineOutput
 from vospoof_companion.pipeline.telemetry import TelemetrySample
 from vospoof_companion.pipeline.timing import OffsetKnown, clock_known
-from vospoof_companion.replay.clock_align import estimate_clock_offset
+from vospoof_companion.replay.clock_align import align
 from vospoof_companion.replay.log_data import LogData, load_log
 from vospoof_companion.replay.progress import Progress
 from vospoof_companion.replay.render_video import synthetic_camera_source
-from vospoof_companion.replay.run_dir import RecordedVideo, is_run_dir, load_run
+from vospoof_companion.replay.run_dir import RecordedRun, RecordedVideo, is_run_dir, load_run
 from vospoof_companion.replay.truth import truth_motion
-from vospoof_companion.vo.odometry import VoParams
+from vospoof_companion.vo.odometry import TrackedFrame
 
 log = logging.getLogger(__name__)
 
@@ -99,6 +98,7 @@ def replay(
     data = load_log(tlog, live_clock=run is not None)
     result = ReplayResult("ok", "", out, data, s)
     windows_csv, events_jsonl = WindowsCsv(out / "windows.csv"), EventsJsonl(out / "events.jsonl")
+    sources: list[FrameSource] = []  # closed at the end
     try:
         if not data.fixes_3d:
             result.status, result.message = (
@@ -106,45 +106,25 @@ def replay(
                 "no usable GPS fix (3D) in the log: nothing to judge",
             )
             return result
-        if synthetic_camera:
-            motion, truth_source = truth_motion(data, truth_csv)
-            frames_src: FrameSource = synthetic_camera_source(motion, s.camera, intr)
-            result.camera = f"synthetic, along {truth_source}"
-        elif run is not None:
-            frames_src = RecordedVideo(run)  # decoded in full, as the live daemon did: an exact replay
-            result.camera = f"recorded video {run.path.name} ({len(run.segments)} segments)"
-            result.clock = _recorded_clock(s.camera.clock_offset_s, data)
+        frames = _frames(s, data, result, sources, run, video, frame_times, synthetic_camera, truth_csv)
+        if result.clock is not None:
             events_jsonl.write([result.clock])
             result.events.append(result.clock)
-        elif video is not None:
-            reduce = _reduction(intr.width, vop.work_width)
-            frames_src = VideoFileSource(video, frame_times, reduce=reduce)
-            result.camera = f"video {video}"
-            result.clock = _clock(
-                s.camera.clock_offset_s, VideoFileSource(video, frame_times, reduce=reduce), data, intr, vop
-            )
-            events_jsonl.write([result.clock])
-            result.events.append(result.clock)
-        else:
-            raise ValueError("replay needs a video or synthetic_camera=True")
         pipeline = Pipeline(intr, det, vop, pip)
         # frames drawn along the log's own track are on its time base exactly
         synthetic = OffsetKnown(0.0, "synthetic")
         pipeline.camera_clock(synthetic if result.clock is None else clock_known(result.clock.payload))
         span = _span(data)
         progress = Progress("replay") if show_progress else None
-        reduce = getattr(frames_src, "reduce", 1)
         offset = 0.0 if result.clock is None else result.clock.payload.offset_s
-        frames = _shifted(_checked_size(frames_src.frames(), intr, reduce), offset)
-        for arrival, item in merged_inputs(data, frames):
+        for arrival, item in merged_inputs(data, _shifted(frames, offset)):
             o = pipeline.add(item, arrival)
             _collect(result, o, windows_csv, events_jsonl)
-            if progress and isinstance(item, Frame):
+            if progress and isinstance(item, Frame | TrackedFrame):
                 progress.update((item.time_s - span[0]) / max(1e-9, span[1] - span[0]))
         _collect(result, pipeline.finish(), windows_csv, events_jsonl)
         if progress:
             progress.done()
-        frames_src.close()
         result.frames = pipeline.counts.frames
         result.gps_latency_s = pipeline.gps_latency_s
         if result.frames == 0:
@@ -168,6 +148,8 @@ def replay(
                 f"({', '.join(f'{k} {v}' for k, v in reasons.most_common())}); no verdict either way"
             )
     finally:
+        for src in sources:
+            src.close()
         windows_csv.close()
         events_jsonl.close()
     if plots and result.windows:
@@ -179,21 +161,63 @@ def replay(
     return result
 
 
+def _frames(
+    s: Settings,
+    data: LogData,
+    result: ReplayResult,
+    sources: list[FrameSource],
+    run: RecordedRun | None,
+    video: str | Path | None,
+    frame_times: str | Path | None,
+    synthetic_camera: bool,
+    truth_csv: str | Path | None,
+) -> Iterator[Frame | TrackedFrame]:
+    """The camera's frames, on its own clock; `result` says which camera and its clock (`result.clock`,
+    None when the frames are on the log's own time base), `sources` gets what to close."""
+    intr = s.intrinsics
+    if synthetic_camera:
+        motion, truth_source = truth_motion(data, truth_csv)
+        src: FrameSource = synthetic_camera_source(motion, s.camera, intr)
+        sources.append(src)
+        result.camera = f"synthetic, along {truth_source}"
+        return _checked_size(src.frames(), intr)
+    if run is not None:
+        src = RecordedVideo(run, intr.width, intr.height, s.vo.work_width)  # as the daemon decoded it
+        sources.append(src)
+        result.camera = f"recorded video {run.path.name} ({len(run.segments)} segments)"
+        result.clock = _recorded_clock(s.camera.clock_offset_s, data)
+        return _checked_size(src.frames(), intr)
+    if video is None:
+        raise ValueError("replay needs a video or synthetic_camera=True")
+    reduce = decode_reduction(intr.width, intr.height, s.vo.work_width)  # as the live daemon decodes
+
+    def read() -> Iterator[Frame]:
+        v = VideoFileSource(video, frame_times, reduce=reduce)
+        sources.append(v)
+        return _checked_size(v.frames(), intr)
+
+    frames = read()
+    result.camera = f"video {video}"
+    result.clock, tracked = _clock(s, frames, read, data)
+    return tracked
+
+
 def _clock(
-    forced: float | None, frames: FrameSource, data: LogData, intr: Intrinsics, vop: VoParams
-) -> Event[ClockAligned]:
-    """The camera clock's offset: forced by the config, or estimated from the video's rotation."""
+    s: Settings, frames: Iterator[Frame], reread: Callable[[], Iterator[Frame]], data: LogData
+) -> tuple[Event[ClockAligned], Iterator[Frame | TrackedFrame]]:
+    """The camera clock's offset: forced by the config, or estimated from the video's rotation in the
+    same pass as the detection (`clock_align.align`); and the frames to detect on."""
     first = next(iter(data.attitude), (0.0, None))[0]
+    forced = s.camera.clock_offset_s
     if forced is not None:
-        return Event(first, None, None, ClockAligned(forced, "configured", True, math.nan, math.nan, "", 0.0))
-    try:
-        c = estimate_clock_offset(frames.frames(), (a for _, a in data.attitude), intr, vop)
-    finally:
-        frames.close()
+        payload = ClockAligned(forced, "configured", True, math.nan, math.nan, "", 0.0)
+        return Event(first, None, None, payload), frames
+    a = align(frames, (a for _, a in data.attitude), s.intrinsics, s.vo, s.pipeline.stabilized, reread)
+    c = a.clock
     payload = ClockAligned(
         c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
     )
-    return Event(first, None, None, payload)
+    return Event(first, None, None, payload), a.frames
 
 
 def _recorded_clock(forced: float | None, data: LogData) -> Event[ClockAligned]:
@@ -206,10 +230,15 @@ def _recorded_clock(forced: float | None, data: LogData) -> Event[ClockAligned]:
     )
 
 
-def _shifted(frames: Iterator[Frame], offset_s: float) -> Iterator[Frame]:
+def _shifted(frames: Iterator[Frame | TrackedFrame], offset_s: float) -> Iterator[Frame | TrackedFrame]:
     """Frames on the telemetry's time base."""
     for f in frames:
-        yield f if offset_s == 0.0 else dataclasses.replace(f, time_s=f.time_s + offset_s)
+        if offset_s == 0.0:
+            yield f
+        elif isinstance(f, TrackedFrame):
+            yield f.shifted(offset_s)
+        else:
+            yield dataclasses.replace(f, time_s=f.time_s + offset_s)
 
 
 def _span(data: LogData) -> tuple[float, float]:
@@ -217,18 +246,10 @@ def _span(data: LogData) -> tuple[float, float]:
     return min(times), max(times)
 
 
-def _reduction(width: int, work_width: int) -> int:
-    """Decode at 1/2, 1/4 or 1/8 size when that is exactly VO's working width (it would resize anyway)."""
-    for r in (8, 4, 2):
-        if width % r == 0 and width // r == work_width:
-            return r
-    return 1
-
-
-def _checked_size(frames: Iterator[Frame], intr: Any, reduce: int = 1) -> Iterator[Frame]:
+def _checked_size(frames: Iterator[Frame], intr: Any) -> Iterator[Frame]:
     """The config's intrinsics must be for the video's size: VO's geometry depends on them."""
     for f in frames:
-        h, w = (v * reduce for v in f.image.shape[:2])
+        h, w = (v * f.reduce for v in f.image.shape[:2])
         if (w, h) != (intr.width, intr.height):
             raise FrameSourceError(
                 f"the video is {w}x{h} but camera.width/height in the config say "
@@ -237,10 +258,10 @@ def _checked_size(frames: Iterator[Frame], intr: Any, reduce: int = 1) -> Iterat
         yield f
 
 
-Input = tuple[float, TelemetrySample | Frame]  # (arrival, what arrived), for `Pipeline.add`
+Input = tuple[float, TelemetrySample | Frame | TrackedFrame]  # (arrival, what arrived), for `Pipeline.add`
 
 
-def merged_inputs(data: LogData | None, frames: Iterator[Frame]) -> Iterator[Input]:
+def merged_inputs(data: LogData | None, frames: Iterator[Frame | TrackedFrame]) -> Iterator[Input]:
     """Telemetry and frames in the order they reached the companion (replay and `check` feed this);
     at equal times, telemetry first, in `LogData.telemetry`'s order."""
     telemetry: list[Iterable[Input]] = [] if data is None else list(data.telemetry())

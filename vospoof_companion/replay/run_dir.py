@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vospoof_companion.camera.files import VideoFileSource
+from vospoof_companion.camera.files import VideoFileSource, decode_reduction
 from vospoof_companion.camera.frames import Frame, FrameSourceError
 
 MANIFEST = "run.json"  # as daemon/recording.py writes it
@@ -46,12 +46,16 @@ def load_run(path: str | Path) -> RecordedRun:
 
 
 class RecordedVideo:
-    """The run's segments as one frame source (frame indices run on across segments)."""
+    """The run's segments as one frame source (frame indices run on across segments), decoded as the
+    live daemon decoded them: a camera's own MJPG (full size in the segment) straight to grey at
+    `decode_reduction` of the camera's size; the frames of a camera that delivered them grey at the
+    working size (GStreamer, picamera2: recorded at that size) at their own size."""
 
-    def __init__(self, run: RecordedRun, reduce: int = 1) -> None:
+    def __init__(self, run: RecordedRun, width: int, height: int, work_width: int) -> None:
         if not run.segments:
             raise FrameSourceError(f"{run.path}: the run recorded no video (record.video was false?)")
-        self.run, self.reduce = run, reduce
+        self.run, self.width = run, width
+        self.reduce = decode_reduction(width, height, work_width)
         self.decode_errors = 0
         self._current: VideoFileSource | None = None
 
@@ -59,12 +63,15 @@ class RecordedVideo:
         index = 0
         for seg in self.run.segments:
             try:
-                src = VideoFileSource(seg, reduce=self.reduce)
+                src = VideoFileSource(seg)
             except FrameSourceError:
                 continue  # a segment cut short before its first frame was flushed
+            small = 0 < src.width < self.width  # recorded as delivered, at 1/scale of the camera's size
+            scale = self.width // src.width if small else 1
+            src.reduce = 1 if small else self.reduce
             self._current = src
             for f in src.frames():
-                yield Frame(index, f.time_s, f.image, f.jpeg)
+                yield Frame(index, f.time_s, f.image, f.jpeg, reduce=scale * f.reduce)
                 index += 1
             self.decode_errors += src.decode_errors
             src.close()

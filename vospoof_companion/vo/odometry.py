@@ -80,6 +80,29 @@ class TrackResult:
     chain: int = 0
 
 
+@dataclass(frozen=True)
+class TrackedFrame:
+    """A frame VO has already tracked, its result standing in for its image: replay tracks a video once,
+    aligns the camera clock from the tracks, then feeds them on. Only for a stabilized camera: a
+    strapdown one's tracking needs the attitude at the frame's time, which the offset decides."""
+
+    result: TrackResult
+
+    @property
+    def time_s(self) -> float:
+        return self.result.time_s
+
+    def shifted(self, offset_s: float) -> TrackedFrame:
+        """The same tracks, on a clock `offset_s` later (the frame's time and its keyframe's)."""
+        r = self.result
+        kf = (
+            None
+            if r.keyframe is None
+            else dataclasses.replace(r.keyframe, time_s=r.keyframe.time_s + offset_s)
+        )
+        return TrackedFrame(dataclasses.replace(r, time_s=r.time_s + offset_s, keyframe=kf))
+
+
 class VisualOdometry:
     """Feed frames in time order with `track`; it returns a `TrackResult` per frame."""
 
