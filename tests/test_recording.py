@@ -9,6 +9,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from vospoof_companion.camera.files import VideoFileSource
@@ -236,7 +237,7 @@ def test_a_segment_never_grows_past_the_avi_limit(tmp_path):
     assert failures == [] and run is not None
     avis = sorted(run.glob("video-*.avi"))
     assert len(avis) > 2 and all(p.stat().st_size <= 60_000 for p in avis)
-    src = RecordedVideo(load_run(run))
+    src = RecordedVideo(load_run(run), 64, 48, 320)
     assert [f.index for f in src.frames()] == list(range(40)) and src.skipped == []
 
 
@@ -293,3 +294,32 @@ def test_an_image_is_judged_live_as_its_recording_replays(tmp_path):
     # a camera's own JPEG is left as it came; nothing recorded: the raw image
     assert r.as_recorded(live[0]) is live[0]
     assert recorder(tmp_path / "off", failures, video=False).as_recorded(raw[0]) is raw[0]
+
+
+def test_a_run_replays_decoded_as_the_daemon_decoded_it(tmp_path):
+    """A camera's own MJPG is recorded whole and replayed grey at half size, VO's working width; a
+    camera that delivered grey frames at half size (GStreamer, picamera2) is recorded at that size."""
+    from vospoof_companion.replay.run_dir import RecordedVideo, load_run
+
+    rng = np.random.default_rng(1)
+    runs = {}
+    for kind in ("mjpg", "grey"):
+        r = recorder(tmp_path / kind, [])
+        assert r.start() is not None
+        for i in range(5):
+            full = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+            if kind == "mjpg":
+                _, buf = cv2.imencode(".jpg", full)
+                f = Frame(i, 1.8e9 + i * 0.1, full, buf.tobytes())
+            else:
+                f = Frame(i, 1.8e9 + i * 0.1, full[::2, ::2, 0].copy(), reduce=2)
+            r.frame(f, None)
+        r.close()
+        runs[kind] = run_dirs(tmp_path / kind)[0]
+    for kind, path in runs.items():
+        src = RecordedVideo(load_run(path), 64, 48, work_width=32)
+        got = list(src.frames())
+        src.close()
+        assert len(got) == 5 and all(f.reduce == 2 for f in got), kind
+        assert got[0].image.shape[:2] == (24, 32), kind
+    assert got[0].image.ndim == 3  # the grey JPEG as any recorded JPEG: VO takes its grey

@@ -36,7 +36,8 @@ def run(recorded, tmp_path) -> Path:
 
 
 def frames_of(run: Path) -> tuple[int, RecordedVideo]:
-    src = RecordedVideo(load_run(run))
+    camera = SMALL["camera.width"], SMALL["camera.height"]  # the fleet's flights: decoded as recorded
+    src = RecordedVideo(load_run(run), *camera, camera[0])
     n = sum(1 for _ in src.frames())
     src.close()
     return n, src

@@ -144,7 +144,9 @@ class Recorder:
         if f.jpeg is not None or not (self.s.enabled and self.s.video and self.s.every_n <= 1):
             return f
         jpeg = _encode(f.image)
-        image = cv2().imdecode(np.frombuffer(jpeg, np.uint8), cv2().IMREAD_COLOR)
+        grey = f.image.ndim == 2  # delivered grey at VO's working size (picamera2, GStreamer)
+        flag = cv2().IMREAD_GRAYSCALE if grey else cv2().IMREAD_COLOR
+        image = cv2().imdecode(np.frombuffer(jpeg, np.uint8), flag)
         return dataclasses.replace(f, image=image, jpeg=jpeg)
 
     def frame(self, f: Frame, autopilot_boot_s: float | None) -> None:
@@ -349,7 +351,7 @@ class _Writers:
             or f.time_s - self.segment_start >= self.r.s.segment_s
             or not self.video.room_for(len(jpeg))  # a new segment before the AVI's 32-bit sizes end
         ):
-            self._next_segment(f.time_s)
+            self._next_segment(f)
         assert self.video is not None and self.times_csv is not None
         self.video.write(jpeg)
         self.written += len(jpeg) + 40
@@ -359,13 +361,17 @@ class _Writers:
         self.segment_frames += 1
         self.r.stats.frames += 1
 
-    def _next_segment(self, t: float) -> None:
+    def _next_segment(self, f: Frame) -> None:
         self._close_segment(sync=True)
         self.r._enforce_quota()
         d = self.r.run_dir
         assert d is not None
         self.segment += 1
         _, width, height, fps = self.r.camera
+        if f.jpeg is None:  # encoded here, at the size it came (grey at 1/reduce: `Frame.reduce`)
+            height, width = f.image.shape[:2]
+        else:  # the JPEG's own size: the camera's, or the image's where `as_recorded` encoded it
+            height, width = _jpeg_size(f.jpeg, (height, width))
         stem = f"video-{self.segment:04d}"
         self.video = MjpegAviWriter(d / f"{stem}.avi", width, height, fps, self.r.s.max_segment_bytes)
         self.times = (d / f"{stem}.times.csv").open("w", newline="")
@@ -373,7 +379,7 @@ class _Writers:
         self.times_csv.writerow(TIMES_HEADER)
         for name in (f"{stem}.avi", f"{stem}.times.csv"):
             os.chmod(d / name, FILE_MODE)
-        self.segment_start, self.segment_frames = t, 0
+        self.segment_start, self.segment_frames = f.time_s, 0
 
     def flush(self) -> None:
         for f in (self.tlog, self.windows, self.events, self.times):
@@ -407,6 +413,12 @@ class _Writers:
                 raise
         finally:
             self.tlog = self.windows = self.events = None
+
+
+def _jpeg_size(jpeg: bytes, fallback: tuple[int, int]) -> tuple[int, int]:
+    """(height, width) of a JPEG, decoded once a segment; `fallback` where it does not decode."""
+    image = cv2().imdecode(np.frombuffer(jpeg, np.uint8), cv2().IMREAD_GRAYSCALE)
+    return fallback if image is None else (int(image.shape[0]), int(image.shape[1]))
 
 
 def _encode(image: Any) -> bytes:
