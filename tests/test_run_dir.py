@@ -36,8 +36,8 @@ def run(recorded, tmp_path) -> Path:
 
 
 def frames_of(run: Path) -> tuple[int, RecordedVideo]:
-    camera = SMALL["camera.width"], SMALL["camera.height"]  # the fleet's flights: decoded as recorded
-    src = RecordedVideo(load_run(run), *camera, camera[0])
+    width, height = int(SMALL["camera.width"]), int(SMALL["camera.height"])  # type: ignore[call-overload]
+    src = RecordedVideo(load_run(run), width, height, width)  # the fleet's flights, decoded as recorded
     n = sum(1 for _ in src.frames())
     src.close()
     return n, src
