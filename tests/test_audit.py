@@ -86,6 +86,11 @@ def test_plots_are_drawn_per_flight_and_shown_on_the_page(fleet, tmp_path):
     for name in ("report.png", "track.png"):
         assert (tmp_path / "redirection" / name).stat().st_size > 1000
         assert f"redirection/{name}" in (tmp_path / "audit.html").read_text()
+    if CHROMIUM.is_file():  # and the browser shows them as the row's links
+        page = rendered(tmp_path / "audit.html", "", tmp_path / "profile")
+        [(_, _, links)] = page.rows
+        assert [Path(p).name for p in links] == ["report.png", "track.png"]
+        assert all((tmp_path / p).is_file() for p in links)
 
 
 def test_table_order_is_declared_then_not_judged_then_clean(audit_one):
@@ -270,12 +275,8 @@ def test_the_page_in_a_headless_browser_shows_audit_csv_and_sorts_by_a_clicked_c
     assert [cells[:-1] for _, cells, _ in page.rows] == rows  # same text, same order: declared first
     kinds = [kind for kind, _, _ in page.rows]
     assert kinds[: len(ATTACKED)] == ["declared"] * len(ATTACKED)
-    for kind, cells, links in page.rows:
-        if kind == "error":
-            assert links == []
-        else:  # each judged flight links its report.png and track.png, and they are there
-            assert [Path(p).name for p in links] == ["report.png", "track.png"], cells[0]
-            assert all((out / p).is_file() for p in links)
+    # the reference audit draws no plots, so no row links any (a plotted page: `test_plots_...`)
+    assert all(links == [] for _, _, links in page.rows)
     # the inline script sorts: the page opened sorted by duration, longest first, empty cells last
     by_duration = rendered(out / "audit.html", "#sort=-duration_s", tmp_path / "profile")
     col = header.index("duration_s")
