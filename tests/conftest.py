@@ -13,6 +13,7 @@ import dataclasses
 import fcntl
 import hashlib
 import json
+import os
 import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -73,8 +74,10 @@ def _load(text: str) -> SimulatedFlight:
 @pytest.fixture(scope="session")
 def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[[str], SimulatedFlight]]:
     """`shared_flights(name)`: the flight of FLIGHTS[name], built at most once per session."""
-    # under xdist every worker has its own basetemp beside the others: their parent is shared
-    root = tmp_path_factory.getbasetemp().parent / "shared-flights"
+    # under xdist every worker has its own basetemp beside the others: their parent is this session's and
+    # shared; without xdist the basetemp itself is (its parent holds earlier sessions' flights)
+    base = tmp_path_factory.getbasetemp()
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared-flights"
     root.mkdir(exist_ok=True)
     built: dict[str, tuple[SimulatedFlight, str]] = {}
 
