@@ -14,6 +14,7 @@ from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.mavlink import DIALECT
 from vospoof_companion.mavlink.autopilots import PX4, mode_command, mode_name
 from vospoof_companion.mavlink.commands import CommandResult
+from vospoof_companion.mavlink.connection import local_address
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.replay.replay import replay, summary
 from vospoof_companion.sim.autopilot import SimAutopilot
@@ -90,7 +91,9 @@ def test_the_simulated_px4_answers_as_px4(px4_attack):
     peer = mavutil.mavlink_connection(
         "udpin:127.0.0.1:0", source_system=1, source_component=191, dialect=DIALECT
     )
-    ap = SimAutopilot(px4_attack.tlog, f"udpout:127.0.0.1:{peer.port.getsockname()[1]}", speed=4.0).start()
+    address = local_address(peer)  # port 0: the one it got
+    assert address is not None
+    ap = SimAutopilot(px4_attack.tlog, f"udpout:127.0.0.1:{address[1]}", speed=4.0).start()
     try:
 
         def command(cmd, *params):
