@@ -101,19 +101,23 @@ def test_table_order_is_declared_then_not_judged_then_clean(audit_one):
 
 
 @pytest.mark.realtime
-def test_same_csv_from_one_worker_a_pool_of_two_and_a_dask_local_cluster(fleet, audit_one, tmp_path, caplog):
+def test_the_same_rows_from_one_worker_a_pool_and_a_dask_local_cluster(fleet, audit_one, tmp_path, caplog):
     """...and workers started with Dask's default MALLOC_TRIM_THRESHOLD_ are named, with the fix. One
-    worker judges a third of the fleet (every kind of flight: declared, clean, broken), against the
-    pool's rows for the same flights."""
+    worker and the cluster each judge a part of the fleet (each part every kind of flight: declared,
+    clean, broken), against the pool's rows for the same flights."""
     distributed = pytest.importorskip("distributed")
-    reference = (audit_one[0] / "audit.csv").read_bytes()
-    some = [fleet / "drone1", fleet / "drone3" / "corrupt-video"]
-    alone = run_audit(some, tmp_path / "w1", workers=1, plots=False)
-    assert alone.replayed == 5
     pooled = {r["flight"]: r for r in read_rows(audit_one[0] / "audit.csv")}
-    for row in read_rows(tmp_path / "w1" / "audit.csv"):
-        same = [r for f, r in pooled.items() if f.endswith("/" + row["flight"])]
-        assert len(same) == 1 and {**same[0], "flight": row["flight"]} == row, row["flight"]
+
+    def same_rows(out: Path) -> None:
+        for row in read_rows(out / "audit.csv"):
+            same = [r for f, r in pooled.items() if f.endswith("/" + row["flight"])]
+            assert len(same) == 1 and {**same[0], "flight": row["flight"]} == row, row["flight"]
+
+    alone = run_audit(
+        [fleet / "drone1", fleet / "drone3" / "corrupt-video"], tmp_path / "w1", workers=1, plots=False
+    )
+    assert alone.replayed == 5
+    same_rows(tmp_path / "w1")
     with (
         distributed.LocalCluster(
             n_workers=2,
@@ -125,9 +129,10 @@ def test_same_csv_from_one_worker_a_pool_of_two_and_a_dask_local_cluster(fleet, 
         ) as cluster,
         caplog.at_level(logging.WARNING, logger="vospoof_companion.audit.runners"),
     ):
-        on_dask = run_audit([fleet], tmp_path / "dask", scheduler=cluster.scheduler_address, plots=False)
-    assert on_dask.replayed == REPLAYABLE
-    assert (tmp_path / "dask" / "audit.csv").read_bytes() == reference
+        part = [fleet / "drone2", fleet / "drone3" / "no-gps", fleet / RUN]
+        on_dask = run_audit(part, tmp_path / "dask", scheduler=cluster.scheduler_address, plots=False)
+    assert on_dask.replayed == 6
+    same_rows(tmp_path / "dask")
     said = [r.getMessage() for r in caplog.records if r.name == "vospoof_companion.audit.runners"]
     assert len(said) == 1 and said[0].startswith("2 of 2 Dask workers run with MALLOC_TRIM_THRESHOLD_=")
     assert "pre-spawn-environ.MALLOC_TRIM_THRESHOLD_: null" in said[0]

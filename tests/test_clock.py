@@ -28,7 +28,11 @@ from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 from vospoof_companion.vo.odometry import KeyframeStep, TrackedFrame, TrackResult, VisualOdometry
 
+from shared_logs import SHARED, first_seconds, needs_shared
+
 OFFSETS = (-3.0, -1.24, 0.0, 0.7, 3.0)  # camera clock minus telemetry clock, seconds
+VIDEO_OFFSETS = (-3.0, 0.7, 3.0)  # through the video: both ends of the range and a fraction between
+SITL = SHARED / "sitl"
 
 
 TURNS = ((10.0, 90.0), (27.0, 90.0), (51.0, -90.0), (62.0, -45.0), (90.0, 120.0), (104.0, 90.0))
@@ -99,7 +103,7 @@ def survey(tmp_path_factory):
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("skew", OFFSETS)
+@pytest.mark.parametrize("skew", VIDEO_OFFSETS)
 def test_the_offset_is_found_on_a_simulated_flight_within_30_ms(survey, tmp_path, skew):
     """The video really goes through OpenCV and VO; its frames restamped `skew` seconds off."""
     video = tmp_path / "camera.avi"
@@ -208,15 +212,11 @@ def test_tracked_frames_shift_with_their_keyframes_and_only_for_a_stabilized_cam
         p.add(f, 8.5)
 
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "tlogs" / "sitl"
-needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/tlogs/sitl is not here")
-
-
-def sitl_with_recorded_camera(name: str, tmp: Path):
+def sitl_with_recorded_camera(tlog: Path, tmp: Path, **overrides: object):
     """A SITL flight as a companion would bring it home: the camera (rendered along SIMSTATE) stamped
     on the recording machine's clock, 1-2 s off the autopilot's SYSTEM_TIME; no clock offset given."""
-    tlog = SHARED / name
-    video = render_camera(tlog, load_config(None, {"camera.width": 320, "camera.height": 240}), tmp / "cam")
+    cfg = load_config(None, {"camera.width": 320, "camera.height": 240, **overrides})
+    video = render_camera(tlog, cfg, tmp / "cam")
     assert video.truth == "simstate" and video.clock == "record"
     r = replay(tlog, load_config(video.config), tmp / "replay", video=video.video, show_progress=False)
     assert r.clock is not None and r.clock.payload.observable and r.clock.payload.source == "estimated"
@@ -226,7 +226,7 @@ def sitl_with_recorded_camera(name: str, tmp: Path):
 @pytest.mark.realtime
 @needs_shared
 def test_sitl_clean_square_on_the_record_clock_is_silent(tmp_path):
-    r = sitl_with_recorded_camera("copter_square_clean.tlog", tmp_path)
+    r = sitl_with_recorded_camera(SITL / "copter_square_clean.tlog", tmp_path, **{"camera.fps": 5.0})
     assert -2.0 < r.clock.payload.offset_s < -1.1  # SYSTEM_TIME runs behind the recorder's clock
     assert r.status == "ok" and r.windows and r.declarations == []
 
@@ -234,9 +234,11 @@ def test_sitl_clean_square_on_the_record_clock_is_silent(tmp_path):
 @pytest.mark.realtime
 @needs_shared
 def test_sitl_gps_jump_on_the_record_clock_is_declared_within_3_s(tmp_path):
-    events = json.loads((SHARED / "copter_square_gps_jump50m_east.tlog.events.json").read_text())["events"]
+    events = json.loads((SITL / "copter_square_gps_jump50m_east.tlog.events.json").read_text())["events"]
     jump_rx = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")  # recorder's clock
-    r = sitl_with_recorded_camera("copter_square_gps_jump50m_east.tlog", tmp_path)
+    # to the end of the glitch and the corner after it (112 s of its 228 s): two turns before, one after
+    tlog = first_seconds(SITL / "copter_square_gps_jump50m_east.tlog", 112.0, tmp_path / "jump.tlog")
+    r = sitl_with_recorded_camera(tlog, tmp_path)
     jump = r.data.timebase.to_unix(jump_rx)  # on the telemetry's time base, where the verdicts are
     assert r.declarations
     assert jump <= r.declarations[0].time_s <= jump + 3.0

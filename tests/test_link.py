@@ -93,9 +93,11 @@ def test_unknown_ids_are_counted_in_one_bucket_and_grow_nothing():
 
 @pytest.mark.realtime
 def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
-    """20 000 ATTITUDE in a few seconds, more than the loop can take at 0.2 ms each, with the autopilot's
+    """12 000 ATTITUDE in about 6 s, twice what the loop can take at 1 ms each, with the autopilot's
     HEARTBEATs and a COMMAND_ACK among them: the loop keeps ticking, every HEARTBEAT and the ACK arrive,
-    the shed ATTITUDEs are counted."""
+    the shed ATTITUDEs are counted. The flood is well within what the reader thread drains from the
+    socket, even on a core shared with the rest of the suite: what is shed is the reader's own choice,
+    never the kernel's (a full socket buffer drops whatever comes, HEARTBEATs too)."""
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     attitude = bytes(mavlink.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0).pack(mav))
     heartbeat = bytes(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(mav))
@@ -105,13 +107,13 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
     def send(port: int) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
-            for i in range(20_000):  # ~6000 a second, 60 times the vehicle's ATTITUDE rate
+            for i in range(12_000):  # ~2000 a second, 20 times the vehicle's ATTITUDE rate
                 s.sendto(attitude, ("127.0.0.1", port))
-                if i % 500 == 0:
+                if i % 300 == 0:
                     s.sendto(heartbeat, ("127.0.0.1", port))
-                if i == 10_000:
+                if i == 6_000:
                     s.sendto(ack, ("127.0.0.1", port))
-                if i % 6 == 0:
+                if i % 2 == 0:
                     time.sleep(0.001)
 
     async def tick() -> None:
@@ -119,9 +121,9 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
             ticks.append(time.monotonic())
             await asyncio.sleep(0.05)
 
-    # a slow consumer: every message costs the loop 0.2 ms, as pipeline work would
+    # a slow consumer: every message costs the loop 1 ms, as pipeline work would
     def slow(*_: object) -> None:
-        time.sleep(0.0002)
+        time.sleep(0.001)
 
     got_kinds: list[str] = []
 
@@ -140,7 +142,8 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
         t = threading.Thread(target=send, args=(address[1],), daemon=True)
         t.start()
         ticker = asyncio.create_task(tick())
-        await asyncio.sleep(6.0)
+        await asyncio.to_thread(t.join, 30.0)  # the whole flood sent (about 6 s)
+        await asyncio.sleep(1.0)  # what the reader kept, delivered
         ticker.cancel()
         reader.stop()
         link.close()
@@ -152,4 +155,4 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
     assert got_kinds.count("HEARTBEAT") == 40 and got_kinds.count("COMMAND_ACK") == 1
     assert reader.stats.shed["HEARTBEAT"] == 0 and reader.stats.shed["COMMAND_ACK"] == 0
     received = got_kinds.count("ATTITUDE")
-    assert reader.stats.shed["ATTITUDE"] > 0 and received + reader.stats.shed["ATTITUDE"] <= 20_000
+    assert reader.stats.shed["ATTITUDE"] > 0 and received + reader.stats.shed["ATTITUDE"] <= 12_000

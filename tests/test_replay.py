@@ -3,7 +3,6 @@
 import csv
 import json
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,9 +17,9 @@ from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
+from shared_logs import SHARED, first_seconds, needs_shared
+
 SMALL = {"camera.width": 320, "camera.height": 240}
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
-needs_shared = pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/tlogs is not here")
 
 
 def sim(tmp_path_factory, name, **overrides):
@@ -32,11 +31,6 @@ def sim(tmp_path_factory, name, **overrides):
 def run(flight, out, **kw):
     cfg = load_config(flight.out_dir / "replay.yaml")
     return replay(flight.tlog, cfg, out, video=flight.video, show_progress=False, **kw)
-
-
-@pytest.fixture(scope="module")
-def attack(tmp_path_factory):
-    return sim(tmp_path_factory, "redirection", **{"flight.legs": [[0.0, 420.0]], "spoof.onset_s": 20.0})
 
 
 @pytest.fixture(scope="module")
@@ -219,9 +213,10 @@ def test_cli_simulate_flags(tmp_path, capsys):
 # -- recorded logs, replayed in place with the synthetic camera -----------------------------------------
 
 
-def replay_shared(name, tmp_path, **overrides):
+def replay_shared(name, tmp_path, tlog=None, **overrides):
     cfg = load_config(None, {**SMALL, **overrides})
-    return replay(SHARED / name, cfg, tmp_path, synthetic_camera=True, show_progress=False, plots=False)
+    tlog = tlog or SHARED / name
+    return replay(tlog, cfg, tmp_path, synthetic_camera=True, show_progress=False, plots=False)
 
 
 @pytest.mark.realtime
@@ -229,8 +224,9 @@ def replay_shared(name, tmp_path, **overrides):
 @pytest.mark.parametrize(
     "name,overrides",
     [
-        ("sitl/copter_square_clean.tlog", {}),
-        ("uavlogviewer_vtol.tlog", {}),
+        # 5 frames a second: keyframes come by overlap, far fewer than frames, so the same windows (the
+        # clean SITL square is test_clock.py's, on the recorder's clock)
+        ("uavlogviewer_vtol.tlog", {"camera.fps": 5.0}),
         ("dronekit_flight_replay_flight.tlog", {"camera.fps": 5.0}),
     ],
 )
@@ -249,7 +245,9 @@ def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
         "events"
     ]
     jump = next(e["t_wall"] for e in events if e["event"] == "glitch_ramp_start")
-    r = replay_shared("sitl/copter_square_gps_jump50m_east.tlog", tmp_path)
+    # to the end of the glitch and the corner after it (112 s of its 228 s)
+    tlog = first_seconds(SHARED / "sitl/copter_square_gps_jump50m_east.tlog", 112.0, tmp_path / "jump.tlog")
+    r = replay_shared("", tmp_path / "replay", tlog=tlog)
     assert r.declarations
     d = r.declarations[0]
     kf_dt = float(np.median(np.diff([k.time_s for k in r.keyframes])))
@@ -263,17 +261,20 @@ def test_sitl_gps_jump_is_declared_within_a_few_keyframes(tmp_path):
 @pytest.mark.realtime
 @needs_shared
 @pytest.mark.parametrize(
-    "name,status",
+    "name,status,cli",
     [
-        ("dronekit_log_upload_test.tlog", "no_gps_fix"),
-        ("ardusub_log_tools_2023-04-18_11-03-34.tlog", "no_gps_fix"),
-        ("ardusub_log_tools_small.tlog", "no_flight"),
-        ("uavlogviewer_pr_ArduCopter-DynamicNotches-autotest.tlog", "no_flight"),
+        ("dronekit_log_upload_test.tlog", "no_gps_fix", True),
+        ("ardusub_log_tools_2023-04-18_11-03-34.tlog", "no_gps_fix", False),
+        ("ardusub_log_tools_small.tlog", "no_flight", True),
+        ("uavlogviewer_pr_ArduCopter-DynamicNotches-autotest.tlog", "no_flight", False),
     ],
 )
-def test_logs_without_a_fix_or_a_flight_say_so(tmp_path, name, status, capsys):
+def test_logs_without_a_fix_or_a_flight_say_so(tmp_path, name, status, cli, capsys):
+    """Each log once through `replay()`; the CLI's words once per status, on the smaller logs."""
     r = replay_shared(name, tmp_path)
     assert r.status == status and r.declarations == []
+    if not cli:
+        return
     assert (
         main(
             [
@@ -324,12 +325,11 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
 
 
 @pytest.mark.realtime
-def test_calibrate_writes_a_fragment_the_daemon_loads(attack, tmp_path_factory, caplog):
+def test_calibrate_writes_a_fragment_the_daemon_loads(attack, clean, tmp_path_factory, caplog):
     """Calibrated on a clean flight: a YAML fragment with thresholds, references and the margin found,
     that loads over the defaults, passes the daemon's checks and, loaded over another flight's config,
     still declares that flight's attack near its onset (thresholds that no clean window reaches hold by
     construction on the flight they came from; these must also stay low enough to catch a spoof)."""
-    clean = sim(tmp_path_factory, "clean", **{"flight.legs": [[0.0, 500.0]]})
     out = tmp_path_factory.mktemp("cal") / "airframe.yaml"
     args = ["calibrate", str(clean.tlog), "--video", str(clean.video), "--out", str(out)]
     assert main([*args, "--config", str(clean.out_dir / "replay.yaml")]) == 0
