@@ -11,7 +11,7 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from vospoof_companion.mavlink.connection import Reader, local_address, open_link
+from vospoof_companion.mavlink.connection import Reader, UdpServer, local_address, open_link
 
 
 def gps(mav, i: int) -> bytes:
@@ -156,3 +156,36 @@ def test_a_flood_sheds_its_own_oldest_and_keeps_the_loop_and_the_autopilot():
     assert reader.stats.shed["HEARTBEAT"] == 0 and reader.stats.shed["COMMAND_ACK"] == 0
     received = got_kinds.count("ATTITUDE")
     assert reader.stats.shed["ATTITUDE"] > 0 and received + reader.stats.shed["ATTITUDE"] <= 12_000
+
+
+def test_a_send_while_the_reader_hears_a_new_peer_goes_out_whole():
+    """pymavlink's `udpin` sends to every peer it has heard, looping over the set that its `recv` adds
+    to from the reader thread: a new peer's first packet arriving mid-send raised "Set changed size
+    during iteration" and lost the message (a STATUSTEXT, on a loaded CPU). Here a thread adds peers
+    as fast as it can while sends go to all of them."""
+    link = open_link("udpin:127.0.0.1:0", system_id=1, component_id=191)
+    assert isinstance(link, UdpServer)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sink:  # every peer is this one socket's port
+        sink.bind(("127.0.0.1", 0))
+        port = sink.getsockname()[1]
+        stop = threading.Event()
+
+        def hear_peers() -> None:
+            for i in range(3000):  # each a distinct (host, port) on loopback, nobody listening there
+                if stop.is_set():
+                    return
+                link.clients.add((f"127.0.0.{2 + i % 250}", 20000 + i // 250))
+                time.sleep(0)  # let a send run between two peers
+
+        t = threading.Thread(target=hear_peers, daemon=True)
+        link.clients.add(("127.0.0.1", port))
+        t.start()
+        try:
+            while t.is_alive():
+                link.write(b"\xfd" * 20)  # raised RuntimeError with pymavlink's own write
+        finally:
+            stop.set()
+            t.join(10.0)
+            link.close()
+        sink.settimeout(1.0)
+        assert sink.recv(100) == b"\xfd" * 20  # the first peer had every send

@@ -69,12 +69,36 @@ def open_link(
         raise ConnectionError(f"{device}: {e}") from e
     if isinstance(conn, mavutil.mavudp) and conn.udp_server:
         _bind_exclusively(conn, device)
+        conn.__class__ = UdpServer
     conn.mav.robust_parsing = True
     if signing is not None:
         setup_signing(conn, signing)
     if isinstance(conn, mavutil.mavudp):  # room for a burst while the reader is busy (capped by rmem_max)
         conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RECEIVE_BUFFER)
     return conn
+
+
+class UdpServer(mavutil.mavudp):
+    """pymavlink's `udpin` link, whose `write` loops over the set of peers while the reader thread's
+    `recv` adds each new sender to it: on a loaded CPU a send raised "Set changed size during iteration"
+    and the STATUSTEXT it carried was lost (an impostor's first packet arrived mid-send). The same rule
+    (every peer heard within `timeout`, always at least one), over a copy of the set."""
+
+    def write(self, buf: bytes) -> None:
+        now = time.time()
+        peers = list(self.clients)  # one copy under the GIL, safe against the reader's add()
+        stale: set[Any] = set()
+        try:
+            for address in peers:
+                alive = self.clients_last_alive.get(address, now)  # added, its time not yet stored
+                if len(peers) == 1 or self.timeout <= 0 or alive + self.timeout > now:
+                    self.port.sendto(buf, address)
+                elif len(stale) < len(peers) - 1:
+                    stale.add(address)
+                    self.clients_last_alive.pop(address, None)
+        except OSError:
+            pass  # as pymavlink: a datagram that cannot go is not an error of the link
+        self.clients -= stale
 
 
 def _bind_exclusively(conn: Any, device: str) -> None:
