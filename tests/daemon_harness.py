@@ -180,6 +180,43 @@ def _spray(port: int, stop: threading.Event) -> None:
             s.sendto(os.urandom(40), ("127.0.0.1", port))
 
 
+@dataclass
+class Started:
+    """A daemon process that has said it runs (its signal handlers are set, its link is open), and its
+    standard error, read to the end by a thread (`err` once the process has ended), so that the pipe
+    never fills."""
+
+    process: subprocess.Popen
+    lines: list[str]
+    reader: threading.Thread
+
+    @property
+    def err(self) -> str:
+        self.reader.join(10.0)
+        return "".join(self.lines)
+
+
+def started(p: subprocess.Popen, deadline_s: float = 60.0) -> Started:
+    """Wait (bounded) for `daemon_process(..., stderr=PIPE, text=True)` to log that it runs: a fixed
+    sleep is too short when the machine is busy and the process still imports."""
+    lines: list[str] = []
+    end = time.monotonic() + deadline_s
+    assert p.stderr is not None
+    while time.monotonic() < end:
+        line = p.stderr.readline()
+        if not line:
+            raise AssertionError(f"the daemon exited before it ran: {''.join(lines)}")
+        lines.append(line)
+        if "vospoof-companion running" in line:
+            break
+    else:
+        raise AssertionError(f"the daemon did not run within {deadline_s} s: {''.join(lines)}")
+    stream = p.stderr
+    reader = threading.Thread(target=lambda: lines.extend(stream), daemon=True)
+    reader.start()
+    return Started(p, lines, reader)
+
+
 def daemon_process(flight: SimulatedFlight, runs: Path, **popen: Any) -> subprocess.Popen:
     """The daemon as systemd runs it, a process of its own: listening on loopback port 0 (a free port; it
     logs the one it got), the flight's video as its camera, recording under `runs` (320x240 flights, as

@@ -11,7 +11,7 @@ import pytest
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
-from daemon_harness import daemon_process
+from daemon_harness import daemon_process, started
 
 
 def cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
@@ -124,11 +124,13 @@ def test_sigterm_stops_the_daemon_cleanly(tmp_path, flight):
     """Under systemd the daemon is stopped by SIGTERM: it closes its recording and exits 0, quietly."""
     p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(4.0)
+        run = started(p)
+        time.sleep(1.0)  # a second of running: HEARTBEATs sent and recorded
         p.send_signal(signal.SIGTERM)
-        _, err = p.communicate(timeout=20)
+        p.wait(timeout=20)
     finally:
         p.kill()
+    err = run.err
     assert p.returncode == 0, err
     assert "Traceback" not in err and "closed file" not in err, err
     runs = list((tmp_path / "runs").glob("run-*"))

@@ -17,7 +17,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs
 from vospoof_companion.mavlink.tlog import read_tlog
 
-from daemon_harness import both, daemon_process, declared, run_daemon, said, small_flight
+from daemon_harness import both, daemon_process, declared, run_daemon, said, small_flight, started
 
 
 def settings(root: Path, **kw) -> RecordSettings:
@@ -174,9 +174,10 @@ def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
     import time
 
     flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 300.0]]})
-    p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.DEVNULL)
+    p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(6.0)  # it beats its HEARTBEAT, sends to nobody, and records what it sends
+        started(p)
+        time.sleep(4.0)  # it beats its HEARTBEAT, sends to nobody, and records what it sends
         killed_at = time.time()
         p.send_signal(signal.SIGKILL)
         p.wait(timeout=10)
