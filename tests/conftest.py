@@ -161,6 +161,14 @@ LONGEST_FIRST = (
 )
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """OpenCV on one thread in each worker: the workers already fill the cores, and OpenCV's own pool
+    only spins on frames this small (the same results: its parallel loops split rows)."""
+    from vospoof_companion.cvcompat import cv2
+
+    cv2().setNumThreads(1)
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's order is kept
