@@ -9,13 +9,16 @@ case a fresh SITL (eeprom wiped, wind 5 m/s) is started, this process is its gro
 where the vehicle truly is): GUIDED take-off to 40 m, a 500 m leg north at 10 m/s, a 2 m/s GPS drag east
 from mid-leg (SIM_GPS1_GLTCH_Y, kept on). Cases: `camera_nav` with LOITER, `camera_nav` with RTL, and
 `mode` ALT_HOLD for comparison; an RC override holds mid-throttle (a pilot's centred sticks) throughout.
-From SIMSTATE (the truth): LOITER's and ALT_HOLD's drift over 60 s after the mode is confirmed (and
-over its last 50 s, once LOITER has braked from 10 m/s), RTL's landing distance from home. Last line
-JSON.
+From SIMSTATE (the truth): LOITER's drift over the 60 s after it came to rest (the truth slower than
+0.3 m/s over 1 s) and its braking distance from 10 m/s before that (from where the mode was confirmed
+to where it rested); ALT_HOLD's drift over the 60 s after the mode was confirmed (it never rests: it
+drifts with the wind); RTL's landing distance from home. Last line JSON. `--trace DIR` writes each
+case's SIMSTATE, LOCAL_POSITION_NED, EKF_STATUS_REPORT and the camera's estimates (JSONL) to study.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -23,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +41,8 @@ from vospoof_companion.sim.sitl import GLITCH_Y
 
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (-35.363261, 149.165230, 584.0, 0.0)  # SITL's CMAC
-ALT_M, SPEED_MPS, LEG_M, DRAG_MPS, HOLD_S, BRAKE_S = 40.0, 10.0, 500.0, 2.0, 60.0, 10.0
+ALT_M, SPEED_MPS, LEG_M, DRAG_MPS, HOLD_S = 40.0, 10.0, 500.0, 2.0, 60.0
+REST_MPS, REST_WITHIN_S = 0.3, 30.0  # LOITER has braked once the truth moves slower than this over 1 s
 PARAMS = {
     "VISO_TYPE": 1,  # MAVLink visual odometry (needs a reboot: set before boot, as defaults)
     "EK3_SRC2_POSXY": 6,
@@ -49,7 +54,17 @@ PARAMS = {
     "SERIAL1_PROTOCOL": 2,
     "ARMING_CHECK": 0,  # VisOdom is not healthy on the ground: the camera has no height to scale by
 }
-GCS_STREAMS = ((mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0), (mav.MAVLINK_MSG_ID_SIMSTATE, 10.0))
+GCS_STREAMS = (
+    (mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, 5.0),
+    (mav.MAVLINK_MSG_ID_SIMSTATE, 10.0),
+    (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 5.0),
+    (mav.MAVLINK_MSG_ID_EKF_STATUS_REPORT, 2.0),
+)
+TRACED = frozenset(
+    {"SIMSTATE", "LOCAL_POSITION_NED", "EKF_STATUS_REPORT", "GPS_GLOBAL_ORIGIN", "GPS_RAW_INT"}
+)
+
+CASES = {"loiter": ("camera_nav", "LOITER"), "rtl": ("camera_nav", "RTL"), "alt_hold": ("mode", "ALT_HOLD")}
 
 
 @dataclass
@@ -64,14 +79,28 @@ class Ground(GroundLink):
     def __init__(self, connect: str) -> None:
         super().__init__(connect, time.time)
         self.truth = Truth()
+        self.history: list[tuple[float, Truth]] = []  # the last seconds of truth, for the speed
         self.autopilot_said: list[str] = []  # the autopilot's own STATUSTEXTs (EKF, failsafes, landing)
+        self.trace: list[dict[str, Any]] | None = None  # --trace: what the autopilot said, with time
 
     def _note(self, m: Any) -> None:
         super()._note(m)
         if m.get_type() == "SIMSTATE":
             self.truth = Truth(m.lat / 1e7, m.lng / 1e7)
+            now = time.time()
+            self.history = [h for h in self.history if h[0] >= now - 2.0] + [(now, self.truth)]
         elif m.get_type() == "STATUSTEXT" and m.get_srcComponent() == 1:
             self.autopilot_said.append(f"{time.time():.1f} {m.text}")
+        if self.trace is not None and m.get_type() in TRACED and m.get_srcComponent() == 1:
+            self.trace.append({"t": time.time(), **m.to_dict()})
+
+    def speed(self) -> float:
+        """The truth's speed over the last second (m/s), infinite until a second of it has come."""
+        now = time.time()
+        old = next((h for h in self.history if h[0] >= now - 1.0), None)
+        if old is None or now - old[0] < 0.8:
+            return math.inf
+        return metres(old[1], self.truth) / (self.history[-1][0] - old[0])
 
     def streams(self) -> None:
         """ArduCopter's default stream rates are 0: the ground station asks for what it reads."""
@@ -117,20 +146,64 @@ def start_sitl(binary: str, defaults: str, work: Path) -> subprocess.Popen[bytes
     return subprocess.Popen(cmd, cwd=work, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def fly(binary: str, defaults: str, action: str, mode: str) -> dict[str, Any]:
+def fly(binary: str, defaults: str, action: str, mode: str, trace: Path | None) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         sitl = start_sitl(binary, defaults, work)
         try:
             time.sleep(1.0)
             gcs = Ground("tcp:127.0.0.1:5760")
-            return _fly(gcs, work, action, mode)
+            if trace is not None:
+                gcs.trace = []
+            sent: list[dict[str, Any]] = []
+            try:
+                return _fly(gcs, work, action, mode, sent)
+            finally:
+                if trace is not None:
+                    _write_trace(trace, f"{action}-{mode}", gcs.trace or [], sent)
         finally:
             sitl.terminate()
             sitl.wait(10)
 
 
-def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
+def _write_trace(trace: Path, name: str, heard: list[dict[str, Any]], sent: list[dict[str, Any]]) -> None:
+    """--trace: what the autopilot said (SIMSTATE, its EKF's position and flags) and what the camera
+    estimated, each with the wall time, one JSON object a line, to study a run afterwards."""
+    trace.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%H%M%S")
+    with (trace / f"{name}-{stamp}.jsonl").open("w") as f:
+        for row in sorted(heard + sent, key=lambda r: float(r["t"])):
+            f.write(json.dumps(row, default=str) + "\n")
+
+
+def _trace_estimates(daemon: Daemon, sent: list[dict[str, Any]]) -> None:
+    """Each estimate the camera_nav link sends, with the wall time and the scale it was carried by."""
+    link = daemon.camera_nav
+    if link is None:
+        return
+    nav = link.nav
+    at = nav.at
+
+    def traced(t: float) -> Any:
+        est = at(t)
+        if est is not None:
+            sent.append({"t": time.time(), "mavpackettype": "ESTIMATE", "scale": nav._scale, **vars(est)})
+        return est
+
+    nav.at = traced  # type: ignore[method-assign]
+    track = nav.track
+
+    def tracked(r: Any) -> None:
+        if r.problem or (
+            r.keyframe is not None and (r.keyframe.step is None or r.keyframe.step.quality.degraded)
+        ):
+            sent.append({"t": time.time(), "mavpackettype": "VO", "frame_s": r.time_s, "problem": r.problem})
+        track(r)
+
+    nav.track = tracked  # type: ignore[method-assign]
+
+
+def _fly(gcs: Ground, work: Path, action: str, mode: str, sent: list[dict[str, Any]]) -> dict[str, Any]:
     if not gcs.pump(60.0, lambda: gcs.custom_mode is not None):
         raise BenchError("no HEARTBEAT from SITL")
     gcs.pump(15.0, every=gcs.streams)  # the boot, and its mode reset, pass
@@ -140,6 +213,7 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
     cfg["failsafe"] = {**cfg["failsafe"], "action": action, fs: mode}
     cfg["record"] = {**cfg["record"], "dir": str(work / "runs")}
     daemon = Daemon(cfg, "sitl_nav")
+    _trace_estimates(daemon, sent)
     runner = DaemonThread(daemon)
     runner.start()
     out: dict[str, Any] = {"action": action, "mode": mode}
@@ -172,6 +246,7 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
             raise BenchError(f"{mode} not reached in 60 s of drag")
         out["declared_after_s"] = gcs.criticals[0][0] - t0 if gcs.criticals else None
         out["mode_after_s"] = time.time() - t0
+        out["drag_started"] = t0  # wall time, to read a --trace by
         at = gcs.truth
         if mode == "RTL":
             gcs.pump(240.0, lambda: not gcs.armed, every=attack)
@@ -179,11 +254,13 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
             out["from_home_m"] = metres(home, gcs.truth)
             out["from_declaration_m"] = metres(at, gcs.truth)
         else:
-            gcs.pump(BRAKE_S, every=attack)
-            braked = gcs.truth  # LOITER brakes from 10 m/s first: the drift after it is the hold's own
-            gcs.pump(HOLD_S - BRAKE_S, every=attack)
-            out["drift_m_60s"] = metres(at, gcs.truth)
-            out["drift_after_braking_m"] = metres(braked, gcs.truth)
+            if mode == "LOITER":  # it brakes from 10 m/s first: the hold is measured from where it stopped
+                if not gcs.pump(REST_WITHIN_S, lambda: gcs.speed() < REST_MPS, every=attack):
+                    raise BenchError(f"LOITER did not come to rest in {REST_WITHIN_S:g} s")
+                out["braking_m"], out["rest_after_s"] = metres(at, gcs.truth), time.time() - t0
+            rest = gcs.truth  # ALT_HOLD never rests (it drifts with the wind): from the mode's confirmation
+            gcs.pump(HOLD_S, every=attack)
+            out["drift_m_60s"] = metres(rest, gcs.truth)
         out["said"] = [
             s.text for s in daemon.stats.statustexts if "camera_nav" in s.text or "failsafe" in s.text
         ]
@@ -207,6 +284,10 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str) -> dict[str, Any]:
 
 
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cases", default="loiter,rtl,alt_hold", help="which cases, comma-separated")
+    ap.add_argument("--trace", type=Path, help="write each case's messages and estimates here (JSONL)")
+    args = ap.parse_args()
     binary = os.environ.get("SITL_BINARY")
     if not binary:
         print("SITL_BINARY is not set: nothing to fly (an ArduCopter SITL binary, see sitl/README.md)")
@@ -214,10 +295,11 @@ def main() -> int:
     defaults = os.environ.get("SITL_DEFAULTS") or str(
         Path(binary).resolve().parents[3] / "Tools" / "autotest" / "default_params" / "copter.parm"
     )
-    results = {}
-    for action, mode in (("camera_nav", "LOITER"), ("camera_nav", "RTL"), ("mode", "ALT_HOLD")):
+    results: dict[tuple[str, str], dict[str, Any]] = defaultdict(dict)
+    for case in args.cases.split(","):
+        action, mode = CASES[case]
         try:
-            r = fly(binary, defaults, action, mode)
+            r = fly(binary, defaults, action, mode, args.trace)
         except BenchError as e:
             r = {"action": action, "mode": mode, "error": str(e)}
         print(json.dumps(r), flush=True)
@@ -226,7 +308,7 @@ def main() -> int:
         "loiter_drift_m_60s": results[("camera_nav", "LOITER")].get("drift_m_60s"),
         "rtl_landing_from_home_m": results[("camera_nav", "RTL")].get("from_home_m"),
         "alt_hold_drift_m_60s": results[("mode", "ALT_HOLD")].get("drift_m_60s"),
-        "loiter_drift_after_braking_m": results[("camera_nav", "LOITER")].get("drift_after_braking_m"),
+        "loiter_braking_m": results[("camera_nav", "LOITER")].get("braking_m"),
         "declared_after_s": results[("camera_nav", "LOITER")].get("declared_after_s"),
     }
     print(json.dumps(summary))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import bisect
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,10 +18,21 @@ from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.config.build import failsafe_config, settings
 from vospoof_companion.config.loader import ConfigError, load_config
 from vospoof_companion.config.sections import FailsafeConfigError
+from vospoof_companion.daemon.camera_nav import CameraNavLink
+from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.mavlink.commands import AckWaiter
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
-from vospoof_companion.nav.estimator import CameraNav, NavEstimate, Origin, north_east
+from vospoof_companion.nav.estimator import (
+    BRIDGE_ACCEL_MPS2,
+    BRIDGE_S,
+    DEGRADED_VAR,
+    CameraNav,
+    NavEstimate,
+    Origin,
+    north_east,
+)
 from vospoof_companion.nav.messages import MonotonicStamps, pose_covariance, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline
@@ -60,9 +72,12 @@ def test_vision_position_is_ned_metres_with_the_pose_covariance():
     assert (m.x, m.y, m.z) == pytest.approx((12.5, -3.25, -40.0))  # north, east, down
     assert m.yaw == pytest.approx(math.pi / 2) and m.roll == pytest.approx(0.01)
     cov = list(m.covariance)
-    assert len(cov) == 21 and cov[0] == cov[6] == pytest.approx(2.25)  # x, y variances (row-major)
-    assert cov[11] > cov[0] and cov[15] == cov[18] == cov[20] > 0  # z, roll, pitch, yaw
+    assert len(cov) == 21 and cov[15] == cov[18] == cov[20] > 0  # x, y, z at 0, 6, 11; roll, pitch, yaw
     assert sum(cov) == pytest.approx(cov[0] + cov[6] + cov[11] + cov[15] + cov[18] + cov[20])
+    # ArduPilot's reading (GCS_Common.cpp): one position error, cbrt(c0^2 + c6^2 + c11^2), taken as the
+    # standard deviation: the estimate's, 1.5 m (true variances, 2.25 m^2 each, would read as 4.5 m)
+    assert math.cbrt(cov[0] ** 2 + cov[6] ** 2 + cov[11] ** 2) == pytest.approx(1.5, rel=1e-6)
+    assert math.cbrt(cov[15] ** 2 + cov[18] ** 2 + cov[20] ** 2) == pytest.approx(math.radians(2.0), rel=0.01)
     assert m.reset_counter == 1  # 257 mod 256
     assert pose_covariance(e)[1] == 0.0  # no correlation claimed
 
@@ -92,6 +107,7 @@ def test_camera_displacements_turn_north_by_the_compass():
 # -- the estimate, carried forward --------------------------------------------------------------------
 
 T0 = 1.8e9
+GOOD = StepQuality(inliers=120, inlier_ratio=0.95, residual_px=0.3)
 ORIGIN = Origin(-35.36, 149.16, 600.0)
 
 
@@ -111,7 +127,7 @@ def north_flight(n: int, spoof_from: int | None = None):
     """Keyframes 2 s apart flying north at 10 m/s, 50 m up (VO steps of 20 m, 0.4 heights); from
     `spoof_from` on the GPS is dragged east by 5 m per keyframe."""
     plane = LocalTangentPlane(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
-    good = StepQuality(inliers=120, inlier_ratio=0.95, residual_px=0.3)
+    good = GOOD
     out = []
     for i in range(n):
         drag = 0.0 if spoof_from is None or i < spoof_from else 5.0 * (i - spoof_from + 1)
@@ -178,6 +194,119 @@ def test_no_rebase_without_a_trusted_fix_before_the_onset():
     assert not nav.declared(onset_s=T0 - 1.0)
     e = nav.at(T0 + 4.0)
     assert e is not None and not e.carried
+
+
+def blind_then_restart(nav: CameraNav, kf: Keyframe, frame: int, blind_s: float, interval_s: float) -> None:
+    """Keyframe `kf`, `interval_s` after the last, reached across a VO gap: the frames (10 Hz) good
+    until `blind_s` before it, then blind (no track), then VO restarts on `kf` with the step across
+    unknown."""
+    assert kf.step is not None
+    frames = round(interval_s * 10)
+    for j in range(1, frames):
+        t = kf.time_s - interval_s + j / 10
+        if j < frames - round(blind_s * 10):
+            since = VoStep(kf.step.translation * j / 20, quality=kf.step.quality)
+            nav.track(TrackResult(frame, t, 100, 0.9, "", since_keyframe=since))
+        else:
+            nav.track(TrackResult(frame, t, 0, 0.0, "too_dark"))
+            assert nav.at(t) is None  # a frame VO could not place: no estimate, not the last one again
+    unknown = VoStep(0j, quality=StepQuality(inlier_ratio=0.0).degrade("too_dark"))
+    nav.track(TrackResult(frame, kf.time_s, 100, 1.0, "", KeyframeStep(frame, kf.time_s, unknown)))
+    nav.keyframe(Keyframe(kf.index, kf.time_s, unknown, kf.gps, kf.agl_m, kf.yaw_deg))
+
+
+def carried_across_a_gap(blind_s: float) -> tuple[NavEstimate, NavEstimate]:
+    """North at 10 m/s, declared at keyframe 5, VO blind for `blind_s` before keyframe 7 (2 s after
+    keyframe 6, or later where the gap is longer): the estimates at keyframe 6 and just after 7."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:6]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    fed(nav, kfs[6], 6)
+    before = nav.at(kfs[6].time_s)
+    interval = max(2.0, blind_s + 1.0)
+    late = dataclasses.replace(kfs[7], time_s=kfs[6].time_s + interval)
+    blind_then_restart(nav, late, 7, blind_s, interval)
+    t = late.time_s + 0.1  # the next frame, on the new chain: 1 m on
+    nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
+    after = nav.at(t)
+    assert before is not None and after is not None
+    return before, after
+
+
+def test_a_short_vo_gap_is_bridged_by_the_velocity_before_it():
+    before, after = carried_across_a_gap(blind_s=1.0)
+    # 141 m north: the camera's track to the last frame before the gap (9 m), then 10 m/s over 1.1 s,
+    # then 1 m on the new chain; held where VO lost the ground, it would lag by 11 m
+    assert (after.north_m, after.east_m) == pytest.approx((141.0, 0.0), abs=0.01)
+    grown = math.sqrt(after.position_var_m2) - math.sqrt(before.position_var_m2)
+    assert 0.5 * BRIDGE_ACCEL_MPS2 * 1.1**2 < grown < 3.0  # it says what it could not see
+    assert after.flown_m == pytest.approx(before.flown_m + 20.0)
+    assert (after.vn_mps, after.ve_mps) == pytest.approx((10.0, 0.0))  # the new chain's
+
+
+def test_a_gap_longer_than_a_bridge_loses_the_position():
+    _, after = carried_across_a_gap(blind_s=BRIDGE_S + 0.5)
+    assert after.position_var_m2 >= DEGRADED_VAR
+
+
+class FallbackSpy:
+    """The failsafe as the camera_nav link sees it: what it was told VO lost."""
+
+    def __init__(self) -> None:
+        self.lost: list[str] = []
+
+    def vo_degraded(self, reason: str) -> None:
+        self.lost.append(reason)
+
+
+def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float):
+    """The camera_nav link on an estimator already fed, its clocks fixed; what it sends, collected."""
+    sent: list = []
+    vehicle = Vehicle(seen=True, system_id=1, autopilot=AP)
+    spy = FallbackSpy()
+    link = CameraNavLink(
+        failsafe_config(load_config(overrides={"failsafe": {"action": "camera_nav"}})),
+        sent.append,
+        AckWaiter(),
+        spy,  # type: ignore[arg-type]
+        lambda: vehicle,
+        monotonic=lambda: monotonic_s,
+        clock=lambda: wall_s,
+    )
+    link.nav, link.mav = nav, mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    link.message(mavlink.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    return link, sent, spy
+
+
+def test_an_estimate_is_stamped_when_its_frame_was_taken():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    # the frame at T0 + 4 s is sent 0.4 s late (a pipeline behind a busy CPU): its time is 0.4 s ago
+    link, sent, _ = nav_link(nav, wall_s=T0 + 4.4, monotonic_s=1000.0)
+    link._send_estimate(T0 + 4.0)
+    assert [m.get_type() for m in sent] == ["VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE"]
+    assert sent[0].usec == sent[1].usec == pytest.approx(999_600_000, abs=1)  # one frame, one time
+
+
+def test_a_lost_position_is_not_sent_and_hands_the_failsafe_back():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:7]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    late = dataclasses.replace(kfs[7], time_s=kfs[6].time_s + BRIDGE_S + 1.5)
+    blind_then_restart(nav, late, 7, BRIDGE_S + 0.5, BRIDGE_S + 1.5)
+    t = late.time_s + 0.1
+    nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
+    link, sent, spy = nav_link(nav, wall_s=t, monotonic_s=1000.0)
+    link._send_estimate(t)
+    assert sent == [] and len(spy.lost) == 1 and "no position" in spy.lost[0]
 
 
 def replayed(flight: Path):
@@ -392,7 +521,9 @@ def test_the_daemon_flies_the_failsafe_on_the_camera(attack, tmp_path):
     vision = peer.seen.vision
     positions = [m for m in vision if m.get_type() == "VISION_POSITION_ESTIMATE"]
     speeds = [m for m in vision if m.get_type() == "VISION_SPEED_ESTIMATE"]
-    assert len(positions) == len(speeds) > 50
+    # the first frame has no velocity yet: no VISION_SPEED_ESTIMATE for it (ArduPilot reads none's
+    # covariance, so an unknown velocity sent as 0 would be taken as a confident stop)
+    assert len(positions) - 1 == len(speeds) > 50
     stamps = [m.usec for m in positions]
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     # the flight's time runs 4x faster than the wall's: >= 4 Hz of flight is >= 16 Hz of wall

@@ -161,7 +161,9 @@ class Daemon:
             lambda: self._declared,
         )
         self.camera_nav = (
-            CameraNavLink(s.failsafe, self.send, self.acks, self.failsafe, lambda: self.tracker.vehicle)
+            CameraNavLink(
+                s.failsafe, self.send, self.acks, self.failsafe, lambda: self.tracker.vehicle, clock=clock
+            )
             if s.failsafe.action == "camera_nav"
             else None
         )

@@ -2,9 +2,10 @@
 
 The estimate is `nav.estimator.CameraNav`'s (pure); this only wires it: the pipeline's outputs and the
 autopilot's GPS_GLOBAL_ORIGIN and ATTITUDE in, VISION_POSITION_ESTIMATE and VISION_SPEED_ESTIMATE out at
-each frame (`nav/messages.py`), stamped by a monotonic clock. At connection it asks for the EKF origin
-(MAV_CMD_REQUEST_MESSAGE, again every `ORIGIN_RETRY_S` until it comes: ArduPilot sends it once, when
-the origin is set) and reads the parameters that make the failsafe work (PARAM_REQUEST_READ), which
+each frame VO placed (`nav/messages.py`; what the camera does not know is not sent: ArduPilot reads
+VISION_SPEED_ESTIMATE's covariance not at all), stamped by a monotonic clock at the frame's capture. At connection it asks
+for the EKF origin (MAV_CMD_REQUEST_MESSAGE, again every `ORIGIN_RETRY_S` until it comes: ArduPilot
+sends it once, when the origin is set) and reads the parameters that make the failsafe work (PARAM_REQUEST_READ), which
 `nav.autopilot_params` judges and the failsafe says once. A declaration rebases the estimate on the
 last trusted fix before the failsafe switches the source set; VO degrading hands the failsafe back to
 the plain mode.
@@ -26,7 +27,7 @@ from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.mavlink.commands import AckWaiter, command_long
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
-from vospoof_companion.nav.estimator import CameraNav, Origin
+from vospoof_companion.nav.estimator import BRIDGE_S, DEGRADED_VAR, CameraNav, Origin
 from vospoof_companion.nav.messages import MonotonicStamps, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingCleared, SpoofingDeclared, VoDegraded
 from vospoof_companion.pipeline.pipeline import PipelineOutput
@@ -36,6 +37,7 @@ log = logging.getLogger(__name__)
 PARAM_WAIT_S = 3.0  # each round of PARAM_REQUEST_READ waits this long for its PARAM_VALUEs
 PARAM_ROUNDS = 3
 ORIGIN_RETRY_S = 5.0
+MAX_AGE_S = 5.0  # a frame's age (wall clock less its time) beyond this is a clock that jumped, not a lag
 MESSAGES = frozenset({"PARAM_VALUE", "GPS_GLOBAL_ORIGIN", "ATTITUDE"})
 
 
@@ -48,9 +50,10 @@ class CameraNavLink:
         failsafe: FailsafeAction,
         vehicle: Callable[[], Vehicle],
         monotonic: Callable[[], float] = time.monotonic,
+        clock: Callable[[], float] = time.time,
     ) -> None:
         self.config, self.send, self.acks, self.failsafe, self.vehicle = config, send, acks, failsafe, vehicle
-        self.monotonic = monotonic
+        self.monotonic, self.clock = monotonic, clock
         self.nav = CameraNav()
         self.stamps = MonotonicStamps()
         self.mav: Any = None  # set when the link is open
@@ -106,9 +109,19 @@ class CameraNavLink:
         est = self.nav.at(t)
         if est is None:
             return
-        usec = self.stamps.stamp(self.monotonic())
-        self.send(vision_position(self.mav, est, usec, self._attitude))
-        self.send(vision_speed(self.mav, est, usec))
+        if est.carried and est.position_var_m2 >= DEGRADED_VAR:
+            # lost for longer than a gap can be bridged: nothing true to send, the plain mode instead
+            self.failsafe.vo_degraded(f"lost the ground over {BRIDGE_S:g} s: no position")
+            return
+        # stamped when the frame was taken, not when it is sent: a pipeline that fell behind (a busy
+        # CPU) sends late frames, which the EKF must place in its past (ArduPilot's jitter correction
+        # learns the shortest lag; VISO_DELAY_MS is that), not take as the vehicle's state now
+        age = min(max(self.clock() - t, 0.0), MAX_AGE_S)
+        usec = self.stamps.stamp(self.monotonic() - age)
+        if est.position_var_m2 < DEGRADED_VAR:
+            self.send(vision_position(self.mav, est, usec, self._attitude))
+        if est.velocity_var < DEGRADED_VAR:  # ArduPilot reads no covariance here: an unknown is not sent
+            self.send(vision_speed(self.mav, est, usec))
 
     async def _read_params(self) -> None:
         v = self.vehicle()

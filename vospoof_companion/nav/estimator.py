@@ -12,8 +12,14 @@ from that origin and its NED velocity, with their variances.
   pipeline's: a fresh rangefinder, else the altitude) and by the speed reference learned over the
   trusted period (VO's scale calibrated against genuine GPS), and turned north by its compass yaw
   (ATTITUDE). The position's variance grows with the distance flown on the camera.
+- Where VO loses the ground for a moment (a restart: the step across the gap unknown), the carried
+  position is bridged from the last frame before the gap by the camera's velocity there, its error
+  growing with the gap (`BRIDGE_ACCEL_MPS2`: a copter's acceleration unseen); a gap longer than
+  `BRIDGE_S` loses the position (`DEGRADED_VAR`), which the daemon stops sending and says.
 - The velocity is the camera's at all times (the frames' positions over `VELOCITY_SPAN_S`), its variance
   from VO's own quality (inlier ratio, residual).
+- An estimate is only ever of the newest frame: a frame VO could not place gives none (the autopilot
+  must not take an old position for a new one).
 
 No clock and no I/O here: the daemon (`daemon/camera_nav.py`) feeds it, asks it at each frame and sends.
 """
@@ -35,7 +41,8 @@ STEP_SIGMA_REL = 0.01  # a good VO step's relative error; bad inliers and residu
 STEP_SIGMA_MIN_M = 0.02
 VELOCITY_SIGMA_MIN = 0.1  # m/s
 VELOCITY_SPAN_S = 0.5  # the velocity is the frames' positions differenced over this long
-MAX_AGE_S = 1.0  # no estimate from a camera track older than this (a stalled camera sends nothing)
+BRIDGE_S = 3.0  # a VO gap up to this long is bridged by the velocity before it; longer: the position is lost
+BRIDGE_ACCEL_MPS2 = 3.0  # what the vehicle may have accelerated unseen across a gap (a copter's)
 HISTORY_S = 300.0  # keyframes kept to rebase on an onset this far back
 DEGRADED_VAR = 1.0e4  # m^2, (m/s)^2: what VO cannot see is said with a variance nothing trusts
 
@@ -83,6 +90,7 @@ class _Point:
     # is differenced on it, so a GPS fix's noise or a rebase never shows as a velocity
     cam: tuple[float, float, float] = (0.0, 0.0, 0.0)
     chain: int = 0
+    gap: tuple[float, float, float, float] | None = None  # the motion across a VO gap into it (`_gap`)
 
 
 def step_sigma_rel(q: StepQuality) -> float:
@@ -108,6 +116,7 @@ class CameraNav:
         self._points: deque[_Point] = deque()
         self._pending: deque[tuple[float, VoStep | None]] = deque()  # camera keyframes not yet in `_points`
         self._since: tuple[float, VoStep] | None = None  # the newest frame's motion from its keyframe
+        self._track_s = -math.inf  # the newest frame's time
         # the frames' (time, position, camera-track position, chain)
         self._frames: deque[tuple[float, Ned, Ned, int]] = deque()
         self._carried = False
@@ -134,6 +143,7 @@ class CameraNav:
     def track(self, r: TrackResult) -> None:
         """A frame: a new camera keyframe's step (its place follows once the pipeline's keyframe, with its
         height and yaw, arrives), or the motion since the keyframe."""
+        self._track_s = r.time_s
         if r.keyframe is not None:
             placed = self._points[-1].time_s if self._points else -math.inf
             if r.keyframe.time_s > placed:  # the pipeline's keyframe may have come first
@@ -143,6 +153,7 @@ class CameraNav:
             self._since = (r.time_s, r.since_keyframe)
         else:
             self._since = None
+            return  # VO did not place this frame: it is not at the keyframe's place (that is the past)
         pos = self._frame_position()
         if pos is not None:
             self._frames.append((r.time_s, *pos))
@@ -158,9 +169,12 @@ class CameraNav:
         gps = self._gps_ned(kf)
         p = _Point(kf.time_s, None, math.inf, kf.agl_m, kf.yaw_deg, gps, kf.step)
         prev = self._points[-1] if self._points else None
+        if prev is not None and self._metric(p.step, prev) is None:
+            p.gap = self._gap(p, prev)
         self._follow(p, prev)
         self._place(p, prev)
         self._points.append(p)
+        self._place_frame_at(kf.time_s)
         while self._points and self._points[0].time_s < kf.time_s - HISTORY_S:
             self._points.popleft()
 
@@ -196,6 +210,15 @@ class CameraNav:
                 last.ned, last.var, last.flown_m = last.gps_ned, GPS_SIGMA_M**2, 0.0
             self._replace_last_frame()
 
+    def _place_frame_at(self, t: float) -> None:
+        """The newest frame is this keyframe's and could not be placed before (VO restarted on it, the
+        step across unknown until the keyframe was bridged): placed now, the new chain's first."""
+        if self._track_s != t or self._pending or (self._frames and self._frames[-1][0] >= t):
+            return
+        pos = self._frame_position()
+        if pos is not None:
+            self._frames.append((t, *pos))
+
     def _replace_last_frame(self) -> None:
         """After a rebase: the newest frame's position from the rebased keyframes (its camera track and
         so the velocity are unchanged)."""
@@ -206,20 +229,18 @@ class CameraNav:
     # -- output -------------------------------------------------------------------------------------
 
     def at(self, t: float) -> NavEstimate | None:
-        """The estimate at data time `t` (the newest frame's), or None: no origin, no placed keyframe, no
-        height or yaw to scale and turn the camera's track, or a track older than `MAX_AGE_S`."""
-        if not self._frames or t - self._frames[-1][0] > MAX_AGE_S:
+        """The estimate of the frame at data time `t`, or None: no origin, no placed keyframe, no height or
+        yaw to scale and turn the camera's track, or that frame not placed (VO lost it): the newest
+        frame placed is older than `t`."""
+        if not self._frames or self._frames[-1][0] < t:
             return None
-        t_last, (n, e, d), cam, chain = self._frames[-1]
-        old = next(
-            (f for f in self._frames if f[0] >= t_last - VELOCITY_SPAN_S and f[3] == chain), self._frames[-1]
-        )
-        dt = t_last - old[0]
-        v = tuple((a - b) / dt for a, b in zip(cam, old[2], strict=True)) if dt > 0 else (0.0, 0.0, 0.0)
+        _, (n, e, d), _, _ = self._frames[-1]
+        v = self._velocity()
         last = self._points[-1]
-        speed = math.hypot(v[0], v[1])
-        # one frame on a new chain has no velocity yet
-        vel_var = max(VELOCITY_SIGMA_MIN, self._quality * speed) ** 2 if dt > 0 else DEGRADED_VAR
+        vel_var = DEGRADED_VAR  # one frame on a new chain has no velocity yet
+        if v is not None:
+            vel_var = max(VELOCITY_SIGMA_MIN, self._quality * math.hypot(v[0], v[1])) ** 2
+        v = v or (0.0, 0.0, 0.0)
         pos_var = last.var if math.isfinite(last.var) else DEGRADED_VAR
         if not (math.isfinite(self._quality) and last.step is not None) and self._carried:
             vel_var = pos_var = DEGRADED_VAR
@@ -228,6 +249,45 @@ class CameraNav:
         )
 
     # -- internals ----------------------------------------------------------------------------------
+
+    def _velocity(self) -> Ned | None:
+        """The newest frame's velocity (NED m/s): its camera-track position differenced over
+        `VELOCITY_SPAN_S` on the same chain; None while the chain has one frame."""
+        if not self._frames:
+            return None
+        t_last, _, cam, chain = self._frames[-1]
+        old = next(f for f in self._frames if f[0] >= t_last - VELOCITY_SPAN_S and f[3] == chain)
+        dt = t_last - old[0]
+        if not dt > 0:
+            return None
+        return (cam[0] - old[2][0]) / dt, (cam[1] - old[2][1]) / dt, (cam[2] - old[2][2]) / dt
+
+    def _gap(self, p: _Point, prev: _Point) -> tuple[float, float, float, float] | None:
+        """Where VO did not see the step into keyframe `p` (it lost the ground for a moment): the motion
+        from `prev` across the gap (north, east, distance, and the error unseen, in metres) as the
+        camera's track to its last frame before the gap, then that frame's velocity over the gap. None
+        where there is no such frame or velocity, or the gap is longer than `BRIDGE_S`."""
+        last = self._frames[-1] if self._frames else None
+        v = self._velocity()
+        if last is None or v is None or last[3] != prev.chain or last[0] < prev.time_s:
+            return None
+        gap = p.time_s - last[0]
+        if not 0 <= gap <= BRIDGE_S:
+            return None
+        n, e = last[2][0] - prev.cam[0] + v[0] * gap, last[2][1] - prev.cam[1] + v[1] * gap
+        flown = math.hypot(last[2][0] - prev.cam[0], last[2][1] - prev.cam[1]) + math.hypot(v[0], v[1]) * gap
+        return n, e, flown, VELOCITY_SIGMA_MIN * gap + 0.5 * BRIDGE_ACCEL_MPS2 * gap**2
+
+    def _bridge(self, p: _Point, prev: _Point) -> bool:
+        """A carried keyframe placed across a VO gap (`_gap`), the error growing with it."""
+        if p.gap is None or prev.ned is None:
+            return False
+        dn, de, flown, unseen = p.gap
+        p.ned = (prev.ned[0] + dn, prev.ned[1] + de, prev.ned[2] - _climb(prev.agl_m, p.agl_m))
+        p.var = (math.sqrt(prev.var) + DRIFT_PER_M * flown + unseen) ** 2
+        p.flown_m = prev.flown_m + flown
+        self._quality = STEP_SIGMA_REL
+        return True
 
     def _gps_ned(self, kf: Keyframe) -> Ned | None:
         if self._plane is None or kf.gps is None or kf.gps.fix_type < 3:
@@ -253,6 +313,8 @@ class CameraNav:
             self._quality = STEP_SIGMA_REL if p.step is None else step_sigma_rel(p.step.quality)
             return
         moved = None if prev is None else self._metric(p.step, prev)
+        if prev is not None and moved is None and self._bridge(p, prev):
+            return
         if prev is None or prev.ned is None or moved is None:
             p.ned, p.var = (None, math.inf) if prev is None or prev.ned is None else (prev.ned, DEGRADED_VAR)
             self._quality = math.inf

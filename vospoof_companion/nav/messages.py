@@ -3,11 +3,16 @@
 `VISION_POSITION_ESTIMATE`: x, y, z in metres north, east, down from the EKF origin (MAV_FRAME_LOCAL_NED,
 the message's only frame), roll, pitch and yaw in radians with yaw from north (the autopilot's own
 ATTITUDE: the camera measures no attitude of its own), and the 6x6 pose covariance's upper triangle,
-row-major (21 floats: x at 0, y at 6, z at 11, roll 15, pitch 18, yaw 20), from which ArduPilot takes
-its position and angle errors. `VISION_SPEED_ESTIMATE`: north, east, down m/s and a 3x3 row-major
-covariance. `ODOMETRY` is not sent: ArduPilot drops it without a word unless its frames are LOCAL_FRD /
-BODY_FRD, and then reads its velocity in the body frame (a trial on ArduCopter SITL); these two take
-NED directly.
+row-major (21 floats: x at 0, y at 6, z at 11, roll 15, pitch 18, yaw 20). ArduPilot does not read it
+as variances: it takes one position error, cbrt(c0^2 + c6^2 + c11^2) metres, as the standard deviation
+of x, y and z alike (GCS_Common.cpp, handle_common_vision_position_estimate_data; likewise the angles),
+so true variances (2.25 m^2 for 1.5 m) would reach its EKF as an error several times too large (4.5 m),
+and the EKF would follow the camera's position loosely. The diagonal is sent as what makes that
+formula give the estimate's horizontal standard deviation. `VISION_SPEED_ESTIMATE`: north, east, down
+m/s and a 3x3 row-major covariance (ArduPilot ignores it and uses VISO_VEL_M_NSE: a velocity the
+camera does not have is not sent at all, `daemon/camera_nav.py`). `ODOMETRY` is not sent: ArduPilot
+drops it without a word unless its frames are LOCAL_FRD / BODY_FRD, and then reads its velocity in the
+body frame (a trial on ArduCopter SITL); these two take NED directly.
 
 `usec` is any monotonic clock that never jumps: ArduPilot learns its offset (and VISO_DELAY_MS the lag);
 `reset_counter` changes where the position was rebased (the declaration's jump onto the camera's
@@ -16,20 +21,27 @@ track), so the EKF takes the jump as a reset rather than a glitch.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from vospoof_companion.nav.estimator import NavEstimate
 
-ANGLE_VAR_RAD2 = 0.0012  # (2 degrees)^2: the attitude is the autopilot's own, echoed
+ANGLE_SIGMA_RAD = 0.035  # 2 degrees: the attitude is the autopilot's own, echoed
 VERTICAL_VAR_FACTOR = 4.0  # the height comes from the altitude source, not the camera: trusted less
 
 
+def ardupilot_diagonal(sigma: float) -> float:
+    """The value of c0, c6 and c11 (or c15, c18, c20) for which ArduPilot's cbrt(c0^2 + c6^2 + c11^2)
+    is `sigma`."""
+    return math.sqrt(sigma**3 / 3.0)
+
+
 def pose_covariance(e: NavEstimate) -> list[float]:
-    """The upper triangle of the 6x6 covariance of (x, y, z, roll, pitch, yaw), row-major."""
+    """The upper triangle of the 6x6 covariance of (x, y, z, roll, pitch, yaw), row-major, as ArduPilot
+    reads it: its one position error the estimate's horizontal standard deviation."""
     cov = [0.0] * 21
-    cov[0] = cov[6] = e.position_var_m2
-    cov[11] = e.position_var_m2 * VERTICAL_VAR_FACTOR
-    cov[15] = cov[18] = cov[20] = ANGLE_VAR_RAD2
+    cov[0] = cov[6] = cov[11] = ardupilot_diagonal(math.sqrt(e.position_var_m2))
+    cov[15] = cov[18] = cov[20] = ardupilot_diagonal(ANGLE_SIGMA_RAD)
     return cov
 
 
