@@ -18,6 +18,7 @@ from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.config.build import failsafe_config, settings
 from vospoof_companion.config.loader import ConfigError, load_config
 from vospoof_companion.config.sections import FailsafeConfigError
+from vospoof_companion.daemon import camera_nav
 from vospoof_companion.daemon.camera_nav import CameraNavLink
 from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
@@ -33,6 +34,7 @@ from vospoof_companion.nav.estimator import (
     Origin,
     north_east,
 )
+from vospoof_companion.nav.follow import FOLLOW_S, CameraFix, EkfReport, Follow, judge
 from vospoof_companion.nav.messages import MonotonicStamps, pose_covariance, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline
@@ -76,8 +78,8 @@ def test_vision_position_is_ned_metres_with_the_pose_covariance():
     assert sum(cov) == pytest.approx(cov[0] + cov[6] + cov[11] + cov[15] + cov[18] + cov[20])
     # ArduPilot's reading (GCS_Common.cpp): one position error, cbrt(c0^2 + c6^2 + c11^2), taken as the
     # standard deviation: the estimate's, 1.5 m (true variances, 2.25 m^2 each, would read as 4.5 m)
-    assert math.cbrt(cov[0] ** 2 + cov[6] ** 2 + cov[11] ** 2) == pytest.approx(1.5, rel=1e-6)
-    assert math.cbrt(cov[15] ** 2 + cov[18] ** 2 + cov[20] ** 2) == pytest.approx(math.radians(2.0), rel=0.01)
+    assert (cov[0] ** 2 + cov[6] ** 2 + cov[11] ** 2) ** (1 / 3) == pytest.approx(1.5, rel=1e-6)
+    assert (cov[15] ** 2 + cov[18] ** 2 + cov[20] ** 2) ** (1 / 3) == pytest.approx(math.radians(2), rel=0.01)
     assert m.reset_counter == 1  # 257 mod 256
     assert pose_covariance(e)[1] == 0.0  # no correlation claimed
 
@@ -245,6 +247,24 @@ def test_a_short_vo_gap_is_bridged_by_the_velocity_before_it():
     assert 0.5 * BRIDGE_ACCEL_MPS2 * 1.1**2 < grown < 3.0  # it says what it could not see
     assert after.flown_m == pytest.approx(before.flown_m + 20.0)
     assert (after.vn_mps, after.ve_mps) == pytest.approx((10.0, 0.0))  # the new chain's
+
+
+def test_gaps_in_a_row_are_bridged_by_the_newest_velocity_measured():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:7]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    blind_then_restart(nav, kfs[7], 7, 1.0, 2.0)  # 0.9 s seen, then blind: 140 m at 14 s
+    # VO restarts on the next keyframe 0.5 s later, the chain since having one frame (no velocity)
+    again = dataclasses.replace(kfs[8], time_s=kfs[7].time_s + 0.5)
+    blind_then_restart(nav, again, 8, 0.4, 0.5)
+    t = again.time_s + 0.1
+    nav.track(TrackResult(9, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
+    e = nav.at(t)
+    assert e is not None and e.position_var_m2 < DEGRADED_VAR
+    assert e.north_m == pytest.approx(140.0 + 5.0 + 1.0, abs=0.01)  # 10 m/s over the second gap too
 
 
 def test_a_gap_longer_than_a_bridge_loses_the_position():
@@ -495,6 +515,88 @@ def test_camera_nav_on_px4_is_the_plain_mode():
     assert "camera_nav is ArduPilot's (PX4)" in texts(a)[0] and "mode ALTCTL" in texts(a)[0]
 
 
+# -- does the EKF follow? ----------------------------------------------------------------------------------
+
+ON_CAMERA = mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_POS_HORIZ_ABS
+
+
+def test_the_ekf_follows_when_it_reports_a_position_on_the_camera():
+    cam = CameraFix(100.0, 20.0, 10.0, 0.0, 1.5, time_s=50.0)
+    # reported 0.3 s after the camera's frame: the camera's position moved on by its velocity (3 m)
+    assert judge(EkfReport(ON_CAMERA, 50.3, 103.5, 20.5, 50.3), cam).ok
+    far = judge(EkfReport(ON_CAMERA, 50.3, 103.0, 26.0, 50.3), cam)  # 6 m off: still on the GPS
+    assert not far.ok and "6.0 m from the camera's position (over 4.5 m)" in far.text
+    blind = judge(EkfReport(mavlink.EKF_ATTITUDE, 50.3, 103.0, 20.0, 50.3), cam)
+    assert not blind.ok and "no horizontal position" in blind.text
+    lost = judge(EkfReport(ON_CAMERA | mavlink.EKF_UNINITIALIZED, 50.3, 103.0, 20.0, 50.3), cam)
+    assert not lost.ok
+    assert not judge(None, cam).ok and not judge(EkfReport(ON_CAMERA, 50.3, 103.0, 20.0, 50.3), None).ok
+
+
+def ekf_reports(link: CameraNavLink, north: float, east: float, flags: int = ON_CAMERA) -> None:
+    link.message(mavlink.MAVLink_ekf_status_report_message(flags, 0.1, 0.1, 0.1, 0.1, 0.0))
+    link.message(mavlink.MAVLink_local_position_ned_message(0, north, east, -50.0, 0.0, 0.0, 0.0))
+
+
+def test_the_link_takes_only_the_ekf_reports_since_the_switch():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    link, _, _ = nav_link(nav, wall_s=T0 + 4.0, monotonic_s=1000.0)
+    link._send_estimate(T0 + 4.0)  # the camera at 40 m north, 10 m/s
+    ekf_reports(link, 40.0, 0.0)  # before the switch: not evidence of it
+    polls: list[float] = []
+
+    async def sleep(s: float) -> None:
+        polls.append(s)
+        if len(polls) == 3:
+            ekf_reports(link, 40.5, 0.5)
+
+    follow = asyncio.run(link.ekf_follows(sleep))
+    assert follow.ok and len(polls) == 3
+    polls.clear()
+    ekf_reports(link, 40.0, 0.0)
+
+    async def gps(s: float) -> None:
+        polls.append(s)
+        ekf_reports(link, 40.0, 12.0)  # the EKF stays on the spoofed GPS, 12 m east
+
+    follow = asyncio.run(link.ekf_follows(gps))
+    assert not follow.ok and "12.0 m from the camera's position" in follow.text
+    assert sum(polls) == pytest.approx(FOLLOW_S)  # a bounded wait
+
+
+def follow_stub(ok: bool, text: str):
+    async def follows(sleep) -> Follow:
+        await sleep(0.1)
+        return Follow(ok, text)
+
+    return follows
+
+
+def test_the_mode_is_commanded_once_the_ekf_follows():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 2)
+    a.ekf_follows = follow_stub(True, "EKF on the camera's position (0.8 m)")
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_SET_EKF_SOURCE_SET, mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == LOITER
+    assert texts(a)[2] == "VOSPOOF camera_nav: EKF on the camera's position (0.8 m)"
+
+
+def test_an_ekf_that_does_not_follow_gets_the_plain_mode_saying_why():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 2)
+    a.ekf_follows = follow_stub(False, "EKF 12.0 m from the camera's position (over 4.5 m)")
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_SET_EKF_SOURCE_SET, mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == 2  # ALT_HOLD, failsafe.mode: not LOITER on a position it lacks
+    said_ = texts(a)
+    assert "VOSPOOF camera_nav FAILED: EKF 12.0 m from the camera's position (over 4.5 m)" in said_
+    assert any("the EKF did not follow the camera: mode ALT_HOLD" in t for t in said_)
+    settle(lambda: a.vo_degraded("dark"))  # fallen back already: nothing more
+    assert len(ap.commands) == 2
+
+
 # -- the daemon over loopback -----------------------------------------------------------------------------
 
 NAV_CFG = {"failsafe.action": "camera_nav", "failsafe.camera_nav_mode": "LOITER"}
@@ -531,6 +633,27 @@ def test_the_daemon_flies_the_failsafe_on_the_camera(attack, tmp_path):
     assert len(positions) / span_s >= 16.0
     assert max(abs(m.x) for m in positions) > 100.0  # metres north of the origin, flying north
     assert positions[-1].reset_counter == 1  # rebased at the declaration
+    assert any(t.startswith("VOSPOOF camera_nav: EKF on the camera's position") for t in said_)
+
+
+@pytest.mark.realtime
+def test_the_daemon_falls_back_when_the_ekf_does_not_follow(attack, tmp_path, monkeypatch):
+    monkeypatch.setattr(camera_nav, "FOLLOW_S", 1.5)  # the flight, 4x real time, ends before 5 s
+    run = run_daemon(
+        attack,
+        tmp_path,
+        cfg=NAV_CFG,
+        peer_kw={"params": READY, "armed": True, "ekf_follows": False},
+        until=said("confirmed by heartbeat"),
+    )
+    peer = run.peers[0]
+    assert peer.seen.source_sets == [2]
+    modes = [c for c in run.seen_commands if c.command == mavlink.MAV_CMD_DO_SET_MODE]
+    assert [m.param2 for m in modes] == [2] and peer.custom_mode == 2  # ALT_HOLD, never LOITER
+    said_ = [t for _, t in run.seen_statustexts]
+    # (a ground station joins the chunks; the first is enough here)
+    assert any(t.startswith("VOSPOOF camera_nav FAILED: EKF") for t in said_)
+    assert any(t.startswith("VOSPOOF failsafe: the EKF did not follow the came") for t in said_)
 
 
 @pytest.mark.realtime

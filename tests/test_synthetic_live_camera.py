@@ -8,7 +8,7 @@ import pytest
 from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.cvcompat import cv2
-from vospoof_companion.sim.live_camera import SyntheticLiveCamera
+from vospoof_companion.sim.live_camera import EXTRAPOLATE_S, SyntheticLiveCamera, Truth, truth_at
 from vospoof_companion.vo.quality import QualityLimits, frame_problem
 
 
@@ -34,3 +34,13 @@ def test_no_frame_before_the_first_true_position_then_textured_frames_without_a_
     assert max(gaps) < 0.5  # the first frame was not followed by seconds of ground building
     gray = cv2().cvtColor(got[0].image, cv2().COLOR_BGR2GRAY)
     assert frame_problem(gray, None, 0, QualityLimits())[0] == ""  # not dark, not textureless
+
+
+def test_a_frame_is_rendered_where_the_vehicle_is_at_its_time_not_where_it_was():
+    # SIMSTATE 0.1 s apart, 1e-5 deg north each (about 1.1 m: 11 m/s); a busy loop renders 0.4 s later
+    before = Truth(10.0, -35.0, 149.0, 40.0, 0.0, 0.0, 0.0)
+    last = Truth(10.1, -35.0 + 1e-5, 149.0, 40.0, 0.0, 0.0, 0.0)
+    lat, lon = truth_at(last, before, 10.5)
+    assert lat == pytest.approx(-35.0 + 5e-5) and lon == pytest.approx(149.0)
+    assert truth_at(last, before, 60.0)[0] == pytest.approx(-35.0 + 1e-5 + 1e-4 * EXTRAPOLATE_S)  # bounded
+    assert truth_at(last, None, 10.5) == (last.lat, last.lon)

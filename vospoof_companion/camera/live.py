@@ -73,8 +73,9 @@ class ThreadedCamera:
         self._thread: threading.Thread | None = None
 
     # to implement
-    def on_message(self, msg: Any) -> None:
-        """One of `wanted_messages`, from the vehicle (called on the loop, not the camera's thread)."""
+    def on_message(self, msg: Any, rx_s: float | None = None) -> None:
+        """One of `wanted_messages`, from the vehicle, received at `rx_s` on the wall clock (called on the
+        loop, maybe later, not the camera's thread)."""
 
     def open(self) -> None: ...
 

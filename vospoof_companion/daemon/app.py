@@ -46,6 +46,7 @@ from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
 from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.camera_nav import MESSAGES as NAV_MESSAGES
+from vospoof_companion.daemon.camera_nav import STREAMS_HZ as NAV_STREAMS_HZ
 from vospoof_companion.daemon.camera_nav import CameraNavLink
 from vospoof_companion.daemon.cameras import open_camera
 from vospoof_companion.daemon.failsafe import FailsafePolicy
@@ -167,6 +168,9 @@ class Daemon:
             if s.failsafe.action == "camera_nav"
             else None
         )
+        if self.camera_nav is not None:
+            self.streams.add(NAV_STREAMS_HZ)
+            self.failsafe.ekf_follows = self.camera_nav.ekf_follows
         self.stats = DaemonStats(statustexts=self.gcs.sent, commands=self.failsafe.results)
         self.timebase = LiveTimeBase()
         self.guard = StreamGuard()
@@ -440,9 +444,9 @@ class Daemon:
             self.acks.feed(msg)
             return
         if kind in self.camera.wanted_messages:
-            self.camera.on_message(msg)
+            self.camera.on_message(msg, rx)
         if self.camera_nav is not None and kind in NAV_MESSAGES:
-            self.camera_nav.message(msg)
+            self.camera_nav.message(msg, rx)
         if kind in GUARDED and not self.guard.accept(kind, stream_stamp_s(msg), rx):
             return  # a stale or replayed copy, or a stamp that jumps ahead of the stream: counted
         boot = boot_time_s(msg)

@@ -3,11 +3,13 @@
 The estimate is `nav.estimator.CameraNav`'s (pure); this only wires it: the pipeline's outputs and the
 autopilot's GPS_GLOBAL_ORIGIN and ATTITUDE in, VISION_POSITION_ESTIMATE and VISION_SPEED_ESTIMATE out at
 each frame VO placed (`nav/messages.py`; what the camera does not know is not sent: ArduPilot reads
-VISION_SPEED_ESTIMATE's covariance not at all), stamped by a monotonic clock at the frame's capture. At connection it asks
-for the EKF origin (MAV_CMD_REQUEST_MESSAGE, again every `ORIGIN_RETRY_S` until it comes: ArduPilot
-sends it once, when the origin is set) and reads the parameters that make the failsafe work (PARAM_REQUEST_READ), which
-`nav.autopilot_params` judges and the failsafe says once. A declaration rebases the estimate on the
-last trusted fix before the failsafe switches the source set; VO degrading hands the failsafe back to
+VISION_SPEED_ESTIMATE's covariance not at all), stamped by a monotonic clock at the frame's capture.
+At connection it asks for the EKF origin (MAV_CMD_REQUEST_MESSAGE, again every `ORIGIN_RETRY_S` until
+it comes: ArduPilot sends it once, when the origin is set) and reads the parameters that make the
+failsafe work (PARAM_REQUEST_READ), which `nav.autopilot_params` judges and the failsafe says once. A
+declaration rebases the estimate on the last trusted fix before the failsafe switches the source set;
+after the switch, `ekf_follows` watches EKF_STATUS_REPORT and LOCAL_POSITION_NED (`nav/follow.py`)
+before the failsafe commands the mode; VO degrading, or the position lost, hands the failsafe back to
 the plain mode.
 """
 
@@ -17,7 +19,7 @@ import asyncio
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import all as mav
@@ -28,6 +30,7 @@ from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.mavlink.commands import AckWaiter, command_long
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
 from vospoof_companion.nav.estimator import BRIDGE_S, DEGRADED_VAR, CameraNav, Origin
+from vospoof_companion.nav.follow import FOLLOW_S, CameraFix, EkfReport, Follow, judge
 from vospoof_companion.nav.messages import MonotonicStamps, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingCleared, SpoofingDeclared, VoDegraded
 from vospoof_companion.pipeline.pipeline import PipelineOutput
@@ -38,7 +41,11 @@ PARAM_WAIT_S = 3.0  # each round of PARAM_REQUEST_READ waits this long for its P
 PARAM_ROUNDS = 3
 ORIGIN_RETRY_S = 5.0
 MAX_AGE_S = 5.0  # a frame's age (wall clock less its time) beyond this is a clock that jumped, not a lag
-MESSAGES = frozenset({"PARAM_VALUE", "GPS_GLOBAL_ORIGIN", "ATTITUDE"})
+MESSAGES = frozenset(
+    {"PARAM_VALUE", "GPS_GLOBAL_ORIGIN", "ATTITUDE", "EKF_STATUS_REPORT", "LOCAL_POSITION_NED"}
+)
+# asked for while camera_nav is configured: what shows the EKF took the camera's position (nav/follow.py)
+STREAMS_HZ = {"EKF_STATUS_REPORT": 2.0, "LOCAL_POSITION_NED": 5.0}
 
 
 class CameraNavLink:
@@ -59,6 +66,11 @@ class CameraNavLink:
         self.mav: Any = None  # set when the link is open
         self.params: dict[str, float] = {}
         self._attitude: tuple[float, float, float] | None = None
+        # EKF_STATUS_REPORT's flags and LOCAL_POSITION_NED's north and east, when they came, and how
+        # many of each have come (a check takes only those after its start)
+        self._flags: tuple[int, float, int] | None = None
+        self._local: tuple[float, float, float, int] | None = None
+        self._sent: CameraFix | None = None  # the newest camera position sent
         self._tasks: set[asyncio.Task[None]] = set()
 
     def connected(self) -> None:
@@ -68,7 +80,9 @@ class CameraNavLink:
             self._tasks.add(task)
             task.add_done_callback(self._tasks.discard)
 
-    def message(self, msg: Any) -> None:
+    def message(self, msg: Any, rx_s: float | None = None) -> None:
+        """One of `MESSAGES`, received at `rx_s` (the wall clock; now if not given)."""
+        rx = self.clock() if rx_s is None else rx_s
         kind = msg.get_type()
         if kind == "PARAM_VALUE":
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode("ascii", "replace")
@@ -81,6 +95,26 @@ class CameraNavLink:
                 self.nav.origin(o)
         elif kind == "ATTITUDE":
             self._attitude = (float(msg.roll), float(msg.pitch), float(msg.yaw))
+        elif kind == "EKF_STATUS_REPORT":
+            self._flags = (int(msg.flags), rx, 1 + (self._flags[2] if self._flags else 0))
+        elif kind == "LOCAL_POSITION_NED":
+            count = 1 + (self._local[3] if self._local else 0)
+            self._local = (float(msg.x), float(msg.y), rx, count)
+
+    async def ekf_follows(self, sleep: Callable[[float], Awaitable[None]]) -> Follow:
+        """After the switch to the camera's source set: polled (every 0.1 s of `sleep`, for up to
+        `FOLLOW_S`) until the EKF's reports that came since say it is on the camera's position."""
+        flags0, local0 = (self._flags or (0, 0.0, 0))[2], (self._local or (0.0, 0.0, 0.0, 0))[3]
+        follow = judge(None, None)
+        for _ in range(int(FOLLOW_S / 0.1)):
+            await sleep(0.1)
+            flags, local = self._flags, self._local
+            if flags is None or local is None or flags[2] == flags0 or local[3] == local0:
+                continue  # nothing new from the EKF since the switch
+            follow = judge(EkfReport(flags[0], flags[1], local[0], local[1], local[2]), self._sent)
+            if follow.ok:
+                return follow
+        return follow
 
     def outputs(self, out: PipelineOutput) -> None:
         """The pipeline's outputs, before the daemon acts on them: a declaration is rebased here first,
@@ -120,6 +154,8 @@ class CameraNavLink:
         usec = self.stamps.stamp(self.monotonic() - age)
         if est.position_var_m2 < DEGRADED_VAR:
             self.send(vision_position(self.mav, est, usec, self._attitude))
+            sigma, wall = math.sqrt(est.position_var_m2), self.clock() - age
+            self._sent = CameraFix(est.north_m, est.east_m, est.vn_mps, est.ve_mps, sigma, wall)
         if est.velocity_var < DEGRADED_VAR:  # ArduPilot reads no covariance here: an unknown is not sent
             self.send(vision_speed(self.mav, est, usec))
 

@@ -13,11 +13,14 @@ import logging
 from collections.abc import Awaitable, Callable
 from typing import Any
 
+from pymavlink.dialects.v20 import all as mav
+
 from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.failsafe import Command, FailsafePolicy, Vehicle
 from vospoof_companion.daemon.ground_station import GroundStation
 from vospoof_companion.mavlink.autopilots import ARDUPILOT, ModeCommand
 from vospoof_companion.mavlink.commands import AckWaiter, CommandResult, command_long
+from vospoof_companion.nav.follow import Follow
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +47,8 @@ class FailsafeAction:
         self.mav: Any = None  # set when the link is open
         self.results: list[CommandResult] = []
         self._fell_back = False  # camera_nav gave way to the plain mode in this declaration
+        # camera_nav: waits (with `sleep`) until the EKF is on the camera's position, or says why not
+        self.ekf_follows: Callable[[Callable[[float], Awaitable[None]]], Awaitable[Follow]] | None = None
 
     def connected(self) -> None:
         """The autopilot's first HEARTBEAT: say what a declaration would command on it, or that nothing
@@ -120,7 +125,28 @@ class FailsafeAction:
             self.gcs.send_line(say.failsafe_mode_shown(confirmed))
         if cmd.then is not None and self.still_declared() and not self._fell_back:
             self.gcs.send_line(say.failsafe_step_done(cmd.why.removeprefix("spoofing declared: ")))
+            if cmd.command == mav.MAV_CMD_SET_EKF_SOURCE_SET and not await self._ekf_followed():
+                return
             await self.run(cmd.then)
+
+    async def _ekf_followed(self) -> bool:
+        """camera_nav, the source set acknowledged: whether the EKF took the camera's position (within
+        `nav.follow.FOLLOW_S`), said either way; where it did not, the plain mode instead of one that
+        would steer by a position the EKF does not have."""
+        if self.ekf_follows is None:
+            return True
+        follow = await self.ekf_follows(self.sleep)
+        (log.warning if follow.ok else log.error)("camera_nav: %s", follow.text)
+        self.gcs.send_line(say.camera_nav_follow(follow.ok, follow.text))
+        if follow.ok or not self.still_declared() or self._fell_back:
+            return follow.ok
+        self._fell_back = True
+        fallback = self.policy.fallback(self.vehicle(), "the EKF did not follow the camera")
+        if fallback is None:
+            self.gcs.send_line(say.failsafe_not_sent("the EKF did not follow the camera; no fallback mode"))
+        else:
+            await self.run(fallback)
+        return False
 
     async def _mode_shown(self, mode: ModeCommand) -> bool:
         """The mode in the autopilot's own words: its HEARTBEAT's custom_mode, as that autopilot encodes

@@ -213,6 +213,13 @@ def camera_nav_ready(ok: bool, text: str) -> StatusLine:
     return StatusLine(MAV_SEVERITY_ERROR, f"VOSPOOF camera_nav refused: {text}")
 
 
+def camera_nav_follow(ok: bool, text: str) -> StatusLine:
+    """After the source set's ACK: whether the autopilot's EKF took the camera's position."""
+    return StatusLine(
+        MAV_SEVERITY_CRITICAL, f"VOSPOOF camera_nav: {text}" if ok else f"VOSPOOF camera_nav FAILED: {text}"
+    )
+
+
 def failsafe_mode_shown(confirmed: bool) -> StatusLine:
     return StatusLine(
         MAV_SEVERITY_CRITICAL,

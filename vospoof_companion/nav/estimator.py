@@ -117,6 +117,7 @@ class CameraNav:
         self._pending: deque[tuple[float, VoStep | None]] = deque()  # camera keyframes not yet in `_points`
         self._since: tuple[float, VoStep] | None = None  # the newest frame's motion from its keyframe
         self._track_s = -math.inf  # the newest frame's time
+        self._measured: tuple[float, Ned] | None = None  # the newest velocity measured, and its time
         # the frames' (time, position, camera-track position, chain)
         self._frames: deque[tuple[float, Ned, Ned, int]] = deque()
         self._carried = False
@@ -157,6 +158,9 @@ class CameraNav:
         pos = self._frame_position()
         if pos is not None:
             self._frames.append((r.time_s, *pos))
+            v = self._velocity()
+            if v is not None:
+                self._measured = (r.time_s, v)
             while self._frames and self._frames[0][0] < r.time_s - 2 * VELOCITY_SPAN_S:
                 self._frames.popleft()
 
@@ -265,18 +269,19 @@ class CameraNav:
     def _gap(self, p: _Point, prev: _Point) -> tuple[float, float, float, float] | None:
         """Where VO did not see the step into keyframe `p` (it lost the ground for a moment): the motion
         from `prev` across the gap (north, east, distance, and the error unseen, in metres) as the
-        camera's track to its last frame before the gap, then that frame's velocity over the gap. None
-        where there is no such frame or velocity, or the gap is longer than `BRIDGE_S`."""
+        camera's track to its last frame before the gap, then the newest velocity the camera measured
+        (that frame's, or before it where its chain is one frame: gaps in a row) over the gap. None where
+        there is no such frame or velocity, or the velocity is older than `BRIDGE_S`."""
         last = self._frames[-1] if self._frames else None
-        v = self._velocity()
-        if last is None or v is None or last[3] != prev.chain or last[0] < prev.time_s:
+        if last is None or last[3] != prev.chain or last[0] < prev.time_s or self._measured is None:
             return None
-        gap = p.time_s - last[0]
-        if not 0 <= gap <= BRIDGE_S:
+        v_time, v = self._measured
+        gap, age = p.time_s - last[0], p.time_s - v_time
+        if gap < 0 or age > BRIDGE_S:
             return None
         n, e = last[2][0] - prev.cam[0] + v[0] * gap, last[2][1] - prev.cam[1] + v[1] * gap
         flown = math.hypot(last[2][0] - prev.cam[0], last[2][1] - prev.cam[1]) + math.hypot(v[0], v[1]) * gap
-        return n, e, flown, VELOCITY_SIGMA_MIN * gap + 0.5 * BRIDGE_ACCEL_MPS2 * gap**2
+        return n, e, flown, VELOCITY_SIGMA_MIN * gap + 0.5 * BRIDGE_ACCEL_MPS2 * age**2
 
     def _bridge(self, p: _Point, prev: _Point) -> bool:
         """A carried keyframe placed across a VO gap (`_gap`), the error growing with it."""

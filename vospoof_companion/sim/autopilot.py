@@ -6,7 +6,10 @@ and answers commands as the autopilot of the tlog's HEARTBEATs would:
   SET_EKF_SOURCE_SET 1..3 ACCEPTED (else DENIED) and nothing else said, as ArduPilot; PARAM_REQUEST_READ
   of a parameter in `params` (ArduCopter's defaults for the EKF sources and VISO_TYPE unless given)
   answered with its PARAM_VALUE, an unknown one not at all; REQUEST_MESSAGE GPS_GLOBAL_ORIGIN answered
-  with the first fix of the flight as the EKF origin. It fuses nothing: VISION_* are only counted.
+  with the first fix of the flight as the EKF origin. It fuses nothing, but beside each
+  GLOBAL_POSITION_INT it reports EKF_STATUS_REPORT and LOCAL_POSITION_NED as ArduPilot's EKF would,
+  on the GPS until a source set on ExternalNav is selected, then on the camera's VISION_POSITION_ESTIMATE
+  (`ekf.py`; `ekf_follows` False: never, an EKF that rejects the camera).
 - PX4: DO_SET_MODE is read as PX4's commander reads it (param1 base mode with
   MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, param2 main mode, param3 sub mode, each cast to uint8), and a known
   main/sub mode shows in the next HEARTBEAT as main << 16 | sub << 24; an unknown one is ACCEPTED and
@@ -45,6 +48,7 @@ from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
 from vospoof_companion.mavlink.connection import local_address
 from vospoof_companion.mavlink.tlog import read_tlog
+from vospoof_companion.sim.ekf import SimEkf
 from vospoof_companion.sim.routing import Router
 from vospoof_companion.sim.sitl import SitlSim
 from vospoof_companion.sim.strict import ChannelStreams, StrictArduPilot, StrictState
@@ -109,6 +113,7 @@ class SimAutopilot:
         gps_unix_time: bool = False,
         params: dict[str, float] | None = None,
         strict: StrictArduPilot | None = None,
+        ekf_follows: bool = True,
     ) -> None:
         self.sitl = sitl
         self.gps_unix_time = gps_unix_time  # GPS_RAW_INT.time_usec in Unix time, as some receivers stamp
@@ -134,6 +139,7 @@ class SimAutopilot:
         self.params = {**(PX4_PARAMS if px4 else ARDUPILOT_PARAMS), **(params or {})}
         fix = next((m for _, m in self.records if m.get_type() == "GPS_RAW_INT" and m.fix_type >= 3), None)
         self.origin = None if fix is None else (int(fix.lat), int(fix.lon), int(fix.alt))
+        self.ekf = SimEkf(self.origin, self.params, ekf_follows)
         self.no_stream = (ARDUPILOT_ONLY | (DEVELOPMENT_ONLY - sent)) if px4 else frozenset()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -211,7 +217,10 @@ class SimAutopilot:
                 return
             if self.sitl is not None:
                 self.sitl.shift(msg)
-            self._send(conns, msg, boot0, t)
+            ardupilot = self.autopilot != mav.MAV_AUTOPILOT_PX4  # PX4 has no EKF_STATUS_REPORT
+            ekf = self.ekf.reports(msg) if ardupilot and msg.get_type() == "GLOBAL_POSITION_INT" else []
+            for m in [msg, *ekf]:
+                self._send(conns, m, boot0, t)
             if self.sitl is not None and msg.get_type() == "ATTITUDE":
                 truth = self.sitl.simstate(t)
                 if truth is not None:
@@ -331,6 +340,7 @@ class SimAutopilot:
             self._param_read(conn, m)
         elif kind in ("VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE"):
             self.seen.vision.append(m)
+            self.ekf.vision(m)
         elif kind == "PARAM_SET" and self.sitl is not None:
             reply = self.sitl.param_set(m)
             if reply is not None:
@@ -382,6 +392,7 @@ class SimAutopilot:
             ok = 1 <= int(m.param1) <= 3
             if ok:
                 self.seen.source_sets.append(int(m.param1))
+                self.ekf.switched(int(m.param1))
             self._ack(conn, m, mav.MAV_RESULT_ACCEPTED if ok else mav.MAV_RESULT_DENIED)
             return True
         if m.command == mav.MAV_CMD_REQUEST_MESSAGE and int(m.param1) == mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN:
