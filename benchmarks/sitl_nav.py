@@ -201,6 +201,15 @@ def _trace_estimates(daemon: Daemon, sent: list[dict[str, Any]]) -> None:
         track(r)
 
     nav.track = tracked  # type: ignore[method-assign]
+    keyframe = nav.keyframe
+
+    def keyframed(kf: Any) -> None:
+        sent.append(
+            {"t": time.time(), "mavpackettype": "KEYFRAME", "time_s": kf.time_s, "yaw_deg": kf.yaw_deg}
+        )
+        keyframe(kf)
+
+    nav.keyframe = keyframed  # type: ignore[method-assign]
 
 
 def _fly(gcs: Ground, work: Path, action: str, mode: str, sent: list[dict[str, Any]]) -> dict[str, Any]:

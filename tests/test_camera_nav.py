@@ -277,18 +277,22 @@ class FallbackSpy:
 
     def __init__(self) -> None:
         self.lost: list[str] = []
+        self.land: list[bool] = []
 
-    def vo_degraded(self, reason: str) -> None:
+    def vo_degraded(self, reason: str, land: bool = False) -> None:
         self.lost.append(reason)
+        self.land.append(land)
 
 
-def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float):
+def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float, mode: str = "LOITER"):
     """The camera_nav link on an estimator already fed, its clocks fixed; what it sends, collected."""
     sent: list = []
     vehicle = Vehicle(seen=True, system_id=1, autopilot=AP)
     spy = FallbackSpy()
     link = CameraNavLink(
-        failsafe_config(load_config(overrides={"failsafe": {"action": "camera_nav"}})),
+        failsafe_config(
+            load_config(overrides={"failsafe": {"action": "camera_nav", "camera_nav_mode": mode}})
+        ),
         sent.append,
         AckWaiter(),
         spy,  # type: ignore[arg-type]
@@ -313,10 +317,12 @@ def test_an_estimate_is_stamped_when_its_frame_was_taken():
     assert sent[0].usec == sent[1].usec == pytest.approx(999_600_000, abs=1)  # one frame, one time
 
 
-def test_a_lost_position_is_not_sent_and_hands_the_failsafe_back():
+def lost_after_a_declaration(agl_m: float, mode: str) -> FallbackSpy:
+    """North at 10 m/s `agl_m` up, declared, VO then blind for longer than a bridge: what the link told
+    the failsafe (and that it sent nothing)."""
     nav = CameraNav()
     nav.origin(ORIGIN)
-    kfs = north_flight(9, spoof_from=5)
+    kfs = [dataclasses.replace(kf, agl_m=agl_m) for kf in north_flight(9, spoof_from=5)]
     for i, kf in enumerate(kfs[:7]):
         fed(nav, kf, i)
     assert nav.declared(onset_s=T0 + 9.0)
@@ -324,9 +330,25 @@ def test_a_lost_position_is_not_sent_and_hands_the_failsafe_back():
     blind_then_restart(nav, late, 7, BRIDGE_S + 0.5, BRIDGE_S + 1.5)
     t = late.time_s + 0.1
     nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
-    link, sent, spy = nav_link(nav, wall_s=t, monotonic_s=1000.0)
+    link, sent, spy = nav_link(nav, wall_s=t, monotonic_s=1000.0, mode=mode)
     link._send_estimate(t)
     assert sent == [] and len(spy.lost) == 1 and "no position" in spy.lost[0]
+    return spy
+
+
+def test_a_lost_position_is_not_sent_and_hands_the_failsafe_back():
+    assert lost_after_a_declaration(50.0, "RTL").land == [False]  # failsafe.mode
+    assert lost_after_a_declaration(3.0, "LOITER").land == [False]
+    spy = lost_after_a_declaration(3.0, "RTL")  # landing on the camera, near the ground: LAND
+    assert spy.land == [True] and "lost the ground 3 m up" in spy.lost[0]
+
+
+def test_a_landing_that_loses_the_camera_near_the_ground_lands():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 4, nav_mode="RTL")
+    settle(a.declared)
+    settle(lambda: a.vo_degraded("lost the ground 3 m up over 3 s: no position", land=True))
+    assert ap.commands[-1] == mavlink.MAV_CMD_DO_SET_MODE and ap.vehicle.custom_mode == 9  # LAND
+    assert any("no position): mode LAND" in t for t in texts(a))
 
 
 def replayed(flight: Path):

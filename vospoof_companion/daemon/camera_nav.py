@@ -40,6 +40,8 @@ log = logging.getLogger(__name__)
 PARAM_WAIT_S = 3.0  # each round of PARAM_REQUEST_READ waits this long for its PARAM_VALUEs
 PARAM_ROUNDS = 3
 ORIGIN_RETRY_S = 5.0
+LOW_AGL_M = 5.0  # below this a landing that loses the camera lands where it is (LAND)
+LANDING_MODES = frozenset({"RTL", "SMART_RTL", "LAND"})
 MAX_AGE_S = 5.0  # a frame's age (wall clock less its time) beyond this is a clock that jumped, not a lag
 MESSAGES = frozenset(
     {"PARAM_VALUE", "GPS_GLOBAL_ORIGIN", "ATTITUDE", "EKF_STATUS_REPORT", "LOCAL_POSITION_NED"}
@@ -144,8 +146,12 @@ class CameraNavLink:
         if est is None:
             return
         if est.carried and est.position_var_m2 >= DEGRADED_VAR:
-            # lost for longer than a gap can be bridged: nothing true to send, the plain mode instead
-            self.failsafe.vo_degraded(f"lost the ground over {BRIDGE_S:g} s: no position")
+            # lost for longer than a gap can be bridged: nothing true to send, the plain mode instead;
+            # landing on the camera and near the ground (where a camera loses it), LAND
+            agl = self.nav.agl_m
+            low = agl is not None and agl < LOW_AGL_M and self.config.camera_nav_mode in LANDING_MODES
+            where = f" {agl:.0f} m up" if low and agl is not None else ""
+            self.failsafe.vo_degraded(f"lost the ground{where} over {BRIDGE_S:g} s: no position", low)
             return
         # stamped when the frame was taken, not when it is sent: a pipeline that fell behind (a busy
         # CPU) sends late frames, which the EKF must place in its past (ArduPilot's jitter correction

@@ -134,8 +134,14 @@ class FailsafePolicy:
         self._acted = True
         return Decision(command, f"commanding {command.why.removeprefix('spoofing declared: ')}")
 
-    def fallback(self, vehicle: Vehicle, why: str) -> Command | None:
-        """camera_nav cannot (or can no longer) steer: the plain `mode` action instead, saying why."""
+    def fallback(self, vehicle: Vehicle, why: str, land: bool = False) -> Command | None:
+        """camera_nav cannot (or can no longer) steer: the plain `mode` action instead, saying why; or,
+        `land`, LAND (a vehicle landing on the camera that loses it near the ground finishes its
+        descent there rather than hovering in `failsafe.mode`)."""
+        if land:
+            mode = mode_command(vehicle.autopilot, vehicle.mav_type, "LAND")
+            if mode is not None:
+                return Command(mav.MAV_CMD_DO_SET_MODE, mode.params, f"{why}: mode LAND", mode)
         command, _ = self._mode(vehicle)
         if command is None:
             return None

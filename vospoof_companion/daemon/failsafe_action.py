@@ -77,13 +77,14 @@ class FailsafeAction:
         (log.info if ok else log.error)("camera_nav: %s", text)
         self.gcs.send_line(say.camera_nav_ready(ok, text))
 
-    def vo_degraded(self, reason: str) -> None:
-        """VO lost the ground while camera_nav steers: fall back to the plain mode, once, saying why."""
+    def vo_degraded(self, reason: str, land: bool = False) -> None:
+        """VO lost the ground while camera_nav steers: fall back to the plain mode (`land`: LAND), once,
+        saying why."""
         if self.policy.config.action != "camera_nav" or not self.still_declared() or self._fell_back:
             return
         if self.policy.nav_refused is not None or self.vehicle().autopilot != ARDUPILOT:
             return  # the declaration commanded the plain mode already
-        cmd = self.policy.fallback(self.vehicle(), f"camera navigation lost (VO {reason})")
+        cmd = self.policy.fallback(self.vehicle(), f"camera navigation lost (VO {reason})", land)
         self._fell_back = True
         if cmd is None:
             self.gcs.send_line(say.failsafe_not_sent(f"VO {reason}; no fallback mode on this vehicle"))

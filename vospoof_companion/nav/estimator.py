@@ -135,6 +135,11 @@ class CameraNav:
     def has_origin(self) -> bool:
         return self._plane is not None
 
+    @property
+    def agl_m(self) -> float | None:
+        """The newest keyframe's height above ground (None before one, or where it had none)."""
+        return self._points[-1].agl_m if self._points else None
+
     def references(self, refs: dict[str, float]) -> None:
         """The trusted period's references: `speed_log_scale` is log(GPS distance / VO distance)."""
         log_scale = refs.get("speed_log_scale")
