@@ -9,9 +9,9 @@ case a fresh SITL (eeprom wiped, wind 5 m/s) is started, this process is its gro
 where the vehicle truly is): GUIDED take-off to 40 m, a 500 m leg north at 10 m/s, a 2 m/s GPS drag east
 from mid-leg (SIM_GPS1_GLTCH_Y, kept on). Cases: `camera_nav` with LOITER, `camera_nav` with RTL, and
 `mode` ALT_HOLD for comparison; an RC override holds mid-throttle (a pilot's centred sticks) throughout.
-From SIMSTATE (the truth): LOITER's drift over the 60 s after it came to rest (the truth slower than
-0.3 m/s over 1 s) and its braking distance from 10 m/s before that (from where the mode was confirmed
-to where it rested); ALT_HOLD's drift over the 60 s after the mode was confirmed (it never rests: it
+From SIMSTATE (the truth): LOITER's drift over the 60 s after it came to rest (the truth within 0.5 m
+over 3 s; measured from the start of those 3 s) and its braking distance from 10 m/s before that (from
+where the mode was confirmed to where it rested); ALT_HOLD's drift over the 60 s after the mode was confirmed (it never rests: it
 drifts with the wind); RTL's landing distance from home. Last line JSON. `--trace DIR` writes each
 case's SIMSTATE, LOCAL_POSITION_NED, EKF_STATUS_REPORT and the camera's estimates (JSONL) to study.
 """
@@ -42,7 +42,7 @@ from vospoof_companion.sim.sitl import GLITCH_Y
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (-35.363261, 149.165230, 584.0, 0.0)  # SITL's CMAC
 ALT_M, SPEED_MPS, LEG_M, DRAG_MPS, HOLD_S = 40.0, 10.0, 500.0, 2.0, 60.0
-REST_MPS, REST_WITHIN_S = 0.3, 30.0  # LOITER has braked once the truth moves slower than this over 1 s
+REST_M, REST_S, REST_WITHIN_S = 0.5, 3.0, 45.0  # at rest: the truth moved less than 0.5 m in 3 s
 PARAMS = {
     "VISO_TYPE": 1,  # MAVLink visual odometry (needs a reboot: set before boot, as defaults)
     "EK3_SRC2_POSXY": 6,
@@ -88,19 +88,20 @@ class Ground(GroundLink):
         if m.get_type() == "SIMSTATE":
             self.truth = Truth(m.lat / 1e7, m.lng / 1e7)
             now = time.time()
-            self.history = [h for h in self.history if h[0] >= now - 2.0] + [(now, self.truth)]
+            self.history = [h for h in self.history if h[0] >= now - REST_S - 1.0] + [(now, self.truth)]
         elif m.get_type() == "STATUSTEXT" and m.get_srcComponent() == 1:
             self.autopilot_said.append(f"{time.time():.1f} {m.text}")
         if self.trace is not None and m.get_type() in TRACED and m.get_srcComponent() == 1:
             self.trace.append({"t": time.time(), **m.to_dict()})
 
-    def speed(self) -> float:
-        """The truth's speed over the last second (m/s), infinite until a second of it has come."""
+    def at_rest(self) -> bool:
+        """The truth moved less than REST_M over the last REST_S (braked and settled, not the moment an
+        overshoot turns back)."""
         now = time.time()
-        old = next((h for h in self.history if h[0] >= now - 1.0), None)
-        if old is None or now - old[0] < 0.8:
-            return math.inf
-        return metres(old[1], self.truth) / (self.history[-1][0] - old[0])
+        span = [h for h in self.history if h[0] >= now - REST_S]
+        if not span or now - span[0][0] < 0.9 * REST_S:
+            return False
+        return max(metres(span[0][1], t) for _, t in span) < REST_M
 
     def streams(self) -> None:
         """ArduCopter's default stream rates are 0: the ground station asks for what it reads."""
@@ -264,12 +265,16 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str, sent: list[dict[str, A
             out["from_declaration_m"] = metres(at, gcs.truth)
         else:
             if mode == "LOITER":  # it brakes from 10 m/s first: the hold is measured from where it stopped
-                if not gcs.pump(REST_WITHIN_S, lambda: gcs.speed() < REST_MPS, every=attack):
+                if not gcs.pump(REST_WITHIN_S, gcs.at_rest, every=attack):
                     raise BenchError(f"LOITER did not come to rest in {REST_WITHIN_S:g} s")
-                out["braking_m"], out["rest_after_s"] = metres(at, gcs.truth), time.time() - t0
-            rest = gcs.truth  # ALT_HOLD never rests (it drifts with the wind): from the mode's confirmation
-            gcs.pump(HOLD_S, every=attack)
-            out["drift_m_60s"] = metres(rest, gcs.truth)
+                rest_s, rest = next(h for h in gcs.history if h[0] >= time.time() - REST_S)
+                out["braking_m"], out["rest_after_s"] = metres(at, rest), rest_s - t0
+                gcs.pump(HOLD_S - (time.time() - rest_s), every=attack)
+                out["drift_m_60s"] = metres(rest, gcs.truth)
+            else:  # ALT_HOLD never rests (it drifts with the wind): from the mode's confirmation
+                rest = gcs.truth
+                gcs.pump(HOLD_S, every=attack)
+                out["drift_m_60s"] = metres(rest, gcs.truth)
         out["said"] = [
             s.text for s in daemon.stats.statustexts if "camera_nav" in s.text or "failsafe" in s.text
         ]
