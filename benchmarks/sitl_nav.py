@@ -11,9 +11,10 @@ from mid-leg (SIM_GPS1_GLTCH_Y, kept on). Cases: `camera_nav` with LOITER, `came
 `mode` ALT_HOLD for comparison; an RC override holds mid-throttle (a pilot's centred sticks) throughout.
 From SIMSTATE (the truth): LOITER's drift over the 60 s after it came to rest (the truth within 0.5 m
 over 3 s; measured from the start of those 3 s) and its braking distance from 10 m/s before that (from
-where the mode was confirmed to where it rested); ALT_HOLD's drift over the 60 s after the mode was confirmed (it never rests: it
-drifts with the wind); RTL's landing distance from home. Last line JSON. `--trace DIR` writes each
-case's SIMSTATE, LOCAL_POSITION_NED, EKF_STATUS_REPORT and the camera's estimates (JSONL) to study.
+where the mode was confirmed to where it rested); ALT_HOLD's drift over the 60 s after the mode was
+confirmed (it never rests: it drifts with the wind); RTL's landing distance from home. Last line JSON.
+`--cases` picks cases; `--trace DIR` writes each case's SIMSTATE, LOCAL_POSITION_NED, EKF_STATUS_REPORT
+and the camera's estimates, VO restarts and keyframe yaws (JSONL, wall-clock times) to study.
 """
 
 from __future__ import annotations
