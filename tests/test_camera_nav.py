@@ -171,6 +171,23 @@ def test_a_declaration_carries_the_last_trusted_fix_forward_by_the_camera():
     assert e.east_m == pytest.approx(25.0, abs=0.01)  # the GPS's again
 
 
+def test_a_carried_track_turns_by_what_the_camera_saw_not_by_the_autopilots_yaw():
+    """After the onset the compass (the EKF's yaw, fed the spoofed GPS) swings 20 degrees while the
+    camera sees no turn: the track goes on north, by the trusted heading and VO's rotation."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(10, spoof_from=5)
+    kfs = [kf if i < 5 else dataclasses.replace(kf, yaw_deg=20.0) for i, kf in enumerate(kfs)]
+    for i, kf in enumerate(kfs[:8]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    for i, kf in enumerate(kfs[8:], start=8):
+        fed(nav, kf, i)
+    e = nav.at(T0 + 18.0)
+    assert e is not None and (e.north_m, e.east_m) == pytest.approx((180.0, 0.0), abs=0.01)
+    assert (e.vn_mps, e.ve_mps) == pytest.approx((10.0, 0.0), abs=0.01)
+
+
 def test_no_estimate_without_an_origin_a_height_or_a_fresh_frame():
     nav = CameraNav()
     for i, kf in enumerate(north_flight(3)):

@@ -10,8 +10,11 @@ from that origin and its NED velocity, with their variances.
   the declaration's onset) and carried forward by the camera's metric track since then: each VO step,
   in its keyframe's frame and height units, scaled by that keyframe's height above ground (the
   pipeline's: a fresh rangefinder, else the altitude) and by the speed reference learned over the
-  trusted period (VO's scale calibrated against genuine GPS), and turned north by its compass yaw
-  (ATTITUDE). The position's variance grows with the distance flown on the camera.
+  trusted period (VO's scale calibrated against genuine GPS), and turned north by the trusted
+  keyframe's compass yaw (ATTITUDE) turned on by the rotation VO saw since (the autopilot's yaw after
+  the onset is its EKF's, which had the spoofed GPS); across a step VO did not see, by the compass,
+  less the offset the camera's heading had from it. The position's variance grows with the distance
+  flown on the camera.
 - Where VO loses the ground for a moment (a restart: the step across the gap unknown), the carried
   position is bridged from the last frame before the gap by the camera's velocity there, its error
   growing with the gap (`BRIDGE_ACCEL_MPS2`: a copter's acceleration unseen); a gap longer than
@@ -91,6 +94,9 @@ class _Point:
     cam: tuple[float, float, float] = (0.0, 0.0, 0.0)
     chain: int = 0
     gap: tuple[float, float, float, float] | None = None  # the motion across a VO gap into it (`_gap`)
+    # the heading its next step is turned north by: the compass while GPS is trusted; carried, the
+    # trusted keyframe's compass heading turned by the camera's own rotation since (`_heading`)
+    heading: float | None = None
 
 
 def step_sigma_rel(q: StepQuality) -> float:
@@ -176,7 +182,7 @@ class CameraNav:
         if self._pending and self._pending[0][0] == kf.time_s:
             self._pending.popleft()
         gps = self._gps_ned(kf)
-        p = _Point(kf.time_s, None, math.inf, kf.agl_m, kf.yaw_deg, gps, kf.step)
+        p = _Point(kf.time_s, None, math.inf, kf.agl_m, kf.yaw_deg, gps, kf.step, heading=kf.yaw_deg)
         prev = self._points[-1] if self._points else None
         if prev is not None and self._metric(p.step, prev) is None:
             p.gap = self._gap(p, prev)
@@ -203,7 +209,7 @@ class CameraNav:
         self._carried = True
         self._resets += 1
         a = self._points[anchor]
-        a.ned, a.var, a.flown_m = a.gps_ned, GPS_SIGMA_M**2, 0.0
+        a.ned, a.var, a.flown_m, a.heading = a.gps_ned, GPS_SIGMA_M**2, 0.0, a.yaw_deg
         for i in range(anchor + 1, len(self._points)):
             self._place(self._points[i], self._points[i - 1])
         self._replace_last_frame()
@@ -217,6 +223,8 @@ class CameraNav:
             last = self._points[-1] if self._points else None
             if last is not None and last.gps_ned is not None:
                 last.ned, last.var, last.flown_m = last.gps_ned, GPS_SIGMA_M**2, 0.0
+            if last is not None:
+                last.heading = last.yaw_deg
             self._replace_last_frame()
 
     def _place_frame_at(self, t: float) -> None:
@@ -319,9 +327,10 @@ class CameraNav:
         """A keyframe's position: its fix while GPS is trusted, else the previous keyframe's carried by the
         VO step between them (in the previous keyframe's frame, height and yaw)."""
         if not self._carried and p.gps_ned is not None:
-            p.ned, p.var, p.flown_m = p.gps_ned, GPS_SIGMA_M**2, 0.0
+            p.ned, p.var, p.flown_m, p.heading = p.gps_ned, GPS_SIGMA_M**2, 0.0, p.yaw_deg
             self._quality = STEP_SIGMA_REL if p.step is None else step_sigma_rel(p.step.quality)
             return
+        p.heading = p.yaw_deg if prev is None else _heading(p, prev)
         moved = None if prev is None else self._metric(p.step, prev)
         if prev is not None and moved is None and self._bridge(p, prev):
             return
@@ -343,9 +352,9 @@ class CameraNav:
         it (degraded, absent) or the previous keyframe had no height or yaw."""
         if step is None or step.quality.degraded or not cmath.isfinite(step.translation):
             return None
-        if prev.agl_m is None or prev.yaw_deg is None or not prev.agl_m > 0:
+        if prev.agl_m is None or prev.heading is None or not prev.agl_m > 0:
             return None
-        n, e = north_east(step.translation, prev.agl_m, prev.yaw_deg, self._scale)
+        n, e = north_east(step.translation, prev.agl_m, prev.heading, self._scale)
         return n, e, step_sigma_rel(step.quality)
 
     def _frame_position(self) -> tuple[Ned, Ned, int] | None:
@@ -355,10 +364,10 @@ class CameraNav:
         if not self._points:
             return None
         base = self._points[-1]
-        if base.ned is None or base.agl_m is None or base.yaw_deg is None or not base.agl_m > 0:
+        if base.ned is None or base.agl_m is None or base.heading is None or not base.agl_m > 0:
             return None
         n, e, d = 0.0, 0.0, 0.0
-        agl, yaw = base.agl_m, base.yaw_deg
+        agl, yaw = base.agl_m, base.heading
         steps = [s for _, s in self._pending]
         if self._since is not None:
             steps.append(self._since[1])
@@ -372,6 +381,22 @@ class CameraNav:
             agl, yaw = new_agl, yaw - math.degrees(s.rotation_rad)  # VO turns counter-clockwise
         at, cam = base.ned, base.cam
         return (at[0] + n, at[1] + e, at[2] + d), (cam[0] + n, cam[1] + e, cam[2] + d), base.chain
+
+
+def _heading(p: _Point, prev: _Point) -> float | None:
+    """A carried keyframe's heading: the previous one's turned by the rotation VO saw between them. The
+    autopilot's yaw after the onset is its EKF's, fed the spoofed GPS until the switch (and corrected
+    by the pipeline for steps the camera did not see turn): in ArduCopter SITL it was 5 to 23 degrees
+    from the truth on the way home. Across a step VO did not see, the compass again, less the offset
+    the camera's heading had from it."""
+    if prev.heading is None:
+        return p.yaw_deg
+    if p.step is not None and not p.step.quality.degraded and math.isfinite(p.step.rotation_rad):
+        return (prev.heading - math.degrees(p.step.rotation_rad)) % 360.0  # VO turns counter-clockwise
+    if p.yaw_deg is None:
+        return None
+    offset = 0.0 if prev.yaw_deg is None else prev.heading - prev.yaw_deg
+    return (p.yaw_deg + offset) % 360.0
 
 
 def _climb(h0: float | None, h1: float | None) -> float:
