@@ -3,8 +3,9 @@
 An autopilot forgets requests when it reboots, so the requests are re-asserted every `reassert_s`; the
 rates are measured over the same period from the messages counted. A ground station on the same channel
 may ask for other rates (MAVProxy sets every stream to 4 Hz every 15 s): a stream measured more than
-`TOLERANCE` slower than asked is reported once, and from then on only streams below `FLOOR` of their
-rate (short of data, or forgotten by a reboot) are asked for again, so the two clients do not take turns
+`TOLERANCE` slower than asked is reported (again only if it falls further: the rate it lives with is
+said, not only the first period's mix), over periods it flowed from the start of, and from then on only
+streams below `FLOOR` of their rate (short of data, or forgotten by a reboot) are asked for again, so the two clients do not take turns
 setting the rates and the feeds do not cycle. Each request's COMMAND_ACK is kept: PX4 answers FAILED for
 a message it has no stream for (ArduPilot's SIMSTATE, GNSS_INTEGRITY on a build without it), ArduPilot
 DENIED (GNSS_INTEGRITY, and SITL prints "No ap_message for mavlink id (441)" on every ground station at
@@ -15,6 +16,7 @@ going back, `autopilot_clock`). Pure: given the time, the counts and the answers
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -60,6 +62,7 @@ class StreamRequests:
         self._last_t = 0.0
         self.overridden = False  # another client has been seen setting the rates
         self._measured: dict[str, float] = {}
+        self._said: dict[str, float] = {}  # the slow rates reported, by stream
 
     def add(self, wanted: Mapping[str, float]) -> None:
         """More messages to ask for (those a camera needs); a rate already asked for is kept if higher."""
@@ -95,15 +98,20 @@ class StreamRequests:
         return rebooted
 
     def review(self, rates: Mapping[str, float]) -> SlowStreams | None:
-        """Note the measured `rates`; the streams slower than asked the first time any is (else None)."""
+        """Note the measured `rates`; the streams slower than asked, the first time each is and again
+        whenever one falls further (by TOLERANCE of the rate last said: a first window half at the asked
+        rate and half at another client's says 7 Hz, and the 4 Hz the feed then lives with must be
+        said too); else None."""
         self._measured.update(rates)
         asked = self.rates_hz
         # a stream that does not arrive at all is not on this vehicle (a rangefinder it lacks), not overridden
         slow = [(n, rates[n], hz) for n, hz in asked.items() if 0 < rates.get(n, hz) < (1 - TOLERANCE) * hz]
-        if not slow or self.overridden:
+        news = [x for x in slow if x[1] < (1 - TOLERANCE) * self._said.get(x[0], math.inf)]
+        if not news:
             return None
         self.overridden = True
-        return SlowStreams(slow)
+        self._said.update((n, r) for n, r, _ in news)
+        return SlowStreams(news)
 
     def answered(self, name: str, result: CommandResult) -> bool:
         """Record the autopilot's answer to the request for `name`: True the first time it refuses it.
@@ -116,11 +124,14 @@ class StreamRequests:
         return first
 
     def measure(self, now: float, counts: Mapping[str, int]) -> dict[str, float] | None:
-        """Rates (Hz) of the requested messages since the previous call (None on the first)."""
+        """Rates (Hz) of the requested messages since the previous call (None on the first), of the
+        streams that were already flowing when the period began: one that started during it (the
+        request answered seconds into the period, one stream after another; LOCAL_POSITION_NED once the
+        EKF has an origin) would be measured slow for that, not for another client."""
         current = {n: counts.get(n, 0) for n in self.rates_hz}
         previous, t0 = self._last_counts, self._last_t
         self._last_counts, self._last_t = current, now
         if previous is None:
             return None
         dt = max(1e-6, now - t0)
-        return {n: (current[n] - previous[n]) / dt for n in self.rates_hz}
+        return {n: (current[n] - previous[n]) / dt for n in self.rates_hz if previous[n] > 0}
