@@ -1,17 +1,17 @@
 """The telemetry the daemon asks the autopilot for (MAV_CMD_SET_MESSAGE_INTERVAL) and the rates it gets.
 
-An autopilot forgets requests when it reboots, so the requests are re-asserted every `reassert_s`; the
-rates are measured over the same period from the messages counted. A ground station on the same channel
-may ask for other rates (MAVProxy sets every stream to 4 Hz every 15 s): a stream measured more than
-`TOLERANCE` slower than asked is reported (again only if it falls further: the rate it lives with is
-said, not only the first period's mix), over periods it flowed from the start of, and from then on only
-streams below `FLOOR` of their rate (short of data, or forgotten by a reboot) are asked for again, so
-the two clients do not take turns setting the rates and the feeds do not cycle. Each request's
-COMMAND_ACK is kept: PX4 answers FAILED for a message it has no stream for (ArduPilot's SIMSTATE,
-GNSS_INTEGRITY on a build without it), ArduPilot DENIED (GNSS_INTEGRITY, and SITL prints "No ap_message for mavlink id (441)" on every ground station at
-each request); a refusal is reported once, and the refused stream is asked for again only when the
-autopilot may have changed its mind: after a reconnection (`reset`) or a reboot (its time since boot
-going back, `autopilot_clock`). Pure: given the time, the counts and the answers.
+An autopilot forgets requests when it reboots, so the requests are re-asserted every `reassert_s`; the rates
+are measured over the same period from the messages counted. A ground station on the same channel may ask
+for other rates (MAVProxy sets every stream to 4 Hz every 15 s): a stream measured more than `TOLERANCE`
+slower than asked is reported (again only if it falls further: the rate it lives with is said, not only the
+first period's mix), over periods it flowed from the start of, and from then on only streams below `FLOOR`
+of their rate (short of data, or forgotten by a reboot) are asked for again, so the two clients do not take
+turns setting the rates and the feeds do not cycle. Each request's COMMAND_ACK is kept: PX4 answers FAILED
+for a message it has no stream for (ArduPilot's SIMSTATE, GNSS_INTEGRITY on a build without it), ArduPilot
+DENIED (GNSS_INTEGRITY, and SITL prints "No ap_message for mavlink id (441)" on every ground station at each
+request); a refusal is reported once, and the refused stream is asked for again only when the autopilot may
+have changed its mind: after a reconnection (`reset`) or a reboot (its time since boot going back,
+`autopilot_clock`). Pure: given the time, the counts and the answers.
 """
 
 from __future__ import annotations
