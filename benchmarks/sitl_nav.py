@@ -50,6 +50,9 @@ PARAMS = {
     "EK3_SRC2_VELXY": 6,
     "EK3_SRC2_POSZ": 1,
     "EK3_SRC2_YAW": 1,
+    # the camera's velocity error (VO against SIMSTATE in these runs: median 0.1-0.35 m/s, 90 % under
+    # 0.6 m/s); at the default 0.1 the EKF rejects it and its variance failsafe lands the vehicle
+    "VISO_VEL_M_NSE": 0.5,
     "SIM_WIND_SPD": 5,
     "SIM_WIND_DIR": 90,  # from the east: pushes the vehicle west, against the drag
     "SERIAL1_PROTOCOL": 2,
