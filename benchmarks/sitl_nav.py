@@ -230,7 +230,8 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str, sent: list[dict[str, A
     _trace_estimates(daemon, sent)
     runner = DaemonThread(daemon)
     runner.start()
-    out: dict[str, Any] = {"action": action, "mode": mode}
+    # the machine's load (its cores shared): a starved pipeline sends late, irregular frames
+    out: dict[str, Any] = {"action": action, "mode": mode, "load_at_start": os.getloadavg()[0]}
     try:
         guided = gcs.mode_number("GUIDED")
         keep = gcs.sticks  # the streams were asked for after the boot (each request waits for its ACK)
