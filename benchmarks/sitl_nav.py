@@ -225,7 +225,8 @@ def _fly(gcs: Ground, work: Path, action: str, mode: str, sent: list[dict[str, A
     cfg = load_config(ROOT / "configs" / "sitl.yaml")
     fs = "camera_nav_mode" if action == "camera_nav" else "mode"
     cfg["failsafe"] = {**cfg["failsafe"], "action": action, fs: mode}
-    cfg["record"] = {**cfg["record"], "dir": str(work / "runs")}
+    # no video: encoding it takes CPU the pipeline needs on a busy machine (the tlog is still kept)
+    cfg["record"] = {**cfg["record"], "dir": str(work / "runs"), "video": False}
     daemon = Daemon(cfg, "sitl_nav")
     _trace_estimates(daemon, sent)
     runner = DaemonThread(daemon)
