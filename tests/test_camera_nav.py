@@ -284,6 +284,29 @@ def test_gaps_in_a_row_are_bridged_by_the_newest_velocity_measured():
     assert e.north_m == pytest.approx(140.0 + 5.0 + 1.0, abs=0.01)  # 10 m/s over the second gap too
 
 
+def test_a_long_gap_is_bridged_by_the_ekf_on_the_camera():
+    """VO blind 5 s (longer than a velocity bridge) while the EKF, on the camera since the switch,
+    dead-reckons: its positions say where the vehicle went, braking to a stop 10 m on."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:7]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    t6 = kfs[6].time_s
+    for j in range(0, 70):  # 5 Hz, from 1 s before the gap: 10 m/s north, then stopped 1 s into it
+        t = t6 - 1.0 + j * 0.2
+        nav.inertial(t, 1000.0 + 10.0 * min(t - t6, 2.0), 500.0)  # its own origin: displacements count
+    late = dataclasses.replace(kfs[7], time_s=t6 + 6.0)
+    blind_then_restart(nav, late, 7, 5.0, 6.0)
+    t = late.time_s + 0.1
+    nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.0j, quality=GOOD)))
+    e = nav.at(t)
+    assert e is not None and e.position_var_m2 < DEGRADED_VAR
+    # 120 m at keyframe 6, 10 m on the camera before the gap, then the EKF's 10 m more: 140, not 190
+    assert (e.north_m, e.east_m) == pytest.approx((140.0, 0.0), abs=0.01)
+
+
 def test_a_gap_longer_than_a_bridge_loses_the_position():
     _, after = carried_across_a_gap(blind_s=BRIDGE_S + 0.5)
     assert after.position_var_m2 >= DEGRADED_VAR
@@ -592,8 +615,11 @@ def test_the_link_takes_only_the_ekf_reports_since_the_switch():
         if len(polls) == 3:
             ekf_reports(link, 40.5, 0.5)
 
+    assert not nav._inertial  # not the EKF's position yet: it is on the GPS
     follow = asyncio.run(link.ekf_follows(sleep))
     assert follow.ok and len(polls) == 3
+    ekf_reports(link, 41.0, 0.5)
+    assert nav._inertial[-1][1:] == (41.0, 0.5)  # on the camera: its positions bridge VO's gaps
     polls.clear()
     ekf_reports(link, 40.0, 0.0)
 

@@ -73,6 +73,7 @@ class CameraNavLink:
         self._flags: tuple[int, float, int] | None = None
         self._local: tuple[float, float, float, int] | None = None
         self._sent: CameraFix | None = None  # the newest camera position sent
+        self._ekf_on_camera = False  # the EKF was seen to follow the camera (this declaration)
         self._tasks: set[asyncio.Task[None]] = set()
 
     def connected(self) -> None:
@@ -102,6 +103,8 @@ class CameraNavLink:
         elif kind == "LOCAL_POSITION_NED":
             count = 1 + (self._local[3] if self._local else 0)
             self._local = (float(msg.x), float(msg.y), rx, count)
+            if self._ekf_on_camera:
+                self.nav.inertial(rx, float(msg.x), float(msg.y))
 
     async def ekf_follows(self, sleep: Callable[[float], Awaitable[None]]) -> Follow:
         """After the switch to the camera's source set: polled (every 0.1 s of `sleep`, for up to
@@ -115,6 +118,7 @@ class CameraNavLink:
                 continue  # nothing new from the EKF since the switch
             follow = judge(EkfReport(flags[0], flags[1], local[0], local[1], local[2]), self._sent)
             if follow.ok:
+                self._ekf_on_camera = True  # its position from now on bridges the camera's gaps
                 return follow
         return follow
 
@@ -133,6 +137,7 @@ class CameraNavLink:
                     log.error("camera_nav: no trusted fix before the onset to carry forward")
             elif isinstance(p, SpoofingCleared):
                 self.nav.cleared()
+                self._ekf_on_camera = False
             elif isinstance(p, VoDegraded):
                 self.failsafe.vo_degraded(p.reason)
         for r in out.tracks:

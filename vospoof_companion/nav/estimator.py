@@ -16,9 +16,11 @@ from that origin and its NED velocity, with their variances.
   less the offset the camera's heading had from it. The position's variance grows with the distance
   flown on the camera.
 - Where VO loses the ground for a moment (a restart: the step across the gap unknown), the carried
-  position is bridged from the last frame before the gap by the camera's velocity there, its error
-  growing with the gap (`BRIDGE_ACCEL_MPS2`: a copter's acceleration unseen); a gap longer than
-  `BRIDGE_S` loses the position (`DEGRADED_VAR`), which the daemon stops sending and says.
+  position is bridged from the last frame before the gap: by the autopilot's own position where its
+  EKF is on the camera (it dead-reckons on its IMU across the gap; up to `INERTIAL_BRIDGE_S`), else by
+  the camera's velocity there, its error growing with the gap (`BRIDGE_ACCEL_MPS2`: a copter's
+  acceleration unseen); a gap neither covers (over `BRIDGE_S` without the EKF) loses the position
+  (`DEGRADED_VAR`), which the daemon stops sending and says.
 - The velocity is the camera's at all times (the frames' positions over `VELOCITY_SPAN_S`), its variance
   from VO's own quality (inlier ratio, residual).
 - An estimate is only ever of the newest frame: a frame VO could not place gives none (the autopilot
@@ -46,6 +48,9 @@ VELOCITY_SIGMA_MIN = 0.1  # m/s
 VELOCITY_SPAN_S = 0.5  # the velocity is the frames' positions differenced over this long
 BRIDGE_S = 3.0  # a VO gap up to this long is bridged by the velocity before it; longer: the position is lost
 BRIDGE_ACCEL_MPS2 = 3.0  # what the vehicle may have accelerated unseen across a gap (a copter's)
+# across a gap the EKF bridged on its IMU (its position fed by the camera until then): up to this long,
+# its error growing by these
+INERTIAL_BRIDGE_S, INERTIAL_SIGMA_MPS, INERTIAL_ACCEL_MPS2 = 10.0, 0.3, 0.5
 HISTORY_S = 300.0  # keyframes kept to rebase on an onset this far back
 DEGRADED_VAR = 1.0e4  # m^2, (m/s)^2: what VO cannot see is said with a variance nothing trusts
 
@@ -124,6 +129,7 @@ class CameraNav:
         self._since: tuple[float, VoStep] | None = None  # the newest frame's motion from its keyframe
         self._track_s = -math.inf  # the newest frame's time
         self._measured: tuple[float, Ned] | None = None  # the newest velocity measured, and its time
+        self._inertial: deque[tuple[float, float, float]] = deque()  # the EKF's position on the camera
         # the frames' (time, position, camera-track position, chain)
         self._frames: deque[tuple[float, Ned, Ned, int]] = deque()
         self._carried = False
@@ -151,6 +157,14 @@ class CameraNav:
         log_scale = refs.get("speed_log_scale")
         if log_scale is not None and math.isfinite(log_scale):
             self._scale = math.exp(log_scale)
+
+    def inertial(self, t: float, north_m: float, east_m: float) -> None:
+        """The autopilot's own position (LOCAL_POSITION_NED, NED from the same origin) at time `t`, fed
+        only while its EKF is on the camera: across a gap the camera did not see it is the EKF's
+        inertial dead-reckoning, independent of the GPS."""
+        self._inertial.append((t, north_m, east_m))
+        while self._inertial and self._inertial[0][0] < t - 2 * INERTIAL_BRIDGE_S:
+            self._inertial.popleft()
 
     def track(self, r: TrackResult) -> None:
         """A frame: a new camera keyframe's step (its place follows once the pipeline's keyframe, with its
@@ -282,19 +296,47 @@ class CameraNav:
     def _gap(self, p: _Point, prev: _Point) -> tuple[float, float, float, float] | None:
         """Where VO did not see the step into keyframe `p` (it lost the ground for a moment): the motion
         from `prev` across the gap (north, east, distance, and the error unseen, in metres) as the
-        camera's track to its last frame before the gap, then the newest velocity the camera measured
-        (that frame's, or before it where its chain is one frame: gaps in a row) over the gap. None where
-        there is no such frame or velocity, or the velocity is older than `BRIDGE_S`."""
+        camera's track to its last frame before the gap, then what moved over the gap: the autopilot's
+        own position where its EKF is on the camera (`inertial`: across the gap it dead-reckons on its
+        IMU, braking and turning included), up to `INERTIAL_BRIDGE_S`; else the newest velocity the
+        camera measured (that frame's, or before it where its chain is one frame: gaps in a row). None
+        where there is no such frame, or neither covers the gap (the velocity older than `BRIDGE_S`)."""
         last = self._frames[-1] if self._frames else None
-        if last is None or last[3] != prev.chain or last[0] < prev.time_s or self._measured is None:
+        if last is None or last[3] != prev.chain or last[0] < prev.time_s or p.time_s < last[0]:
+            return None
+        gap = p.time_s - last[0]
+        n0, e0 = last[2][0] - prev.cam[0], last[2][1] - prev.cam[1]
+        to_last = math.hypot(n0, e0)
+        a, b = self._inertial_at(last[0]), self._inertial_at(p.time_s)
+        if a is not None and b is not None and gap <= INERTIAL_BRIDGE_S:
+            dn, de = b[0] - a[0], b[1] - a[1]
+            unseen = INERTIAL_SIGMA_MPS * gap + 0.5 * INERTIAL_ACCEL_MPS2 * gap**2
+            return n0 + dn, e0 + de, to_last + math.hypot(dn, de), unseen
+        if self._measured is None:
             return None
         v_time, v = self._measured
-        gap, age = p.time_s - last[0], p.time_s - v_time
-        if gap < 0 or age > BRIDGE_S:
+        age = p.time_s - v_time
+        if age > BRIDGE_S:
             return None
-        n, e = last[2][0] - prev.cam[0] + v[0] * gap, last[2][1] - prev.cam[1] + v[1] * gap
-        flown = math.hypot(last[2][0] - prev.cam[0], last[2][1] - prev.cam[1]) + math.hypot(v[0], v[1]) * gap
-        return n, e, flown, VELOCITY_SIGMA_MIN * gap + 0.5 * BRIDGE_ACCEL_MPS2 * age**2
+        n, e = n0 + v[0] * gap, e0 + v[1] * gap
+        return (
+            n,
+            e,
+            to_last + math.hypot(v[0], v[1]) * gap,
+            VELOCITY_SIGMA_MIN * gap + 0.5 * BRIDGE_ACCEL_MPS2 * age**2,
+        )
+
+    def _inertial_at(self, t: float) -> tuple[float, float] | None:
+        """The autopilot's position at `t`, interpolated between the reports either side (None unless
+        there are both, less than a second apart from it)."""
+        after = next((i for i, x in enumerate(self._inertial) if x[0] >= t), None)
+        if after is None or after == 0:
+            return None
+        (t0, n0, e0), (t1, n1, e1) = self._inertial[after - 1], self._inertial[after]
+        if t1 - t0 > 1.0 or t1 <= t0:
+            return None
+        f = (t - t0) / (t1 - t0)
+        return n0 + (n1 - n0) * f, e0 + (e1 - e0) * f
 
     def _bridge(self, p: _Point, prev: _Point) -> bool:
         """A carried keyframe placed across a VO gap (`_gap`), the error growing with it."""
