@@ -134,6 +134,19 @@ def attitude(t):
     return AttitudeSample(t, 0.0, 0.0, 90.0)
 
 
+def test_a_keyframe_waits_for_the_attitude_after_it_as_for_the_fix():
+    # ATTITUDE at 4 Hz (MAVProxy's rate on the channel): the fix after the keyframe comes before the
+    # attitude after it; drained then, the keyframe had no yaw and its step no course (live only: a
+    # replay has every sample and always had one)
+    p = pipeline(gps_latency_s=0.0)
+    p.attitude(attitude(T0))
+    p.gps(fix(T0))
+    assert p.frame(Frame(0, T0 + 0.3, TEXTURE)).keyframes == []
+    assert p.gps(fix(T0 + 0.4, -35.0 + 0.4e-4)).keyframes == []  # covered by the fix, not the attitude
+    out = p.attitude(attitude(T0 + 0.5))
+    assert [k.time_s for k in out.keyframes] == [T0 + 0.3] and out.keyframes[0].yaw_deg == 90.0
+
+
 def test_a_strapdown_frame_waits_for_its_attitude():
     p = pipeline(stabilized=False)
     p.attitude(attitude(T0))

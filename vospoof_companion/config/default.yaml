@@ -144,7 +144,7 @@ gps:
 
 pipeline:
   attitude_wait_s: 0.5  # a strapdown camera's frame waits at most this long for its attitude
-  gps_wait_s: 2.0  # a keyframe waits at most this long for the GPS fix after it
+  gps_wait_s: 2.0  # a keyframe waits at most this long for the GPS fix (and the ATTITUDE) after it
   # > 0: a keyframe up to this much newer than the last fix takes the GPS track carried forward by a
   # line fitted to the last second of fixes, instead of waiting 100-300 ms for the next fix: a faster
   # verdict for a little more noise. 0: always interpolate between fixes (exact, the default).

@@ -332,6 +332,15 @@ class Pipeline:
             ahead = latest is not None and 0 < t_gps - latest.time_s <= self.p.gps_extrapolate_s
             if not (covered or ahead or force or self.now - k.time_s > self.p.gps_wait_s):
                 return
+            # and for the ATTITUDE after it (where there is any): at 4 Hz (a ground station's rate on
+            # the channel) the fix often comes first, and a keyframe without a yaw has no course
+            att = self._att.latest
+            if (
+                att is not None
+                and att.time_s < k.time_s
+                and not (force or self.now - k.time_s > self.p.gps_wait_s)
+            ):
+                return
             self._keyframes.popleft()
             fix = (
                 extrapolate_gps(self._gps, t_gps, self.p.gps_max_gap_s)
