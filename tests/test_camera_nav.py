@@ -386,7 +386,7 @@ def test_a_lost_position_is_not_sent_and_hands_the_failsafe_back():
 def test_a_landing_that_loses_the_camera_near_the_ground_lands():
     a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 4, nav_mode="RTL")
     settle(a.declared)
-    settle(lambda: a.vo_degraded("lost the ground 3 m up over 3 s: no position", land=True))
+    settle(lambda: a.vo_degraded("lost the ground 3 m up, longer than a bridge: no position", land=True))
     assert ap.commands[-1] == mavlink.MAV_CMD_DO_SET_MODE and ap.vehicle.custom_mode == 9  # LAND
     assert any("no position): mode LAND" in t for t in texts(a))
 

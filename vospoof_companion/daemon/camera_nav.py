@@ -29,7 +29,7 @@ from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.mavlink.commands import AckWaiter, command_long
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
-from vospoof_companion.nav.estimator import BRIDGE_S, DEGRADED_VAR, CameraNav, Origin
+from vospoof_companion.nav.estimator import DEGRADED_VAR, CameraNav, Origin
 from vospoof_companion.nav.follow import FOLLOW_S, CameraFix, EkfReport, Follow, judge
 from vospoof_companion.nav.messages import MonotonicStamps, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingCleared, SpoofingDeclared, VoDegraded
@@ -156,11 +156,11 @@ class CameraNavLink:
             agl = self.nav.agl_m
             low = agl is not None and agl < LOW_AGL_M and self.config.camera_nav_mode in LANDING_MODES
             where = f" {agl:.0f} m up" if low and agl is not None else ""
-            self.failsafe.vo_degraded(f"lost the ground{where} over {BRIDGE_S:g} s: no position", low)
+            self.failsafe.vo_degraded(f"lost the ground{where}, longer than a bridge: no position", low)
             return
         # stamped when the frame was taken, not when it is sent: a pipeline that fell behind (a busy
         # CPU) sends late frames, which the EKF must place in its past (ArduPilot's jitter correction
-        # learns the shortest lag; VISO_DELAY_MS is that), not take as the vehicle's state now
+        # learns the shortest lag; VISO_DELAY_MS is only the camera's own), not take as its state now
         age = min(max(self.clock() - t, 0.0), MAX_AGE_S)
         usec = self.stamps.stamp(self.monotonic() - age)
         if est.position_var_m2 < DEGRADED_VAR:
