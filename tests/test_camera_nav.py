@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import bisect
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,10 +18,23 @@ from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.config.build import failsafe_config, settings
 from vospoof_companion.config.loader import ConfigError, load_config
 from vospoof_companion.config.sections import FailsafeConfigError
+from vospoof_companion.daemon import camera_nav
+from vospoof_companion.daemon.camera_nav import CameraNavLink
+from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
+from vospoof_companion.mavlink.commands import AckWaiter
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
-from vospoof_companion.nav.estimator import CameraNav, NavEstimate, Origin, north_east
+from vospoof_companion.nav.estimator import (
+    BRIDGE_ACCEL_MPS2,
+    BRIDGE_S,
+    DEGRADED_VAR,
+    CameraNav,
+    NavEstimate,
+    Origin,
+    north_east,
+)
+from vospoof_companion.nav.follow import FOLLOW_S, CameraFix, EkfReport, Follow, judge
 from vospoof_companion.nav.messages import MonotonicStamps, pose_covariance, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline
@@ -60,9 +74,12 @@ def test_vision_position_is_ned_metres_with_the_pose_covariance():
     assert (m.x, m.y, m.z) == pytest.approx((12.5, -3.25, -40.0))  # north, east, down
     assert m.yaw == pytest.approx(math.pi / 2) and m.roll == pytest.approx(0.01)
     cov = list(m.covariance)
-    assert len(cov) == 21 and cov[0] == cov[6] == pytest.approx(2.25)  # x, y variances (row-major)
-    assert cov[11] > cov[0] and cov[15] == cov[18] == cov[20] > 0  # z, roll, pitch, yaw
+    assert len(cov) == 21 and cov[15] == cov[18] == cov[20] > 0  # x, y, z at 0, 6, 11; roll, pitch, yaw
     assert sum(cov) == pytest.approx(cov[0] + cov[6] + cov[11] + cov[15] + cov[18] + cov[20])
+    # ArduPilot's reading (GCS_Common.cpp): one position error, cbrt(c0^2 + c6^2 + c11^2), taken as the
+    # standard deviation: the estimate's, 1.5 m (true variances, 2.25 m^2 each, would read as 4.5 m)
+    assert (cov[0] ** 2 + cov[6] ** 2 + cov[11] ** 2) ** (1 / 3) == pytest.approx(1.5, rel=1e-6)
+    assert (cov[15] ** 2 + cov[18] ** 2 + cov[20] ** 2) ** (1 / 3) == pytest.approx(math.radians(2), rel=0.01)
     assert m.reset_counter == 1  # 257 mod 256
     assert pose_covariance(e)[1] == 0.0  # no correlation claimed
 
@@ -92,6 +109,7 @@ def test_camera_displacements_turn_north_by_the_compass():
 # -- the estimate, carried forward --------------------------------------------------------------------
 
 T0 = 1.8e9
+GOOD = StepQuality(inliers=120, inlier_ratio=0.95, residual_px=0.3)
 ORIGIN = Origin(-35.36, 149.16, 600.0)
 
 
@@ -111,7 +129,7 @@ def north_flight(n: int, spoof_from: int | None = None):
     """Keyframes 2 s apart flying north at 10 m/s, 50 m up (VO steps of 20 m, 0.4 heights); from
     `spoof_from` on the GPS is dragged east by 5 m per keyframe."""
     plane = LocalTangentPlane(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
-    good = StepQuality(inliers=120, inlier_ratio=0.95, residual_px=0.3)
+    good = GOOD
     out = []
     for i in range(n):
         drag = 0.0 if spoof_from is None or i < spoof_from else 5.0 * (i - spoof_from + 1)
@@ -153,6 +171,23 @@ def test_a_declaration_carries_the_last_trusted_fix_forward_by_the_camera():
     assert e.east_m == pytest.approx(25.0, abs=0.01)  # the GPS's again
 
 
+def test_a_carried_track_turns_by_what_the_camera_saw_not_by_the_autopilots_yaw():
+    """After the onset the compass (the EKF's yaw, fed the spoofed GPS) swings 20 degrees while the
+    camera sees no turn: the track goes on north, by the trusted heading and VO's rotation."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(10, spoof_from=5)
+    kfs = [kf if i < 5 else dataclasses.replace(kf, yaw_deg=20.0) for i, kf in enumerate(kfs)]
+    for i, kf in enumerate(kfs[:8]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    for i, kf in enumerate(kfs[8:], start=8):
+        fed(nav, kf, i)
+    e = nav.at(T0 + 18.0)
+    assert e is not None and (e.north_m, e.east_m) == pytest.approx((180.0, 0.0), abs=0.01)
+    assert (e.vn_mps, e.ve_mps) == pytest.approx((10.0, 0.0), abs=0.01)
+
+
 def test_no_estimate_without_an_origin_a_height_or_a_fresh_frame():
     nav = CameraNav()
     for i, kf in enumerate(north_flight(3)):
@@ -178,6 +213,182 @@ def test_no_rebase_without_a_trusted_fix_before_the_onset():
     assert not nav.declared(onset_s=T0 - 1.0)
     e = nav.at(T0 + 4.0)
     assert e is not None and not e.carried
+
+
+def blind_then_restart(nav: CameraNav, kf: Keyframe, frame: int, blind_s: float, interval_s: float) -> None:
+    """Keyframe `kf`, `interval_s` after the last, reached across a VO gap: the frames (10 Hz) good
+    until `blind_s` before it, then blind (no track), then VO restarts on `kf` with the step across
+    unknown."""
+    assert kf.step is not None
+    frames = round(interval_s * 10)
+    for j in range(1, frames):
+        t = kf.time_s - interval_s + j / 10
+        if j < frames - round(blind_s * 10):
+            since = VoStep(kf.step.translation * j / 20, quality=kf.step.quality)
+            nav.track(TrackResult(frame, t, 100, 0.9, "", since_keyframe=since))
+        else:
+            nav.track(TrackResult(frame, t, 0, 0.0, "too_dark"))
+            assert nav.at(t) is None  # a frame VO could not place: no estimate, not the last one again
+    unknown = VoStep(0j, quality=StepQuality(inlier_ratio=0.0).degrade("too_dark"))
+    nav.track(TrackResult(frame, kf.time_s, 100, 1.0, "", KeyframeStep(frame, kf.time_s, unknown)))
+    nav.keyframe(Keyframe(kf.index, kf.time_s, unknown, kf.gps, kf.agl_m, kf.yaw_deg))
+
+
+def carried_across_a_gap(blind_s: float) -> tuple[NavEstimate, NavEstimate]:
+    """North at 10 m/s, declared at keyframe 5, VO blind for `blind_s` before keyframe 7 (2 s after
+    keyframe 6, or later where the gap is longer): the estimates at keyframe 6 and just after 7."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:6]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    fed(nav, kfs[6], 6)
+    before = nav.at(kfs[6].time_s)
+    interval = max(2.0, blind_s + 1.0)
+    late = dataclasses.replace(kfs[7], time_s=kfs[6].time_s + interval)
+    blind_then_restart(nav, late, 7, blind_s, interval)
+    t = late.time_s + 0.1  # the next frame, on the new chain: 1 m on
+    nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
+    after = nav.at(t)
+    assert before is not None and after is not None
+    return before, after
+
+
+def test_a_short_vo_gap_is_bridged_by_the_velocity_before_it():
+    before, after = carried_across_a_gap(blind_s=1.0)
+    # 141 m north: the camera's track to the last frame before the gap (9 m), then 10 m/s over 1.1 s,
+    # then 1 m on the new chain; held where VO lost the ground, it would lag by 11 m
+    assert (after.north_m, after.east_m) == pytest.approx((141.0, 0.0), abs=0.01)
+    grown = math.sqrt(after.position_var_m2) - math.sqrt(before.position_var_m2)
+    assert 0.5 * BRIDGE_ACCEL_MPS2 * 1.1**2 < grown < 3.0  # it says what it could not see
+    assert after.flown_m == pytest.approx(before.flown_m + 20.0)
+    assert (after.vn_mps, after.ve_mps) == pytest.approx((10.0, 0.0))  # the new chain's
+
+
+def test_gaps_in_a_row_are_bridged_by_the_newest_velocity_measured():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:7]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    blind_then_restart(nav, kfs[7], 7, 1.0, 2.0)  # 0.9 s seen, then blind: 140 m at 14 s
+    # VO restarts on the next keyframe 0.5 s later, the chain since having one frame (no velocity)
+    again = dataclasses.replace(kfs[8], time_s=kfs[7].time_s + 0.5)
+    blind_then_restart(nav, again, 8, 0.4, 0.5)
+    t = again.time_s + 0.1
+    nav.track(TrackResult(9, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
+    e = nav.at(t)
+    assert e is not None and e.position_var_m2 < DEGRADED_VAR
+    assert e.north_m == pytest.approx(140.0 + 5.0 + 1.0, abs=0.01)  # 10 m/s over the second gap too
+
+
+def test_a_long_gap_is_bridged_by_the_ekf_on_the_camera():
+    """VO blind 5 s (longer than a velocity bridge) while the EKF, on the camera since the switch,
+    dead-reckons: its positions say where the vehicle went, braking to a stop 10 m on."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = north_flight(9, spoof_from=5)
+    for i, kf in enumerate(kfs[:7]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    t6 = kfs[6].time_s
+    for j in range(0, 70):  # 5 Hz, from 1 s before the gap: 10 m/s north, then stopped 1 s into it
+        t = t6 - 1.0 + j * 0.2
+        nav.inertial(t, 1000.0 + 10.0 * min(t - t6, 2.0), 500.0)  # its own origin: displacements count
+    late = dataclasses.replace(kfs[7], time_s=t6 + 6.0)
+    blind_then_restart(nav, late, 7, 5.0, 6.0)
+    t = late.time_s + 0.1
+    nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.0j, quality=GOOD)))
+    e = nav.at(t)
+    assert e is not None and e.position_var_m2 < DEGRADED_VAR
+    # 120 m at keyframe 6, 10 m on the camera before the gap, then the EKF's 10 m more: 140, not 190
+    assert (e.north_m, e.east_m) == pytest.approx((140.0, 0.0), abs=0.01)
+
+
+def test_a_gap_longer_than_a_bridge_loses_the_position():
+    _, after = carried_across_a_gap(blind_s=BRIDGE_S + 0.5)
+    assert after.position_var_m2 >= DEGRADED_VAR
+
+
+class FallbackSpy:
+    """The failsafe as the camera_nav link sees it: what it was told VO lost."""
+
+    def __init__(self) -> None:
+        self.lost: list[str] = []
+        self.land: list[bool] = []
+
+    def vo_degraded(self, reason: str, land: bool = False) -> None:
+        self.lost.append(reason)
+        self.land.append(land)
+
+
+def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float, mode: str = "LOITER"):
+    """The camera_nav link on an estimator already fed, its clocks fixed; what it sends, collected."""
+    sent: list = []
+    vehicle = Vehicle(seen=True, system_id=1, autopilot=AP)
+    spy = FallbackSpy()
+    link = CameraNavLink(
+        failsafe_config(
+            load_config(overrides={"failsafe": {"action": "camera_nav", "camera_nav_mode": mode}})
+        ),
+        sent.append,
+        AckWaiter(),
+        spy,  # type: ignore[arg-type]
+        lambda: vehicle,
+        monotonic=lambda: monotonic_s,
+        clock=lambda: wall_s,
+    )
+    link.nav, link.mav = nav, mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    link.message(mavlink.MAVLink_attitude_message(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    return link, sent, spy
+
+
+def test_an_estimate_is_stamped_when_its_frame_was_taken():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    # the frame at T0 + 4 s is sent 0.4 s late (a pipeline behind a busy CPU): its time is 0.4 s ago
+    link, sent, _ = nav_link(nav, wall_s=T0 + 4.4, monotonic_s=1000.0)
+    link._send_estimate(T0 + 4.0)
+    assert [m.get_type() for m in sent] == ["VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE"]
+    assert sent[0].usec == sent[1].usec == pytest.approx(999_600_000, abs=1)  # one frame, one time
+
+
+def lost_after_a_declaration(agl_m: float, mode: str) -> FallbackSpy:
+    """North at 10 m/s `agl_m` up, declared, VO then blind for longer than a bridge: what the link told
+    the failsafe (and that it sent nothing)."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    kfs = [dataclasses.replace(kf, agl_m=agl_m) for kf in north_flight(9, spoof_from=5)]
+    for i, kf in enumerate(kfs[:7]):
+        fed(nav, kf, i)
+    assert nav.declared(onset_s=T0 + 9.0)
+    late = dataclasses.replace(kfs[7], time_s=kfs[6].time_s + BRIDGE_S + 1.5)
+    blind_then_restart(nav, late, 7, BRIDGE_S + 0.5, BRIDGE_S + 1.5)
+    t = late.time_s + 0.1
+    nav.track(TrackResult(8, t, 100, 0.9, "", since_keyframe=VoStep(0.02j, quality=GOOD)))
+    link, sent, spy = nav_link(nav, wall_s=t, monotonic_s=1000.0, mode=mode)
+    link._send_estimate(t)
+    assert sent == [] and len(spy.lost) == 1 and "no position" in spy.lost[0]
+    return spy
+
+
+def test_a_lost_position_is_not_sent_and_hands_the_failsafe_back():
+    assert lost_after_a_declaration(50.0, "RTL").land == [False]  # failsafe.mode
+    assert lost_after_a_declaration(3.0, "LOITER").land == [False]
+    spy = lost_after_a_declaration(3.0, "RTL")  # landing on the camera, near the ground: LAND
+    assert spy.land == [True] and "lost the ground 3 m up" in spy.lost[0]
+
+
+def test_a_landing_that_loses_the_camera_near_the_ground_lands():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 4, nav_mode="RTL")
+    settle(a.declared)
+    settle(lambda: a.vo_degraded("lost the ground 3 m up, longer than a bridge: no position", land=True))
+    assert ap.commands[-1] == mavlink.MAV_CMD_DO_SET_MODE and ap.vehicle.custom_mode == 9  # LAND
+    assert any("no position): mode LAND" in t for t in texts(a))
 
 
 def replayed(flight: Path):
@@ -366,6 +577,91 @@ def test_camera_nav_on_px4_is_the_plain_mode():
     assert "camera_nav is ArduPilot's (PX4)" in texts(a)[0] and "mode ALTCTL" in texts(a)[0]
 
 
+# -- does the EKF follow? ----------------------------------------------------------------------------------
+
+ON_CAMERA = mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_POS_HORIZ_ABS
+
+
+def test_the_ekf_follows_when_it_reports_a_position_on_the_camera():
+    cam = CameraFix(100.0, 20.0, 10.0, 0.0, 1.5, time_s=50.0)
+    # reported 0.3 s after the camera's frame: the camera's position moved on by its velocity (3 m)
+    assert judge(EkfReport(ON_CAMERA, 50.3, 103.5, 20.5, 50.3), cam).ok
+    far = judge(EkfReport(ON_CAMERA, 50.3, 103.0, 26.0, 50.3), cam)  # 6 m off: still on the GPS
+    assert not far.ok and "6.0 m from the camera's position (over 4.5 m)" in far.text
+    blind = judge(EkfReport(mavlink.EKF_ATTITUDE, 50.3, 103.0, 20.0, 50.3), cam)
+    assert not blind.ok and "no horizontal position" in blind.text
+    lost = judge(EkfReport(ON_CAMERA | mavlink.EKF_UNINITIALIZED, 50.3, 103.0, 20.0, 50.3), cam)
+    assert not lost.ok
+    assert not judge(None, cam).ok and not judge(EkfReport(ON_CAMERA, 50.3, 103.0, 20.0, 50.3), None).ok
+
+
+def ekf_reports(link: CameraNavLink, north: float, east: float, flags: int = ON_CAMERA) -> None:
+    link.message(mavlink.MAVLink_ekf_status_report_message(flags, 0.1, 0.1, 0.1, 0.1, 0.0))
+    link.message(mavlink.MAVLink_local_position_ned_message(0, north, east, -50.0, 0.0, 0.0, 0.0))
+
+
+def test_the_link_takes_only_the_ekf_reports_since_the_switch():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    link, _, _ = nav_link(nav, wall_s=T0 + 4.0, monotonic_s=1000.0)
+    link._send_estimate(T0 + 4.0)  # the camera at 40 m north, 10 m/s
+    ekf_reports(link, 40.0, 0.0)  # before the switch: not evidence of it
+    polls: list[float] = []
+
+    async def sleep(s: float) -> None:
+        polls.append(s)
+        if len(polls) == 3:
+            ekf_reports(link, 40.5, 0.5)
+
+    assert not nav._inertial  # not the EKF's position yet: it is on the GPS
+    follow = asyncio.run(link.ekf_follows(sleep))
+    assert follow.ok and len(polls) == 3
+    ekf_reports(link, 41.0, 0.5)
+    assert nav._inertial[-1][1:] == (41.0, 0.5)  # on the camera: its positions bridge VO's gaps
+    polls.clear()
+    ekf_reports(link, 40.0, 0.0)
+
+    async def gps(s: float) -> None:
+        polls.append(s)
+        ekf_reports(link, 40.0, 12.0)  # the EKF stays on the spoofed GPS, 12 m east
+
+    follow = asyncio.run(link.ekf_follows(gps))
+    assert not follow.ok and "12.0 m from the camera's position" in follow.text
+    assert sum(polls) == pytest.approx(FOLLOW_S)  # a bounded wait
+
+
+def follow_stub(ok: bool, text: str):
+    async def follows(sleep) -> Follow:
+        await sleep(0.1)
+        return Follow(ok, text)
+
+    return follows
+
+
+def test_the_mode_is_commanded_once_the_ekf_follows():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 2)
+    a.ekf_follows = follow_stub(True, "EKF on the camera's position (0.8 m)")
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_SET_EKF_SOURCE_SET, mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == LOITER
+    assert texts(a)[2] == "VOSPOOF camera_nav: EKF on the camera's position (0.8 m)"
+
+
+def test_an_ekf_that_does_not_follow_gets_the_plain_mode_saying_why():
+    a, ap = nav_action([mavlink.MAV_RESULT_ACCEPTED] * 2)
+    a.ekf_follows = follow_stub(False, "EKF 12.0 m from the camera's position (over 4.5 m)")
+    settle(a.declared)
+    assert ap.commands == [mavlink.MAV_CMD_SET_EKF_SOURCE_SET, mavlink.MAV_CMD_DO_SET_MODE]
+    assert ap.vehicle.custom_mode == 2  # ALT_HOLD, failsafe.mode: not LOITER on a position it lacks
+    said_ = texts(a)
+    assert "VOSPOOF camera_nav FAILED: EKF 12.0 m from the camera's position (over 4.5 m)" in said_
+    assert any("the EKF did not follow the camera: mode ALT_HOLD" in t for t in said_)
+    settle(lambda: a.vo_degraded("dark"))  # fallen back already: nothing more
+    assert len(ap.commands) == 2
+
+
 # -- the daemon over loopback -----------------------------------------------------------------------------
 
 NAV_CFG = {"failsafe.action": "camera_nav", "failsafe.camera_nav_mode": "LOITER"}
@@ -392,7 +688,9 @@ def test_the_daemon_flies_the_failsafe_on_the_camera(attack, tmp_path):
     vision = peer.seen.vision
     positions = [m for m in vision if m.get_type() == "VISION_POSITION_ESTIMATE"]
     speeds = [m for m in vision if m.get_type() == "VISION_SPEED_ESTIMATE"]
-    assert len(positions) == len(speeds) > 50
+    # the first frame has no velocity yet: no VISION_SPEED_ESTIMATE for it (ArduPilot reads none's
+    # covariance, so an unknown velocity sent as 0 would be taken as a confident stop)
+    assert len(positions) - 1 == len(speeds) > 50
     stamps = [m.usec for m in positions]
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     # the flight's time runs 4x faster than the wall's: >= 4 Hz of flight is >= 16 Hz of wall
@@ -400,6 +698,27 @@ def test_the_daemon_flies_the_failsafe_on_the_camera(attack, tmp_path):
     assert len(positions) / span_s >= 16.0
     assert max(abs(m.x) for m in positions) > 100.0  # metres north of the origin, flying north
     assert positions[-1].reset_counter == 1  # rebased at the declaration
+    assert any(t.startswith("VOSPOOF camera_nav: EKF on the camera's position") for t in said_)
+
+
+@pytest.mark.realtime
+def test_the_daemon_falls_back_when_the_ekf_does_not_follow(attack, tmp_path, monkeypatch):
+    monkeypatch.setattr(camera_nav, "FOLLOW_S", 1.5)  # the flight, 4x real time, ends before 5 s
+    run = run_daemon(
+        attack,
+        tmp_path,
+        cfg=NAV_CFG,
+        peer_kw={"params": READY, "armed": True, "ekf_follows": False},
+        until=said("confirmed by heartbeat"),
+    )
+    peer = run.peers[0]
+    assert peer.seen.source_sets == [2]
+    modes = [c for c in run.seen_commands if c.command == mavlink.MAV_CMD_DO_SET_MODE]
+    assert [m.param2 for m in modes] == [2] and peer.custom_mode == 2  # ALT_HOLD, never LOITER
+    said_ = [t for _, t in run.seen_statustexts]
+    # (a ground station joins the chunks; the first is enough here)
+    assert any(t.startswith("VOSPOOF camera_nav FAILED: EKF") for t in said_)
+    assert any(t.startswith("VOSPOOF failsafe: the EKF did not follow the came") for t in said_)
 
 
 @pytest.mark.realtime

@@ -10,10 +10,21 @@ from that origin and its NED velocity, with their variances.
   the declaration's onset) and carried forward by the camera's metric track since then: each VO step,
   in its keyframe's frame and height units, scaled by that keyframe's height above ground (the
   pipeline's: a fresh rangefinder, else the altitude) and by the speed reference learned over the
-  trusted period (VO's scale calibrated against genuine GPS), and turned north by its compass yaw
-  (ATTITUDE). The position's variance grows with the distance flown on the camera.
+  trusted period (VO's scale calibrated against genuine GPS), and turned north by the trusted
+  keyframe's compass yaw (ATTITUDE) turned on by the rotation VO saw since (the autopilot's yaw after
+  the onset is its EKF's, which had the spoofed GPS); across a step VO did not see, by the compass,
+  less the offset the camera's heading had from it. The position's variance grows with the distance
+  flown on the camera.
+- Where VO loses the ground for a moment (a restart: the step across the gap unknown), the carried
+  position is bridged from the last frame before the gap: by the autopilot's own position where its
+  EKF is on the camera (it dead-reckons on its IMU across the gap; up to `INERTIAL_BRIDGE_S`), else by
+  the camera's velocity there, its error growing with the gap (`BRIDGE_ACCEL_MPS2`: a copter's
+  acceleration unseen); a gap neither covers (over `BRIDGE_S` without the EKF) loses the position
+  (`DEGRADED_VAR`), which the daemon stops sending and says.
 - The velocity is the camera's at all times (the frames' positions over `VELOCITY_SPAN_S`), its variance
   from VO's own quality (inlier ratio, residual).
+- An estimate is only ever of the newest frame: a frame VO could not place gives none (the autopilot
+  must not take an old position for a new one).
 
 No clock and no I/O here: the daemon (`daemon/camera_nav.py`) feeds it, asks it at each frame and sends.
 """
@@ -35,7 +46,11 @@ STEP_SIGMA_REL = 0.01  # a good VO step's relative error; bad inliers and residu
 STEP_SIGMA_MIN_M = 0.02
 VELOCITY_SIGMA_MIN = 0.1  # m/s
 VELOCITY_SPAN_S = 0.5  # the velocity is the frames' positions differenced over this long
-MAX_AGE_S = 1.0  # no estimate from a camera track older than this (a stalled camera sends nothing)
+BRIDGE_S = 3.0  # a VO gap up to this long is bridged by the velocity before it; longer: the position is lost
+BRIDGE_ACCEL_MPS2 = 3.0  # what the vehicle may have accelerated unseen across a gap (a copter's)
+# across a gap the EKF bridged on its IMU (its position fed by the camera until then): up to this long,
+# its error growing by these
+INERTIAL_BRIDGE_S, INERTIAL_SIGMA_MPS, INERTIAL_ACCEL_MPS2 = 10.0, 0.3, 0.5
 HISTORY_S = 300.0  # keyframes kept to rebase on an onset this far back
 DEGRADED_VAR = 1.0e4  # m^2, (m/s)^2: what VO cannot see is said with a variance nothing trusts
 
@@ -83,6 +98,10 @@ class _Point:
     # is differenced on it, so a GPS fix's noise or a rebase never shows as a velocity
     cam: tuple[float, float, float] = (0.0, 0.0, 0.0)
     chain: int = 0
+    gap: tuple[float, float, float, float] | None = None  # the motion across a VO gap into it (`_gap`)
+    # the heading its next step is turned north by: the compass while GPS is trusted; carried, the
+    # trusted keyframe's compass heading turned by the camera's own rotation since (`_heading`)
+    heading: float | None = None
 
 
 def step_sigma_rel(q: StepQuality) -> float:
@@ -108,6 +127,9 @@ class CameraNav:
         self._points: deque[_Point] = deque()
         self._pending: deque[tuple[float, VoStep | None]] = deque()  # camera keyframes not yet in `_points`
         self._since: tuple[float, VoStep] | None = None  # the newest frame's motion from its keyframe
+        self._track_s = -math.inf  # the newest frame's time
+        self._measured: tuple[float, Ned] | None = None  # the newest velocity measured, and its time
+        self._inertial: deque[tuple[float, float, float]] = deque()  # the EKF's position on the camera
         # the frames' (time, position, camera-track position, chain)
         self._frames: deque[tuple[float, Ned, Ned, int]] = deque()
         self._carried = False
@@ -125,15 +147,29 @@ class CameraNav:
     def has_origin(self) -> bool:
         return self._plane is not None
 
+    @property
+    def agl_m(self) -> float | None:
+        """The newest keyframe's height above ground (None before one, or where it had none)."""
+        return self._points[-1].agl_m if self._points else None
+
     def references(self, refs: dict[str, float]) -> None:
         """The trusted period's references: `speed_log_scale` is log(GPS distance / VO distance)."""
         log_scale = refs.get("speed_log_scale")
         if log_scale is not None and math.isfinite(log_scale):
             self._scale = math.exp(log_scale)
 
+    def inertial(self, t: float, north_m: float, east_m: float) -> None:
+        """The autopilot's own position (LOCAL_POSITION_NED, NED from the same origin) at time `t`, fed
+        only while its EKF is on the camera: across a gap the camera did not see it is the EKF's
+        inertial dead-reckoning, independent of the GPS."""
+        self._inertial.append((t, north_m, east_m))
+        while self._inertial and self._inertial[0][0] < t - 2 * INERTIAL_BRIDGE_S:
+            self._inertial.popleft()
+
     def track(self, r: TrackResult) -> None:
         """A frame: a new camera keyframe's step (its place follows once the pipeline's keyframe, with its
         height and yaw, arrives), or the motion since the keyframe."""
+        self._track_s = r.time_s
         if r.keyframe is not None:
             placed = self._points[-1].time_s if self._points else -math.inf
             if r.keyframe.time_s > placed:  # the pipeline's keyframe may have come first
@@ -143,9 +179,13 @@ class CameraNav:
             self._since = (r.time_s, r.since_keyframe)
         else:
             self._since = None
+            return  # VO did not place this frame: it is not at the keyframe's place (that is the past)
         pos = self._frame_position()
         if pos is not None:
             self._frames.append((r.time_s, *pos))
+            v = self._velocity()
+            if v is not None:
+                self._measured = (r.time_s, v)
             while self._frames and self._frames[0][0] < r.time_s - 2 * VELOCITY_SPAN_S:
                 self._frames.popleft()
 
@@ -156,11 +196,14 @@ class CameraNav:
         if self._pending and self._pending[0][0] == kf.time_s:
             self._pending.popleft()
         gps = self._gps_ned(kf)
-        p = _Point(kf.time_s, None, math.inf, kf.agl_m, kf.yaw_deg, gps, kf.step)
+        p = _Point(kf.time_s, None, math.inf, kf.agl_m, kf.yaw_deg, gps, kf.step, heading=kf.yaw_deg)
         prev = self._points[-1] if self._points else None
+        if prev is not None and self._metric(p.step, prev) is None:
+            p.gap = self._gap(p, prev)
         self._follow(p, prev)
         self._place(p, prev)
         self._points.append(p)
+        self._place_frame_at(kf.time_s)
         while self._points and self._points[0].time_s < kf.time_s - HISTORY_S:
             self._points.popleft()
 
@@ -180,7 +223,7 @@ class CameraNav:
         self._carried = True
         self._resets += 1
         a = self._points[anchor]
-        a.ned, a.var, a.flown_m = a.gps_ned, GPS_SIGMA_M**2, 0.0
+        a.ned, a.var, a.flown_m, a.heading = a.gps_ned, GPS_SIGMA_M**2, 0.0, a.yaw_deg
         for i in range(anchor + 1, len(self._points)):
             self._place(self._points[i], self._points[i - 1])
         self._replace_last_frame()
@@ -194,7 +237,18 @@ class CameraNav:
             last = self._points[-1] if self._points else None
             if last is not None and last.gps_ned is not None:
                 last.ned, last.var, last.flown_m = last.gps_ned, GPS_SIGMA_M**2, 0.0
+            if last is not None:
+                last.heading = last.yaw_deg
             self._replace_last_frame()
+
+    def _place_frame_at(self, t: float) -> None:
+        """The newest frame is this keyframe's and could not be placed before (VO restarted on it, the
+        step across unknown until the keyframe was bridged): placed now, the new chain's first."""
+        if self._track_s != t or self._pending or (self._frames and self._frames[-1][0] >= t):
+            return
+        pos = self._frame_position()
+        if pos is not None:
+            self._frames.append((t, *pos))
 
     def _replace_last_frame(self) -> None:
         """After a rebase: the newest frame's position from the rebased keyframes (its camera track and
@@ -206,20 +260,18 @@ class CameraNav:
     # -- output -------------------------------------------------------------------------------------
 
     def at(self, t: float) -> NavEstimate | None:
-        """The estimate at data time `t` (the newest frame's), or None: no origin, no placed keyframe, no
-        height or yaw to scale and turn the camera's track, or a track older than `MAX_AGE_S`."""
-        if not self._frames or t - self._frames[-1][0] > MAX_AGE_S:
+        """The estimate of the frame at data time `t`, or None: no origin, no placed keyframe, no height or
+        yaw to scale and turn the camera's track, or that frame not placed (VO lost it): the newest
+        frame placed is older than `t`."""
+        if not self._frames or self._frames[-1][0] < t:
             return None
-        t_last, (n, e, d), cam, chain = self._frames[-1]
-        old = next(
-            (f for f in self._frames if f[0] >= t_last - VELOCITY_SPAN_S and f[3] == chain), self._frames[-1]
-        )
-        dt = t_last - old[0]
-        v = tuple((a - b) / dt for a, b in zip(cam, old[2], strict=True)) if dt > 0 else (0.0, 0.0, 0.0)
+        _, (n, e, d), _, _ = self._frames[-1]
+        v = self._velocity()
         last = self._points[-1]
-        speed = math.hypot(v[0], v[1])
-        # one frame on a new chain has no velocity yet
-        vel_var = max(VELOCITY_SIGMA_MIN, self._quality * speed) ** 2 if dt > 0 else DEGRADED_VAR
+        vel_var = DEGRADED_VAR  # one frame on a new chain has no velocity yet
+        if v is not None:
+            vel_var = max(VELOCITY_SIGMA_MIN, self._quality * math.hypot(v[0], v[1])) ** 2
+        v = v or (0.0, 0.0, 0.0)
         pos_var = last.var if math.isfinite(last.var) else DEGRADED_VAR
         if not (math.isfinite(self._quality) and last.step is not None) and self._carried:
             vel_var = pos_var = DEGRADED_VAR
@@ -228,6 +280,74 @@ class CameraNav:
         )
 
     # -- internals ----------------------------------------------------------------------------------
+
+    def _velocity(self) -> Ned | None:
+        """The newest frame's velocity (NED m/s): its camera-track position differenced over
+        `VELOCITY_SPAN_S` on the same chain; None while the chain has one frame."""
+        if not self._frames:
+            return None
+        t_last, _, cam, chain = self._frames[-1]
+        old = next(f for f in self._frames if f[0] >= t_last - VELOCITY_SPAN_S and f[3] == chain)
+        dt = t_last - old[0]
+        if not dt > 0:
+            return None
+        return (cam[0] - old[2][0]) / dt, (cam[1] - old[2][1]) / dt, (cam[2] - old[2][2]) / dt
+
+    def _gap(self, p: _Point, prev: _Point) -> tuple[float, float, float, float] | None:
+        """Where VO did not see the step into keyframe `p` (it lost the ground for a moment): the motion
+        from `prev` across the gap (north, east, distance, and the error unseen, in metres) as the
+        camera's track to its last frame before the gap, then what moved over the gap: the autopilot's
+        own position where its EKF is on the camera (`inertial`: across the gap it dead-reckons on its
+        IMU, braking and turning included), up to `INERTIAL_BRIDGE_S`; else the newest velocity the
+        camera measured (that frame's, or before it where its chain is one frame: gaps in a row). None
+        where there is no such frame, or neither covers the gap (the velocity older than `BRIDGE_S`)."""
+        last = self._frames[-1] if self._frames else None
+        if last is None or last[3] != prev.chain or last[0] < prev.time_s or p.time_s < last[0]:
+            return None
+        gap = p.time_s - last[0]
+        n0, e0 = last[2][0] - prev.cam[0], last[2][1] - prev.cam[1]
+        to_last = math.hypot(n0, e0)
+        a, b = self._inertial_at(last[0]), self._inertial_at(p.time_s)
+        if a is not None and b is not None and gap <= INERTIAL_BRIDGE_S:
+            dn, de = b[0] - a[0], b[1] - a[1]
+            unseen = INERTIAL_SIGMA_MPS * gap + 0.5 * INERTIAL_ACCEL_MPS2 * gap**2
+            return n0 + dn, e0 + de, to_last + math.hypot(dn, de), unseen
+        if self._measured is None:
+            return None
+        v_time, v = self._measured
+        age = p.time_s - v_time
+        if age > BRIDGE_S:
+            return None
+        n, e = n0 + v[0] * gap, e0 + v[1] * gap
+        return (
+            n,
+            e,
+            to_last + math.hypot(v[0], v[1]) * gap,
+            VELOCITY_SIGMA_MIN * gap + 0.5 * BRIDGE_ACCEL_MPS2 * age**2,
+        )
+
+    def _inertial_at(self, t: float) -> tuple[float, float] | None:
+        """The autopilot's position at `t`, interpolated between the reports either side (None unless
+        there are both, less than a second apart from it)."""
+        after = next((i for i, x in enumerate(self._inertial) if x[0] >= t), None)
+        if after is None or after == 0:
+            return None
+        (t0, n0, e0), (t1, n1, e1) = self._inertial[after - 1], self._inertial[after]
+        if t1 - t0 > 1.0 or t1 <= t0:
+            return None
+        f = (t - t0) / (t1 - t0)
+        return n0 + (n1 - n0) * f, e0 + (e1 - e0) * f
+
+    def _bridge(self, p: _Point, prev: _Point) -> bool:
+        """A carried keyframe placed across a VO gap (`_gap`), the error growing with it."""
+        if p.gap is None or prev.ned is None:
+            return False
+        dn, de, flown, unseen = p.gap
+        p.ned = (prev.ned[0] + dn, prev.ned[1] + de, prev.ned[2] - _climb(prev.agl_m, p.agl_m))
+        p.var = (math.sqrt(prev.var) + DRIFT_PER_M * flown + unseen) ** 2
+        p.flown_m = prev.flown_m + flown
+        self._quality = STEP_SIGMA_REL
+        return True
 
     def _gps_ned(self, kf: Keyframe) -> Ned | None:
         if self._plane is None or kf.gps is None or kf.gps.fix_type < 3:
@@ -249,10 +369,13 @@ class CameraNav:
         """A keyframe's position: its fix while GPS is trusted, else the previous keyframe's carried by the
         VO step between them (in the previous keyframe's frame, height and yaw)."""
         if not self._carried and p.gps_ned is not None:
-            p.ned, p.var, p.flown_m = p.gps_ned, GPS_SIGMA_M**2, 0.0
+            p.ned, p.var, p.flown_m, p.heading = p.gps_ned, GPS_SIGMA_M**2, 0.0, p.yaw_deg
             self._quality = STEP_SIGMA_REL if p.step is None else step_sigma_rel(p.step.quality)
             return
+        p.heading = p.yaw_deg if prev is None else _heading(p, prev)
         moved = None if prev is None else self._metric(p.step, prev)
+        if prev is not None and moved is None and self._bridge(p, prev):
+            return
         if prev is None or prev.ned is None or moved is None:
             p.ned, p.var = (None, math.inf) if prev is None or prev.ned is None else (prev.ned, DEGRADED_VAR)
             self._quality = math.inf
@@ -271,9 +394,9 @@ class CameraNav:
         it (degraded, absent) or the previous keyframe had no height or yaw."""
         if step is None or step.quality.degraded or not cmath.isfinite(step.translation):
             return None
-        if prev.agl_m is None or prev.yaw_deg is None or not prev.agl_m > 0:
+        if prev.agl_m is None or prev.heading is None or not prev.agl_m > 0:
             return None
-        n, e = north_east(step.translation, prev.agl_m, prev.yaw_deg, self._scale)
+        n, e = north_east(step.translation, prev.agl_m, prev.heading, self._scale)
         return n, e, step_sigma_rel(step.quality)
 
     def _frame_position(self) -> tuple[Ned, Ned, int] | None:
@@ -283,10 +406,10 @@ class CameraNav:
         if not self._points:
             return None
         base = self._points[-1]
-        if base.ned is None or base.agl_m is None or base.yaw_deg is None or not base.agl_m > 0:
+        if base.ned is None or base.agl_m is None or base.heading is None or not base.agl_m > 0:
             return None
         n, e, d = 0.0, 0.0, 0.0
-        agl, yaw = base.agl_m, base.yaw_deg
+        agl, yaw = base.agl_m, base.heading
         steps = [s for _, s in self._pending]
         if self._since is not None:
             steps.append(self._since[1])
@@ -300,6 +423,22 @@ class CameraNav:
             agl, yaw = new_agl, yaw - math.degrees(s.rotation_rad)  # VO turns counter-clockwise
         at, cam = base.ned, base.cam
         return (at[0] + n, at[1] + e, at[2] + d), (cam[0] + n, cam[1] + e, cam[2] + d), base.chain
+
+
+def _heading(p: _Point, prev: _Point) -> float | None:
+    """A carried keyframe's heading: the previous one's turned by the rotation VO saw between them. The
+    autopilot's yaw after the onset is its EKF's, fed the spoofed GPS until the switch (and corrected
+    by the pipeline for steps the camera did not see turn): in ArduCopter SITL it was 5 to 23 degrees
+    from the truth on the way home. Across a step VO did not see, the compass again, less the offset
+    the camera's heading had from it."""
+    if prev.heading is None:
+        return p.yaw_deg
+    if p.step is not None and not p.step.quality.degraded and math.isfinite(p.step.rotation_rad):
+        return (prev.heading - math.degrees(p.step.rotation_rad)) % 360.0  # VO turns counter-clockwise
+    if p.yaw_deg is None:
+        return None
+    offset = 0.0 if prev.yaw_deg is None else prev.heading - prev.yaw_deg
+    return (p.yaw_deg + offset) % 360.0
 
 
 def _climb(h0: float | None, h1: float | None) -> float:
