@@ -6,7 +6,6 @@ daemon), SIMSTATE for the synthetic camera, GUIDED, arming and the GPS glitch.""
 import csv
 import json
 import math
-import socket
 import time
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.sitl import GLITCH_Y, SitlSim
 from vospoof_companion.sim.strict import StrictArduPilot
 
-from daemon_harness import SPEED, free_port, small_flight
+from daemon_harness import SPEED, small_flight
 
 
 class TimedSitl(SitlSim):
@@ -39,31 +38,34 @@ class TimedSitl(SitlSim):
 @pytest.mark.realtime
 def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     f = small_flight(tmp_path / "flight", "clean", **{"flight.legs": [[0.0, 1300.0]]})
-    gcs_port, daemon_port = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_STREAM)
     truth = read_truth_csv(f.truth)[0]
     sitl = TimedSitl(truth)
     ap = SimAutopilot(
         f.tlog,
-        [f"tcpin:127.0.0.1:{gcs_port}", f"tcpin:127.0.0.1:{daemon_port}"],
+        ["tcpin:127.0.0.1:0", "tcpin:127.0.0.1:0"],  # SERIAL0 and SERIAL1, each a port of its own
         speed=SPEED,
         start_wall=time.time() + 1.0,
         armed=False,
         sitl=sitl,
         strict=StrictArduPilot(),
     )
-    cfg = load_config(
-        f.out_dir / "replay.yaml",
-        {"gps.latency_s": 0.1 / SPEED, "record.dir": str(tmp_path / "runs"), "log.statustext_rate_hz": 20},
-    )
-    o = BenchOptions(
-        connect=f"tcp:127.0.0.1:{gcs_port}",
-        daemon_connect=f"tcp:127.0.0.1:{daemon_port}",
-        clean_s=10.0,  # 40 s of the replayed flight
-        drag_mps=20.0,  # 5 m/s of flight time at SPEED
-        timeout_s=15.0,
-    )
-    ap.start()
+    (_, gcs_port), (_, daemon_port) = ap.start().addresses  # listening from here on
     try:
+        cfg = load_config(
+            f.out_dir / "replay.yaml",
+            {
+                "gps.latency_s": 0.1 / SPEED,
+                "record.dir": str(tmp_path / "runs"),
+                "log.statustext_rate_hz": 20,
+            },
+        )
+        o = BenchOptions(
+            connect=f"tcp:127.0.0.1:{gcs_port}",
+            daemon_connect=f"tcp:127.0.0.1:{daemon_port}",
+            clean_s=10.0,  # 40 s of the replayed flight
+            drag_mps=20.0,  # 5 m/s of flight time at SPEED
+            timeout_s=15.0,
+        )
         time.sleep(0.3)
         result = run_bench(cfg, o)
     finally:
