@@ -213,6 +213,10 @@ def test_a_gstreamer_pipeline_is_asked_for_grey_at_the_working_size_before_its_a
         "v4l2src ! image/jpeg,width=640 ! jpegdec ! videoconvert ! videoscale ! "
         "video/x-raw,format=GRAY8,width=320,height=240 ! appsink drop=true max-buffers=1"
     )
+    assert gray_pipeline("videotestsrc ! appsink", 160, 120) == (
+        "videotestsrc ! videoconvert ! videoscale ! video/x-raw,format=GRAY8,width=160,height=120 ! "
+        "appsink max-buffers=1 drop=true"  # newest kept: a daemon short of CPU never reads a queue
+    )
     assert gray_pipeline("videotestsrc ! fakesink", 320, 240) is None
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import re
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -183,11 +184,11 @@ class OpenCvCamera(ThreadedCamera):
         super().__init__(**kw)
         self.spec, self.width, self.height, self.fps, self.reduce = spec, width, height, fps, reduce
         self.name = spec
-        self._pts_base: float | None = None  # GStreamer: wall time of PTS 0
+        self._pts_base: float | None = None  # GStreamer: wall time of position 0
+        self._last_pts: float | None = None
         self._cap: Any = None
         self._raw_mjpeg = False
-        cv = cv2()
-        if spec.startswith("gst:") and "GStreamer:                   YES" not in cv.getBuildInformation():
+        if spec.startswith("gst:") and not has_gstreamer():
             raise FrameSourceError(
                 f"{spec}: this OpenCV build has no GStreamer (use the system OpenCV, e.g. "
                 "a venv with --system-site-packages on a Jetson)"
@@ -243,15 +244,21 @@ class OpenCvCamera(ThreadedCamera):
 
     def _exposure(self) -> float | None:
         """The driver's time stamp of the frame on the wall clock: V4L2's buffer time is CLOCK_MONOTONIC;
-        GStreamer's PTS counts from the pipeline's start (anchored at the first frame). None when the
-        driver gives none, or one that cannot be a recent frame's."""
+        GStreamer's is the pipeline's position as OpenCV reads it (not the buffer's PTS: the running
+        time of a live pipeline, the newest buffer in the appsink of one that does not sync), counted
+        from the pipeline's start and anchored at the first frame. None when the driver gives none, or
+        one that cannot be this recent frame's."""
         ms = float(self._cap.get(cv2().CAP_PROP_POS_MSEC) or 0.0)
         if ms <= 0:
             return None
         if self.spec.startswith("gst:"):
             if self._pts_base is None:
                 self._pts_base = self.clock() - ms / 1000.0
-            return self._pts_base + ms / 1000.0
+            t = self._pts_base + ms / 1000.0
+            if self._last_pts is not None and t <= self._last_pts:
+                return None  # the position did not move on: a frame queued behind this one holds it
+            self._last_pts = t
+            return t
         age = time.monotonic() - ms / 1000.0
         return self.clock() - age if 0.0 <= age < 2.0 else None
 
@@ -261,15 +268,26 @@ class OpenCvCamera(ThreadedCamera):
             self._cap = None
 
 
+def has_gstreamer() -> bool:
+    """This OpenCV build reads GStreamer pipelines (pip's wheels do not; Debian's and a Jetson's do)."""
+    return re.search(r"GStreamer:\s+YES", cv2().getBuildInformation()) is not None
+
+
 def gray_pipeline(pipeline: str, width: int, height: int) -> str | None:
     """A GStreamer pipeline ending in `appsink`, with a conversion to GRAY8 at width x height before
-    it (done in GStreamer, where a Jetson's `nvvidconv` would do it in hardware); None when it does
+    it (done in GStreamer, where a Jetson's `nvvidconv` would do it in hardware) and the appsink keeping
+    only the newest frame (`max-buffers=1 drop=true`, unless the pipeline sets them); None when it does
     not end in an appsink."""
     head, sep, sink = pipeline.rpartition("!")
-    if not sep or not sink.strip().startswith("appsink"):
+    sink = sink.strip()
+    if not sep or not sink.startswith("appsink"):
         return None
     caps = f"video/x-raw,format=GRAY8,width={width},height={height}"
-    return f"{head.rstrip()} ! videoconvert ! videoscale ! {caps} ! {sink.strip()}"
+    # a daemon short of CPU takes the newest frame; appsink would queue every one it is too slow for
+    for prop, default in (("max-buffers", "1"), ("drop", "true")):
+        if f"{prop}=" not in sink:
+            sink += f" {prop}={default}"
+    return f"{head.rstrip()} ! videoconvert ! videoscale ! {caps} ! {sink}"
 
 
 class Picamera2Camera(ThreadedCamera):
