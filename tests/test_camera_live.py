@@ -262,3 +262,26 @@ def test_picamera2_sensor_times_that_cannot_be_a_recent_frame_are_not_used():
     assert sensor_wall(int(99.5e9), 100.0, 1.8e9) == pytest.approx(1.8e9 - 0.5)
     assert sensor_wall(int(97e9), 100.0, 1.8e9) is None  # 3 s old
     assert sensor_wall(int(101e9), 100.0, 1.8e9) is None  # in the future
+
+
+def test_picamera2_sensor_timestamps_that_cannot_be_this_frames_are_not_used():
+    """SensorTimestamp is CLOCK_BOOTTIME in ns: missing, over 2 s old or in the future, the frame is
+    stamped at its grab instead (`ThreadedCamera._stamp`)."""
+    boot, wall = 5000.0, 1.8e9
+    assert sensor_wall(int((boot - 0.2) * 1e9), boot, wall) == pytest.approx(wall - 0.2, abs=1e-6)
+    assert sensor_wall(None, boot, wall) is None and sensor_wall(0, boot, wall) is None
+    assert sensor_wall(int((boot - 2.5) * 1e9), boot, wall) is None  # stale: a queued buffer
+    assert sensor_wall(int((boot + 0.1) * 1e9), boot, wall) is None  # another clock
+
+
+def test_picamera2_main_stream_and_a_bad_lores_array():
+    """Without reduction the main stream is taken as it is; a lores array too small for its Y plane is
+    a clear error, and the request is released either way (its buffer goes back to the camera)."""
+    main = np.zeros((48, 64, 3), np.uint8)
+    req = StandInRequest({"main": main}, {})
+    g = picamera2_grab(req, 64, 48, 1)
+    assert req.released and g.image is main and g.reduce == 1 and g.exposed_wall is None
+    bad = StandInRequest({"lores": np.zeros((10, 16), np.uint8)}, {"SensorTimestamp": 1})
+    with pytest.raises(FrameSourceError, match=r"no 32x24 Y plane"):
+        picamera2_grab(bad, 64, 48, 2)
+    assert bad.released
