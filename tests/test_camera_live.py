@@ -195,16 +195,18 @@ def test_v4l2_mjpg_is_decoded_straight_to_grey_at_the_working_size_and_recorded_
     assert cam._cap.set(cv2.CAP_PROP_FORMAT, -1)
     cam._raw_mjpeg = True
     g = cam.grab()
+    assert isinstance(g, Grab) and g.image is None and g.decode is not None  # decoded only if taken
+    image = g.decode()
     cam.release()
-    assert isinstance(g, Grab) and g.jpeg is not None and g.reduce == reduce
+    assert g.jpeg is not None and g.reduce == reduce
     whole = cv2.imdecode(np.frombuffer(g.jpeg, np.uint8), cv2.IMREAD_COLOR)
     assert whole is not None and whole.shape == (48, 64, 3)  # the recording: the camera's bytes, in full
     if reduce == 1:
-        assert np.array_equal(g.image, whole)
+        assert np.array_equal(image, whole)
     else:
-        assert g.image.shape == (24, 32) and g.image.dtype == np.uint8
+        assert image.shape == (24, 32) and image.dtype == np.uint8
         grey = cv2.resize(cv2.cvtColor(whole, cv2.COLOR_BGR2GRAY), (32, 24), interpolation=cv2.INTER_AREA)
-        assert np.abs(g.image.astype(int) - grey).mean() < 8  # the same picture, another decoder scale
+        assert np.abs(image.astype(int) - grey).mean() < 8  # the same picture, another decoder scale
 
 
 def test_a_gstreamer_pipeline_is_asked_for_grey_at_the_working_size_before_its_appsink():
@@ -285,3 +287,49 @@ def test_picamera2_main_stream_and_a_bad_lores_array():
     with pytest.raises(FrameSourceError, match=r"no 32x24 Y plane"):
         picamera2_grab(bad, 64, 48, 2)
     assert bad.released
+
+
+class Deferred(ThreadedCamera):
+    """Frames whose decode is left to the loop, as the MJPG sources' are: counts the decodes."""
+
+    name = "deferred"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.n = 0
+        self.decoded: list[int] = []
+
+    def grab(self) -> Grab | None:
+        time.sleep(0.001)
+        self.n += 1
+        if self.n > 200:
+            self._stop.wait(10)
+            return None
+        n = self.n
+
+        def decode() -> NDArray[np.uint8] | None:
+            self.decoded.append(n)
+            return None if n == 200 else np.full((4, 4), n % 256, np.uint8)  # the last one: corrupt
+
+        return Grab(None, b"jpeg", None, 1, decode=decode)
+
+
+@pytest.mark.realtime
+def test_a_busy_loop_decodes_only_the_frames_it_takes():
+    """A CPU short of time spends none on the frames it drops: only the newest, taken, is decoded; one
+    that does not decode is skipped and counted, not delivered."""
+    got: list[Frame] = []
+
+    async def main() -> None:
+        cam = Deferred()
+        cam.start(asyncio.get_running_loop(), got.append)
+        for _ in range(12):
+            time.sleep(0.03)  # the loop is busy: frames are replaced in the slot, undecoded
+            await asyncio.sleep(0)
+        await asyncio.sleep(0.3)
+        cam.stop()
+        assert cam.dropped > 100 and len(cam.decoded) == len(got) + cam.undecodable
+        assert cam.undecodable == 1 and cam.decoded[-1] == 200
+
+    asyncio.run(main())
+    assert got and all(f.image.shape == (4, 4) for f in got)

@@ -17,6 +17,7 @@ from vospoof_companion.daemon.supervision import (
     STALL_S,
     CameraView,
     CameraWatch,
+    DropWatch,
     Notify,
     ReceiverWatch,
     Watchdog,
@@ -328,3 +329,17 @@ def test_a_configured_camera_clock_is_said_to_be_in_use():
 
     e = ClockWatch(0.05, turn_deg=0.0).check(1.0)
     assert e is not None and e.payload.why == "configured +0.050 s is in use"
+
+
+def test_frames_dropped_at_the_source_are_said_once():
+    """A loop too slow for the camera (a CPU short of time) is said once, with the count, not for a
+    frame or two lost to a busy moment."""
+    w = DropWatch()
+    assert w.check(CameraView(1.0, 0, False, "", grabbed=900, dropped=25)) is None  # a busy moment
+    assert w.check(CameraView(1.0, 0, False, "", grabbed=1000, dropped=90)) is None  # 9 %
+    assert w.check(CameraView(1.0, 0, False, "", grabbed=903, dropped=604)) == say.frames_dropped(604, 903)
+    assert (
+        say.frames_dropped(604, 903).text
+        == "VOSPOOF CPU short: 604 of 903 frames dropped, judging on the rest"
+    )
+    assert w.check(CameraView(1.0, 0, False, "", grabbed=2000, dropped=1500)) is None  # once

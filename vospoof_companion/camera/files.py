@@ -8,9 +8,10 @@ format (`VideoWriter`), so a recorded or simulated flight replays with its true 
 from __future__ import annotations
 
 import csv
+import functools
 import logging
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -150,8 +151,9 @@ class VideoFileSource:
         self._raw_jpeg = fourcc.upper() == "MJPG" and bool(self._cap.set(cv.CAP_PROP_FORMAT, -1))
         self._jpeg: bytes | None = None
 
-    def _read(self) -> tuple[bool, NDArray[np.uint8] | None]:
-        """(False, None) at the end; (True, None) for a frame that does not decode (skipped, counted)."""
+    def _read(self, defer: bool = False) -> tuple[bool, NDArray[np.uint8] | None]:
+        """(False, None) at the end; (True, None) for a frame that does not decode (skipped, counted).
+        `defer`: an MJPG frame is not decoded here (its JPEG is `self._jpeg`, the image an empty array)."""
         cv = cv2()
         ok, img = self._cap.read()
         self._jpeg = None
@@ -159,6 +161,8 @@ class VideoFileSource:
             return False, None
         if self._raw_jpeg:
             self._jpeg = img.reshape(-1).tobytes()
+            if defer:
+                return True, np.zeros((0, 0), np.uint8)
             out = decode_jpeg(img, self.reduce)
             if out is None:
                 self.decode_errors += 1
@@ -171,8 +175,17 @@ class VideoFileSource:
         return True, cv.resize(gray, (w // self.reduce, h // self.reduce), interpolation=cv.INTER_AREA)
 
     def frames(self) -> Iterator[Frame]:
+        for frame, _ in self._frames(defer=False):
+            yield frame
+
+    def frames_deferred(self) -> Iterator[tuple[Frame, Callable[[], NDArray[np.uint8] | None] | None]]:
+        """As `frames`, but an MJPG frame comes undecoded (its image empty) with the function that
+        decodes it, for a live file camera that decodes only the frames its loop takes."""
+        return self._frames(defer=True)
+
+    def _frames(self, defer: bool) -> Iterator[tuple[Frame, Callable[[], NDArray[np.uint8] | None] | None]]:
         for i, t in enumerate(self.times):
-            ok, img = self._read()
+            ok, img = self._read(defer)
             if not ok:
                 log.warning(
                     "%s: video ends after %d frames; %s lists %d",
@@ -182,8 +195,14 @@ class VideoFileSource:
                     len(self.times),
                 )
                 return
-            if img is not None:
-                yield Frame(i, t, img, self._jpeg, reduce=self.reduce)
+            if img is None:
+                continue
+            jpeg, reduce = self._jpeg, self.reduce
+            if defer and jpeg is not None:
+                data = np.frombuffer(jpeg, np.uint8)
+                yield Frame(i, t, img, jpeg, reduce=reduce), functools.partial(decode_jpeg, data, reduce)
+            else:
+                yield Frame(i, t, img, jpeg, reduce=reduce), None
         ok, _ = self._read()
         if ok:
             log.warning(

@@ -13,6 +13,8 @@ daemon picks the source (`daemon/cameras.py`).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
+import functools
 import logging
 import re
 import threading
@@ -23,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vospoof_companion.camera.files import VideoFileSource, decode_jpeg
 from vospoof_companion.camera.frames import Frame, FrameSourceError
@@ -43,6 +46,12 @@ class Grab:
     jpeg: bytes | None = None
     exposed_wall: float | None = None
     reduce: int = 1  # the image is grey at 1/reduce of the camera's size (`Frame.reduce`)
+    # the image not decoded yet (`image` None): decoded only if the loop takes this frame, so a frame
+    # replaced by a newer one while the loop was busy (a CPU short of time) costs no decode
+    decode: Callable[[], Any] | None = None
+
+
+NOT_DECODED: NDArray[np.uint8] = np.zeros((0, 0), np.uint8)  # a frame's image until it is decoded
 
 
 BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
@@ -65,10 +74,11 @@ class ThreadedCamera:
         self.last_frame_wall: float | None = None
         self.error = ""
         self.dropped = 0  # frames replaced before the loop took them (the loop was busy)
+        self.undecodable = 0  # frames whose JPEG did not decode (skipped)
         self.uncertain = 0  # frames whose exposure time is unknown (a burst without driver stamps)
         self.fps = 0.0  # the frame rate asked for (0: unknown, no burst detection)
         self._last_grab: float | None = None
-        self._slot: Frame | None = None
+        self._slot: tuple[Frame, Callable[[], Any] | None] | None = None
         self._slot_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -105,22 +115,38 @@ class ThreadedCamera:
         """The grabbing thread runs (it ends only when stopped or at the end of a file)."""
         return self._thread is not None and self._thread.is_alive()
 
-    def _offer(self, loop: asyncio.AbstractEventLoop, deliver: Deliver, frame: Frame) -> bool:
+    def _offer(
+        self,
+        loop: asyncio.AbstractEventLoop,
+        deliver: Deliver,
+        frame: Frame,
+        decode: Callable[[], Any] | None = None,
+    ) -> bool:
         """Put `frame` in the one-frame slot; a frame the loop has not taken yet is replaced (and counted
-        as dropped), so the pipeline only ever gets the newest frame. False when the loop has closed."""
+        as dropped), so the pipeline only ever gets the newest frame, and only that one is decoded
+        (`decode`, on the loop as it takes it). False when the loop has closed."""
         with self._slot_lock:
             pending = self._slot is not None
             if pending:
                 self.dropped += 1
-            self._slot = frame
+            self._slot = (frame, decode)
         if pending:
             return True  # a callback is already scheduled: it will take the newest frame
 
         def take() -> None:
             with self._slot_lock:
-                f, self._slot = self._slot, None
-            if f is not None:
-                deliver(f)
+                taken, self._slot = self._slot, None
+            if taken is None:
+                return
+            f, dec = taken
+            if dec is not None:
+                image = dec()
+                if image is None:
+                    self.undecodable += 1
+                    log.warning("camera %s: a frame's JPEG does not decode; skipped", self.name)
+                    return
+                f = dataclasses.replace(f, image=image)
+            deliver(f)
 
         try:
             loop.call_soon_threadsafe(take)
@@ -134,12 +160,13 @@ class ThreadedCamera:
         now = self.clock()
         grabbed_after = None if self._last_grab is None else now - self._last_grab
         self._last_grab = now
+        image = NOT_DECODED if g.image is None else g.image
         if g.exposed_wall is not None:
-            return Frame(self.frames, g.exposed_wall, g.image, g.jpeg, reduce=g.reduce)
+            return Frame(self.frames, g.exposed_wall, image, g.jpeg, reduce=g.reduce)
         burst = self.fps > 0 and grabbed_after is not None and grabbed_after < BURST_FRACTION / self.fps
         if burst:
             self.uncertain += 1
-        return Frame(self.frames, now, g.image, g.jpeg, time_uncertain=burst, reduce=g.reduce)
+        return Frame(self.frames, now, image, g.jpeg, time_uncertain=burst, reduce=g.reduce)
 
     def _run(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
         backoff = 0.5
@@ -151,14 +178,14 @@ class ThreadedCamera:
                 while not self._stop.is_set():
                     got = self.grab()
                     g = got if isinstance(got, Grab) else Grab(got)
-                    if g.image is None:
+                    if g.image is None and g.decode is None:
                         if self.finished:
                             return
                         raise FrameSourceError(f"{self.name}: no frame")
                     frame = self._stamp(g)
                     self.frames += 1
                     self.last_frame_wall = self.clock()
-                    if not self._offer(loop, deliver, frame):
+                    if not self._offer(loop, deliver, frame, g.decode):
                         return
             except Exception as e:  # a driver's RuntimeError or cv2.error too: never a dead thread
                 self.failures += 1
@@ -234,11 +261,8 @@ class OpenCvCamera(ThreadedCamera):
             return None
         exposed = self._exposure()
         if self._raw_mjpeg and img.ndim == 2 and img.shape[0] == 1:  # one row of JPEG bytes
-            jpeg = img.reshape(-1).tobytes()
-            decoded = decode_jpeg(img, self.reduce)
-            if decoded is None:
-                raise FrameSourceError(f"{self.spec}: a frame's JPEG does not decode")
-            return Grab(decoded, jpeg, exposed, self.reduce)
+            jpeg, reduce = img.reshape(-1).tobytes(), self.reduce
+            return Grab(None, jpeg, exposed, reduce, decode=functools.partial(decode_jpeg, img, reduce))
         gray = self.spec.startswith("gst:") and self.reduce > 1
         return Grab(img, None, exposed, self.reduce if gray else 1)
 
@@ -410,12 +434,12 @@ class PacedFileCamera(ThreadedCamera):
     def open(self) -> None:
         if self._src is None:
             self._src = VideoFileSource(self.path, reduce=self.reduce)
-            self._it = self._src.frames()
+            self._it = self._src.frames_deferred()
             self._start = self.start_wall if self.start_wall is not None else self.clock()
 
     def grab(self) -> Any:
         try:
-            f = next(self._it)
+            f, decode = next(self._it)
         except StopIteration:
             self._done = True
             return None
@@ -425,7 +449,8 @@ class PacedFileCamera(ThreadedCamera):
         wait = due - self.clock()
         if wait > 0:
             self._stop.wait(wait)
-        return Grab(f.image, f.jpeg, due, f.reduce)  # exposed when due, however late the grab (a loaded CPU)
+        # exposed when due, however late the grab (a loaded CPU); decoded only if the loop takes it
+        return Grab(None if decode else f.image, f.jpeg, due, f.reduce, decode=decode)
 
     def release(self) -> None:
         if self._done and self._src is not None:

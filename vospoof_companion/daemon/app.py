@@ -58,6 +58,7 @@ from vospoof_companion.daemon.supervision import (
     CameraView,
     CameraWatch,
     ClockWatch,
+    DropWatch,
     ReceiverWatch,
     Watchdog,
     link_line,
@@ -88,6 +89,7 @@ from vospoof_companion.pipeline.timing import live_clock_known
 
 log = logging.getLogger("vospoof_companion.daemon")
 
+HEARTBEAT_S = 1.0
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
 GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 
@@ -173,6 +175,7 @@ class Daemon:
         self._declared = False
         self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
         self.camera_watch = CameraWatch()
+        self.drop_watch = DropWatch()
         self.receiver_watch = ReceiverWatch()
         self.watchdog = Watchdog(s.mavlink.watchdog_silent_s)
         self._unheard: list[StatusLine] = []  # what could not be said yet: no autopilot heard
@@ -290,14 +293,18 @@ class Daemon:
         return MAV_STATE_STANDBY
 
     async def _heartbeat_loop(self) -> None:
+        """At 1 Hz on a fixed grid of the monotonic clock: a loop that wakes late (a CPU short of time)
+        stretches one gap by its lateness, not every gap after it (sleeping 1 s after each send did)."""
         assert self._link is not None
+        due = time.monotonic()
         while True:
             self.send(
                 self._link.mav.heartbeat_encode(
                     MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, self._status()
                 )
             )
-            await asyncio.sleep(1.0)
+            due = max(due + HEARTBEAT_S, time.monotonic() - HEARTBEAT_S / 2)  # a long stall: not a burst
+            await asyncio.sleep(due - time.monotonic())
 
     async def _stream_loop(self) -> None:
         assert self._link is not None
@@ -352,8 +359,11 @@ class Daemon:
             if change is not None:
                 self._link_change(change)
             cam = self.camera
-            view = CameraView(cam.last_frame_wall, cam.failures, cam.finished, cam.error)
+            view = CameraView(
+                cam.last_frame_wall, cam.failures, cam.finished, cam.error, cam.frames, cam.dropped
+            )
             self.gcs.send_line(self.camera_watch.check(now, view))
+            self.gcs.send_line(self.drop_watch.check(view))
             found = self.tracker.found_at
             self.gcs.send_line(self.receiver_watch.check(now, found, self.pipeline.receiver.seen))
             clock = self.clock_watch.check(now)

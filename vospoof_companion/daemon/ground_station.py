@@ -146,6 +146,13 @@ def camera_stalled(error: str) -> StatusLine:
     return StatusLine(MAV_SEVERITY_WARNING, f"VOSPOOF camera stalled: {error or 'no frames'}")
 
 
+def frames_dropped(dropped: int, grabbed: int) -> StatusLine:
+    return StatusLine(
+        MAV_SEVERITY_WARNING,
+        f"VOSPOOF CPU short: {dropped} of {grabbed} frames dropped, judging on the rest",
+    )
+
+
 def camera_back() -> StatusLine:
     return StatusLine(MAV_SEVERITY_INFO, "VOSPOOF camera back")
 

@@ -32,6 +32,8 @@ class CameraView:
     failures: int  # opens or reads that failed
     finished: bool  # a file that has played out (not a stall)
     error: str  # its last failure, "" once it reads again
+    grabbed: int = 0  # frames the camera delivered to its slot
+    dropped: int = 0  # of those, replaced by a newer one before the loop took them
 
 
 class CameraWatch:
@@ -52,6 +54,23 @@ class CameraWatch:
             self.stalled = False
             return say.camera_back()
         return None
+
+
+class DropWatch:
+    """Once: the loop has been too slow for the camera (a CPU short of time, throttled or shared),
+    more than `min_share` of its frames and more than `min_frames` of them dropped at the source. VO
+    works on the frames it gets (keyframes go by overlap, not by frame count), so this is said, not
+    acted on."""
+
+    def __init__(self, min_frames: int = 30, min_share: float = 0.1) -> None:
+        self.min_frames, self.min_share = min_frames, min_share
+        self.said = False
+
+    def check(self, cam: CameraView) -> StatusLine | None:
+        if self.said or cam.dropped <= self.min_frames or cam.dropped <= self.min_share * cam.grabbed:
+            return None
+        self.said = True
+        return say.frames_dropped(cam.dropped, cam.grabbed)
 
 
 class ReceiverWatch:
