@@ -23,10 +23,11 @@ The receiver's own spoofing flag (GNSS_INTEGRITY) goes to the pipeline like any 
 message says it is there, and its absence `supervision.RECEIVER_WAIT_S` after the first HEARTBEAT is
 said once.
 
-The loop's own tasks: HEARTBEAT at 1 Hz as MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID with the
-vehicle's system id and component 191 (system_status STANDBY before the first fix and frame, ACTIVE
-while judging, CRITICAL after a declaration); the stream requests; supervision every 0.5 s (link, camera
-stall, systemd READY / WATCHDOG / STATUS).
+HEARTBEAT at 1 Hz, from a thread of its own (a busy loop does not hold it back), as
+MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID with the vehicle's system id and component 191
+(system_status STANDBY before the first fix and frame, ACTIVE while judging, CRITICAL after a
+declaration). The loop's own tasks: the stream requests; supervision every 0.5 s (link, camera stall,
+frames dropped, systemd READY / WATCHDOG / STATUS).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -190,6 +192,8 @@ class Daemon:
             clock,
         )
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._send_lock = threading.Lock()
+        self._heartbeat_stop = threading.Event()
         self._stop = asyncio.Event()
         self.listening = asyncio.Event()  # set once the link is open: `address` is then known
         self.address: tuple[str, int] | None = None  # the socket's own address (port 0 binds a free one)
@@ -218,7 +222,9 @@ class Daemon:
             self.camera.name,
             self.settings.failsafe.action,
         )
-        loops = [self._heartbeat_loop(), self._stream_loop(), self._supervise()]
+        heartbeat = threading.Thread(target=self._heartbeat_thread, name="heartbeat", daemon=True)
+        heartbeat.start()
+        loops = [self._stream_loop(), self._supervise()]
         if self.limits.until is not None:
             loops.append(self._watch_until(self.limits.until))
         tasks = [asyncio.create_task(t) for t in loops]
@@ -234,6 +240,8 @@ class Daemon:
             for t in tasks:
                 t.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
+            self._heartbeat_stop.set()
+            heartbeat.join(timeout=2.0)
             self.camera.stop()
             self._reader.stop()
             self._handle(self.pipeline.finish())
@@ -272,18 +280,20 @@ class Daemon:
     # -- sending ------------------------------------------------------------------------------------
 
     def send(self, msg: Any) -> None:
+        """From the loop and the HEARTBEAT's thread: one at a time (pymavlink's sequence number)."""
         assert self._link is not None
         mav = self._link.mav
         v = self.tracker.vehicle
-        if v.seen and mav.srcSystem != v.system_id and not self.settings.mavlink.system_id:
-            mav.srcSystem = v.system_id  # a companion shares its vehicle's system id
-        try:
-            mav.send(msg)
-        except OSError as e:  # nobody to send to yet (udpin before the first packet), or a dead link
-            log.debug("send %s failed: %s", msg.get_type(), e)
-            return
-        self.stats.sent[msg.get_type()] += 1
-        self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
+        with self._send_lock:
+            if v.seen and mav.srcSystem != v.system_id and not self.settings.mavlink.system_id:
+                mav.srcSystem = v.system_id  # a companion shares its vehicle's system id
+            try:
+                mav.send(msg)
+            except OSError as e:  # nobody to send to yet (udpin before the first packet), or a dead link
+                log.debug("send %s failed: %s", msg.get_type(), e)
+                return
+            self.stats.sent[msg.get_type()] += 1
+            self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
 
     def _status(self) -> int:
         if self._declared:
@@ -292,19 +302,20 @@ class Daemon:
             return MAV_STATE_ACTIVE
         return MAV_STATE_STANDBY
 
-    async def _heartbeat_loop(self) -> None:
-        """At 1 Hz on a fixed grid of the monotonic clock: a loop that wakes late (a CPU short of time)
-        stretches one gap by its lateness, not every gap after it (sleeping 1 s after each send did)."""
+    def _heartbeat_thread(self) -> None:
+        """HEARTBEAT at 1 Hz from a thread of its own, on a fixed grid of the monotonic clock: a loop
+        busy with a frame or a window, for long on a CPU short of time (at 5 % of a core, 15 ms of work
+        take 300 ms), does not hold it back, and a late send stretches one gap, not every one after it."""
         assert self._link is not None
         due = time.monotonic()
-        while True:
+        while not self._heartbeat_stop.is_set():
             self.send(
                 self._link.mav.heartbeat_encode(
                     MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, self._status()
                 )
             )
             due = max(due + HEARTBEAT_S, time.monotonic() - HEARTBEAT_S / 2)  # a long stall: not a burst
-            await asyncio.sleep(due - time.monotonic())
+            self._heartbeat_stop.wait(max(0.0, due - time.monotonic()))
 
     async def _stream_loop(self) -> None:
         assert self._link is not None
