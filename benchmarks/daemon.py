@@ -19,7 +19,15 @@ size, VO's working width (`camera/files.py`, `decode_reduction`); and, alternate
 same command, as before, in full colour for VO to convert and shrink (the `full_decode_` figures), so
 that the two are compared under the same load on a shared machine.
 
-Run: python benchmarks/daemon.py [--seconds S] [--repeats N]
+Short of CPU (`sim/cpu_quota.py`, as root where a CPU cgroup can be made; the `quota_` figures are null
+elsewhere): the daemon in a process of its own held to 10 % and then 5 % of one core, recording, with a
+30 fps 640x480 camera on an attack flight (north at 10 m/s, redirected from 18 s), flown at real time
+until 2 s after the declaration (or the video's end): the share of the camera's frames it used (the
+rest dropped at the source), the verdict delay p99, the largest HEARTBEAT gap, whether and when the
+attack was declared, and the "lost" lines (link, GPS) it said, which would be false (the autopilot never
+went silent).
+
+Run: python benchmarks/daemon.py [--seconds S] [--repeats N] [--no-quota]
 Last line: one JSON object with the figures.
 """
 
@@ -41,6 +49,7 @@ from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.daemon.loopback import Loopback
+from vospoof_companion.sim.cpu_quota import QuotaUnavailable, cpu_cgroup, fly_short_of_cpu
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
@@ -148,6 +157,50 @@ def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float, reduc
     )
 
 
+QUOTA_ONSET_S = 18.0
+
+
+def short_of_cpu(tmp: Path, reduce: int) -> dict[str, Any]:
+    """The `quota_` figures, null where no CPU cgroup can be made."""
+    shares = {"10pct": 0.10, "5pct": 0.05}
+    keys = ("frames_used_share", "verdict_p99_ms", "heartbeat_gap_max_s", "declared", "declared_after_s")
+    try:
+        with cpu_cgroup(0.1):
+            pass
+    except QuotaUnavailable as e:
+        print(f"short of CPU: not measured ({e})")
+        return {f"quota_{n}_{k}": None for n in shares for k in keys}
+    sc = load_scenario(
+        "redirection", {"flight.legs": [[0.0, 380.0]], "spoof.onset_s": QUOTA_ONSET_S, "camera.fps": 30.0}
+    )
+    flight = simulate(sc, tmp / "attack")
+    fig: dict[str, Any] = {}
+    for name, share in shares.items():
+        cfg = {"record.enabled": True, "record.dir": str(tmp / f"runs-{name}")}
+        r = fly_short_of_cpu(flight, share, QUOTA_ONSET_S, reduce, cfg)
+        p99 = float(np.percentile(r.verdict_delays_s, 99)) * 1000 if r.verdict_delays_s else None
+        lost = [s for s in r.statustexts if " lost" in s]
+        fig |= {
+            f"quota_{name}_frames_used_share": round(r.frames_used_share, 3),
+            f"quota_{name}_verdict_p99_ms": None if p99 is None else round(p99, 1),
+            f"quota_{name}_heartbeat_gap_max_s": round(r.heartbeat_gaps_max_s, 2),
+            f"quota_{name}_declared": r.declared_after_onset_s is not None and not r.declared_before_onset,
+            f"quota_{name}_declared_after_s": None
+            if r.declared_after_onset_s is None
+            else round(r.declared_after_onset_s, 1),
+            f"quota_{name}_false_lost": len(lost),
+        }
+        print(
+            f"short of CPU, {share:.0%} of one core: {r.frames_used} of {r.frames_grabbed} frames used "
+            f"({r.frames_dropped} dropped at the source), verdict delay p99 {p99 and round(p99)} ms, "
+            f"HEARTBEAT gaps up to {r.heartbeat_gaps_max_s:.2f} s, declared "
+            + (f"{r.declared_after_onset_s:.1f} s after the onset" if r.declared_after_onset_s else "NOT")
+            + (f", said {lost}" if lost else ", no false 'lost'")
+            + f"; the daemon used {r.cpu_s / r.wall_s:.1%} of a core"
+        )
+    return fig
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=40.0)
@@ -158,6 +211,7 @@ def main() -> None:
         default=0.0,
         help="pipeline.gps_extrapolate_s: don't wait for the next GPS fix (0: interpolate)",
     )
+    ap.add_argument("--no-quota", action="store_true", help="skip the short-of-CPU runs")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         sc = load_scenario("clean", {"flight.legs": [[0.0, 10.0 * args.seconds]], "camera.fps": 30.0})
@@ -174,6 +228,7 @@ def main() -> None:
             full_off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, 1))
             on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, reduced))
             full_on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, 1))
+        quota = {} if args.no_quota else short_of_cpu(Path(tmp), reduced)
     base = off[0]
     lat = np.concatenate([m.latency_ms for m in off])
     share_off = float(np.mean([m.cpu_share for m in off]))
@@ -201,6 +256,7 @@ def main() -> None:
         "windows": base.windows,
         "runs_each": args.repeats,
         "gps_extrapolate_s": args.gps_extrapolate,
+        **quota,
     }
     print(
         f"{fig['frames']} frames of 640x480 per run; steady state (first frame to end of video) "

@@ -147,17 +147,24 @@ def _child(argv: list[str]) -> None:
     fields, procs, run_json, overrides, out, home = argv
     f = json.loads(fields)
     flight = SimulatedFlight(
-        **{k: Path(v) if k in ("out_dir", "tlog", "video", "truth") else v for k, v in f.items()}
+        Path(f["out_dir"]),
+        Path(f["tlog"]),
+        Path(f["video"]),
+        Path(f["truth"]),
+        int(f["frames"]),
+        float(f["duration_s"]),
+        f["onset_unix_s"],
     )
     run = json.loads(run_json)
     declared_at: list[float] = []
 
-    def done(_stats: DaemonStats) -> bool:
-        return bool(declared_at) and time.time() > declared_at[0] + 2.0
+    def done(stats: DaemonStats) -> bool:
+        """Checked every 50 ms (`RunLimits.until`): notes when the attack was declared."""
+        if stats.declared and not declared_at:
+            declared_at.append(time.time())
+        return bool(run["until_declared"]) and bool(declared_at) and time.time() > declared_at[0] + 2.0
 
-    limits = RunLimits(
-        run_for_s=flight.duration_s + 20, camera_done=True, until=done if run["until_declared"] else None
-    )
+    limits = RunLimits(run_for_s=flight.duration_s + 20, camera_done=True, until=done)
     reduce = int(run["reduce"])
     loop = Loopback(
         flight,
@@ -178,14 +185,6 @@ def _child(argv: list[str]) -> None:
         send(msg)
 
     daemon.send = sending  # type: ignore[method-assign]
-    handle = daemon._handle
-
-    def handled(o: Any) -> None:
-        handle(o)
-        if daemon.stats.declared and not declared_at:
-            declared_at.append(time.time())
-
-    daemon._handle = handled  # type: ignore[method-assign]
     peers: list[subprocess.Popen[bytes]] = []
 
     def start_peer(lb: Loopback) -> None:
