@@ -19,6 +19,9 @@ size, VO's working width (`camera/files.py`, `decode_reduction`); and, alternate
 same command, as before, in full colour for VO to convert and shrink (the `full_decode_` figures), so
 that the two are compared under the same load on a shared machine.
 
+OpenCV on one thread (the daemon's `app.OPENCV_THREADS`) against OpenCV's default thread pool, alternated
+with those too (the `opencv_threads_default_` figure).
+
 Short of CPU (`sim/cpu_quota.py`, as root where a CPU cgroup can be made; the `quota_` figures are null
 elsewhere): the daemon in a process of its own held to 10 % and then 5 % of one core, recording, with a
 30 fps 640x480 camera on an attack flight (north at 10 m/s, redirected from 18 s), flown at real time
@@ -48,6 +51,7 @@ import numpy as np
 from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config.build import shipped_settings
+from vospoof_companion.daemon import app
 from vospoof_companion.daemon.loopback import Loopback
 from vospoof_companion.sim.cpu_quota import QuotaUnavailable, cpu_cgroup, fly_short_of_cpu
 from vospoof_companion.sim.scenario import load_scenario
@@ -101,7 +105,10 @@ class Measured:
     record_bytes: int  # the run directory's size (0 without recording)
 
 
-def run_once(flight: Any, tmp: Path, record: bool, gps_extrapolate: float, reduce: int) -> Measured:
+def run_once(
+    flight: Any, tmp: Path, record: bool, gps_extrapolate: float, reduce: int, cv_threads: int | None = 1
+) -> Measured:
+    app.OPENCV_THREADS = cv_threads  # the daemon's own setting (1), or OpenCV's default (None) to compare
     runs = tmp / f"runs-{time.monotonic_ns()}"
     loop = Loopback(
         flight,
@@ -223,11 +230,13 @@ def main() -> None:
         on: list[Measured] = []
         full_off: list[Measured] = []
         full_on: list[Measured] = []
+        threaded: list[Measured] = []
         for _ in range(args.repeats):  # alternated, so a load burst on the machine hits all alike
             off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced))
             full_off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, 1))
             on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, reduced))
             full_on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, 1))
+            threaded.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced, None))
         quota = {} if args.no_quota else short_of_cpu(Path(tmp), reduced)
     base = off[0]
     lat = np.concatenate([m.latency_ms for m in off])
@@ -245,6 +254,9 @@ def main() -> None:
         "full_decode_cpu_core_share_30fps": round(full_off_share, 3),
         "full_decode_record_cpu_core_share_30fps": round(full_on_share - full_off_share, 3),
         "decode_cpu_ratio": round(share_off / full_off_share, 2),
+        "opencv_threads_default_cpu_core_share_30fps": round(
+            float(np.mean([m.cpu_share for m in threaded])), 3
+        ),
         "rss_mb": round(max(m.rss_peak_mb for m in off), 1),
         "rss_mb_recording": round(max(m.rss_peak_mb for m in on), 1),
         "rss_mb_before_start": round(rss_before, 1),
@@ -274,6 +286,11 @@ def main() -> None:
         f"decode: grey at 1/{reduced} size {share_off:.1%} of one core against {full_off_share:.1%} "
         f"decoding in full colour (x{fig['decode_cpu_ratio']}); recording "
         f"{share_on:.1%} against {full_on_share:.1%}; same runs, alternated"
+    )
+    print(
+        f"OpenCV on one thread (the daemon's): {share_off:.1%} of one core against "
+        f"{fig['opencv_threads_default_cpu_core_share_30fps']:.1%} with OpenCV's default thread pool; "
+        "same runs, alternated"
     )
     print(
         f"verdict delay over {len(lat)} windows: p50 {fig['verdict_latency_ms_p50']} ms, "

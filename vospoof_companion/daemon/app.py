@@ -35,6 +35,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
+import sys
 import threading
 import time
 from collections import Counter
@@ -46,6 +47,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.live import ThreadedCamera
 from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
+from vospoof_companion.cvcompat import cv2
 from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.camera_nav import MESSAGES as NAV_MESSAGES
 from vospoof_companion.daemon.camera_nav import CameraNavLink
@@ -92,6 +94,12 @@ from vospoof_companion.pipeline.timing import live_clock_known
 log = logging.getLogger("vospoof_companion.daemon")
 
 HEARTBEAT_S = 1.0
+# OpenCV's worker threads while the daemon runs: one, its own. Its pool splits each 320x240 frame's LK and
+# resize across the cores and spins waiting for work: 13.5 % of a core against 9.5 % with one thread at
+# 640x480 and 30 fps (`benchmarks/daemon.py` compares the two; `opencv_threads_default_` figures), and
+# the other cores are the video link's and mavlink-router's. None: OpenCV's default (all cores).
+OPENCV_THREADS: int | None = 1
+GIL_SWITCH_S = 0.001  # the HEARTBEAT's thread waits at most this long of another thread's CPU for the GIL
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
 GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 
@@ -201,6 +209,18 @@ class Daemon:
     # -- life cycle ---------------------------------------------------------------------------------
 
     async def run(self) -> DaemonStats:
+        cv, threads, switch = cv2(), cv2().getNumThreads(), sys.getswitchinterval()
+        if OPENCV_THREADS is not None:
+            cv.setNumThreads(OPENCV_THREADS)
+        # at 5 % of a core, the default 5 ms of another thread's CPU before the GIL changes hands is 100 ms
+        sys.setswitchinterval(GIL_SWITCH_S)
+        try:
+            return await self._run()
+        finally:
+            cv.setNumThreads(threads)
+            sys.setswitchinterval(switch)
+
+    async def _run(self) -> DaemonStats:
         loop = asyncio.get_running_loop()
         m = self.settings.mavlink
         self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id, signing=m.signing)
