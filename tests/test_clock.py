@@ -152,9 +152,9 @@ def test_replay_decodes_and_tracks_each_frame_once(survey, tmp_path, monkeypatch
     tracks: Counter[str] = Counter()
     read, track = VideoFileSource._read, VisualOdometry.track
 
-    def counted_read(self):
+    def counted_read(self, *a):
         reads[self.path] += 1
-        return read(self)
+        return read(self, *a)
 
     def counted_track(self, *a, **kw):
         tracks["vo"] += 1
@@ -240,3 +240,24 @@ def test_sitl_gps_jump_on_the_record_clock_is_declared_within_3_s(tmp_path):
     jump = r.data.timebase.to_unix(jump_rx)  # on the telemetry's time base, where the verdicts are
     assert r.declarations
     assert jump <= r.declarations[0].time_s <= jump + 3.0
+
+
+def test_the_live_time_base_keeps_the_windows_fastest_arrival_in_constant_time():
+    """The offset is the smallest reception delay of the last `window_s`, as a scan of the window gives,
+    also across a reboot (the autopilot's boot time going back starts the window again)."""
+    import random
+
+    from vospoof_companion.mavlink.timebase import LiveTimeBase
+
+    rng = random.Random(3)
+    tb, window = LiveTimeBase(window_s=5.0), []
+    rx, boot = 0.0, 100.0
+    for i in range(3000):
+        rx, boot = rx + rng.uniform(0.001, 0.05), boot + rng.uniform(0.001, 0.05)
+        if i == 1500:
+            boot = 1.0
+        if window and boot + 1.0 < window[-1][0] - window[-1][1]:
+            window.clear()
+        window = [w for w in [*window, (rx, rx - boot)] if w[0] >= rx - 5.0]
+        tb.observe(rx, boot)
+        assert tb.offset_s == min(d for _, d in window)

@@ -101,16 +101,22 @@ class LiveTimeBase:
 
     def __init__(self, window_s: float = 60.0) -> None:
         self.window_s = window_s
-        self._samples: deque[tuple[float, float]] = deque()  # (rx wall, rx - boot)
+        # (rx wall, rx - boot) in arrival order, each delay smaller than every one after it: the window's
+        # minimum is the first, in constant time a message (a scan of the window's ~1,000 samples at
+        # every ATTITUDE was 0.2 % of a core at 30 fps)
+        self._samples: deque[tuple[float, float]] = deque()
         self.offset_s: float | None = None
 
     def observe(self, rx_wall: float, boot_s: float) -> None:
         if self._samples and boot_s + 1.0 < self._samples[-1][0] - self._samples[-1][1]:
             self._samples.clear()  # the autopilot rebooted: start again
-        self._samples.append((rx_wall, rx_wall - boot_s))
-        while self._samples and self._samples[0][0] < rx_wall - self.window_s:
+        delay = rx_wall - boot_s
+        while self._samples and self._samples[-1][1] >= delay:
+            self._samples.pop()  # never the minimum again while this one is in the window
+        self._samples.append((rx_wall, delay))
+        while self._samples[0][0] < rx_wall - self.window_s:
             self._samples.popleft()
-        self.offset_s = min(d for _, d in self._samples)
+        self.offset_s = self._samples[0][1]
 
     def to_wall(self, boot_s: float | None, rx_wall: float) -> float:
         """Wall time of a message stamped `boot_s` (its reception time until an offset is known, or
