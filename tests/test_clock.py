@@ -250,7 +250,7 @@ def test_the_live_time_base_keeps_the_windows_fastest_arrival_in_constant_time()
     from vospoof_companion.mavlink.timebase import LiveTimeBase
 
     rng = random.Random(3)
-    tb, window = LiveTimeBase(window_s=5.0), []
+    tb, window = LiveTimeBase(window_s=5.0), list[tuple[float, float]]()
     rx, boot = 0.0, 100.0
     for i in range(3000):
         rx, boot = rx + rng.uniform(0.001, 0.05), boot + rng.uniform(0.001, 0.05)
