@@ -50,6 +50,15 @@ class Grab:
     # replaced by a newer one while the loop was busy (a CPU short of time) costs no decode
     decode: Callable[[], Any] | None = None
 
+    @property
+    def ended(self) -> bool:
+        """No frame at all: the source has nothing (a file played out)."""
+        return self.image is None and self.decode is None
+
+    def decoded(self) -> Any:
+        """The image, decoded now if it was deferred; None for a JPEG that does not decode."""
+        return self.decode() if self.image is None and self.decode is not None else self.image
+
 
 NOT_DECODED: NDArray[np.uint8] = np.zeros((0, 0), np.uint8)  # a frame's image until it is decoded
 
@@ -178,7 +187,7 @@ class ThreadedCamera:
                 while not self._stop.is_set():
                     got = self.grab()
                     g = got if isinstance(got, Grab) else Grab(got)
-                    if g.image is None and g.decode is None:
+                    if g.ended:
                         if self.finished:
                             return
                         raise FrameSourceError(f"{self.name}: no frame")

@@ -96,9 +96,12 @@ def _grab(camera: ThreadedCamera, rec: CameraRecord, workdir: Path, deadline: fl
         camera.open()
         while clock() < deadline:
             got = camera.grab()
-            img = got.image if isinstance(got, Grab) else got
-            if img is None:
+            g = got if isinstance(got, Grab) else Grab(got)
+            if g.ended:
                 break  # a file played to its end
+            img = g.decoded()
+            if img is None:
+                continue  # a JPEG that does not decode: not a frame
             t = clock()
             if writer is None:
                 h, w = img.shape[:2]
