@@ -22,7 +22,7 @@ that the two are compared under the same load on a shared machine.
 OpenCV on one thread (the daemon's `app.OPENCV_THREADS`) against OpenCV's default thread pool, alternated
 with those too (the `opencv_threads_default_` figure).
 
-Short of CPU (`sim/cpu_quota.py`, as root where a CPU cgroup can be made; the `quota_` figures are null
+Short of CPU (`daemon/cpu_quota.py`, as root where a CPU cgroup can be made; the `quota_` figures are null
 elsewhere): the daemon in a process of its own held to 10 % and then 5 % of one core, recording, with a
 30 fps 640x480 camera on an attack flight (north at 10 m/s, redirected from 18 s), flown at real time
 until 2 s after the declaration (or the video's end): the share of the camera's frames it used (the
@@ -52,8 +52,8 @@ from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.live import PacedFileCamera
 from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.daemon import app
+from vospoof_companion.daemon.cpu_quota import QuotaUnavailable, cpu_cgroup, fly_short_of_cpu
 from vospoof_companion.daemon.loopback import Loopback
-from vospoof_companion.sim.cpu_quota import QuotaUnavailable, cpu_cgroup, fly_short_of_cpu
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 

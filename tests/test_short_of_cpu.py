@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from vospoof_companion.sim.cpu_quota import QuotaUnavailable, cpu_cgroup, fly_short_of_cpu
+from vospoof_companion.daemon.cpu_quota import QuotaUnavailable, cpu_cgroup, fly_short_of_cpu
 
 from daemon_harness import small_flight
 

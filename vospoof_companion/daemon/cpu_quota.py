@@ -118,7 +118,7 @@ def fly_short_of_cpu(
         args = [json.dumps(fields), str(procs), json.dumps(run), json.dumps(overrides)]
         home = own_cgroup_procs(procs.parent.parent)
         subprocess.run(
-            [sys.executable, "-m", "vospoof_companion.sim.cpu_quota", *args, str(out), str(home)],
+            [sys.executable, "-m", "vospoof_companion.daemon.cpu_quota", *args, str(out), str(home)],
             check=True,
             timeout=600,
         )
