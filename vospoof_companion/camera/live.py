@@ -13,7 +13,10 @@ daemon picks the source (`daemon/cameras.py`).
 from __future__ import annotations
 
 import asyncio
+import dataclasses
+import functools
 import logging
+import re
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -22,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vospoof_companion.camera.files import VideoFileSource, decode_jpeg
 from vospoof_companion.camera.frames import Frame, FrameSourceError
@@ -42,6 +46,21 @@ class Grab:
     jpeg: bytes | None = None
     exposed_wall: float | None = None
     reduce: int = 1  # the image is grey at 1/reduce of the camera's size (`Frame.reduce`)
+    # the image not decoded yet (`image` None): decoded only if the loop takes this frame, so a frame
+    # replaced by a newer one while the loop was busy (a CPU short of time) costs no decode
+    decode: Callable[[], Any] | None = None
+
+    @property
+    def ended(self) -> bool:
+        """No frame at all: the source has nothing (a file played out)."""
+        return self.image is None and self.decode is None
+
+    def decoded(self) -> Any:
+        """The image, decoded now if it was deferred; None for a JPEG that does not decode."""
+        return self.decode() if self.image is None and self.decode is not None else self.image
+
+
+NOT_DECODED: NDArray[np.uint8] = np.zeros((0, 0), np.uint8)  # a frame's image until it is decoded
 
 
 BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
@@ -64,10 +83,11 @@ class ThreadedCamera:
         self.last_frame_wall: float | None = None
         self.error = ""
         self.dropped = 0  # frames replaced before the loop took them (the loop was busy)
+        self.undecodable = 0  # frames whose JPEG did not decode (skipped)
         self.uncertain = 0  # frames whose exposure time is unknown (a burst without driver stamps)
         self.fps = 0.0  # the frame rate asked for (0: unknown, no burst detection)
         self._last_grab: float | None = None
-        self._slot: Frame | None = None
+        self._slot: tuple[Frame, Callable[[], Any] | None] | None = None
         self._slot_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -105,22 +125,38 @@ class ThreadedCamera:
         """The grabbing thread runs (it ends only when stopped or at the end of a file)."""
         return self._thread is not None and self._thread.is_alive()
 
-    def _offer(self, loop: asyncio.AbstractEventLoop, deliver: Deliver, frame: Frame) -> bool:
+    def _offer(
+        self,
+        loop: asyncio.AbstractEventLoop,
+        deliver: Deliver,
+        frame: Frame,
+        decode: Callable[[], Any] | None = None,
+    ) -> bool:
         """Put `frame` in the one-frame slot; a frame the loop has not taken yet is replaced (and counted
-        as dropped), so the pipeline only ever gets the newest frame. False when the loop has closed."""
+        as dropped), so the pipeline only ever gets the newest frame, and only that one is decoded
+        (`decode`, on the loop as it takes it). False when the loop has closed."""
         with self._slot_lock:
             pending = self._slot is not None
             if pending:
                 self.dropped += 1
-            self._slot = frame
+            self._slot = (frame, decode)
         if pending:
             return True  # a callback is already scheduled: it will take the newest frame
 
         def take() -> None:
             with self._slot_lock:
-                f, self._slot = self._slot, None
-            if f is not None:
-                deliver(f)
+                taken, self._slot = self._slot, None
+            if taken is None:
+                return
+            f, dec = taken
+            if dec is not None:
+                image = dec()
+                if image is None:
+                    self.undecodable += 1
+                    log.warning("camera %s: a frame's JPEG does not decode; skipped", self.name)
+                    return
+                f = dataclasses.replace(f, image=image)
+            deliver(f)
 
         try:
             loop.call_soon_threadsafe(take)
@@ -134,12 +170,13 @@ class ThreadedCamera:
         now = self.clock()
         grabbed_after = None if self._last_grab is None else now - self._last_grab
         self._last_grab = now
+        image = NOT_DECODED if g.image is None else g.image
         if g.exposed_wall is not None:
-            return Frame(self.frames, g.exposed_wall, g.image, g.jpeg, reduce=g.reduce)
+            return Frame(self.frames, g.exposed_wall, image, g.jpeg, reduce=g.reduce)
         burst = self.fps > 0 and grabbed_after is not None and grabbed_after < BURST_FRACTION / self.fps
         if burst:
             self.uncertain += 1
-        return Frame(self.frames, now, g.image, g.jpeg, time_uncertain=burst, reduce=g.reduce)
+        return Frame(self.frames, now, image, g.jpeg, time_uncertain=burst, reduce=g.reduce)
 
     def _run(self, loop: asyncio.AbstractEventLoop, deliver: Deliver) -> None:
         backoff = 0.5
@@ -151,14 +188,14 @@ class ThreadedCamera:
                 while not self._stop.is_set():
                     got = self.grab()
                     g = got if isinstance(got, Grab) else Grab(got)
-                    if g.image is None:
+                    if g.ended:
                         if self.finished:
                             return
                         raise FrameSourceError(f"{self.name}: no frame")
                     frame = self._stamp(g)
                     self.frames += 1
                     self.last_frame_wall = self.clock()
-                    if not self._offer(loop, deliver, frame):
+                    if not self._offer(loop, deliver, frame, g.decode):
                         return
             except Exception as e:  # a driver's RuntimeError or cv2.error too: never a dead thread
                 self.failures += 1
@@ -184,11 +221,11 @@ class OpenCvCamera(ThreadedCamera):
         super().__init__(**kw)
         self.spec, self.width, self.height, self.fps, self.reduce = spec, width, height, fps, reduce
         self.name = spec
-        self._pts_base: float | None = None  # GStreamer: wall time of PTS 0
+        self._pts_base: float | None = None  # GStreamer: wall time of position 0
+        self._last_pts: float | None = None
         self._cap: Any = None
         self._raw_mjpeg = False
-        cv = cv2()
-        if spec.startswith("gst:") and "GStreamer:                   YES" not in cv.getBuildInformation():
+        if spec.startswith("gst:") and not has_gstreamer():
             raise FrameSourceError(
                 f"{spec}: this OpenCV build has no GStreamer (use the system OpenCV, e.g. "
                 "a venv with --system-site-packages on a Jetson)"
@@ -234,25 +271,28 @@ class OpenCvCamera(ThreadedCamera):
             return None
         exposed = self._exposure()
         if self._raw_mjpeg and img.ndim == 2 and img.shape[0] == 1:  # one row of JPEG bytes
-            jpeg = img.reshape(-1).tobytes()
-            decoded = decode_jpeg(img, self.reduce)
-            if decoded is None:
-                raise FrameSourceError(f"{self.spec}: a frame's JPEG does not decode")
-            return Grab(decoded, jpeg, exposed, self.reduce)
+            jpeg, reduce = img.reshape(-1).tobytes(), self.reduce
+            return Grab(None, jpeg, exposed, reduce, decode=functools.partial(decode_jpeg, img, reduce))
         gray = self.spec.startswith("gst:") and self.reduce > 1
         return Grab(img, None, exposed, self.reduce if gray else 1)
 
     def _exposure(self) -> float | None:
         """The driver's time stamp of the frame on the wall clock: V4L2's buffer time is CLOCK_MONOTONIC;
-        GStreamer's PTS counts from the pipeline's start (anchored at the first frame). None when the
-        driver gives none, or one that cannot be a recent frame's."""
+        GStreamer's is the pipeline's position as OpenCV reads it (not the buffer's PTS: the running
+        time of a live pipeline, the newest buffer in the appsink of one that does not sync), counted
+        from the pipeline's start and anchored at the first frame. None when the driver gives none, or
+        one that cannot be this recent frame's."""
         ms = float(self._cap.get(cv2().CAP_PROP_POS_MSEC) or 0.0)
         if ms <= 0:
             return None
         if self.spec.startswith("gst:"):
             if self._pts_base is None:
                 self._pts_base = self.clock() - ms / 1000.0
-            return self._pts_base + ms / 1000.0
+            t = self._pts_base + ms / 1000.0
+            if self._last_pts is not None and t <= self._last_pts:
+                return None  # the position did not move on: a frame queued behind this one holds it
+            self._last_pts = t
+            return t
         age = time.monotonic() - ms / 1000.0
         return self.clock() - age if 0.0 <= age < 2.0 else None
 
@@ -262,15 +302,26 @@ class OpenCvCamera(ThreadedCamera):
             self._cap = None
 
 
+def has_gstreamer() -> bool:
+    """This OpenCV build reads GStreamer pipelines (pip's wheels do not; Debian's and a Jetson's do)."""
+    return re.search(r"GStreamer:\s+YES", cv2().getBuildInformation()) is not None
+
+
 def gray_pipeline(pipeline: str, width: int, height: int) -> str | None:
     """A GStreamer pipeline ending in `appsink`, with a conversion to GRAY8 at width x height before
-    it (done in GStreamer, where a Jetson's `nvvidconv` would do it in hardware); None when it does
+    it (done in GStreamer, where a Jetson's `nvvidconv` would do it in hardware) and the appsink keeping
+    only the newest frame (`max-buffers=1 drop=true`, unless the pipeline sets them); None when it does
     not end in an appsink."""
     head, sep, sink = pipeline.rpartition("!")
-    if not sep or not sink.strip().startswith("appsink"):
+    sink = sink.strip()
+    if not sep or not sink.startswith("appsink"):
         return None
     caps = f"video/x-raw,format=GRAY8,width={width},height={height}"
-    return f"{head.rstrip()} ! videoconvert ! videoscale ! {caps} ! {sink.strip()}"
+    # a daemon short of CPU takes the newest frame; appsink would queue every one it is too slow for
+    for prop, default in (("max-buffers", "1"), ("drop", "true")):
+        if f"{prop}=" not in sink:
+            sink += f" {prop}={default}"
+    return f"{head.rstrip()} ! videoconvert ! videoscale ! {caps} ! {sink}"
 
 
 class Picamera2Camera(ThreadedCamera):
@@ -393,12 +444,12 @@ class PacedFileCamera(ThreadedCamera):
     def open(self) -> None:
         if self._src is None:
             self._src = VideoFileSource(self.path, reduce=self.reduce)
-            self._it = self._src.frames()
+            self._it = self._src.frames_deferred()
             self._start = self.start_wall if self.start_wall is not None else self.clock()
 
     def grab(self) -> Any:
         try:
-            f = next(self._it)
+            f, decode = next(self._it)
         except StopIteration:
             self._done = True
             return None
@@ -408,7 +459,8 @@ class PacedFileCamera(ThreadedCamera):
         wait = due - self.clock()
         if wait > 0:
             self._stop.wait(wait)
-        return Grab(f.image, f.jpeg, due, f.reduce)  # exposed when due, however late the grab (a loaded CPU)
+        # exposed when due, however late the grab (a loaded CPU); decoded only if the loop takes it
+        return Grab(None if decode else f.image, f.jpeg, due, f.reduce, decode=decode)
 
     def release(self) -> None:
         if self._done and self._src is not None:

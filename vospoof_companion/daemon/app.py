@@ -23,10 +23,11 @@ The receiver's own spoofing flag (GNSS_INTEGRITY) goes to the pipeline like any 
 message says it is there, and its absence `supervision.RECEIVER_WAIT_S` after the first HEARTBEAT is
 said once.
 
-The loop's own tasks: HEARTBEAT at 1 Hz as MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID with the
-vehicle's system id and component 191 (system_status STANDBY before the first fix and frame, ACTIVE
-while judging, CRITICAL after a declaration); the stream requests; supervision every 0.5 s (link, camera
-stall, systemd READY / WATCHDOG / STATUS).
+HEARTBEAT at 1 Hz, from a thread of its own (a busy loop does not hold it back), as
+MAV_TYPE_ONBOARD_CONTROLLER / MAV_AUTOPILOT_INVALID with the vehicle's system id and component 191
+(system_status STANDBY before the first fix and frame, ACTIVE while judging, CRITICAL after a
+declaration). The loop's own tasks: the stream requests; supervision every 0.5 s (link, camera stall,
+frames dropped, systemd READY / WATCHDOG / STATUS).
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
+import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -44,6 +47,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.live import ThreadedCamera
 from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
+from vospoof_companion.cvcompat import cv2
 from vospoof_companion.daemon import ground_station as say
 from vospoof_companion.daemon.camera_nav import MESSAGES as NAV_MESSAGES
 from vospoof_companion.daemon.camera_nav import STREAMS_HZ as NAV_STREAMS_HZ
@@ -59,6 +63,7 @@ from vospoof_companion.daemon.supervision import (
     CameraView,
     CameraWatch,
     ClockWatch,
+    DropWatch,
     ReceiverWatch,
     Watchdog,
     link_line,
@@ -89,6 +94,13 @@ from vospoof_companion.pipeline.timing import live_clock_known
 
 log = logging.getLogger("vospoof_companion.daemon")
 
+HEARTBEAT_S = 1.0
+# OpenCV's worker threads while the daemon runs: one, its own. Its pool splits each 320x240 frame's LK and
+# resize across the cores and spins waiting for work: 13.5 % of a core against 9.5 % with one thread at
+# 640x480 and 30 fps (`benchmarks/daemon.py` compares the two; `opencv_threads_default_` figures), and
+# the other cores are the video link's and mavlink-router's. None: OpenCV's default (all cores).
+OPENCV_THREADS: int | None = 1
+GIL_SWITCH_S = 0.001  # the HEARTBEAT's thread waits at most this long of another thread's CPU for the GIL
 STREAM_ACK_S = 0.5  # a stream request's COMMAND_ACK is waited for this long (once; it is re-asserted)
 GUARDED = frozenset({"GPS_RAW_INT", "ATTITUDE", "GLOBAL_POSITION_INT", "DISTANCE_SENSOR", "SYSTEM_TIME"})
 
@@ -179,6 +191,7 @@ class Daemon:
         self._declared = False
         self._link_changes = 0  # found, lost, recovered: a stream measurement across one is not judged
         self.camera_watch = CameraWatch()
+        self.drop_watch = DropWatch()
         self.receiver_watch = ReceiverWatch()
         self.watchdog = Watchdog(s.mavlink.watchdog_silent_s)
         self._unheard: list[StatusLine] = []  # what could not be said yet: no autopilot heard
@@ -193,6 +206,8 @@ class Daemon:
             clock,
         )
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._send_lock = threading.Lock()
+        self._heartbeat_stop = threading.Event()
         self._stop = asyncio.Event()
         self.listening = asyncio.Event()  # set once the link is open: `address` is then known
         self.address: tuple[str, int] | None = None  # the socket's own address (port 0 binds a free one)
@@ -200,6 +215,18 @@ class Daemon:
     # -- life cycle ---------------------------------------------------------------------------------
 
     async def run(self) -> DaemonStats:
+        cv, threads, switch = cv2(), cv2().getNumThreads(), sys.getswitchinterval()
+        if OPENCV_THREADS is not None:
+            cv.setNumThreads(OPENCV_THREADS)
+        # at 5 % of a core, the default 5 ms of another thread's CPU before the GIL changes hands is 100 ms
+        sys.setswitchinterval(GIL_SWITCH_S)
+        try:
+            return await self._run()
+        finally:
+            cv.setNumThreads(threads)
+            sys.setswitchinterval(switch)
+
+    async def _run(self) -> DaemonStats:
         loop = asyncio.get_running_loop()
         m = self.settings.mavlink
         self._link = self.link_factory(m.connect, m.baud, m.system_id or 1, m.component_id, signing=m.signing)
@@ -221,7 +248,9 @@ class Daemon:
             self.camera.name,
             self.settings.failsafe.action,
         )
-        loops = [self._heartbeat_loop(), self._stream_loop(), self._supervise()]
+        heartbeat = threading.Thread(target=self._heartbeat_thread, name="heartbeat", daemon=True)
+        heartbeat.start()
+        loops = [self._stream_loop(), self._supervise()]
         if self.limits.until is not None:
             loops.append(self._watch_until(self.limits.until))
         tasks = [asyncio.create_task(t) for t in loops]
@@ -237,6 +266,8 @@ class Daemon:
             for t in tasks:
                 t.cancel()
             await asyncio.gather(*tasks, return_exceptions=True)
+            self._heartbeat_stop.set()
+            heartbeat.join(timeout=2.0)
             self.camera.stop()
             self._reader.stop()
             self._handle(self.pipeline.finish())
@@ -275,18 +306,20 @@ class Daemon:
     # -- sending ------------------------------------------------------------------------------------
 
     def send(self, msg: Any) -> None:
+        """From the loop and the HEARTBEAT's thread: one at a time (pymavlink's sequence number)."""
         assert self._link is not None
         mav = self._link.mav
         v = self.tracker.vehicle
-        if v.seen and mav.srcSystem != v.system_id and not self.settings.mavlink.system_id:
-            mav.srcSystem = v.system_id  # a companion shares its vehicle's system id
-        try:
-            mav.send(msg)
-        except OSError as e:  # nobody to send to yet (udpin before the first packet), or a dead link
-            log.debug("send %s failed: %s", msg.get_type(), e)
-            return
-        self.stats.sent[msg.get_type()] += 1
-        self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
+        with self._send_lock:
+            if v.seen and mav.srcSystem != v.system_id and not self.settings.mavlink.system_id:
+                mav.srcSystem = v.system_id  # a companion shares its vehicle's system id
+            try:
+                mav.send(msg)
+            except OSError as e:  # nobody to send to yet (udpin before the first packet), or a dead link
+                log.debug("send %s failed: %s", msg.get_type(), e)
+                return
+            self.stats.sent[msg.get_type()] += 1
+            self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
 
     def _status(self) -> int:
         if self._declared:
@@ -295,15 +328,20 @@ class Daemon:
             return MAV_STATE_ACTIVE
         return MAV_STATE_STANDBY
 
-    async def _heartbeat_loop(self) -> None:
+    def _heartbeat_thread(self) -> None:
+        """HEARTBEAT at 1 Hz from a thread of its own, on a fixed grid of the monotonic clock: a loop
+        busy with a frame or a window, for long on a CPU short of time (at 5 % of a core, 15 ms of work
+        take 300 ms), does not hold it back, and a late send stretches one gap, not every one after it."""
         assert self._link is not None
-        while True:
+        due = time.monotonic()
+        while not self._heartbeat_stop.is_set():
             self.send(
                 self._link.mav.heartbeat_encode(
                     MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, self._status()
                 )
             )
-            await asyncio.sleep(1.0)
+            due = max(due + HEARTBEAT_S, time.monotonic() - HEARTBEAT_S / 2)  # a long stall: not a burst
+            self._heartbeat_stop.wait(max(0.0, due - time.monotonic()))
 
     async def _stream_loop(self) -> None:
         assert self._link is not None
@@ -358,8 +396,11 @@ class Daemon:
             if change is not None:
                 self._link_change(change)
             cam = self.camera
-            view = CameraView(cam.last_frame_wall, cam.failures, cam.finished, cam.error)
+            view = CameraView(
+                cam.last_frame_wall, cam.failures, cam.finished, cam.error, cam.frames, cam.dropped
+            )
             self.gcs.send_line(self.camera_watch.check(now, view))
+            self.gcs.send_line(self.drop_watch.check(view))
             found = self.tracker.found_at
             self.gcs.send_line(self.receiver_watch.check(now, found, self.pipeline.receiver.seen))
             clock = self.clock_watch.check(now)
