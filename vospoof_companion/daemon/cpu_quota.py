@@ -22,7 +22,10 @@ from typing import Any
 
 from vospoof_companion.sim.simulate import SimulatedFlight
 
-PERIOD_US = 100_000
+# The quota's accounting period: 20 ms, the shortest in which 5 % is still the kernel's least quota (1 ms).
+# A slow or throttled CPU runs the daemon a little all the time; the default 100 ms period instead lets it
+# run 5 ms and then holds it 95 ms, which a HEARTBEAT falling in the hold shows as a 1.1-1.2 s gap.
+PERIOD_US = 20_000
 V2_ROOT = Path("/sys/fs/cgroup")
 V1_CPU = Path("/sys/fs/cgroup/cpu")
 
