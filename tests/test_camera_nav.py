@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import bisect
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.config.build import failsafe_config, settings
 from vospoof_companion.config.loader import ConfigError, load_config
 from vospoof_companion.config.sections import FailsafeConfigError
+from vospoof_companion.daemon.camera_nav import trusted_until
+from vospoof_companion.detection.detector import Detector
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
@@ -153,6 +156,33 @@ def test_a_declaration_carries_the_last_trusted_fix_forward_by_the_camera():
     assert e.east_m == pytest.approx(25.0, abs=0.01)  # the GPS's again
 
 
+def test_after_a_gps_jump_the_declaration_rebases_on_the_last_fix_before_it():
+    """The detector's onset, through `trusted_until` as the daemon passes it: a 30 m jump east between
+    keyframes 29 and 30 is carried forward from keyframe 29 (flown: the 20 m steps since), not from a
+    fix after the jump (30 m off) nor from long before it."""
+    plane = LocalTangentPlane(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+    kfs = []
+    for kf in north_flight(60):
+        assert kf.gps is not None
+        lat, lon, _ = plane.to_geodetic(30.0 if kf.index >= 30 else 0.0, 20.0 * kf.index, 50.0)
+        kfs.append(dataclasses.replace(kf, gps=GpsFix(float(lat), float(lon), 650.0)))
+    nav, det = CameraNav(), Detector()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(kfs):
+        fed(nav, kf, i)
+        change = det.update(kf).change
+        if change is not None:
+            assert change.kind == "spoofing_declared"
+            assert change.onset_time_s is not None and T0 + 58.0 < change.onset_time_s <= T0 + 60.0
+            assert nav.declared(trusted_until(change))
+            e = nav.at(kf.time_s)
+            assert e is not None and e.carried and e.flown_m == pytest.approx(20.0 * (i - 29))
+            assert e.east_m == pytest.approx(0.0, abs=0.01)
+            break
+    else:
+        pytest.fail("the jump was not declared")
+
+
 def test_no_estimate_without_an_origin_a_height_or_a_fresh_frame():
     nav = CameraNav()
     for i, kf in enumerate(north_flight(3)):
@@ -203,7 +233,7 @@ def replayed(flight: Path):
                 nav.references(ev.payload.references)
             elif isinstance(ev.payload, SpoofingDeclared):
                 c = ev.payload.change
-                assert nav.declared(c.onset_time_s if c.onset_time_s is not None else c.time_s)
+                assert nav.declared(trusted_until(c))
                 declared = ev.time_s
         for r in out.tracks:
             nav.track(r)

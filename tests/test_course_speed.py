@@ -2,13 +2,14 @@
 
 import dataclasses
 
+import numpy as np
 import pytest
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection.course_speed import CourseSpeed, Reference, median
 from vospoof_companion.detection.decision import Declarer
-from vospoof_companion.detection.sequential import Cusum
-from vospoof_companion.detection.types import WindowResult
+from vospoof_companion.detection.sequential import Cusum, Span
+from vospoof_companion.detection.types import Onset, WindowResult
 
 P = detector_params(load_config(None))
 
@@ -22,6 +23,7 @@ def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, r
         lat_deg=0.0,
         lon_deg=0.0,
         judged=True,
+        newest=Onset(i + 4, 1008.0 + 2 * i, 0.0, 0.0),
         measures={"sedcp": 0.0, "hod_ad": 0.0, "hod_td": 0.0},
         flags={"sedcp": False, "hod_ad": False, "hod_td": False},
         course_offset_deg=course,
@@ -84,21 +86,136 @@ def test_speed_is_judged_only_over_level_ground_and_long_enough_windows():
 def test_a_cusum_declares_at_once_and_says_what_fired():
     p = dataclasses.replace(P, declare_measures=("sedcp",))
     dec, cs = Declarer(p), CourseSpeed(p)
-    changes = [dec.update(cs.update(window(i))) for i in range(20)]
-    changes += [dec.update(cs.update(window(20 + i, course=3.0))) for i in range(3)]
+    # a 3 deg redirection at 1041 s (between keyframes 20 and 21), in the windows as it reaches them:
+    # each window's departure is the share of its stretch after the onset
+    windows = (cs.update(window(i, course=3 * ramp(i, 1041.0))) for i in range(32))
+    changes = [dec.update(w, cs.change_point) for w in windows]
     declared = [c for c in changes if c is not None]
     assert len(declared) == 1 and declared[0].kind == "spoofing_declared" and declared[0].immediate
     value, threshold = declared[0].fired["course_cusum"]
     assert value > threshold == P.thresholds["course_cusum"]
-    assert declared[0].onset_source == "cusum" and declared[0].onset_index == 20  # the change point
+    c = declared[0]
+    assert c.onset_source == "cusum" and c.onset_time_s is not None and c.onset_earliest_s is not None
+    assert abs(c.onset_time_s - 1041.0) <= 1.0 and c.onset_index == 20  # the last fix before it
+    assert c.onset_earliest_s <= c.onset_time_s
 
 
-def test_the_cusum_change_point_is_where_its_sum_last_left_zero():
-    c: Cusum[int] = Cusum(0.5, clip=1.5)
-    for t, x in enumerate([1.0, 0.0, 0.0, -0.2, 0.9, 0.8, 1.0]):
-        c.update(x, t)
-    assert c.change_point == 4  # left zero at 0, came back to it, left again at 4
-    assert Cusum(0.5).change_point is None
+def ramp(i, onset_s, start=None, end=None):
+    """The share of window i's stretch (`window`'s times) after `onset_s`: how a change of course or
+    speed from then on moves the window's value."""
+    start, end = 992.0 + 2 * i if start is None else start, 1008.0 + 2 * i if end is None else end
+    return min(1.0, max(0.0, (end - onset_s) / (end - start)))
+
+
+def left_zero(xs, allowance=0.5, reference=0.0):
+    """Where a CUSUM's high sum last left zero (the old change point), for comparison."""
+    s, at = 0.0, None
+    for i, x in enumerate(xs):
+        new = max(0.0, s + x - reference - allowance)
+        at = i if s == 0.0 and new > 0.0 else at
+        s = new
+    return at
+
+
+@pytest.mark.parametrize("size", [2.0, 5.0])
+def test_the_change_point_is_fitted_to_the_ramp_not_where_the_sum_left_zero(size):
+    """Steps 2 s apart, each with its own course noise (0.5 deg), from a time between keyframes 30 and
+    31 on turned by `size`; a window's course is its 8 steps' mean, so a change reaches the windows as
+    a ramp, and noise makes the sum leave zero windows before it begins (where the old change point
+    was). The fit of the ramp finds it within a keyframe (2 s) in most flights, and closer than the
+    sum's last departure from zero."""
+    new, old = [], []
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        onset = 1000.0 + 2 * 30 + 2 * rng.uniform()
+        steps = rng.normal(0.0, 0.5, 80) + size * (1000.0 + 2 * np.arange(80) > onset)  # into keyframe j
+        cs = CourseSpeed(P)
+        xs = []
+        for i in range(4, 76):  # window i: keyframes i-4 .. i+4, steps into i-3 .. i+4
+            xs.append(float(steps[i - 3 : i + 5].mean()))
+            if cs.update(window(i, course=xs[-1])).flags.get("course_cusum"):
+                break
+        cp = cs.change_point("course_cusum")
+        assert cp is not None
+        new.append(abs(cp.onset.time_s - onset))
+        old.append(abs(1000.0 + 2 * (4 + left_zero(xs, reference=cs.course.value or 0.0)) - onset))
+    assert np.median(new) <= 1.5 and np.percentile(new, 75) <= 2.0
+    assert np.median(new) < np.median(old) - 1.0
+
+
+def test_the_change_point_of_a_jump_is_the_window_it_entered():
+    """A GPS jump moves the value of the windows that hold it and of none after (a pulse): the speed
+    CUSUM's samples are the windows' newer halves (centre to end)."""
+    cs = CourseSpeed(P)
+    for i in range(20):
+        cs.update(window(i, log_scale=0.002 * (-1) ** i))
+    jump = 1000.0 + 2 * 40 + 1.0  # between keyframes 40 and 41
+    first = None
+    for i in range(20, 60):
+        inside = 1000.0 + 2 * i < jump <= 1008.0 + 2 * i  # the newer half holds the jump
+        x = 0.3 if inside else 0.004 * (-1) ** i
+        w = cs.update(window(i, log_scale=x / 2, recent=x))
+        if w.flags.get("speed_cusum"):
+            first = w
+            break
+    assert first is not None
+    cp = cs.change_point("speed_cusum")
+    assert abs(cp.onset.time_s - jump) <= 1.0 and cp.onset.index == 40 and cp.earliest_s <= jump
+
+
+def test_the_fit_starts_where_the_sum_last_left_zero_less_a_lead():
+    c = Cusum(0.5, clip=1.5, lead=2)
+    assert c.change_point is None and Cusum(0.5).change_point is None
+    spans = [Span(2.0 * t - 8, 2.0 * t + 8, Onset(t, 2.0 * t, 0.0, 0.0)) for t in range(40)]
+    for t in range(40):
+        # an old departure, drained, then a new one
+        c.update(1.0 if 10 <= t < 14 or t >= 30 else 0.0, spans[t])
+    cp = c.change_point
+    assert cp is not None and cp.onset.time_s > 2.0 * 20  # the new departure, not the old
+
+
+def declarer_and_course(k_clear=None):
+    p = dataclasses.replace(P, declare_measures=("sedcp",))
+    if k_clear is not None:
+        p = dataclasses.replace(p, clear_after=k_clear)
+    return Declarer(p), CourseSpeed(p)
+
+
+def test_a_declaration_is_held_while_a_cusum_holds_evidence_and_cleared_once_it_drained():
+    """A spoofer who, once declared, brings the course back to just inside the allowance leaves the
+    CUSUM under its threshold but not draining: before, the declaration cleared after k windows and the
+    next outlier re-declared at once (the alarm flaps). Now it is held until every declaring CUSUM is
+    back at 0, and after the clear a single outlier cannot re-declare."""
+    dec, cs = declarer_and_course()
+    feed = [window(i, course=3.0 * ramp(i, 1041.0)) for i in range(28)]
+    changes = [dec.update(cs.update(w), cs.change_point) for w in feed]
+    assert [c.kind for c in changes if c] == ["spoofing_declared"]
+    i = 28
+    while cs.update(window(i, course=0.0)).measures["course_cusum"] >= 1.2:  # drains 0.5 a window
+        i += 1
+    # now 0.49 deg: inside the allowance (0.5), under the threshold, the sum drains by 0.01 a window
+    held = [dec.update(cs.update(window(i + 1 + j, course=0.49))) for j in range(30)]
+    assert not any(held) and dec.declared  # it cleared after k = 9 windows without the drain rule
+    w = cs.update(window(i + 31, course=0.49))
+    assert 0 < w.measures["course_cusum"] < P.thresholds["course_cusum"]
+    changes = [dec.update(cs.update(window(i + 32 + j, course=-0.2))) for j in range(20)]
+    assert [c.kind for c in changes if c] == ["spoofing_cleared"] and not dec.declared
+    outlier = cs.update(window(i + 52, course=40.0))  # clipped: adds 1.5 - 0.5 to an empty sum
+    assert outlier.measures["course_cusum"] < P.thresholds["course_cusum"] and dec.update(outlier) is None
+
+
+def test_a_clear_still_takes_k_clean_windows_once_the_cusums_have_drained():
+    dec, cs = declarer_and_course()
+    changes = [dec.update(cs.update(window(i, course=20.0 * ramp(i, 1041.0)))) for i in range(24)]
+    assert [c.kind for c in changes if c] == ["spoofing_declared"]
+    after = [(cs.update(window(24 + j, course=-8.0 if j < 3 else 0.0)), j) for j in range(30)]
+    cleared = [(j, w) for w, j in after if (c := dec.update(w)) and c.kind == "spoofing_cleared"]
+    # three large negative departures drain the high sum at once but fill the low one, which drains
+    # at 0.5 a window: held until it is back at 0, then cleared on that window (k clean ones behind it)
+    assert len(cleared) == 1
+    j, w = cleared[0]
+    assert "course_cusum" not in w.measures or w.measures["course_cusum"] == 0.0
+    assert j >= P.clear_run + 3
 
 
 def test_a_reference_that_could_not_be_learned_is_reported_once_with_why():

@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.config.sections import FailsafeConfig
 from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
+from vospoof_companion.detection.types import StateChange
 from vospoof_companion.mavlink.commands import AckWaiter, command_long
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
 from vospoof_companion.nav.estimator import CameraNav, Origin
@@ -89,8 +90,7 @@ class CameraNavLink:
             if isinstance(p, ReferencesLearned):
                 self.nav.references(p.references)
             elif isinstance(p, SpoofingDeclared):
-                onset = p.change.onset_time_s if p.change.onset_time_s is not None else p.change.time_s
-                if not self.nav.declared(onset):
+                if not self.nav.declared(trusted_until(p.change)):
                     log.error("camera_nav: no trusted fix before the onset to carry forward")
             elif isinstance(p, SpoofingCleared):
                 self.nav.cleared()
@@ -145,3 +145,13 @@ class CameraNavLink:
                 if self.nav.has_origin:
                     return
                 await asyncio.sleep(0.1)
+
+
+def trusted_until(c: StateChange) -> float:
+    """Until when GPS is trusted at a declaration: the earliest its onset can be (the change point's
+    lower bound: a fix after the true onset, even a second after a jump, would carry the jump), else the
+    onset, else the declaration's own time."""
+    for t in (c.onset_earliest_s, c.onset_time_s):
+        if t is not None:
+            return t
+    return c.time_s

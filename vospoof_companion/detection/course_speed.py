@@ -34,13 +34,14 @@ import math
 import statistics
 
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.sequential import Cusum
-from vospoof_companion.detection.types import Onset, WindowResult
+from vospoof_companion.detection.sequential import Cusum, Span
+from vospoof_companion.detection.types import ChangePoint, WindowResult
 
 # windows spanning less than this fraction of `reference_span_m` (hover, slow flight) are not judged for
 # course and speed, nor learned from: their angle and scale are mostly GPS noise
 MIN_WEIGHT = 0.3
 PROVISIONAL = 3  # windows before a reference being learned is used
+CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
 
 
 class Reference:
@@ -92,7 +93,7 @@ class Reference:
 
 class CourseSpeed:
     """Adds the course and speed measures to judged windows, fed in order (state: references, CUSUMs).
-    It completes each window's `measures`, `flags` and `change_points` in place, before the detector
+    It completes each window's `measures` and `flags` in place, before the detector
     hands the window out: feed it fresh windows from `judge_window`, each once."""
 
     def __init__(self, params: DetectorParams) -> None:
@@ -104,13 +105,11 @@ class CourseSpeed:
             p.course_offset_deg, p.learn_s, p.learn_min_windows, t.get("course", math.inf), angle=True
         )
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", math.inf))
-        # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can
-        # each tagged with the window it was fed, so that its change point is a window
-        self._course_cusum: Cusum[WindowResult] = Cusum(
-            p.course_allowance_deg, t.get("course_cusum", math.inf)
-        )
-        self._speed_cusum: Cusum[WindowResult] = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf))
-        self._turn_cusum: Cusum[WindowResult] = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf))
+        # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can;
+        # each sample comes with the stretch of track it was measured over, for the change point
+        self._course_cusum = Cusum(p.course_allowance_deg, t.get("course_cusum", math.inf), p.window)
+        self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
+        self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -126,14 +125,14 @@ class CourseSpeed:
         if self._t0 is None:
             self._t0 = w.center_time_s
         extra: dict[str, float] = {}
-        changes: dict[str, Onset] = {}
+        whole = Span(w.start_time_s, w.end_time_s, w.where, w.newest)
         weight = self._weight(w.course_span_m)
         if self._use_course and w.course_offset_deg is not None and weight >= MIN_WEIGHT:
             dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
-                extra["course_cusum"] = self._course_cusum.update(dev * weight, w)
-        _carry(extra, changes, "course_cusum", self._course_cusum)
+                extra["course_cusum"] = self._course_cusum.update(dev * weight, whole)
+        _carry(extra, "course_cusum", self._course_cusum)
         weight = self._weight(w.gps_span_m)
         level = w.level_mismatch is not None and abs(w.level_mismatch) <= self.p.max_level_mismatch
         if self._use_speed and w.log_scale is not None and level and weight >= MIN_WEIGHT:
@@ -142,13 +141,15 @@ class CourseSpeed:
                 extra["speed"] = abs(dev * weight)
                 recent = self._recent(w)
                 if recent is not None:
-                    extra["speed_cusum"] = self._speed_cusum.update(recent, w)
-        _carry(extra, changes, "speed_cusum", self._speed_cusum)
+                    # the newer half: from the centre to the end
+                    half = Span(w.center_time_s, w.end_time_s, w.where, w.newest)
+                    extra["speed_cusum"] = self._speed_cusum.update(recent, half)
+        _carry(extra, "speed_cusum", self._speed_cusum)
         weight = self._weight(w.turn_span_m)
         if self._use_turn and w.turn_excess_deg is not None and weight >= MIN_WEIGHT:
             extra["turn"] = abs(w.turn_excess_deg * weight)
-            extra["turn_cusum"] = self._turn_cusum.update(w.turn_excess_deg * weight, w)
-        _carry(extra, changes, "turn_cusum", self._turn_cusum)
+            extra["turn_cusum"] = self._turn_cusum.update(w.turn_excess_deg * weight, whole)
+        _carry(extra, "turn_cusum", self._turn_cusum)
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
         w.measures.update(extra)
@@ -156,8 +157,14 @@ class CourseSpeed:
         for m, v in extra.items():
             if m in thresholds:
                 w.flags[m] = v > thresholds[m]
-        w.change_points.update(changes)
         return w
+
+    def change_point(self, name: str) -> ChangePoint | None:
+        """Where the departure a CUSUM (`CUSUMS`) holds began, fitted to its recent samples now: asked
+        when it declares (the fit is too dear for every window)."""
+        cusums = {"course_cusum": self._course_cusum, "speed_cusum": self._speed_cusum}
+        cusum = cusums.get(name, self._turn_cusum if name == "turn_cusum" else None)
+        return None if cusum is None else cusum.change_point
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
@@ -195,17 +202,12 @@ class CourseSpeed:
                 )
 
 
-def _carry(extra: dict[str, float], changes: dict[str, Onset], name: str, cusum: Cusum[WindowResult]) -> None:
-    """The CUSUM's value and change point on this window. A window that cannot judge course or speed
-    (a turn, a slope) leaves the sum as it was and carries it: evidence already accumulated stays
-    flagged until windows that can judge bring it back down, so a declaration is not cleared by a
-    survey's turns."""
-    value = cusum.value
-    if value > 0:
-        extra.setdefault(name, value)
-        cp = cusum.change_point
-        if cp is not None:
-            changes[name] = cp.where
+def _carry(extra: dict[str, float], name: str, cusum: Cusum) -> None:
+    """The CUSUM's value on this window. A window that cannot judge course or speed (a turn, a slope)
+    leaves the sum as it was and carries it: evidence already accumulated stays flagged until windows
+    that can judge bring it back down, so a declaration is not cleared by a survey's turns."""
+    if cusum.value > 0:
+        extra.setdefault(name, cusum.value)
 
 
 def median(values: list[float], angle: bool = False) -> float:

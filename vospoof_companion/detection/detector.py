@@ -80,7 +80,7 @@ def _decide(w: WindowResult, course_speed: CourseSpeed, declarer: Declarer) -> D
     w = course_speed.update(w)
     return DetectorOutput(
         window=w,
-        change=declarer.update(w),
+        change=declarer.update(w, course_speed.change_point),
         learned=course_speed.just_learned or None,
         not_learned=course_speed.not_learned or None,
     )

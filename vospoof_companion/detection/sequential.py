@@ -1,50 +1,144 @@
-"""A two-sided CUSUM: small persistent departures add up, noise around zero does not.
+"""A two-sided CUSUM: small persistent departures add up, noise around zero does not; and where the
+departure it accumulated began.
 
 Page's cumulative sum: S+ <- max(0, S+ + x - allowance), S- <- max(0, S- - x - allowance). A departure
 larger than the allowance grows one of the sums by its excess every sample, for as long as it lasts; a
 genuine signal that wanders within the allowance keeps both sums near 0. Each sample is first clipped to
 +-`clip`, so one outlier (a yaw sample from a turn, a GPS jump) adds at most `clip - allowance`: a
 persistent departure still grows the sum without bound, an isolated one cannot declare alone.
-Each side remembers the tag of the sample at which it last left zero: the change point, where the
-departure it is accumulating began (a declaration's onset), rather than where enough had accumulated.
-Plain and fed in order.
+
+The change point (a declaration's onset) is not where the sum last left zero: on noise the sum leaves
+zero windows before a small departure begins, and keeps what it gathered (5-7.5 s early on surveys, 26 s
+on a SITL jump). Each sample summarises a stretch of the track (`Span`: a window, or its newer half), so
+a change at time tau reaches it in a known shape: a change of course or speed (the GPS displacements
+turned or scaled from tau on) moves a window's value by the share of its stretch after tau (a ramp
+over the windows that hold tau, then a plateau); a jump of the position (one GPS step) moves the value
+of every window whose stretch holds tau, and of none after (a pulse). `estimate_change` fits both
+shapes by least squares to the recent samples (the departure 0 before tau, an unknown size after it:
+the maximum-likelihood change point under Gaussian noise) and keeps the better fit. Plain and fed in
+order; no clock.
 """
 
 from __future__ import annotations
 
-from typing import Generic, TypeVar
+import math
+from collections import deque
+from dataclasses import dataclass
 
-T = TypeVar("T")
+import numpy as np
+
+from vospoof_companion.detection.types import ChangePoint, Onset
+
+# samples kept for the change point: a small departure takes tens of windows to declare (a 1 deg
+# redirection on a survey, about 30), and the fit looks `lead` samples before the sum last left zero
+HISTORY = 96
+# the sizes fitted, as multiples of the clip (the CUSUM's threshold): from a fraction of the allowance
+# to a departure that saturates every sample
+SIZES = np.geomspace(0.05, 100.0, 56)
+# the change point's lower bound: the earliest tau whose fit is within this many log-likelihood units of
+# the best one's (2: about a 95 % interval)
+BOUND_LOGLIK = 2.0
 
 
-class Cusum(Generic[T]):
-    def __init__(self, allowance: float, clip: float = float("inf")) -> None:
+@dataclass(frozen=True)
+class Span:
+    """What one CUSUM sample summarises: the stretch of the track its value was measured over (data
+    times) and the window's centre, a genuine fix while the change is after it."""
+
+    start_s: float
+    end_s: float
+    where: Onset
+    newest: Onset | None = None  # the window's newest keyframe
+
+
+class Cusum:
+    def __init__(self, allowance: float, clip: float = float("inf"), lead: int = 9) -> None:
         self.allowance = allowance
         self.clip = clip
+        self.lead = lead
         self.high = 0.0
         self.low = 0.0
-        self._high_from: T | None = None
-        self._low_from: T | None = None
+        self._history: deque[tuple[float, Span]] = deque(maxlen=HISTORY)
+        self._since_zero = (0, 0)  # samples since the high (low) sum was last 0
 
     @property
     def value(self) -> float:
         """The larger of the two sums: how much evidence of a persistent departure, either sign."""
         return max(self.high, self.low)
 
+    def update(self, x: float, span: Span | None = None) -> float:
+        raw, x = x, min(self.clip, max(-self.clip, x))
+        self.high = max(0.0, self.high + x - self.allowance)
+        self.low = max(0.0, self.low - x - self.allowance)
+        hi, lo = self._since_zero
+        self._since_zero = (hi + 1 if self.high > 0 else 0, lo + 1 if self.low > 0 else 0)
+        if span is not None:
+            self._history.append((raw, span))
+        return self.value
+
+    def reset(self) -> None:
+        """Back to no evidence (a new flight segment): the sums and the history."""
+        self.high = self.low = 0.0
+        self._since_zero = (0, 0)
+        self._history.clear()
+
     @property
-    def change_point(self) -> T | None:
-        """The tag of the sample at which the larger sum last left zero; None while both are 0."""
+    def change_point(self) -> ChangePoint | None:
+        """Where the departure the larger sum holds began (`estimate_change` over the samples since that
+        sum last left zero and `lead` before); None while both sums are 0 or no sample had a span."""
         if self.value == 0.0:
             return None
-        return self._high_from if self.high >= self.low else self._low_from
+        sign, since = (1.0, self._since_zero[0]) if self.high >= self.low else (-1.0, self._since_zero[1])
+        recent = list(self._history)[-(since + self.lead) :]
+        if not recent:
+            return None
+        return estimate_change([x for x, _ in recent], [s for _, s in recent], sign, self.clip)
 
-    def update(self, x: float, tag: T | None = None) -> float:
-        x = min(self.clip, max(-self.clip, x))
-        high = max(0.0, self.high + x - self.allowance)
-        low = max(0.0, self.low - x - self.allowance)
-        if self.high == 0.0 and high > 0.0:
-            self._high_from = tag
-        if self.low == 0.0 and low > 0.0:
-            self._low_from = tag
-        self.high, self.low = high, low
-        return self.value
+
+def estimate_change(xs: list[float], spans: list[Span], sign: float, clip: float) -> ChangePoint | None:
+    """The maximum-likelihood change time of the samples `xs` (departures, 0 before the change, clipped
+    to +-`clip` as the CUSUM was fed them) whose stretches are `spans`, for a departure of sign `sign`.
+    Two shapes are fitted at every candidate time (the keyframe times of the stretches and the
+    midpoints between them, from the first sample's centre on), each with its best size on a grid: a
+    ramp to a plateau (course or speed changed at tau; a steady drift of the position is one too) and
+    a pulse (the position jumped at tau). Each is clipped as the samples were, so a large departure
+    that saturates them is not read as a steep ramp starting late. The time is the best fit's; its
+    place the last keyframe at or before it, the last fix known genuine; its lower bound the earliest
+    candidate of the same shape within `BOUND_LOGLIK` of the best, the noise's variance taken from what
+    the best fit leaves."""
+    x = np.asarray(xs, dtype=np.float64)
+    start = np.array([s.start_s for s in spans])
+    end = np.array([s.end_s for s in spans])
+    knots = np.unique(np.concatenate([start, end, [s.where.time_s for s in spans]]))
+    knots = knots[knots >= spans[0].where.time_s]
+    tau = np.sort(np.concatenate([knots, (knots[1:] + knots[:-1]) / 2]))
+    width = np.maximum(end - start, 1e-9)[:, None]
+    shapes = np.stack(
+        [
+            np.clip((end[:, None] - tau) / width, 0.0, 1.0),  # ramp: the share of the stretch after tau
+            ((start[:, None] < tau) & (tau <= end[:, None])).astype(np.float64),  # pulse: it holds tau
+        ]
+    )  # (shape, sample, tau)
+    unit = clip if math.isfinite(clip) else max(float(np.abs(x).max()), 1e-9)
+    fitted = shapes[..., None] * (sign * unit * SIZES)  # (shape, sample, tau, size)
+    residual = x[None, :, None, None] - fitted
+    # the reference's own error is an offset common to every sample, before the change and after
+    sq = (residual - residual.mean(axis=1, keepdims=True)) ** 2
+    if math.isfinite(clip):  # an outlier costs at most what it could add to the sum
+        np.minimum(sq, clip * clip, out=sq)
+    cost = sq.sum(axis=1).min(axis=-1)  # (shape, tau)
+    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    best = float(cost[i, j])
+    if not best < float(((x - x.mean()) ** 2).sum()):  # no change explains more than an offset
+        return None
+    var = max(best / max(len(x) - 3, 1), 1e-12)  # the noise's variance, from what the fit leaves
+    plausible = tau[cost[i] <= best + 2.0 * BOUND_LOGLIK * var]
+    return ChangePoint(_place(spans, float(tau[j])), float(plausible.min()))
+
+
+def _place(spans: list[Span], tau: float) -> Onset:
+    """The estimated change at `tau`, placed at the last keyframe at or before it (the windows' centres
+    and newest keyframes): the last fix known genuine."""
+    fixes = [s.where for s in spans] + [s.newest for s in spans if s.newest is not None]
+    at = max((o for o in fixes if o.time_s <= tau), key=lambda o: o.time_s)
+    return Onset(at.index, tau, at.lat_deg, at.lon_deg)

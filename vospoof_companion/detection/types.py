@@ -85,6 +85,9 @@ class WindowResult:
     lon_deg: float | None
     judged: bool
     reason: str = ""
+    # the window's newest keyframe (judged windows): with the centres, every fix a CUSUM's samples
+    # span, where its change point is placed
+    newest: Onset | None = None
     measures: dict[str, float] = field(default_factory=dict)
     flags: dict[str, bool] = field(default_factory=dict)
     sedcp_m: float | None = None
@@ -117,8 +120,6 @@ class WindowResult:
     # log of VO's height ratio across the window less the altitude source's: the ground is not level
     # (or the altitude is not the height above it) where this is far from 0
     level_mismatch: float | None = None
-    # per CUSUM over 0 here: the window at which its sum last left zero (its change point)
-    change_points: dict[str, Onset] = field(default_factory=dict)
 
     @property
     def flagged(self) -> bool:
@@ -133,12 +134,22 @@ class WindowResult:
 
 @dataclass(frozen=True)
 class Onset:
-    """Where and when a departure began: a window's centre keyframe."""
+    """Where and when a departure began: the time, and the keyframe (a window's centre) at or before it,
+    the last fix known genuine, and its place."""
 
     index: int
     time_s: float
     lat_deg: float | None
     lon_deg: float | None
+
+
+@dataclass(frozen=True)
+class ChangePoint:
+    """A CUSUM's estimate of where its departure began (`detection/sequential.py`), and the earliest time
+    its fit finds plausible: GPS is trusted up to that (camera_nav rebases on the last fix before it)."""
+
+    onset: Onset
+    earliest_s: float
 
 
 @dataclass(frozen=True)
@@ -160,9 +171,12 @@ class StateChange:
     # what fired, by how much: measure -> (value, threshold), for each flagging declaration measure
     fired: dict[str, tuple[float, float]] = field(default_factory=dict)
     immediate: bool = False  # declared by a sequential test at once, not by ceil(k/2) votes
-    # where the onset comes from: "cusum" (the declaring CUSUM's change point, the last time its sum
-    # left zero) or "votes" (the first voting window in the history)
+    # where the onset comes from: "cusum" (the declaring CUSUM's change point, fitted to its recent
+    # samples) or "votes" (the first voting window in the history)
     onset_source: str = ""
+    # the earliest the departure could have begun: the change point's lower bound, or the first voting
+    # window's start (its fake positions may be anywhere in it); GPS is trusted up to here
+    onset_earliest_s: float | None = None
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from vospoof_companion.detection.measures import hod_ad, hod_from_polar, hod_td
 from vospoof_companion.detection.params import DetectorParams, shipped
-from vospoof_companion.detection.types import Keyframe, WindowResult
+from vospoof_companion.detection.types import Keyframe, Onset, WindowResult
 from vospoof_companion.geometry.conformal import fit_least_squares
 from vospoof_companion.geometry.geodesy import WGS84_A, WGS84_E2
 
@@ -433,6 +433,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         end_time_s=float(w.time_s[-1]),
         lat_deg=float(w.lat[c]),
         lon_deg=float(w.lon[c]),
+        newest=Onset(int(w.index[-1]), float(w.time_s[-1]), float(w.lat[-1]), float(w.lon[-1])),
         judged=True,
         measures=values,
         flags=flags,
