@@ -23,6 +23,7 @@ import argparse
 import dataclasses
 import json
 import pickle
+import statistics
 import sys
 import tempfile
 import time
@@ -183,6 +184,9 @@ def judge(kfs: list[Keyframe], onset: float | None, p: DetectorParams) -> dict:
         "delay_s": delay_s,
         "delay_kf": delay_kf,
         "by": "/".join(first.change.measures) if first and first.change else "",
+        "onset_error_s": None
+        if first is None or first.change is None or first.change.onset_time_s is None or onset is None
+        else first.change.onset_time_s - onset,
         # the declaration's onset, from the true one: a CUSUM's change point, or the first voting window
         "onset": "-"
         if first is None or first.change is None or first.change.onset_time_s is None or onset is None
@@ -229,6 +233,7 @@ def main() -> None:
         jump_kfs = cached(args.cache, log_job, (JUMP_LOG, {}, tmp))[1] if want("jump") else None
     lines: list[str] = []
     fig: dict[str, float | int | None] = {}
+    onset_errors: list[float] = []  # |declared onset - true onset| of every attacked flight declared
     checks: list[tuple[str, bool]] = []
     k = ours.window
     for family, names in families.items():
@@ -242,6 +247,7 @@ def main() -> None:
         for n in names:
             kfs, onset = sims[f"{n}:None"]
             a, b = judge(kfs, onset, ours), judge(kfs, onset, paper)
+            _onset_error(a, onset_errors)
             lines.append(
                 f"| {n} | {a['fake']} | {a['detected']} ({a['pct']:.0f} %) | {_after(a)} | {a['by']} "
                 f"| {b['detected']} ({b['pct']:.0f} %) | {PAPER_PCT.get(n, '-')} |"
@@ -273,6 +279,7 @@ def main() -> None:
             for seed in survey_seeds:
                 kfs, onset = sims[f"{r}:{seed}"]
                 a, b = judge(kfs, onset, ours), judge(kfs, onset, paper)
+                _onset_error(a, onset_errors)
                 lines.append(
                     f"| {r} | {seed} | {a['fake']} | {a['detected']} ({a['pct']:.0f} %) | {_after(a)} "
                     f"| {a['by']} | {a['onset']} | {b['detected']} ({b['pct']:.0f} %) |"
@@ -296,6 +303,7 @@ def main() -> None:
             for seed in turn_seeds:
                 kfs, onset = sims[f"{r}:{seed}"]
                 a, b = judge(kfs, onset, ours), judge(kfs, onset, paper)
+                _onset_error(a, onset_errors)
                 outs = detect_flight(kfs, ours)
                 ws = [o.window for o in outs if o.window and o.window.judged]
                 turned = f"{sum('turn' in w.measures for w in ws)} of {len(ws)}"
@@ -358,6 +366,11 @@ def main() -> None:
         jump_delay = (
             None if decl is None or decl.window is None else round(decl.window.end_time_s - jump_t, 2)
         )
+        jump_onset = (
+            None
+            if decl is None or decl.change is None or decl.change.onset_time_s is None
+            else round(decl.change.onset_time_s - jump_t, 2)
+        )
         paper_decl = next(
             (o for o in detect_flight(jump_kfs, paper) if o.change and o.change.kind == "spoofing_declared"),
             None,
@@ -370,11 +383,20 @@ def main() -> None:
         lines.append("\n### SITL 50 m GPS jump\n")
         by = "/".join(decl.change.measures) if decl and decl.change else "-"
         lines.append(
-            f"Declared {jump_delay} s after the jump by {by} "
-            f"(the paper's method on the same keyframes: {paper_delay} s)."
+            f"Declared {jump_delay} s after the jump by {by}, onset {_signed(jump_onset)} s from the jump "
+            f"(the paper's method on the same keyframes: declared after {paper_delay} s)."
         )
         checks.append(("SITL jump declared within 3 s", jump_delay is not None and 0 <= jump_delay <= 3.0))
-        fig.update(sitl_jump_delay_s=jump_delay, sitl_jump_delay_paper_method_s=paper_delay)
+        fig.update(
+            sitl_jump_delay_s=jump_delay,
+            sitl_jump_delay_paper_method_s=paper_delay,
+            sitl_jump_onset_s=jump_onset,
+        )
+        if jump_onset is not None:
+            onset_errors.append(abs(jump_onset))
+    if onset_errors:
+        fig["onset_error_s_p50"] = round(statistics.median(onset_errors), 2)
+        fig["onset_error_s_max"] = round(max(onset_errors), 2)
     lines.append("\n### Targets\n")
     lines += [f"- [{'x' if ok else ' '}] {what}" for what, ok in checks]
     text = "\n".join(lines)
@@ -386,6 +408,16 @@ def main() -> None:
         targets_met=sum(ok for _, ok in checks), targets=len(checks), seconds=round(time.time() - t0, 1)
     )
     print(json.dumps(fig))
+
+
+def _signed(x: float | None) -> str:
+    return "-" if x is None else f"{x:+.2f}"
+
+
+def _onset_error(a: dict, errors: list[float]) -> None:
+    """Adds a declared attack's |onset error| (a declaration before the attack has none to judge)."""
+    if a["onset_error_s"] is not None and a["early"] == 0:
+        errors.append(abs(a["onset_error_s"]))
 
 
 def _turn_only(p: DetectorParams) -> DetectorParams:

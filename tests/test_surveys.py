@@ -26,6 +26,7 @@ ATTACKS = {
 }
 SEEDS = (1, 2, 3)
 DEADLINE_S = 15.0
+ONSET_S = 2.5  # about a keyframe at 120 m
 
 
 def flight(name, seed, overrides=None):
@@ -53,6 +54,8 @@ def test_survey_attacks_are_declared_within_15_s_of_the_onset(attack, seed):
         "speed",
         "speed_cusum",
     }
+    # the onset reported is within about a keyframe (2.3 s here) of the true one
+    assert first.change.onset_time_s is not None and abs(first.change.onset_time_s - onset) <= ONSET_S
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -84,9 +87,10 @@ def test_the_onset_of_a_cusum_declaration_is_its_change_point():
     kfs, onset = flight("survey_redirection", 1, {"spoof.rotation_deg": 3.0})
     first = declarations(kfs)[0].change
     assert first is not None and first.onset_source == "cusum" and first.onset_time_s is not None
-    # the change point is the first window whose straight legs reach past the onset: its centre is at
-    # most half a window (about 4 keyframes, 10 s at 120 m) before it
-    assert onset - 12.0 <= first.onset_time_s <= onset + DEADLINE_S
+    # the change point fitted to the CUSUM's windows, not the first of them to pass the allowance
+    # (that was 5-7.5 s early here); its lower bound is where camera_nav rebases
+    assert abs(first.onset_time_s - onset) <= ONSET_S
+    assert first.onset_earliest_s is not None and first.onset_earliest_s <= first.onset_time_s
 
 
 @pytest.fixture(scope="module")

@@ -48,7 +48,8 @@ detector:
     # Declared when `votes` of the last `history` judged windows vote (0: ceil(k/2) of k, the paper).
     votes: 0
     history: 0
-    # Cleared after this many consecutive clean judged windows (0: k).
+    # Cleared after this many consecutive clean judged windows (0: k), once every declaring CUSUM has
+    # drained back to 0 (held while any evidence remains: docs/beyond.md, After a declaration).
     clear_after: 0
   # Windows are not judged (never flagged) when GPS moved less than this between the window's ends
   # (hover, a closed loop): the conformal fit would be undetermined.

@@ -14,7 +14,7 @@ a change at time tau reaches it in a known shape: a change of course or speed (t
 turned or scaled from tau on) moves a window's value by the share of its stretch after tau (a ramp
 over the windows that hold tau, then a plateau); a jump of the position (one GPS step) moves the value
 of every window whose stretch holds tau, and of none after (a pulse). `estimate_change` fits both
-shapes by least squares to the recent samples (the departure 0 before tau, an unknown size after it:
+shapes by least squares to the recent samples (a constant before tau, an unknown size added after it:
 the maximum-likelihood change point under Gaussian noise) and keeps the better fit. Plain and fed in
 order; no clock.
 """
@@ -32,9 +32,6 @@ from vospoof_companion.detection.types import ChangePoint, Onset
 # samples kept for the change point: a small departure takes tens of windows to declare (a 1 deg
 # redirection on a survey, about 30), and the fit looks `lead` samples before the sum last left zero
 HISTORY = 96
-# the sizes fitted, as multiples of the clip (the CUSUM's threshold): from a fraction of the allowance
-# to a departure that saturates every sample
-SIZES = np.geomspace(0.05, 100.0, 56)
 # the change point's lower bound: the earliest tau whose fit is within this many log-likelihood units of
 # the best one's (2: about a 95 % interval)
 BOUND_LOGLIK = 2.0
@@ -96,16 +93,17 @@ class Cusum:
 
 
 def estimate_change(xs: list[float], spans: list[Span], sign: float, clip: float) -> ChangePoint | None:
-    """The maximum-likelihood change time of the samples `xs` (departures, 0 before the change, clipped
-    to +-`clip` as the CUSUM was fed them) whose stretches are `spans`, for a departure of sign `sign`.
-    Two shapes are fitted at every candidate time (the keyframe times of the stretches and the
-    midpoints between them, from the first sample's centre on), each with its best size on a grid: a
-    ramp to a plateau (course or speed changed at tau; a steady drift of the position is one too) and
-    a pulse (the position jumped at tau). Each is clipped as the samples were, so a large departure
-    that saturates them is not read as a steep ramp starting late. The time is the best fit's; its
-    place the last keyframe at or before it, the last fix known genuine; its lower bound the earliest
-    candidate of the same shape within `BOUND_LOGLIK` of the best, the noise's variance taken from what
-    the best fit leaves."""
+    """The maximum-likelihood change time of the samples `xs` (the departures as measured, before the
+    CUSUM clipped them to +-`clip`) whose stretches are `spans`, for a departure of sign `sign`. Two
+    shapes are fitted at every candidate time (the keyframe times of the stretches and the midpoints
+    between them, from the first sample's centre on): a ramp to a plateau (course or speed changed at
+    tau; a steady drift of the position is one too) and a pulse (the position jumped at tau), each by
+    least squares with its size and an offset common to all samples (the learned reference's own error,
+    which noise leaves in it); each residual's square is then capped at `clip` squared, so that an
+    outlier costs no more than it could add to the sum. The time is the best fit's; its place the last
+    keyframe at or before it, the last fix known genuine; its lower bound the earliest candidate of the
+    same shape within `BOUND_LOGLIK` of the best, the noise's variance taken from what the best fit
+    leaves."""
     x = np.asarray(xs, dtype=np.float64)
     start = np.array([s.start_s for s in spans])
     end = np.array([s.end_s for s in spans])
@@ -119,19 +117,22 @@ def estimate_change(xs: list[float], spans: list[Span], sign: float, clip: float
             ((start[:, None] < tau) & (tau <= end[:, None])).astype(np.float64),  # pulse: it holds tau
         ]
     )  # (shape, sample, tau)
-    unit = clip if math.isfinite(clip) else max(float(np.abs(x).max()), 1e-9)
-    fitted = shapes[..., None] * (sign * unit * SIZES)  # (shape, sample, tau, size)
-    residual = x[None, :, None, None] - fitted
-    # the reference's own error is an offset common to every sample, before the change and after
+    # per shape and candidate, the least-squares size (of sign `sign`) and offset in closed form
+    n = len(x)
+    centred = shapes - shapes.mean(axis=1, keepdims=True)  # (shape, sample, tau)
+    spread = np.einsum("kit,kit->kt", centred, centred)
+    size = np.einsum("kit,i->kt", centred, x - x.mean()) / np.where(spread > 0, spread, 1.0)
+    size = np.where(size * sign > 0, size, 0.0)
+    residual = x[None, :, None] - size[:, None, :] * shapes
     sq = (residual - residual.mean(axis=1, keepdims=True)) ** 2
     if math.isfinite(clip):  # an outlier costs at most what it could add to the sum
         np.minimum(sq, clip * clip, out=sq)
-    cost = sq.sum(axis=1).min(axis=-1)  # (shape, tau)
+    cost = sq.sum(axis=1)  # (shape, tau)
     i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
     best = float(cost[i, j])
     if not best < float(((x - x.mean()) ** 2).sum()):  # no change explains more than an offset
         return None
-    var = max(best / max(len(x) - 3, 1), 1e-12)  # the noise's variance, from what the fit leaves
+    var = max(best / max(n - 3, 1), 1e-12)  # the noise's variance, from what the fit leaves
     plausible = tau[cost[i] <= best + 2.0 * BOUND_LOGLIK * var]
     return ChangePoint(_place(spans, float(tau[j])), float(plausible.min()))
 

@@ -201,20 +201,27 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
         "ceil(k/2) of the last k judged windows voted, or a sequential test (CUSUM) fired",
         (
             *_CHANGE_FIELDS,
-            ("onset_time_unix_s", "the centre time of the first voting window: when spoofing began"),
-            ("onset_lat", "its GPS latitude: where spoofing began"),
+            (
+                "onset_time_unix_s",
+                "when spoofing began: the declaring CUSUM's change point, or the first voting window's",
+            ),
+            ("onset_lat", "the GPS latitude of the last fix before it: where spoofing began"),
             ("onset_lon", "its GPS longitude"),
-            ("onset_index", "its centre keyframe"),
+            ("onset_index", "its keyframe"),
             (
                 "onset_source",
-                "cusum: the CUSUM's change point (when its sum last left zero); votes: that window",
+                "cusum: the CUSUM's change point (fitted to its recent windows); votes: the first voter",
+            ),
+            (
+                "onset_earliest_unix_s",
+                "the earliest the onset can be (the change point's lower bound, or the voter's start)",
             ),
             ("immediate", "true when a sequential test declared before the votes were in"),
             ("values", "every measure of the window that declared: measure -> value"),
         ),
     ),
     SpoofingCleared.kind: (
-        "`detector.declare.clear_after` (0: k) clean judged windows in a row",
+        "`detector.declare.clear_after` (0: k) clean judged windows in a row, the declaring CUSUMs at 0",
         _CHANGE_FIELDS,
     ),
     VoDegraded.kind: (
@@ -375,6 +382,7 @@ def _payload_json(p: Payload) -> dict[str, Any]:
                 "onset_lon": c.onset_lon_deg,
                 "onset_index": c.onset_index,
                 "onset_source": c.onset_source,
+                "onset_earliest_unix_s": c.onset_earliest_s,
                 "immediate": c.immediate,
                 "values": {m: round(v, 6) for m, v in p.values.items()},
             }

@@ -7,7 +7,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | type                    | payload             | when                                               |
 |-------------------------|---------------------|----------------------------------------------------|
 | `spoofing_declared`     | `SpoofingDeclared`  | ceil(k/2) windows voted, or a sequential test fired |
-| `spoofing_cleared`      | `SpoofingCleared`   | k clean judged windows in a row after a declaration |
+| `spoofing_cleared`      | `SpoofingCleared`   | k clean judged windows in a row, the CUSUMs at 0    |
 | `vo_degraded`           | `VoDegraded`        | VO's steps stop being trustworthy (dark, no texture)|
 | `vo_recovered`          | `VoRecovered`       | good frames again                                   |
 | `gps_lost`              | `GpsLost`           | no 3D fix for `gps.lost_after_s`                    |
