@@ -75,7 +75,7 @@ CASES: list[tuple[Payload, StatusLine | None]] = [
     ),
     (
         LatencyEstimated(0.234, 0.1, True, 0.02, 1.0, 2.0, 30),
-        StatusLine(MAV_SEVERITY_INFO, "VOSPOOF GPS latency 0.23 s"),
+        StatusLine(MAV_SEVERITY_INFO, "VOSPOOF GPS latency 0.23 s (from SEDCP)"),
     ),
     (
         ClockAligned(0.0421, "estimated", True, 412.0, 0.8, "", 0.01),

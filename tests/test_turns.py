@@ -12,13 +12,17 @@ import pytest
 from vospoof_companion.config import load_config
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import shipped
+from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.pipeline.events import ClockAligned, TurnCheck
+from vospoof_companion.pipeline.lag import course_latency
+from vospoof_companion.pipeline.telemetry import AttitudeSample, GpsSample
 from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus, clock_known, valley_half_width
 from vospoof_companion.replay.replay import replay, summary
 from vospoof_companion.sim import trajectories as tr
+from vospoof_companion.sim.gps_noise import gauss_markov_noise
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion, keyframes_from_scenario
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
+from vospoof_companion.sim.simulate import simulate, true_motion
 
 P = shipped()
 # the turn check alone declares: what it catches is not caught by the paper's measures or course
@@ -153,3 +157,52 @@ def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path
     off = [e.payload for e in est.events if isinstance(e.payload, TurnCheck)]
     assert off and not any(c.on for c in off) and "GPS latency" in off[0].why
     assert not any("turn" in w.measures for w in est.windows)
+
+
+# -- the GPS latency from the GPS course against the yaw ------------------------------------------------
+
+
+def course_inputs(name, latency_s, seed, trusted_s=45.0):
+    """A scenario file's first `trusted_s` as the pipeline receives it: 5 Hz fixes with the simulator's
+    GPS noise, stamped `latency_s` after the moment they describe, and ATTITUDE yaw at 10 Hz."""
+    sc = load_scenario(name, {"seed": seed})
+    motion = true_motion(sc)
+    t0 = float(motion.time_s[0])
+    t = np.arange(t0, t0 + trusted_s, 0.2)
+    at = motion.at(t)
+    g = at["east"] + 1j * at["north"] + gauss_markov_noise(t, 0.75, 60.0, 0.2, seed)
+    lat, lon, _ = LocalTangentPlane(*sc["home"]).to_geodetic(g.real, g.imag)
+    gps = [
+        GpsSample(float(x + latency_s), float(a), float(b), 600.0, 3)
+        for x, a, b in zip(t, lat, lon, strict=True)
+    ]
+    ta = np.arange(t0, t0 + trusted_s + 1.0, 0.1)
+    attitude = [
+        AttitudeSample(float(x), 0.0, 0.0, float(y))
+        for x, y in zip(ta, motion.at(ta)["yaw_deg"], strict=True)
+    ]
+    return gps, attitude
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("latency_s", [0.1, 0.3])
+def test_the_gps_latency_is_found_from_the_course_against_the_yaw_where_the_turn_rate_changes(
+    latency_s, seed
+):
+    """The corridor's bends: the GPS course turns as the yaw does, `latency_s` later. Found to within
+    15 ms, its uncertainty from the cost curve covering the error (and under 40 ms: not yet the 30 ms
+    the turn check needs, with the camera clock's part on top)."""
+    c = course_latency(*course_inputs("corridor", latency_s, seed), 0.0, 0.4)
+    assert c.latency_s is not None, c.why
+    assert abs(c.latency_s - latency_s) <= 0.015 and abs(c.latency_s - latency_s) <= c.uncertainty_s < 0.04
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_a_steady_orbit_cannot_tell_the_latency_from_the_course(seed):
+    """In a steady turn a time shift of the course is a constant angle, which the crab angle absorbs:
+    only changes of the turn rate tell, and an orbit has one (its entry). Unobservable is said, never a
+    wrong latency; and on a straight line the yaw does not turn at all."""
+    c = course_latency(*course_inputs("orbit", 0.1, seed), 0.0, 0.4)
+    assert c.latency_s is None or abs(c.latency_s - 0.1) <= c.uncertainty_s
+    line = course_latency(*course_inputs("clean", 0.1, seed), 0.0, 0.4)
+    assert line.latency_s is None and "the yaw turned 0 deg" in line.why

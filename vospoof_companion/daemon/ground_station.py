@@ -107,7 +107,8 @@ def event_text(e: Event) -> StatusLine | None:
                 f"{p.compass_deg:+.0f} deg turn; not judging (turn off its flip/mirror setting)",
             )
         case LatencyEstimated():
-            note = "" if p.observable else " (configured; not observable yet)"
+            how = {"course": "GPS course against yaw", "sedcp": "SEDCP"}.get(p.method, p.method)
+            note = f" (from {how})" if p.observable else " (configured; not observable yet)"
             return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF GPS latency {p.latency_s:.2f} s{note}")
         case ReceiverSpoofing():
             # the receiver's own flag: a DETECTED is as loud as our declaration (it is not ours, and says so)

@@ -249,6 +249,8 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("sedcp_per_point_m", "the mean GPS-to-camera deviation per point at latency_s, metres"),
             ("at_configured_m", "the same at the configured latency"),
             ("windows", "windows of the trusted period it was judged on"),
+            ("method", "course: the GPS course against ATTITUDE yaw; sedcp: the trusted windows re-judged"),
+            ("why", "why the course could not tell it (empty when it did)"),
         ),
     ),
     ClockAligned.kind: (
@@ -409,6 +411,8 @@ def _payload_json(p: Payload) -> dict[str, Any]:
                 "sedcp_per_point_m": round(p.sedcp_per_point_m, 3),
                 "at_configured_m": round(p.at_configured_m, 3),
                 "windows": p.windows,
+                "method": p.method,
+                "why": p.why,
             }
         case ReceiverSpoofing():
             was = None if p.was is None else spoofing_state_name(p.was)

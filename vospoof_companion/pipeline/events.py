@@ -86,6 +86,10 @@ class LatencyEstimated:
     sedcp_per_point_m: float  # the mean GPS-to-camera deviation per point at `latency_s`
     at_configured_m: float  # ... and at the configured latency
     windows: int  # windows of the trusted period it was judged on
+    # "course" (the GPS course against ATTITUDE yaw) or "sedcp" (the trusted windows re-judged); `why`
+    # says why the course could not tell it
+    method: str = "sedcp"
+    why: str = ""
 
 
 @dataclass(frozen=True)

@@ -211,6 +211,7 @@ class Pipeline:
 
     def attitude(self, s: AttitudeSample, arrival_s: float | None = None) -> PipelineOutput:
         self._att.add(s)
+        self.lag.add_attitude(s)
         out = PipelineOutput()
         self._advance(s.time_s if arrival_s is None else arrival_s, out)
         return out
@@ -431,6 +432,8 @@ class Pipeline:
             e.cost_m,
             e.configured_cost_m,
             e.windows,
+            e.method,
+            e.why,
         )
         out.events.append(self._event(t, payload))
 

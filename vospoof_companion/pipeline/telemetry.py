@@ -103,6 +103,11 @@ class Series(Generic[S]):
     def latest(self) -> S | None:
         return self._items[-1] if self._items else None
 
+    @property
+    def items(self) -> list[S]:
+        """Every sample kept, in time order."""
+        return list(self._items)
+
     def bracket(self, t: float, max_gap_s: float) -> tuple[S, S, float] | None:
         """The samples either side of `t` (no further apart than `max_gap_s`) and the fraction of the way
         from the first to the second; None when `t` is not covered."""
