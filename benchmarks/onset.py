@@ -2,9 +2,10 @@
 (`keyframes_from_motion`: the scenario files' true motion, VO and GPS noise, no images) over several
 seeds, judged with the shipped defaults.
 
-Rows: a straight line at 100 m (redirections of 1-20 deg, velocity x1.1-x1.3, an incremental turn), the
-120 m surveys whose legs are shorter than a window (redirections of 3 and 5 deg, velocity x1.1), and a
-GPS jump (50 m east, the GPS positions offset from the onset on) on the line and on the survey. For
+Rows: a straight line at 100 m (redirections of 1-20 deg, velocity x1.05-x1.3, an incremental turn),
+the 120 m surveys whose legs are shorter than a window (redirections of 1, 3 and 5 deg, velocity x1.05
+and x1.1), and a GPS jump (50 m east, the GPS positions offset from the onset on) on the line and on the
+survey. For
 each flight's first declaration: the declared onset less the true one (seconds, + late), how far the
 onset's place (the last fix before it) is from the true position at the true onset (metres), whether
 the fix camera_nav rebases on (the last keyframe at or before `onset_earliest_s`) is before the true
@@ -50,7 +51,12 @@ ROWS: dict[str, tuple[str, dict[str, Any], float]] = {
     "survey_redirection_5": ("survey_redirection", {}, 0.0),
     "survey_velocity_1_1": ("survey_velocity", {}, 0.0),
     "survey_jump_50": ("survey_redirection", {"spoof.rotation_deg": 0.0}, 50.0),
+    # the issue's goals: x1.05 and 1 deg declared within 10 s on a line and on the 120 m survey
+    "line_velocity_1_05": ("velocity_1_1", {"spoof.speed_ratio": 1.05}, 0.0),
+    "survey_velocity_1_05": ("survey_velocity", {"spoof.speed_ratio": 1.05}, 0.0),
+    "survey_redirection_1": ("survey_redirection", {"spoof.rotation_deg": 1.0}, 0.0),
 }
+GOAL_ROWS = ("line_velocity_1_05", "survey_velocity_1_05", "line_redirection_1", "survey_redirection_1")
 SEEDS = (1, 2, 3, 4, 5)
 GOAL_S = 2.0
 
@@ -109,6 +115,10 @@ def measure(row: str, seed: int) -> dict[str, Any]:
     }
 
 
+def _delays(results: list[dict[str, Any]], row: str) -> list[float]:
+    return [x["delay_s"] for x in results if x["row"] == row and x["declared"]]
+
+
 def _anchor(kfs: list[Keyframe], until_s: float | None) -> float:
     """The time of the fix camera_nav rebases on: the last keyframe at or before `until_s`."""
     if until_s is None:
@@ -146,9 +156,14 @@ def main() -> None:
             f"| {', '.join(sorted({x['by'] for x in got}))} |"
         )
     declared = [x for x in results if x["declared"]]
-    # the headline leaves out the incremental turn: its GPS turns by whole degrees every 21 m, so its
-    # first 21 m after the onset are not turned at all (its error is reported in the table)
-    errors = sorted(abs(x["onset_error_s"]) for x in declared if x["row"] != "line_incremental")
+    # the headline leaves out the incremental turn (its GPS turns by whole degrees every 21 m, so its
+    # first 21 m after the onset are not turned at all) and the goals' rows, at the edge of what is
+    # declared at all: their errors are in the table
+    errors = sorted(
+        abs(x["onset_error_s"])
+        for x in declared
+        if x["row"] != "line_incremental" and (x["row"] not in GOAL_ROWS or x["row"] == "line_redirection_1")
+    )
     fig = {
         "flights": len(results),
         "declared": len(declared),
@@ -159,6 +174,13 @@ def main() -> None:
         "onset_within_2s": sum(e <= GOAL_S for e in errors),
         "place_error_m_max": round(max(x["place_error_m"] for x in declared), 1) if declared else None,
         "camera_nav_anchor_genuine": sum(x["anchor_genuine"] for x in declared),
+        # the goals' rows: the median delay and how many of the flights were declared within 10 s
+        **{
+            f"{r}_delay_s_p50": round(statistics.median(d), 1) if (d := _delays(results, r)) else None
+            for r in GOAL_ROWS
+            if r in rows
+        },
+        **{f"{r}_within_10s": sum(x <= 10.0 for x in _delays(results, r)) for r in GOAL_ROWS if r in rows},
         "seconds": round(time.time() - t0, 1),
     }
     print(json.dumps(fig))

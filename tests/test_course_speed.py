@@ -160,6 +160,7 @@ def test_the_change_point_of_a_jump_is_the_window_it_entered():
             break
     assert first is not None
     cp = cs.change_point("speed_cusum")
+    assert cp is not None
     assert abs(cp.onset.time_s - jump) <= 1.0 and cp.onset.index == 40 and cp.earliest_s <= jump
 
 

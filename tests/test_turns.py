@@ -192,7 +192,8 @@ def test_the_gps_latency_is_found_from_the_course_against_the_yaw_where_the_turn
     """The corridor's bends: the GPS course turns as the yaw does, `latency_s` later. Found to within
     15 ms, its uncertainty from the cost curve covering the error (and under 40 ms: not yet the 30 ms
     the turn check needs, with the camera clock's part on top)."""
-    c = course_latency(*course_inputs("corridor", latency_s, seed), 0.0, 0.4)
+    gps, attitude = course_inputs("corridor", latency_s, seed)
+    c = course_latency(gps, attitude, 0.0, 0.4)
     assert c.latency_s is not None, c.why
     assert abs(c.latency_s - latency_s) <= 0.015 and abs(c.latency_s - latency_s) <= c.uncertainty_s < 0.04
 
@@ -202,7 +203,9 @@ def test_a_steady_orbit_cannot_tell_the_latency_from_the_course(seed):
     """In a steady turn a time shift of the course is a constant angle, which the crab angle absorbs:
     only changes of the turn rate tell, and an orbit has one (its entry). Unobservable is said, never a
     wrong latency; and on a straight line the yaw does not turn at all."""
-    c = course_latency(*course_inputs("orbit", 0.1, seed), 0.0, 0.4)
+    gps, attitude = course_inputs("orbit", 0.1, seed)
+    c = course_latency(gps, attitude, 0.0, 0.4)
     assert c.latency_s is None or abs(c.latency_s - 0.1) <= c.uncertainty_s
-    line = course_latency(*course_inputs("clean", 0.1, seed), 0.0, 0.4)
+    gps, attitude = course_inputs("clean", 0.1, seed)
+    line = course_latency(gps, attitude, 0.0, 0.4)
     assert line.latency_s is None and "the yaw turned 0 deg" in line.why
