@@ -7,7 +7,7 @@ plots) gets the payload's fields by name; JSON exists only where a file is writt
 | type                    | payload             | when                                               |
 |-------------------------|---------------------|----------------------------------------------------|
 | `spoofing_declared`     | `SpoofingDeclared`  | ceil(k/2) windows voted, or a sequential test fired |
-| `spoofing_cleared`      | `SpoofingCleared`   | k clean judged windows in a row after a declaration |
+| `spoofing_cleared`      | `SpoofingCleared`   | k clean judged windows in a row, the CUSUMs at 0    |
 | `vo_degraded`           | `VoDegraded`        | VO's steps stop being trustworthy (dark, no texture)|
 | `vo_recovered`          | `VoRecovered`       | good frames again                                   |
 | `gps_lost`              | `GpsLost`           | no 3D fix for `gps.lost_after_s`                    |
@@ -86,6 +86,10 @@ class LatencyEstimated:
     sedcp_per_point_m: float  # the mean GPS-to-camera deviation per point at `latency_s`
     at_configured_m: float  # ... and at the configured latency
     windows: int  # windows of the trusted period it was judged on
+    # "course" (the GPS course against ATTITUDE yaw) or "sedcp" (the trusted windows re-judged); `why`
+    # says why the course could not tell it
+    method: str = "sedcp"
+    why: str = ""
 
 
 @dataclass(frozen=True)
