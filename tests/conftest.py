@@ -143,21 +143,26 @@ def px4_short(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlig
     return shared_flights("px4_short")
 
 
-# The longest files first (by their time on a quiet 2-core machine, `pytest --durations=0`), so that
-# xdist's workers, which take whole files in collection order, end together instead of one running the
-# longest file alone at the end. Files not listed follow, in their usual order.
+# The longest files first (by their wall time on four workers sharing two cores, `pytest --durations=0`),
+# so that xdist's workers, which take whole files in collection order, end together instead of one running
+# the longest file alone at the end. Files not listed follow, in their usual order.
 LONGEST_FIRST = (
     "test_replay.py",
-    "test_audit.py",
     "test_daemon.py",
+    "test_audit.py",
     "test_hardening.py",
+    "test_vo.py",
+    "test_check.py",
     "test_clock.py",
     "test_px4.py",
-    "test_check.py",
-    "test_vo.py",
+    "test_short_of_cpu.py",
+    "test_static.py",  # mypy without its cache, on a fresh clone
     "test_surveys.py",
+    "test_camera_nav.py",
+    "test_topologies.py",
     "test_turns.py",
-    "test_static.py",
+    "test_recording.py",
+    "test_bench_sitl.py",
 )
 
 
