@@ -47,6 +47,18 @@ class FlightJob:
     plots: bool = True
     time_limit_s: float = 3600.0  # a local worker stops a flight that takes longer (a FIFO among its files)
 
+    @property
+    def key(self) -> str:
+        return self.flight.flight_id
+
+    def run(self) -> JobResult:
+        return judge_flight(self)
+
+    def failed(self, reason: str, ran: bool) -> JobResult:
+        """The flight's row when its worker was lost or it ran out of time: the reason, nothing judged."""
+        f = self.flight
+        return JobResult(FlightRow(f.flight_id, str(f.tlog), error=reason), replayed=ran)
+
 
 @dataclass(frozen=True)
 class JobResult:

@@ -85,14 +85,20 @@ def keyframes_from_scenario(
 
 
 def keyframes_from_motion(
-    sc: dict[str, Any], noise: NoiseModel | None = None, seed: int = 0, overlap: float = 0.8
+    sc: dict[str, Any],
+    noise: NoiseModel | None = None,
+    seed: int = 0,
+    overlap: float = 0.8,
+    gps_lag_s: float = 0.0,
 ) -> list[Keyframe]:
     """A scenario file's flight (`sim/scenarios/`) as keyframes, without images: the true motion
     (stops, turns on the spot, passes through waypoints), a keyframe wherever the camera's footprint
     has moved by 1 - `overlap` of its height since the last one, or turned by as many quarter turns,
     as VO picks them; VO steps
     from the true track with VO noise, GPS from the spoofed track with GPS noise, the compass and the
-    height true. Seconds where rendering and VO would take minutes: for tests of the detector."""
+    height true. Seconds where rendering and VO would take minutes: for tests of the detector.
+    `gps_lag_s`: each keyframe's GPS fix is the one of that long before it (a receiver latency the
+    detector was not told, which the pipeline would otherwise have taken out)."""
     noise = noise or NoiseModel()
     motion = true_motion(sc)
     c = sc["camera"]
@@ -113,7 +119,8 @@ def keyframes_from_motion(
             picked.append(j)
     idx = np.array(picked)
     times = frames[idx]
-    gps = np.interp(times, motion.time_s, gps_e) + 1j * np.interp(times, motion.time_s, gps_n)
+    lagged = times - gps_lag_s
+    gps = np.interp(lagged, motion.time_s, gps_e) + 1j * np.interp(lagged, motion.time_s, gps_n)
     gps = gps + gauss_markov_noise(times, noise.gps_sigma_m, noise.gps_tau_s, noise.gps_white_m, seed)
     plane = LocalTangentPlane(float(sc["home"][0]), float(sc["home"][1]))
     lat, lon, _ = plane.to_geodetic(gps.real, gps.imag)

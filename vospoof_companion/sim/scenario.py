@@ -79,6 +79,8 @@ def _validate(sc: dict[str, Any], source: str) -> None:
     need(s["speed_ratio"] > 0, "spoof.speed_ratio", "> 0")
     need(s["step_m"] > 0, "spoof.step_m", "> 0")
     need(s["turn_ratio"] > 0, "spoof.turn_ratio", "> 0")
+    need(s["jump_m"] >= 0, "spoof.jump_m", ">= 0")
+    need(s["drift_mps"] >= 0, "spoof.drift_mps", ">= 0")
     need(all(len(b) == 2 for b in s["bends"]), "spoof.bends", "a list of [seconds after onset, degrees]")
     need(sc["autopilot"] in AUTOPILOTS, "autopilot", f"one of {', '.join(AUTOPILOTS)}")
     need(
@@ -104,7 +106,9 @@ def spoofed_track(
     """The GPS track: the true one until the onset; after it each true displacement is turned clockwise
     by the spoof's angle at that moment and scaled by its speed ratio. Samples must be dense. The angle
     includes (turn_ratio - 1) x how far the true track has turned since the onset, so that the GPS track
-    turns turn_ratio times as much as the true one (an exaggerated or shrunk turn)."""
+    turns turn_ratio times as much as the true one (an exaggerated or shrunk turn). On top, a jump
+    (`jump_m` at once) and a drift (`drift_mps` from the onset on), both towards `offset_bearing_deg`:
+    a spoofer capturing the receiver with a step, or pulling it off slowly."""
     onset = spoof["onset_s"]
     if onset is None:
         return east.copy(), north.copy()
@@ -120,4 +124,8 @@ def spoofed_track(
         angle -= (float(spoof["turn_ratio"]) - 1.0) * np.where(after, _turned_deg(d, after), 0.0)
     turned = d * np.exp(-1j * np.radians(angle)) * float(spoof["speed_ratio"])
     track = east[0] + 1j * north[0] + np.cumsum(np.where(after, turned, d))
+    bearing = np.radians(float(spoof["offset_bearing_deg"]))
+    towards = complex(np.sin(bearing), np.cos(bearing))  # east + i north
+    since = np.where(after, times - t_on, 0.0)
+    track = track + towards * np.where(after, float(spoof["jump_m"]) + float(spoof["drift_mps"]) * since, 0.0)
     return track.real, track.imag

@@ -67,6 +67,11 @@ spoof:
   # 0.9: shrunk), so that a corridor's bends lead the drone off it, or an orbit spirals
   turn_ratio: 1.0
   step_m: 21.0
+  # and moved towards offset_bearing_deg (degrees from north, clockwise): by jump_m at the onset (a
+  # step), plus drift_mps for every second after it (a slow pull-off)
+  jump_m: 0.0
+  drift_mps: 0.0
+  offset_bearing_deg: 90.0
 ground:
   seed: 1
   water: []  # polygons [[e, n], ...] of calm, textureless water

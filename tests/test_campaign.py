@@ -1,0 +1,97 @@
+"""The operating-characteristic campaign (benchmarks/campaign.py): a tiny one, in this process, end to
+end, resumed without flying its finished flights again; and the spoof model's jump and drift."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vospoof_companion.bench.campaign import FlightResult, Plan
+from vospoof_companion.sim.scenario import load_scenario, spoofed_track
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def campaign_module():
+    spec = importlib.util.spec_from_file_location("campaign", ROOT / "benchmarks" / "campaign.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+TINY = [
+    "--hours",
+    "0.01",
+    "--clean-minutes",
+    "1",
+    "--attacks",
+    "1",
+    "--families",
+    "jump",
+    "--video-share",
+    "0",
+    "--workers",
+    "0",
+]
+
+
+def test_a_tiny_campaign_runs_end_to_end_and_resumes_without_flying_again(tmp_path, capsys):
+    campaign = campaign_module()
+    out, doc = tmp_path / "out", tmp_path / "curve.md"
+    fig = campaign.main([*TINY, "--out", str(out), "--doc", str(doc)])
+    lines = (out / "results.jsonl").read_text().splitlines()
+    results = [FlightResult.from_json(json.loads(line)) for line in lines]
+    # 36 s of clean point flights (one of a minute) and a flight per jump size, judged under both configs
+    assert len(results) == 6 and sum(r.attack is None for r in results) == 1
+    assert all(not r.error and set(r.judgements) == {"defaults", "paper"} for r in results)
+    assert fig["flights"] == 6 and fig["clean_hours"] > 0
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == fig
+    text = doc.read_text()
+    assert "false declarations" in text and "### jump" in text
+    assert (tmp_path / "curve" / "clean_cusums.png").stat().st_size > 0
+    assert (tmp_path / "curve" / "jump.png").stat().st_size > 0
+    # a 100 m jump is declared, the clean flight is not
+    big = next(r for r in results if r.attack is not None and r.attack.size == 100.0)
+    assert big.judgements["defaults"].delay_s is not None
+    # again: nothing flown, the same figures; a flight lost from the file (a torn last line) is flown again
+    plan = Plan(0.01, 1, 0.0, 1, clean_point_s=60.0, families=("jump",))
+    again, flown = campaign.run_campaign(plan, out, workers=0, say=lambda *_: None)
+    assert flown == 0 and by_id(again) == by_id(results)
+    (out / "results.jsonl").write_text("\n".join(lines[:-1]) + "\n" + lines[-1][:20])
+    again, flown = campaign.run_campaign(plan, out, workers=0, say=lambda *_: None)
+    assert flown == 1 and by_id(again) == by_id(results)  # the same flight, flown the same way
+    assert len((out / "results.jsonl").read_text().splitlines()) == 7  # the torn line, and its flight
+
+
+def by_id(results):
+    """The results without the CPU time each took (a flight flown again takes its own)."""
+    return {r.flight_id: dataclasses.replace(r, cpu_s=0.0) for r in results}
+
+
+def test_a_larger_campaign_holds_the_smaller_ones_flights():
+    small = Plan(2.0, 1, 0.2, 7).flights("/w", ())
+    large = Plan(4.0, 2, 0.2, 7).flights("/w", ())
+    by_id = {f.flight_id: f for f in large}
+    assert all(by_id[f.flight_id] == f for f in small if f.attack is None)
+    assert len(large) > len(small)
+
+
+def test_the_poisson_bound_is_three_over_the_hours_at_zero_events():
+    campaign = campaign_module()
+    assert campaign.poisson_upper(0, 50.0) == pytest.approx(2.9957 / 50.0, rel=1e-3)
+    assert campaign.poisson_upper(1, 1.0) == pytest.approx(4.7439, rel=1e-3)
+
+
+def test_a_jump_and_a_drift_move_the_gps_track_from_the_onset_on():
+    t = np.arange(0.0, 20.0, 0.1)
+    east, north = np.zeros_like(t), 10.0 * t  # north at 10 m/s
+    sc = load_scenario("clean", {"spoof.onset_s": 10.0, "spoof.jump_m": 50.0, "spoof.drift_mps": 2.0})
+    e, n = spoofed_track(t, east, north, sc["spoof"], 0.0)
+    before, after = t < 10.0, t >= 10.0
+    assert np.allclose(e[before], 0.0) and np.allclose(n, north)
+    assert np.allclose(e[after], 50.0 + 2.0 * (t[after] - 10.0))  # bearing 90: east
