@@ -100,6 +100,21 @@ def fly(flights: Sequence[CampaignFlight], workers: int, scheduler: str | None) 
             yield f.run()
 
 
+def flight_order(flights: Sequence[CampaignFlight]) -> list[CampaignFlight]:
+    """The point flights first (minutes for all of them), then the rendered ones, the clean and the
+    attacked interleaved: a run stopped early holds every point flight and an even share of both
+    kinds of rendered one."""
+    video = [[f for f in flights if f.video and (f.attack is None) == clean] for clean in (True, False)]
+
+    def key(f: CampaignFlight) -> tuple[bool, float, str]:
+        if not f.video:
+            return False, 0.0, f.flight_id
+        group = video[0] if f.attack is None else video[1]
+        return True, group.index(f) / len(group), f.flight_id
+
+    return sorted(flights, key=key)
+
+
 def run_campaign(
     plan: Plan, out: Path, workers: int = 2, scheduler: str | None = None, say: Any = print
 ) -> tuple[list[FlightResult], int]:
@@ -111,9 +126,7 @@ def run_campaign(
     done = load_results(path)
     flights = plan.flights(str(out / "work"), CONFIGS)
     todo = [f for f in flights if f.flight_id not in done]
-    # the point flights first (minutes for all), then the rendered ones, attacked before clean: a run
-    # stopped early has every point flight and a share of each kind of rendered one
-    todo.sort(key=lambda f: (f.video, f.attack is None, f.flight_id))
+    todo = flight_order(todo)
     say(f"{len(flights)} flights in the plan, {len(flights) - len(todo)} already flown, {len(todo)} to fly")
     t0 = time.time()
     if path.is_file() and path.read_bytes()[-1:] not in (b"", b"\n"):
@@ -159,21 +172,36 @@ def clean_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list
         lines.append(f"| {name} | {n} | {n / hours if hours else 0:.3f} | {ub:.3f} | {fired} |")
         fig[f"false_declarations_{name}"] = n
         fig[f"false_per_hour_upper95_{name}"] = round(ub, 4)
-    declared = [r for r in clean if r.judgements["defaults"].declarations]
+    # the clean part of the attacked flights (before the onset): flown clean too, judged the same way
+    before = [r for r in results if r.attack is not None and not r.error]
+    before_h = sum(r.clean_s for r in before) / 3600.0
+    early = sum(r.judgements["defaults"].early for r in before)
+    fig["pre_onset_hours"] = round(before_h, 2)
+    fig["pre_onset_false_declarations_defaults"] = early
+    lines += [
+        "",
+        f"The attacked flights' clean parts (take-off to the onset, 60-120 s each): {before_h:.2f} h, "
+        f"{early} declarations before the onset under the shipped defaults "
+        f"({sum(r.judgements['paper'].early for r in before)} under configs/paper.yaml).",
+    ]
+    declared = [r for r in clean + before if r.judgements["defaults"].early]
     if declared:
         lines += [
             "",
-            "Clean flights that declared under the shipped defaults (time after take-off, what declared):",
+            "Flights that declared while clean under the shipped defaults (the first false declaration's "
+            "time after take-off, and what declared):",
             "",
-            "| flight | condition | declarations | first at | by |",
+            "| flight | condition | false declarations | first at | by |",
             "|---|---|---:|---:|---|",
         ]
         for r in declared:
             j = r.judgements["defaults"]
             lines.append(
-                f"| {r.flight_id} | {r.condition.label()} | {j.declarations} | {_fmt(j.first_false_s, ' s')} "
+                f"| {r.flight_id} | {r.condition.label()} | {j.early} | {_fmt(j.first_false_s, ' s')} "
                 f"| {'/'.join(j.first_false_by)} |"
             )
+        lines += ["", "By condition (flights that declared while clean, of those flown):", ""]
+        lines += _by_condition(clean + before, declared)
     lines += [
         "",
         "Each CUSUM's largest value over a clean flight, as a share of its threshold (shipped defaults):",
@@ -190,6 +218,27 @@ def clean_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list
         )
         fig[f"clean_{m}_peak_share_max"] = round(max(xs) / 100, 3) if xs else None
     return fig, lines
+
+
+def _by_condition(flown: Sequence[FlightResult], fired: Sequence[FlightResult]) -> list[str]:
+    """How the flights that fired spread over the grid's dimensions: shape, height, speed, timing."""
+    dims = {
+        "shape": lambda c: c.shape,
+        "height": lambda c: f"{20 * int(c.agl_m // 20)}-{20 * int(c.agl_m // 20) + 20} m",
+        "speed": lambda c: f"{3 * int(c.speed_mps // 3)}-{3 * int(c.speed_mps // 3) + 3} m/s",
+        "latency": lambda c: "configured" if c.latency_configured else "not configured",
+    }
+    out = ["| dimension | value: fired / flown |", "|---|---|"]
+    for dim, key in dims.items():
+        flown_n: dict[str, int] = defaultdict(int)
+        fired_n: dict[str, int] = defaultdict(int)
+        for r in flown:
+            flown_n[key(r.condition)] += 1
+        for r in fired:
+            fired_n[key(r.condition)] += 1
+        cells = ", ".join(f"{v}: {fired_n[v]} / {flown_n[v]}" for v in sorted(flown_n))
+        out.append(f"| {dim} | {cells} |")
+    return out
 
 
 def attack_rows(results: Sequence[FlightResult], family: str, config: str) -> list[dict[str, Any]]:
@@ -355,16 +404,18 @@ def plots(results: Sequence[FlightResult], folder: Path) -> list[Path]:
 
 
 def report(
-    results: Sequence[FlightResult], plan: Plan, command: str, seconds: float, doc: Path | None
+    results: Sequence[FlightResult], plan: Plan, command: str, doc: Path | None
 ) -> tuple[str, dict[str, Any]]:
     errors = [r for r in results if r.error]
     cpu_h = sum(r.cpu_s for r in results) / 3600
-    fig: dict[str, Any] = {"flights": len(results), "errors": len(errors)}
+    planned = len(plan.flights("", CONFIGS))
+    fig: dict[str, Any] = {"flights": len(results), "planned": planned, "errors": len(errors)}
     head = [
         "# Operating characteristic",
         "",
-        f"Made by `{command}` (seed {plan.seed}; {len(results)} flights, {cpu_h:.2f} CPU hours; this run "
-        f"{seconds / 60:.0f} min on two shared cores). Figures: `benchmarks/campaign.py`; the flights: "
+        f"Made by `{command}` (seed {plan.seed}): {len(results)} of the plan's {planned} flights flown, "
+        f"{cpu_h:.2f} CPU hours in all (the same command resumes the rest; `--report-only` writes this "
+        "page from what `--out` holds). Figures: `benchmarks/campaign.py`; the flights: "
         "`vospoof_companion/bench/campaign.py`.",
         "",
     ]
@@ -384,17 +435,23 @@ def report(
         pngs = plots(results, doc.with_suffix(""))
         rel = [p.relative_to(doc.parent) for p in pngs]
         text += "\n\n## Plots\n\n" + "\n".join(f"![{p.stem}]({p})" for p in rel)
-        doc.write_text(
-            text
-            + "\n\n"
-            + HOW.format(
-                w=VIDEO_CAMERA["camera.width"],
-                h=VIDEO_CAMERA["camera.height"],
-                fps=VIDEO_CAMERA["camera.fps"],
-                observe=OBSERVE_S,
-            )
+        how = HOW.format(
+            w=VIDEO_CAMERA["camera.width"],
+            h=VIDEO_CAMERA["camera.height"],
+            fps=VIDEO_CAMERA["camera.fps"],
+            observe=OBSERVE_S,
         )
+        doc.write_text(text + "\n\n" + how + kept_notes(doc))
     return text, fig
+
+
+NOTES = "<!-- written by hand: benchmarks/campaign.py keeps everything below this line -->"
+
+
+def kept_notes(doc: Path) -> str:
+    """The page's hand-written part (what the figures mean), kept when the figures are written again."""
+    old = doc.read_text() if doc.is_file() else ""
+    return "\n" + NOTES + old.split(NOTES, 1)[1] if NOTES in old else ""
 
 
 HOW = """## How the flights are drawn
@@ -448,6 +505,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--out", type=Path, default=Path("out/campaign"), help="results.jsonl, resumed from")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local pool; 0: this process")
     ap.add_argument("--scheduler", help="a Dask scheduler's address (tcp://host:8786) instead of the pool")
+    ap.add_argument("--report-only", action="store_true", help="fly nothing: report what --out holds")
     ap.add_argument("--doc", type=Path, help="write the figures and plots here (docs/operating_curve.md)")
     args = ap.parse_args(argv)
     t0 = time.time()
@@ -462,9 +520,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         families=families,
         clean_point_s=60.0 * args.clean_minutes,
     )
-    results, _ = run_campaign(plan, args.out, args.workers, args.scheduler)
-    command = "python benchmarks/campaign.py " + shlex.join(list(argv if argv is not None else sys.argv[1:]))
-    text, fig = report(results, plan, command, time.time() - t0, args.doc)
+    if args.report_only:
+        done = load_results(args.out / RESULTS)
+        ids = [f.flight_id for f in plan.flights("", CONFIGS)]
+        results = [done[i] for i in ids if i in done]
+    else:
+        results, _ = run_campaign(plan, args.out, args.workers, args.scheduler)
+    shown = [a for a in (argv if argv is not None else sys.argv[1:]) if a != "--report-only"]
+    command = "python benchmarks/campaign.py " + shlex.join(shown)
+    text, fig = report(results, plan, command, args.doc)
     print(text)
     fig["seconds"] = round(time.time() - t0, 1)
     print(json.dumps(fig))

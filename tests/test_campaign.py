@@ -58,7 +58,12 @@ def test_a_tiny_campaign_runs_end_to_end_and_resumes_without_flying_again(tmp_pa
     # a 100 m jump is declared, the clean flight is not
     big = next(r for r in results if r.attack is not None and r.attack.size == 100.0)
     assert big.judgements["defaults"].delay_s is not None
-    # again: nothing flown, the same figures; a flight lost from the file (a torn last line) is flown again
+    # --report-only flies nothing and reports the same
+    again_fig = campaign.main([*TINY, "--out", str(out), "--report-only"])
+    assert {k: v for k, v in again_fig.items() if k != "seconds"} == {
+        k: v for k, v in fig.items() if k != "seconds"
+    }
+    # again: nothing flown, the same results; a flight lost from the file (a torn last line) is flown again
     plan = Plan(0.01, 1, 0.0, 1, clean_point_s=60.0, families=("jump",))
     again, flown = campaign.run_campaign(plan, out, workers=0, say=lambda *_: None)
     assert flown == 0 and by_id(again) == by_id(results)
