@@ -34,6 +34,7 @@ from vospoof_companion.audit.runners import run_dask, run_local
 from vospoof_companion.bench.campaign import (
     CUSUMS,
     FAMILIES,
+    GOALS,
     OBSERVE_S,
     VIDEO_CAMERA,
     CampaignFlight,
@@ -44,12 +45,6 @@ from vospoof_companion.bench.campaign import (
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = "results.jsonl"
 CONFIGS = (("defaults", None), ("paper", str(ROOT / "configs" / "paper.yaml")))
-GOALS = {  # (family, size, shapes): the declaration delay the operating curve must meet, seconds
-    "x1.05 velocity on a line": ("velocity", 1.05, ("line",), 10.0),
-    "x1.05 velocity on a survey": ("velocity", 1.05, ("survey",), 10.0),
-    "1 deg redirection on a line": ("redirection", 1.0, ("line",), 10.0),
-    "1 deg redirection on a survey": ("redirection", 1.0, ("survey",), 10.0),
-}
 ONSET_GOAL_S = 2.0
 
 
@@ -245,7 +240,7 @@ def attack_rows(results: Sequence[FlightResult], family: str, config: str) -> li
     """Per size: flights, missed, and the delays of those declared."""
     by_size: dict[float, list[FlightResult]] = defaultdict(list)
     for r in results:
-        if r.attack is not None and r.attack.family == family and not r.error:
+        if r.attack is not None and r.attack.family == family and not r.error and not _goal(r):
             by_size[r.attack.size].append(r)
     rows = []
     for size in FAMILIES[family][0]:
@@ -296,6 +291,11 @@ def attack_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], lis
     return fig, lines
 
 
+def _goal(r: FlightResult) -> bool:
+    """A flight of the goals' own (not drawn over the grid's shapes, heights and speeds)."""
+    return r.flight_id.startswith("goal-")
+
+
 def _pctx(share: float | None) -> float | None:
     return None if share is None else round(100 * share, 1)
 
@@ -308,15 +308,9 @@ def goal_lines(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list[st
         "| goal | flights | declared | median delay | p90 delay | met |",
         "|---|---:|---:|---:|---:|---|",
     ]
-    for what, (family, size, shapes, limit) in GOALS.items():
+    for what, (family, size, shape, *_, limit) in GOALS.items():
         rs = [
-            r
-            for r in results
-            if r.attack
-            and r.attack.family == family
-            and r.attack.size == size
-            and r.condition.shape in shapes
-            and not r.error
+            r for r in results if r.flight_id.startswith(f"goal-{family}-{size:g}-{shape}-") and not r.error
         ]
         d = [j.delay_s for r in rs if (j := r.judgements["defaults"]).delay_s is not None]
         med = _pct(d, 50)
@@ -482,7 +476,10 @@ replay made are judged again with `configs/paper.yaml` for its columns (its pipe
 estimating the GPS latency). Attacked flights are clean for 60-120 s, then attacked for {observe:.0f} s:
 redirection (the GPS track turned by the angle, either way), velocity (scaled), drift (moved at the
 speed towards a random bearing), jump (moved by the distance at once, towards a random bearing) and the
-turning spoofs (the GPS turns the ratio times as much as the drone, on orbits and corridors).
+turning spoofs (the GPS turns the ratio times as much as the drone, on orbits and corridors). The
+goals are judged on flights of their own (`GOALS`: a 1.4 km line at 100 m, or a survey at 120 m with
+legs of 150-250 m, both at 10 m/s; the rest of their conditions drawn from the grid), which the
+families' tables leave out.
 
 What the simulator does not have: terrain relief (its ground is flat: the point flights' and the
 rendered flights' height above ground is the baro's), wind sway on point flights (their VO steps are

@@ -43,6 +43,14 @@ FAMILIES: Mapping[str, tuple[tuple[float, ...], str, tuple[str, ...]]] = {
     "jump": ((5.0, 10.0, 20.0, 50.0, 100.0), "m", ("line", "survey", "stops", "corridor")),
     "turn": ((0.8, 0.9, 0.95, 1.05, 1.1, 1.2), "x turn", ("orbit", "corridor")),
 }
+# the delays the detector must meet, each on flights of its own (the grid's are spread over shapes,
+# heights and speeds): (family, size, shape, height, speed, leg length range, seconds)
+GOALS: Mapping[str, tuple[str, float, str, float, float, tuple[float, float], float]] = {
+    "x1.05 velocity on a line": ("velocity", 1.05, "line", 100.0, 10.0, (1400.0, 1400.0), 10.0),
+    "x1.05 velocity on a 120 m survey": ("velocity", 1.05, "survey", 120.0, 10.0, (150.0, 250.0), 10.0),
+    "1 deg redirection on a line": ("redirection", 1.0, "line", 100.0, 10.0, (1400.0, 1400.0), 10.0),
+    "1 deg redirection on a 120 m survey": ("redirection", 1.0, "survey", 120.0, 10.0, (150.0, 250.0), 10.0),
+}
 OBSERVE_S = 180.0  # an attacked flight goes on this long after the onset; not declared by then: missed
 VIDEO_EXTENT_M = 500.0  # a rendered flight stays within about this (the ground is drawn at 0.25 m)
 # the rendered camera: small and slow enough for hours of video on two cores (docs/operating_curve.md)
@@ -428,7 +436,21 @@ class Plan:
             for size in sizes:
                 for i in range(self.attacks):
                     out.append(self._attacked(family, size, shapes, i, work_dir, configs))
+        for g, goal in enumerate(GOALS):
+            if GOALS[goal][0] in self.families:
+                out += [self._goal(g, goal, i, work_dir, configs) for i in range(self.attacks)]
         return out
+
+    def _goal(self, g: int, goal: str, i: int, work_dir: str, configs: Any) -> CampaignFlight:
+        """A flight of GOALS[goal]: its shape, height and speed; the rest drawn from the grid."""
+        family, size, shape, agl, speed, legs, _ = GOALS[goal]
+        f = self._attacked(family, size, (shape,), i, work_dir, configs, key=(3, g))
+        leg = round(float(self._rng(3, g, i, 1).uniform(*legs)), 1)
+        c = dataclasses.replace(
+            f.condition, agl_m=agl, speed_mps=speed, leg_m=min(leg, VIDEO_EXTENT_M) if f.video else leg
+        )
+        name = f"goal-{family}-{size:g}-{shape}-{'video' if f.video else 'point'}-{i:03d}"
+        return dataclasses.replace(f, flight_id=name, condition=c)
 
     def _rng(self, *key: int) -> np.random.Generator:
         return np.random.default_rng([self.seed, *key])
@@ -447,10 +469,17 @@ class Plan:
         )
 
     def _attacked(
-        self, family: str, size: float, shapes: Sequence[str], i: int, work_dir: str, configs: Any
+        self,
+        family: str,
+        size: float,
+        shapes: Sequence[str],
+        i: int,
+        work_dir: str,
+        configs: Any,
+        key: tuple[int, ...] = (2,),
     ) -> CampaignFlight:
         fam = list(FAMILIES).index(family)
-        rng = self._rng(2, fam, int(round(size * 1000)), i)
+        rng = self._rng(*key, fam, int(round(size * 1000)), i)
         video = i < max(1 if self.video_share > 0 else 0, round(self.attacks * self.video_share))
         onset = round(float(rng.uniform(60.0, 120.0)), 1)
         c = draw_condition(rng, shapes, video, onset + OBSERVE_S)
