@@ -40,6 +40,7 @@ from vospoof_companion.bench.campaign import (
     CampaignFlight,
     FlightResult,
     Plan,
+    why,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -237,24 +238,27 @@ def _by_condition(flown: Sequence[FlightResult], fired: Sequence[FlightResult]) 
 
 
 def attack_rows(results: Sequence[FlightResult], family: str, config: str) -> list[dict[str, Any]]:
-    """Per size: flights, missed, and the delays of those declared."""
+    """Per size: flights, missed, and the delays of those declared. A flight that declared falsely
+    before the onset is left out of the miss rate and the delays (the declaration may still hold when
+    the attack starts, and then there is no new one to time): "early" counts them."""
     by_size: dict[float, list[FlightResult]] = defaultdict(list)
     for r in results:
         if r.attack is not None and r.attack.family == family and not r.error and not _goal(r):
             by_size[r.attack.size].append(r)
     rows = []
     for size in FAMILIES[family][0]:
-        rs = by_size.get(size, [])
+        flown = by_size.get(size, [])
+        rs = [r for r in flown if not r.judgements[config].early]
         delays = [j.delay_s for r in rs if (j := r.judgements[config]).delay_s is not None]
         rows.append(
             {
                 "size": size,
-                "flights": len(rs),
-                "video": sum(r.video for r in rs),
+                "flights": len(flown),
+                "video": sum(r.video for r in flown),
                 "miss": round(1 - len(delays) / len(rs), 3) if rs else None,
                 "median": _pct(delays, 50),
                 "p90": _pct(delays, 90),
-                "early": sum(r.judgements[config].early for r in rs),
+                "early": len(flown) - len(rs),
             }
         )
     return rows
@@ -268,7 +272,8 @@ def attack_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], lis
         f"Each attacked flight is clean until its onset (60-120 s after take-off), then attacked for "
         f"{OBSERVE_S:.0f} s; not declared by then is a miss. The delay is from the onset to the moment "
         "the declaration is known (its window's last keyframe); median and p90 over the flights declared. "
-        '"early" counts declarations before the onset (false ones, on the clean part).',
+        '"early" counts the flights that declared before the onset (falsely, on their clean part); '
+        "they are left out of the miss rate and the delays.",
     ]
     for family, (_, unit, shapes) in FAMILIES.items():
         ours, paper = attack_rows(results, family, "defaults"), attack_rows(results, family, "paper")
@@ -347,13 +352,16 @@ def plots(results: Sequence[FlightResult], folder: Path) -> list[Path]:
     paths = []
     clean = [r for r in results if r.attack is None and not r.error]
     f, ax = plt.subplots(figsize=(6, 3.5))
+    floor = 1e-3  # a CUSUM that stayed at 0 is drawn here (a log axis)
     for m in CUSUMS:
-        xs = np.sort([r.judgements["defaults"].cusum_peak.get(m, 0.0) for r in clean])
+        xs = np.sort([max(floor, r.judgements["defaults"].cusum_peak.get(m, 0.0)) for r in clean])
         if len(xs):
             ax.step(xs, 1 - np.arange(len(xs)) / len(xs), where="post", label=m)
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
-    ax.set(xlabel="largest value over the flight / threshold", ylabel="share of clean flights at or above")
-    ax.set_xlim(0, max(1.1, *(r.judgements["defaults"].cusum_peak.get(m, 0) for r in clean for m in CUSUMS)))
+    ax.set_xscale("log")
+    ax.set(
+        xlabel="largest value over the flight / threshold (0 drawn at 0.001)", ylabel="share of flights >= x"
+    )
     ax.legend()
     ax.set_title(f"Clean flights ({sum(r.clean_s for r in clean) / 3600:.1f} h), shipped defaults")
     f.tight_layout()
@@ -385,9 +393,11 @@ def plots(results: Sequence[FlightResult], folder: Path) -> list[Path]:
             )
         a1.set(xlabel=f"size ({unit})", ylabel="missed (%)", ylim=(-3, 103), title=f"{family}: missed")
         a2.set(xlabel=f"size ({unit})", ylabel="delay (s)", title=f"{family}: delay when declared")
-        if family != "turn":
-            a1.set_xscale("log")
-            a2.set_xscale("log")
+        for a in (a1, a2):
+            if family in ("redirection", "drift", "jump"):
+                a.set_xscale("log")
+            a.set_xticks(FAMILIES[family][0], [f"{x:g}" for x in FAMILIES[family][0]])
+            a.minorticks_off()
         a1.legend()
         a2.legend(fontsize=7)
         f.tight_layout()
@@ -489,6 +499,20 @@ the pipeline's, which point flights skip: their turns are judged only where the 
 """
 
 
+def explain(plan: Plan, ids: Sequence[str]) -> dict[str, Any]:
+    """--why: which part of the simulated error makes each named clean point flight declare."""
+    flights = {f.flight_id: f for f in plan.flights("", CONFIGS)}
+    fig: dict[str, Any] = {}
+    for fid in ids:
+        f = flights.get(fid)
+        if f is None or f.video:
+            raise SystemExit(f"--why: {fid} is not a point flight of this plan (--hours, --attacks, --seed)")
+        fig[fid] = why(f)
+        print(f"{fid} ({f.condition.label()}): " + ", ".join(f"{k} {v}" for k, v in fig[fid].items()))
+    print(json.dumps(fig))
+    return fig
+
+
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--hours", type=float, default=6.0, help="clean flight hours (default 6)")
@@ -502,6 +526,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--out", type=Path, default=Path("out/campaign"), help="results.jsonl, resumed from")
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local pool; 0: this process")
     ap.add_argument("--scheduler", help="a Dask scheduler's address (tcp://host:8786) instead of the pool")
+    ap.add_argument(
+        "--why",
+        nargs="+",
+        metavar="FLIGHT",
+        help="re-fly these point flights of the plan "
+        "with each part of their error left out, and print their declarations (nothing else)",
+    )
     ap.add_argument("--report-only", action="store_true", help="fly nothing: report what --out holds")
     ap.add_argument("--doc", type=Path, help="write the figures and plots here (docs/operating_curve.md)")
     args = ap.parse_args(argv)
@@ -517,6 +548,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         families=families,
         clean_point_s=60.0 * args.clean_minutes,
     )
+    if args.why:
+        return explain(plan, args.why)
     if args.report_only:
         done = load_results(args.out / RESULTS)
         ids = [f.flight_id for f in plan.flights("", CONFIGS)]

@@ -100,3 +100,12 @@ def test_a_jump_and_a_drift_move_the_gps_track_from_the_onset_on():
     before, after = t < 10.0, t >= 10.0
     assert np.allclose(e[before], 0.0) and np.allclose(n, north)
     assert np.allclose(e[after], 50.0 + 2.0 * (t[after] - 10.0))  # bearing 90: east
+
+
+def test_why_re_flies_a_point_flight_with_each_part_of_its_error_left_out(capsys):
+    campaign = campaign_module()
+    fig = campaign.main([*TINY, "--why", "clean-point-00000"])
+    variants = fig["clean-point-00000"]
+    assert set(variants) >= {"as flown", "no Gauss-Markov GPS error", "no error at all"}
+    assert variants["no error at all"] == 0  # the simulated flight itself is clean
+    assert "clean-point-00000 (" in capsys.readouterr().out

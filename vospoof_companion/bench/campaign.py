@@ -29,7 +29,7 @@ from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, Keyframe
-from vospoof_companion.sim.point_flight import keyframes_from_motion
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion
 from vospoof_companion.sim.scenario import load_scenario
 
 CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
@@ -306,13 +306,16 @@ def _params(path: str | None) -> DetectorParams:
     return detector_params(load_config(Path(path) if path else None), path or "defaults")
 
 
-def _points(flight: CampaignFlight, sc: dict[str, Any]) -> tuple[list[Keyframe], float, float]:
+def _points(
+    flight: CampaignFlight, sc: dict[str, Any], noise: NoiseModel | None = None, lag: bool = True
+) -> tuple[list[Keyframe], float, float]:
     """The flight as keyframes without images. The camera's clock is the autopilot's here; the GPS
     latency the detector is not told is the part of it the config gets wrong (the shipped 0.1 s), and
     turns are judged where the latency is configured (the timing then known: no error left)."""
     c = flight.condition
     told = c.gps_latency_s if c.latency_configured else float(load_config()["gps"]["latency_s"])
-    kfs = keyframes_from_motion(sc, seed=flight.seed, gps_lag_s=c.gps_latency_s - told)
+    lag_s = c.gps_latency_s - told if lag else 0.0
+    kfs = keyframes_from_motion(sc, noise, seed=flight.seed, gps_lag_s=lag_s)
     if c.latency_configured:
         kfs = [dataclasses.replace(k, timing_s=0.0) for k in kfs]
     start = float(sc["start_unix_s"])
@@ -343,6 +346,26 @@ def _rendered(flight: CampaignFlight, sc: dict[str, Any]) -> tuple[list[Keyframe
         return r.keyframes, start, start + sim.duration_s
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def why(flight: CampaignFlight) -> dict[str, int]:
+    """A point flight's declarations under the shipped defaults as flown, and again with each part of
+    its error left out in turn: which part makes a clean flight fire."""
+    sc, full = scenario(flight), NoiseModel()
+    variants = {
+        "as flown": (full, True),
+        "no uncompensated GPS latency": (full, False),
+        "no Gauss-Markov GPS error": (dataclasses.replace(full, gps_sigma_m=0.0), True),
+        "no white GPS error": (dataclasses.replace(full, gps_white_m=0.0), True),
+        "no VO error": (dataclasses.replace(full, vo_heading_deg=0.0, vo_length_pct=0.0), True),
+        "no error at all": (NoiseModel.none(), False),
+    }
+    out = {}
+    for name, (noise, lag) in variants.items():
+        kfs, _, _ = _points(flight, sc, noise, lag)
+        outs = detect_flight(kfs, _params(None))
+        out[name] = sum(1 for o in outs if o.change is not None and o.change.kind == "spoofing_declared")
+    return out
 
 
 def judge(outs: Sequence[DetectorOutput], p: DetectorParams, start: float, onset: float | None) -> Judgement:
