@@ -282,14 +282,15 @@ def attack_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], lis
             f"### {family} ({unit}; on {', '.join(shapes)})",
             "",
             "| size | flights (video) | defaults: missed | median | p90 | early "
-            "| paper: missed | median | p90 |",
-            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "| paper: missed | median | p90 | early |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for a, b in zip(ours, paper, strict=True):
             lines.append(
                 f"| {a['size']:g} | {a['flights']} ({a['video']}) | {_fmt(_pctx(a['miss']), ' %')} "
                 f"| {_fmt(a['median'], ' s')} | {_fmt(a['p90'], ' s')} | {a['early']} "
-                f"| {_fmt(_pctx(b['miss']), ' %')} | {_fmt(b['median'], ' s')} | {_fmt(b['p90'], ' s')} |"
+                f"| {_fmt(_pctx(b['miss']), ' %')} | {_fmt(b['median'], ' s')} | {_fmt(b['p90'], ' s')} "
+                f"| {b['early']} |"
             )
             fig[f"{family}_{a['size']:g}_miss"] = a["miss"]
             fig[f"{family}_{a['size']:g}_median_s"] = a["median"]
