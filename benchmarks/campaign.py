@@ -196,8 +196,8 @@ def clean_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list
                 f"| {r.flight_id} | {r.condition.label()} | {j.early} | {_fmt(j.first_false_s, ' s')} "
                 f"| {'/'.join(j.first_false_by)} |"
             )
-        lines += ["", "By condition (flights that declared while clean, of those flown):", ""]
-        lines += _by_condition(clean + before, declared)
+        lines += ["", "By condition (clean flights and the attacked flights' clean parts):", ""]
+        lines += _by_condition(clean + before)
     lines += [
         "",
         "Each CUSUM's largest value over a clean flight, as a share of its threshold (shipped defaults):",
@@ -216,25 +216,34 @@ def clean_figures(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list
     return fig, lines
 
 
-def _by_condition(flown: Sequence[FlightResult], fired: Sequence[FlightResult]) -> list[str]:
-    """How the flights that fired spread over the grid's dimensions: shape, height, speed, timing."""
+def _by_condition(flown: Sequence[FlightResult]) -> list[str]:
+    """False declarations per clean hour over the grid's dimensions: shape, height, speed, timing."""
     dims = {
         "shape": lambda c: c.shape,
-        "height": lambda c: f"{20 * int(c.agl_m // 20)}-{20 * int(c.agl_m // 20) + 20} m",
+        "height": lambda c: f"{25 * int(c.agl_m // 25)}-{25 * int(c.agl_m // 25) + 25} m",
         "speed": lambda c: f"{3 * int(c.speed_mps // 3)}-{3 * int(c.speed_mps // 3) + 3} m/s",
         "latency": lambda c: "configured" if c.latency_configured else "not configured",
     }
-    out = ["| dimension | value: fired / flown |", "|---|---|"]
+    out = ["| dimension | value: false declarations per hour (hours) |", "|---|---|"]
     for dim, key in dims.items():
-        flown_n: dict[str, int] = defaultdict(int)
-        fired_n: dict[str, int] = defaultdict(int)
+        hours: dict[str, float] = defaultdict(float)
+        false: dict[str, int] = defaultdict(int)
         for r in flown:
-            flown_n[key(r.condition)] += 1
-        for r in fired:
-            fired_n[key(r.condition)] += 1
-        cells = ", ".join(f"{v}: {fired_n[v]} / {flown_n[v]}" for v in sorted(flown_n))
+            hours[key(r.condition)] += r.clean_s / 3600.0
+            false[key(r.condition)] += r.judgements["defaults"].early
+        cells = ", ".join(
+            f"{v}: {false[v] / hours[v]:.2f} ({hours[v]:.1f} h)"
+            for v in sorted(hours, key=_numeric)
+            if hours[v]
+        )
         out.append(f"| {dim} | {cells} |")
     return out
+
+
+def _numeric(v: str) -> tuple[float, str]:
+    """Ranges by their start ("25-50 m" before "100-125 m"), names by name."""
+    head = v.split("-", 1)[0]
+    return (float(head), v) if head.replace(".", "", 1).isdigit() else (0.0, v)
 
 
 def attack_rows(results: Sequence[FlightResult], family: str, config: str) -> list[dict[str, Any]]:
