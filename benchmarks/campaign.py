@@ -55,12 +55,10 @@ def poisson_upper(events: int, exposure: float, confidence: float = 0.95) -> flo
     if exposure <= 0:
         return math.inf
 
-    def cdf(lam: float) -> float:
-        term = total = math.exp(-lam)
-        for k in range(1, events + 1):
-            term *= lam / k
-            total += term
-        return total
+    def cdf(lam: float) -> float:  # P(X <= events), its terms summed in logs (exp(-930) is 0.0)
+        logs = [k * math.log(lam) - lam - math.lgamma(k + 1) for k in range(events + 1)] if lam > 0 else [0.0]
+        top = max(logs)
+        return math.exp(top) * sum(math.exp(x - top) for x in logs)
 
     lo, hi = 0.0, 10.0 + 10.0 * events
     for _ in range(100):
@@ -338,7 +336,7 @@ def goal_lines(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list[st
     errs = [
         abs(j.onset_error_s)
         for r in results
-        if r.attack and (j := r.judgements["defaults"]).onset_error_s is not None
+        if r.attack and not r.error and (j := r.judgements["defaults"]).onset_error_s is not None
     ]
     within = sum(e <= ONSET_GOAL_S for e in errs)
     onset_met = "yes" if errs and within == len(errs) else "no"

@@ -90,6 +90,8 @@ def test_the_poisson_bound_is_three_over_the_hours_at_zero_events():
     campaign = campaign_module()
     assert campaign.poisson_upper(0, 50.0) == pytest.approx(2.9957 / 50.0, rel=1e-3)
     assert campaign.poisson_upper(1, 1.0) == pytest.approx(4.7439, rel=1e-3)
+    # many events: above the rate seen (exp(-lambda) alone would underflow to 0)
+    assert 930 / 63.8 < campaign.poisson_upper(930, 63.8) < 1.1 * 930 / 63.8
 
 
 def test_a_jump_and_a_drift_move_the_gps_track_from_the_onset_on():
@@ -109,3 +111,13 @@ def test_why_re_flies_a_point_flight_with_each_part_of_its_error_left_out(capsys
     assert set(variants) >= {"as flown", "no Gauss-Markov GPS error", "no error at all"}
     assert variants["no error at all"] == 0  # the simulated flight itself is clean
     assert "clean-point-00000 (" in capsys.readouterr().out
+
+
+def test_a_flight_that_could_not_be_flown_is_listed_not_counted(tmp_path):
+    campaign = campaign_module()
+    plan = Plan(0.01, 1, 0.0, 1, clean_point_s=60.0, families=("jump",))
+    flights = plan.flights(str(tmp_path), campaign.CONFIGS)
+    lost = [f.failed("replay: nothing was judged", ran=True) for f in flights]  # no judgements at all
+    text, fig = campaign.report(lost, plan, "python benchmarks/campaign.py", None)
+    assert fig["errors"] == len(flights) and fig["clean_hours"] == 0
+    assert "nothing was judged" in text
