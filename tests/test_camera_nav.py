@@ -12,6 +12,7 @@ import dataclasses
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import all as mavlink
 from vospoof_companion.camera.files import VideoFileSource
@@ -36,13 +37,21 @@ from vospoof_companion.nav.estimator import (
     north_east,
 )
 from vospoof_companion.nav.follow import FOLLOW_S, CameraFix, EkfReport, Follow, judge
-from vospoof_companion.nav.messages import MonotonicStamps, pose_covariance, vision_position, vision_speed
+from vospoof_companion.nav.messages import (
+    MonotonicStamps,
+    odometry,
+    pose_covariance,
+    quaternion,
+    vision_position,
+    vision_speed,
+)
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingDeclared
 from vospoof_companion.pipeline.pipeline import Pipeline
 from vospoof_companion.pipeline.timing import OffsetKnown
 from vospoof_companion.replay.log_data import load_log
 from vospoof_companion.replay.replay import merged_inputs
 from vospoof_companion.replay.truth import read_truth_csv
+from vospoof_companion.sim.render import body_to_ned
 from vospoof_companion.vo.odometry import KeyframeStep, TrackResult
 
 from daemon_harness import run_daemon, said
@@ -92,6 +101,39 @@ def test_vision_speed_is_ned_metres_per_second():
     assert (m.x, m.y, m.z) == pytest.approx((9.5, -0.5, 0.1))
     cov = list(m.covariance)
     assert len(cov) == 9 and cov[0] == cov[4] == pytest.approx(0.04) and cov[8] > cov[0]
+
+
+def test_px4_odometry_is_pose_and_velocity_in_local_ned_with_true_variances():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
+    e = estimate(resets=3)
+    m = decoded(odometry(mav, e, 42, (0.0, 0.0, math.radians(90.0))), mav)
+    assert m.get_type() == "ODOMETRY" and m.time_usec == 42
+    assert m.frame_id == m.child_frame_id == mavlink.MAV_FRAME_LOCAL_NED
+    assert m.estimator_type == mavlink.MAV_ESTIMATOR_TYPE_VIO and m.reset_counter == 3
+    assert (m.x, m.y, m.z) == pytest.approx((12.5, -3.25, -40.0))
+    assert (m.vx, m.vy, m.vz) == pytest.approx((9.5, -0.5, 0.1))  # NED, not the body frame
+    assert list(m.q) == pytest.approx([math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)])
+    pose, twist = list(m.pose_covariance), list(m.velocity_covariance)
+    assert pose[0] == pose[6] == pytest.approx(2.25) and pose[11] > pose[0]  # variances, as EKF2 reads them
+    assert twist[0] == twist[6] == pytest.approx(0.04)
+    assert all(math.isnan(v) for v in (m.rollspeed, m.pitchspeed, m.yawspeed))  # the camera has none
+    blind = decoded(odometry(mav, e, 43, (0.0, 0.0, 0.0), velocity=False), mav)
+    assert (
+        math.isnan(blind.vx) and math.isnan(blind.velocity_covariance[0]) and blind.x == pytest.approx(12.5)
+    )
+
+
+def test_the_quaternion_is_the_body_to_ned_rotation_of_the_attitude():
+    roll, pitch, yaw = 0.1, -0.2, 2.5
+    w, x, y, z = quaternion(roll, pitch, yaw)
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    assert r == pytest.approx(body_to_ned(math.degrees(yaw), math.degrees(pitch), math.degrees(roll)))
 
 
 def test_stamps_never_go_backwards():
@@ -352,10 +394,10 @@ class FallbackSpy:
         self.land.append(land)
 
 
-def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float, mode: str = "LOITER"):
+def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float, mode: str = "LOITER", autopilot: int = AP):
     """The camera_nav link on an estimator already fed, its clocks fixed; what it sends, collected."""
     sent: list = []
-    vehicle = Vehicle(seen=True, system_id=1, autopilot=AP)
+    vehicle = Vehicle(seen=True, system_id=1, autopilot=autopilot)
     spy = FallbackSpy()
     link = CameraNavLink(
         failsafe_config(
@@ -383,6 +425,17 @@ def test_an_estimate_is_stamped_when_its_frame_was_taken():
     link._send_estimate(T0 + 4.0)
     assert [m.get_type() for m in sent] == ["VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE"]
     assert sent[0].usec == sent[1].usec == pytest.approx(999_600_000, abs=1)  # one frame, one time
+
+
+def test_px4_gets_one_odometry_per_frame_instead_of_the_two_vision_messages():
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(3)):
+        fed(nav, kf, i)
+    link, sent, _ = nav_link(nav, wall_s=T0 + 4.0, monotonic_s=1000.0, autopilot=PX4)
+    link._send_estimate(T0 + 4.0)
+    assert [m.get_type() for m in sent] == ["ODOMETRY"]
+    assert (sent[0].x, sent[0].vx) == pytest.approx((40.0, 10.0), abs=0.01)  # 40 m north, 10 m/s
 
 
 def lost_after_a_declaration(agl_m: float, mode: str) -> FallbackSpy:

@@ -28,11 +28,12 @@ from vospoof_companion.config.sections import FailsafeConfig
 from vospoof_companion.daemon.failsafe import Vehicle
 from vospoof_companion.daemon.failsafe_action import FailsafeAction
 from vospoof_companion.detection.types import StateChange
+from vospoof_companion.mavlink.autopilots import PX4
 from vospoof_companion.mavlink.commands import AckWaiter, command_long
 from vospoof_companion.nav.autopilot_params import nav_param_names, nav_readiness
 from vospoof_companion.nav.estimator import DEGRADED_VAR, CameraNav, Origin
 from vospoof_companion.nav.follow import FOLLOW_S, CameraFix, EkfReport, Follow, judge
-from vospoof_companion.nav.messages import MonotonicStamps, vision_position, vision_speed
+from vospoof_companion.nav.messages import MonotonicStamps, odometry, vision_position, vision_speed
 from vospoof_companion.pipeline.events import ReferencesLearned, SpoofingCleared, SpoofingDeclared, VoDegraded
 from vospoof_companion.pipeline.pipeline import PipelineOutput
 
@@ -163,11 +164,17 @@ class CameraNavLink:
         # learns the shortest lag; VISO_DELAY_MS is only the camera's own), not take as its state now
         age = min(max(self.clock() - t, 0.0), MAX_AGE_S)
         usec = self.stamps.stamp(self.monotonic() - age)
-        if est.position_var_m2 < DEGRADED_VAR:
-            self.send(vision_position(self.mav, est, usec, self._attitude))
+        position, velocity = est.position_var_m2 < DEGRADED_VAR, est.velocity_var < DEGRADED_VAR
+        if position:
             sigma, wall = math.sqrt(est.position_var_m2), self.clock() - age
             self._sent = CameraFix(est.north_m, est.east_m, est.vn_mps, est.ve_mps, sigma, wall)
-        if est.velocity_var < DEGRADED_VAR:  # ArduPilot reads no covariance here: an unknown is not sent
+        if self.vehicle().autopilot == PX4:  # EKF2 reads ODOMETRY, an unknown part as NaN
+            if position or velocity:
+                self.send(odometry(self.mav, est, usec, self._attitude, position, velocity))
+            return
+        if position:
+            self.send(vision_position(self.mav, est, usec, self._attitude))
+        if velocity:  # ArduPilot reads no covariance here: an unknown is not sent
             self.send(vision_speed(self.mav, est, usec))
 
     async def _read_params(self) -> None:

@@ -10,9 +10,16 @@ so true variances (2.25 m^2 for 1.5 m) would reach its EKF as an error several t
 and the EKF would follow the camera's position loosely. The diagonal is sent as what makes that
 formula give the estimate's horizontal standard deviation. `VISION_SPEED_ESTIMATE`: north, east, down
 m/s and a 3x3 row-major covariance (ArduPilot ignores it and uses VISO_VEL_M_NSE: a velocity the
-camera does not have is not sent at all, `daemon/camera_nav.py`). `ODOMETRY` is not sent: ArduPilot
-drops it without a word unless its frames are LOCAL_FRD / BODY_FRD, and then reads its velocity in the
+camera does not have is not sent at all, `daemon/camera_nav.py`). `ODOMETRY` is not sent to ArduPilot:
+it drops it without a word unless its frames are LOCAL_FRD / BODY_FRD, and then reads its velocity in the
 body frame (a trial on ArduCopter SITL); these two take NED directly.
+
+PX4 (EKF2's external vision, `EKF2_EV_CTRL`) reads `ODOMETRY`: pose and velocity in one message, here both
+in MAV_FRAME_LOCAL_NED (`frame_id` for the pose, `child_frame_id` for the velocity, as its
+mavlink_receiver reads them), the attitude as the quaternion body -> NED of the autopilot's own ATTITUDE,
+and the covariances' diagonals as true variances (x, y, z at 0, 6, 11; roll, pitch, yaw at 15, 18, 20),
+which is how EKF2 takes them; what the camera does not know is NaN (the angular rates; a position or a
+velocity that is not known now), which PX4 skips. Not run against PX4 SITL.
 
 `usec` is any monotonic clock that never jumps: ArduPilot learns its offset (and VISO_DELAY_MS the lag);
 `reset_counter` changes where the position was rebased (the declaration's jump onto the camera's
@@ -23,6 +30,8 @@ from __future__ import annotations
 
 import math
 from typing import Any
+
+from pymavlink.dialects.v20.all import MAV_ESTIMATOR_TYPE_VIO, MAV_FRAME_LOCAL_NED
 
 from vospoof_companion.nav.estimator import NavEstimate
 
@@ -62,6 +71,60 @@ def vision_position(mav: Any, e: NavEstimate, usec: int, attitude_rad: tuple[flo
 def vision_speed(mav: Any, e: NavEstimate, usec: int) -> Any:
     return mav.vision_speed_estimate_encode(
         usec, e.vn_mps, e.ve_mps, e.vd_mps, velocity_covariance(e), e.resets % 256
+    )
+
+
+def quaternion(roll: float, pitch: float, yaw: float) -> list[float]:
+    """w, x, y, z of the aerospace ZYX rotation body -> NED (ATTITUDE's angles, radians)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+def odometry(
+    mav: Any,
+    e: NavEstimate,
+    usec: int,
+    attitude_rad: tuple[float, float, float],
+    position: bool = True,
+    velocity: bool = True,
+) -> Any:
+    """PX4's one message: `position` / `velocity` False send that part as NaN (not known now)."""
+    nan = math.nan
+    pose = [0.0] * 21
+    pose[0] = pose[6] = e.position_var_m2
+    pose[11] = e.position_var_m2 * VERTICAL_VAR_FACTOR
+    pose[15] = pose[18] = pose[20] = ANGLE_SIGMA_RAD**2
+    twist = [0.0] * 21
+    twist[0] = twist[6] = e.velocity_var
+    twist[11] = e.velocity_var * VERTICAL_VAR_FACTOR
+    twist[15] = twist[18] = twist[20] = nan  # no angular rates
+    x, y, z = (e.north_m, e.east_m, e.down_m) if position else (nan, nan, nan)
+    vx, vy, vz = (e.vn_mps, e.ve_mps, e.vd_mps) if velocity else (nan, nan, nan)
+    return mav.odometry_encode(
+        usec,
+        MAV_FRAME_LOCAL_NED,
+        MAV_FRAME_LOCAL_NED,
+        x,
+        y,
+        z,
+        quaternion(*attitude_rad),
+        vx,
+        vy,
+        vz,
+        nan,
+        nan,
+        nan,
+        pose if position else [nan, *pose[1:]],
+        twist if velocity else [nan, *twist[1:]],
+        e.resets % 256,
+        MAV_ESTIMATOR_TYPE_VIO,
     )
 
 
