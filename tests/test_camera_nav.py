@@ -811,3 +811,24 @@ def test_the_daemon_refuses_camera_nav_on_a_gps_set_and_commands_the_plain_mode(
     assert len([t for t in said_ if t.startswith("VOSPOOF camera_nav refused")]) == 1  # said once
     assert run.peers[0].seen.source_sets == []
     assert run.peers[0].custom_mode == 2  # ALT_HOLD
+
+
+@pytest.mark.realtime
+def test_on_px4_the_daemon_sends_the_camera_as_odometry(px4_attack, tmp_path):
+    """PX4's EKF2 reads external vision from ODOMETRY: the simulated PX4 gets one a frame (none of
+    ArduPilot's two), north-referenced, from its own EKF origin."""
+    run = run_daemon(
+        px4_attack,
+        tmp_path,
+        cfg=NAV_CFG,
+        peer_kw={"params": {"EKF2_EV_CTRL": 15.0}},
+        until=lambda stats: stats.windows >= 3,
+    )
+    vision = run.peers[0].seen.vision
+    assert vision and {m.get_type() for m in vision} == {"ODOMETRY"}
+    assert all(m.frame_id == m.child_frame_id == mavlink.MAV_FRAME_LOCAL_NED for m in vision)
+    stamps = [m.time_usec for m in vision]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    # flying north: metres north of the origin, on the line until the spoofer bends GPS at 180 m
+    assert max(m.x for m in vision) > 150.0
+    assert max(abs(m.y) for m in vision if m.x < 150.0) < 2.0

@@ -83,7 +83,7 @@ class Seen:
     acks_sent: list[tuple[int, int]] = field(default_factory=list)
     targets: list[Any] = field(default_factory=list)  # GUIDED SET_POSITION_TARGET_*
     source_sets: list[int] = field(default_factory=list)  # SET_EKF_SOURCE_SET accepted, in order
-    vision: list[Any] = field(default_factory=list)  # VISION_POSITION_ESTIMATE / VISION_SPEED_ESTIMATE
+    vision: list[Any] = field(default_factory=list)  # VISION_POSITION/SPEED_ESTIMATE; ODOMETRY (PX4)
     param_reads: list[str] = field(default_factory=list)
 
 
@@ -338,7 +338,7 @@ class SimAutopilot:
             self.seen.targets.append(m)
         elif kind == "PARAM_REQUEST_READ":
             self._param_read(conn, m)
-        elif kind in ("VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE"):
+        elif kind in ("VISION_POSITION_ESTIMATE", "VISION_SPEED_ESTIMATE", "ODOMETRY"):  # PX4's: ODOMETRY
             self.seen.vision.append(m)
             self.ekf.vision(m)
         elif kind == "PARAM_SET" and self.sitl is not None:
