@@ -156,6 +156,15 @@ GOOD = StepQuality(inliers=120, inlier_ratio=0.95, residual_px=0.3)
 ORIGIN = Origin(-35.36, 149.16, 600.0)
 
 
+def flown_north(keyframes: int = 3) -> CameraNav:
+    """An estimator with its EKF origin, fed `north_flight(keyframes)` as the daemon feeds it."""
+    nav = CameraNav()
+    nav.origin(ORIGIN)
+    for i, kf in enumerate(north_flight(keyframes)):
+        fed(nav, kf, i)
+    return nav
+
+
 def fed(nav: CameraNav, kf: Keyframe, frame: int) -> None:
     """A keyframe as the daemon feeds it: the frames since the last one at 10 Hz (each its motion since
     that keyframe), the camera's new keyframe, then the pipeline's keyframe (with its fix, height and
@@ -268,18 +277,12 @@ def test_no_estimate_without_an_origin_a_height_or_a_fresh_frame():
     for i, kf in enumerate(north_flight(3)):
         fed(nav, Keyframe(kf.index, kf.time_s, kf.step, kf.gps, agl_m=None, yaw_deg=0.0), i)
     assert nav.at(T0 + 4.0) is None  # no height to scale the camera's track
-    nav = CameraNav()
-    nav.origin(ORIGIN)
-    for i, kf in enumerate(north_flight(3)):
-        fed(nav, kf, i)
+    nav = flown_north()
     assert nav.at(T0 + 4.0) is not None and nav.at(T0 + 6.0) is None  # the camera stalled
 
 
 def test_no_rebase_without_a_trusted_fix_before_the_onset():
-    nav = CameraNav()
-    nav.origin(ORIGIN)
-    for i, kf in enumerate(north_flight(3)):
-        fed(nav, kf, i)
+    nav = flown_north()
     assert not nav.declared(onset_s=T0 - 1.0)
     e = nav.at(T0 + 4.0)
     assert e is not None and not e.carried
@@ -416,10 +419,7 @@ def nav_link(nav: CameraNav, wall_s: float, monotonic_s: float, mode: str = "LOI
 
 
 def test_an_estimate_is_stamped_when_its_frame_was_taken():
-    nav = CameraNav()
-    nav.origin(ORIGIN)
-    for i, kf in enumerate(north_flight(3)):
-        fed(nav, kf, i)
+    nav = flown_north()
     # the frame at T0 + 4 s is sent 0.4 s late (a pipeline behind a busy CPU): its time is 0.4 s ago
     link, sent, _ = nav_link(nav, wall_s=T0 + 4.4, monotonic_s=1000.0)
     link._send_estimate(T0 + 4.0)
@@ -428,10 +428,7 @@ def test_an_estimate_is_stamped_when_its_frame_was_taken():
 
 
 def test_px4_gets_one_odometry_per_frame_instead_of_the_two_vision_messages():
-    nav = CameraNav()
-    nav.origin(ORIGIN)
-    for i, kf in enumerate(north_flight(3)):
-        fed(nav, kf, i)
+    nav = flown_north()
     link, sent, _ = nav_link(nav, wall_s=T0 + 4.0, monotonic_s=1000.0, autopilot=PX4)
     link._send_estimate(T0 + 4.0)
     assert [m.get_type() for m in sent] == ["ODOMETRY"]
@@ -682,10 +679,7 @@ def ekf_reports(link: CameraNavLink, north: float, east: float, flags: int = ON_
 
 
 def test_the_link_takes_only_the_ekf_reports_since_the_switch():
-    nav = CameraNav()
-    nav.origin(ORIGIN)
-    for i, kf in enumerate(north_flight(3)):
-        fed(nav, kf, i)
+    nav = flown_north()
     link, _, _ = nav_link(nav, wall_s=T0 + 4.0, monotonic_s=1000.0)
     link._send_estimate(T0 + 4.0)  # the camera at 40 m north, 10 m/s
     ekf_reports(link, 40.0, 0.0)  # before the switch: not evidence of it
