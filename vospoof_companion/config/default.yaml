@@ -21,9 +21,11 @@ detector:
     hod_ad: 0.002
     hod_td: 0.13
     # Beyond the paper (docs/beyond.md): the GPS course less the camera's, north-referenced by the
-    # compass, departing from its reference (degrees), and the same accumulated by a CUSUM;
+    # compass, departing from its reference (degrees, per window), and a CUSUM of how far the GPS track
+    # departs across the camera's (metres, each step counted once): GPS error wanders by a metre or
+    # two and comes back, a redirection's departure grows with the distance flown;
     course: 1.2
-    course_cusum: 1.5
+    course_cusum: 5.0
     # log(GPS distance / VO distance in metres, scaled by the height above ground) departing from its
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
@@ -67,7 +69,9 @@ detector:
     # The GPS-to-camera course offset while GPS is genuine (camera mounting, compass declination
     # error), degrees clockwise; null: learned over the trusted period.
     offset_deg: null
-    allowance_deg: 0.5  # CUSUM drift allowance: departures smaller than this do not accumulate
+    # CUSUM drift allowance: a course departure smaller than this does not accumulate (the CUSUM's
+    # allowance is this angle times each step's length, metres)
+    allowance_deg: 0.5
     # Course is judged on the window's straight steps: those into and out of which the camera's track
     # turns by less than this. In a turn, a GPS-to-camera time offset of dt turns the GPS course by the
     # turn rate times dt; a window holding a turn still judges its straight legs.
@@ -102,6 +106,11 @@ detector:
     # this many seconds after the first judged one (at least min_windows); GPS must be genuine then.
     trusted_s: 30.0
     min_windows: 8
+    # The course reference also needs this much straight, steady GPS track in the trusted period: GPS
+    # error wanders by metres over minutes, so a reference learned over 150 m (30 s at 5 m/s) was up
+    # to a degree off, over 600 m under half a degree, which the course allowance covers
+    # (docs/beyond.md).
+    course_m: 600.0
 
 camera:
   # Where frames come from (the daemon): v4l2:/dev/video0 | gst:PIPELINE | picamera2 | file:PATH | synthetic

@@ -54,22 +54,30 @@ class Reference:
     """
 
     def __init__(
-        self, fixed: float | None, learn_s: float, min_windows: int, accept: float, angle: bool = False
+        self,
+        fixed: float | None,
+        learn_s: float,
+        min_windows: int,
+        accept: float,
+        angle: bool = False,
+        learn_m: float = 0.0,
     ) -> None:
         self.value = fixed
         self._learn_s, self._min, self._accept, self._angle = learn_s, min_windows, accept, angle
+        self._learn_m = learn_m
         self._samples: list[float] = []
 
-    def departure(self, t0: float, t: float, x: float) -> tuple[float | None, bool]:
+    def departure(self, t0: float, t: float, x: float, track_m: float = 0.0) -> tuple[float | None, bool]:
         """x less the reference (None: too early to tell) at window time t (t0: the first judged
-        window's), and whether the reference has just become final."""
+        window's; `track_m`: the track flown since, as `learn_m` counts it), and whether the reference
+        has just become final."""
         if self.value is not None:
             return self._less(x, self.value), False
         ref = self._median() if len(self._samples) >= PROVISIONAL else None
         dev = None if ref is None else self._less(x, ref)
         if dev is None or abs(dev) <= self._accept:
             self._samples.append(x)
-        if t - t0 > self._learn_s and len(self._samples) >= self._min:
+        if t - t0 > self._learn_s and len(self._samples) >= self._min and track_m >= self._learn_m:
             self.value = self._median()
             return dev, True
         return dev, False
@@ -102,12 +110,21 @@ class CourseSpeed:
         # a window departing from the reference by more than the measure's threshold is not learned
         # from; a measure without one (null: dropped) never flags, and learns from every window
         self.course = Reference(
-            p.course_offset_deg, p.learn_s, p.learn_min_windows, t.get("course", math.inf), angle=True
+            p.course_offset_deg,
+            p.learn_s,
+            p.learn_min_windows,
+            t.get("course", math.inf),
+            angle=True,
+            learn_m=p.learn_course_m,
         )
+        self._course_m = 0.0  # straight, steady track judged so far (each window's news step)
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", math.inf))
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can;
         # each sample comes with the stretch of track it was measured over, for the change point
-        self._course_cusum = Cusum(p.course_allowance_deg, t.get("course_cusum", math.inf), p.window)
+        # course's in metres of track across its reference course, the allowance an angle (per metre)
+        self._course_cusum = Cusum(
+            math.radians(p.course_allowance_deg), t.get("course_cusum", math.inf), p.window
+        )
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
         self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
@@ -127,11 +144,13 @@ class CourseSpeed:
         extra: dict[str, float] = {}
         whole = Span(w.start_time_s, w.end_time_s, w.where, w.newest)
         weight = self._weight(w.course_span_m)
+        self._course_m += w.step_span_m or 0.0
         if self._use_course and w.course_offset_deg is not None and weight >= MIN_WEIGHT:
-            dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg)
+            dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg, self._course_m)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
-                extra["course_cusum"] = self._course_cusum.update(dev * weight, whole)
+        if self._use_course:
+            self._step_across(w, extra)
         _carry(extra, "course_cusum", self._course_cusum)
         weight = self._weight(w.gps_span_m)
         level = w.level_mismatch is not None and abs(w.level_mismatch) <= self.p.max_level_mismatch
@@ -166,6 +185,19 @@ class CourseSpeed:
         cusum = cusums.get(name, self._turn_cusum if name == "turn_cusum" else None)
         return None if cusum is None else cusum.change_point
 
+    def _step_across(self, w: WindowResult, extra: dict[str, float]) -> None:
+        """The course CUSUM's sample: how far the window's news (its second newest step, which no other
+        window feeds) takes the GPS across the course the camera's step and the reference give, metres.
+        Summed, these are the GPS track's departure across the camera's, each metre counted once: GPS
+        error wanders by metres and comes back (its steps' parts telescope), where a redirection of
+        theta adds theta x distance for as long as it lasts; the allowance is an angle times the step."""
+        ref, offset, length, times = self.course.current(), w.step_offset_deg, w.step_span_m, w.step_time_s
+        if ref is None or offset is None or not length or times is None:
+            return
+        across = length * math.sin(math.radians(_wrap(offset - ref)))
+        span = Span(times[0], times[1], w.where, w.newest)
+        extra["course_cusum"] = self._course_cusum.update(across, span, scale=length)
+
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
         ref = self.speed.current()
@@ -177,9 +209,11 @@ class CourseSpeed:
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)
 
-    def _departure(self, ref: Reference, name: str, w: WindowResult, x: float) -> float | None:
+    def _departure(
+        self, ref: Reference, name: str, w: WindowResult, x: float, track_m: float = 0.0
+    ) -> float | None:
         """x less its reference, or None while too few windows have been seen to tell."""
-        dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x)
+        dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x, track_m)
         if final and ref.value is not None:
             self.just_learned[name] = ref.value
         return dev

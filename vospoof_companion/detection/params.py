@@ -65,6 +65,7 @@ class DetectorParams:
     max_timing_s: float  # ... and the camera-to-GPS time offset is known to within this
     learn_s: float  # the trusted period after the first judged window, for learned references
     learn_min_windows: int
+    learn_course_m: float  # ... and, for the course reference, this much straight track
 
     def __post_init__(self) -> None:
         _check(
@@ -124,8 +125,9 @@ class DetectorParams:
         ):
             v = getattr(self, key)
             _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
-        learn = self.learn_s
-        _check(math.isfinite(learn) and learn >= 0, _KEYS["learn_s"], learn, "a number >= 0")
+        for key in ("learn_s", "learn_course_m"):
+            v = getattr(self, key)
+            _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
         _check(
             self.learn_min_windows >= 1, _KEYS["learn_min_windows"], self.learn_min_windows, "an integer >= 1"
         )
@@ -214,6 +216,7 @@ class DetectorParams:
             max_timing_s=float(turn["max_timing_s"]),
             learn_s=float(learn["trusted_s"]),
             learn_min_windows=int(learn["min_windows"]),
+            learn_course_m=float(learn["course_m"]),
         )
 
 
@@ -241,6 +244,7 @@ _KEYS = {
     "max_timing_s": "detector.turn.max_timing_s",
     "learn_s": "detector.learn.trusted_s",
     "learn_min_windows": "detector.learn.min_windows",
+    "learn_course_m": "detector.learn.course_m",
 }
 
 

@@ -63,10 +63,13 @@ class Cusum:
         """The larger of the two sums: how much evidence of a persistent departure, either sign."""
         return max(self.high, self.low)
 
-    def update(self, x: float, span: Span | None = None) -> float:
+    def update(self, x: float, span: Span | None = None, scale: float = 1.0) -> float:
+        """Add the sample x; `scale` multiplies the allowance (a sample measured over `scale` metres of
+        track, with an allowance per metre)."""
         raw, x = x, min(self.clip, max(-self.clip, x))
-        self.high = max(0.0, self.high + x - self.allowance)
-        self.low = max(0.0, self.low - x - self.allowance)
+        allowance = self.allowance * scale
+        self.high = max(0.0, self.high + x - allowance)
+        self.low = max(0.0, self.low - x - allowance)
         hi, lo = self._since_zero
         self._since_zero = (hi + 1 if self.high > 0 else 0, lo + 1 if self.low > 0 else 0)
         if span is not None:

@@ -105,6 +105,13 @@ class WindowResult:
     # GPS length of the window's straight, steady steps, on which course is judged (see
     # detection/window.py `_straight_steps`): a window holding a turn keeps its straight legs
     course_span_m: float | None = None
+    # the same for one step alone, the window's second newest (the newest whose turn on both sides is
+    # known): as the window slides, every step is that step of one window only, so the course CUSUM,
+    # fed these, counts each metre of track once (`detection/course_speed.py`); None where it is not
+    # straight and steady, or without a yaw
+    step_offset_deg: float | None = None
+    step_span_m: float | None = None  # its GPS length
+    step_time_s: tuple[float, float] | None = None  # its first and last keyframes' times
     # how much more the GPS track turns than the camera's per step, in each turn's direction (degrees,
     # weighted by length; see detection/window.py `_turn_excess`), over the window's turning pairs, and
     # their GPS length: None where no pair is judged (no turn, or the time offset is not known)

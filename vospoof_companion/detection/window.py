@@ -419,7 +419,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
     }
-    course_dot, course_m = _straight_steps(w, d, length, a)
+    course_dot, course_m, step_dot, step_m = _straight_steps(w, d, length, a)
     turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
     turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
     yaw0 = _first_yaw(w)
@@ -446,6 +446,9 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         gps_span_m=abs(gt_end),
         track_turn_deg=math.degrees(w.turn_sum[-1] - w.turn_sum[1]),
         course_span_m=course_m,
+        step_offset_deg=None if math.isnan(yaw0) else _course_offset(step_dot, yaw0),
+        step_span_m=step_m if step_dot else None,
+        step_time_s=(float(w.time_s[-3]), float(w.time_s[-2])),
         turn_excess_deg=turn_excess,
         turn_span_m=turn_m if turn_excess is not None else None,
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
@@ -481,7 +484,7 @@ def _unjudged(w: FlightArrays, reason: str) -> WindowResult:
 
 def _straight_steps(
     w: FlightArrays, d: ComplexArray, length: FloatArray, a: complex
-) -> tuple[complex, float]:
+) -> tuple[complex, float, complex, float]:
     """Course is judged on the window's straight, steady steps. A step is *steady* when its speed
     (camera length over time) is within `max_speed_change` (log) of both neighbours' in the window:
     accelerations, stops and the steps into and out of them are not. It is *straight* when the
@@ -489,16 +492,23 @@ def _straight_steps(
     speed changes, a GPS-to-camera time offset turns the GPS course; a window holding a turn keeps its
     straight legs. Whether each pair of steps is straight and steady comes with the keyframes (`pair_row`).
 
-    Returns the sum of conj(GPS step) x camera step over those steps, and their GPS length in metres.
-    `d` and `length` are the window's (CT, TGT) displacements and their lengths; TGT is GT times the
-    fit's `a`, which is divided back out."""
+    Returns the sum of conj(GPS step) x camera step over those steps, and their GPS length in metres;
+    then the same for the second newest step alone (0 where it is not straight), the window's news for
+    the course CUSUM. `d` and `length` are the window's (CT, TGT) displacements and their lengths; TGT
+    is GT times the fit's `a`, which is divided back out."""
     # step m of the window (m = 1 .. k-1, into keyframe m) is straight when the pairs on both its sides
     # in the window are: the first and last steps have one side only
     straight = np.empty(len(w.straight) - 1, dtype=np.bool_)
     straight[1:-1] = w.straight_both[3:]
     straight[0], straight[-1] = w.straight[2], w.straight[-1]
     course_dot = complex(np.vdot(d[1] * straight, d[0])) / a.conjugate()
-    return course_dot, float(length[1] @ straight) / abs(a)
+    # the news step counts within a straight run only (the step before it straight too): GPS error
+    # telescopes along a run (its sum is the error at the run's ends), where an isolated straight step
+    # between turning ones (an orbit at about max_step_turn_deg a step) is one step of white noise
+    news = len(straight) - 2
+    run = bool(straight[news]) and (news == 0 or bool(straight[news - 1]))
+    step_dot = complex(d[1, news].conjugate() * d[0, news]) / a.conjugate() if run else 0j
+    return course_dot, float(length[1] @ straight) / abs(a), step_dot, float(length[1, news]) / abs(a)
 
 
 def _turn_excess(w: FlightArrays, azimuth: FloatArray, turn_m: float) -> float:
