@@ -4,17 +4,25 @@ import dataclasses
 
 import numpy as np
 import pytest
+from vospoof_companion.bench.campaign import CampaignFlight, Condition, scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection.course_speed import CourseSpeed, Reference, median
 from vospoof_companion.detection.decision import Declarer
+from vospoof_companion.detection.detector import detect_flight
 from vospoof_companion.detection.sequential import Cusum, Span
 from vospoof_companion.detection.types import Onset, WindowResult
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion
 
 P = detector_params(load_config(None))
 
 
-def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, recent=None):
+STEP_M = 20.0  # `window`'s steps: 8 of them, 2 s apart
+
+
+def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, recent=None, step=None):
+    """Window i: keyframes i-4 .. i+4, 2 s apart; its news step (into keyframe i+3, `step_offset_deg`)
+    has the window's course unless `step` is given."""
     return WindowResult(
         center_index=i,
         center_time_s=1000.0 + 2 * i,
@@ -29,6 +37,9 @@ def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, r
         course_offset_deg=course,
         gps_span_m=span,
         course_span_m=span if straight is None else straight,
+        step_offset_deg=course if step is None else step,
+        step_span_m=STEP_M,
+        step_time_s=(1004.0 + 2 * i, 1006.0 + 2 * i),
         log_scale=log_scale,
         recent_log_scale=log_scale if recent is None else recent,
         recent_span_m=span / 2,
@@ -59,13 +70,15 @@ def test_reference_is_learned_over_the_trusted_period_and_outliers_are_not_learn
 
 def test_sustained_redirection_is_flagged_for_as_long_as_it_lasts():
     cs = CourseSpeed(P)
-    out = [cs.update(window(i, course=0.3 * (-1) ** i)) for i in range(20)]  # trusted: +-0.3 deg
+    out = [cs.update(window(i, course=0.3 * (-1) ** i)) for i in range(40)]  # trusted: +-0.3 deg
     assert not any(w.flags.get("course_cusum") for w in out)
     assert cs.course.value is not None and abs(cs.course.value) <= 0.31
-    spoofed = [cs.update(window(20 + i, course=1.0)) for i in range(40)]  # a 1 deg redirection
+    spoofed = [cs.update(window(40 + i, course=1.0)) for i in range(60)]  # a 1 deg redirection
     assert not any(w.flags["course"] for w in spoofed)  # below the per-window threshold...
     first = next(i for i, w in enumerate(spoofed) if w.flags["course_cusum"])
-    assert first <= 8 and all(w.flags["course_cusum"] for w in spoofed[first:])  # ...but it adds up
+    # ...but it adds up: 0.35 m across a 20 m step, less the allowance (0.5 deg x 20 m + 0.05 m/s x
+    # 2 s), is 0.075 m a step: 3 m in 40 steps
+    assert first <= 41 and all(w.flags["course_cusum"] for w in spoofed[first:])
 
 
 def test_speed_is_judged_only_over_level_ground_and_long_enough_windows():
@@ -88,7 +101,7 @@ def test_a_cusum_declares_at_once_and_says_what_fired():
     dec, cs = Declarer(p), CourseSpeed(p)
     # a 3 deg redirection at 1041 s (between keyframes 20 and 21), in the windows as it reaches them:
     # each window's departure is the share of its stretch after the onset
-    windows = (cs.update(window(i, course=3 * ramp(i, 1041.0))) for i in range(32))
+    windows = (cs.update(window(i, 3 * ramp(i, 1041.0), step=3 * step_ramp(i, 1041.0))) for i in range(32))
     changes = [dec.update(w, cs.change_point) for w in windows]
     declared = [c for c in changes if c is not None]
     assert len(declared) == 1 and declared[0].kind == "spoofing_declared" and declared[0].immediate
@@ -105,6 +118,11 @@ def ramp(i, onset_s, start=None, end=None):
     speed from then on moves the window's value."""
     start, end = 992.0 + 2 * i if start is None else start, 1008.0 + 2 * i if end is None else end
     return min(1.0, max(0.0, (end - onset_s) / (end - start)))
+
+
+def step_ramp(i, onset_s):
+    """The same for window i's news step (`window`)."""
+    return ramp(i, onset_s, 1004.0 + 2 * i, 1006.0 + 2 * i)
 
 
 def left_zero(xs, allowance=0.5, reference=0.0):
@@ -133,7 +151,7 @@ def test_the_change_point_is_fitted_to_the_ramp_not_where_the_sum_left_zero(size
         xs = []
         for i in range(4, 76):  # window i: keyframes i-4 .. i+4, steps into i-3 .. i+4
             xs.append(float(steps[i - 3 : i + 5].mean()))
-            if cs.update(window(i, course=xs[-1])).flags.get("course_cusum"):
+            if cs.update(window(i, course=xs[-1], step=float(steps[i + 3]))).flags.get("course_cusum"):
                 break
         cp = cs.change_point("course_cusum")
         assert cp is not None
@@ -188,31 +206,34 @@ def test_a_declaration_is_held_while_a_cusum_holds_evidence_and_cleared_once_it_
     next outlier re-declared at once (the alarm flaps). Now it is held until every declaring CUSUM is
     back at 0, and after the clear a single outlier cannot re-declare."""
     dec, cs = declarer_and_course()
-    feed = [window(i, course=3.0 * ramp(i, 1041.0)) for i in range(28)]
+    feed = [window(i, 3.0 * ramp(i, 1041.0), step=3.0 * step_ramp(i, 1041.0)) for i in range(28)]
     changes = [dec.update(cs.update(w), cs.change_point) for w in feed]
     assert [c.kind for c in changes if c] == ["spoofing_declared"]
     i = 28
-    while cs.update(window(i, course=0.0)).measures["course_cusum"] >= 1.2:  # drains 0.5 a window
+    # drains 0.5 deg x 20 m + 0.05 m/s x 2 s a window
+    while cs.update(window(i, course=0.0)).measures["course_cusum"] >= 0.8 * P.thresholds["course_cusum"]:
         i += 1
-    # now 0.49 deg: inside the allowance (0.5), under the threshold, the sum drains by 0.01 a window
-    held = [dec.update(cs.update(window(i + 1 + j, course=0.49))) for j in range(30)]
+    # now 0.78 deg: just inside the allowance (0.5 deg x 20 m + 0.05 m/s x 2 s: 0.79 deg across a
+    # 20 m step), under the threshold, the sum drains by 2 mm a window
+    held = [dec.update(cs.update(window(i + 1 + j, course=0.78))) for j in range(30)]
     assert not any(held) and dec.declared  # it cleared after k = 9 windows without the drain rule
-    w = cs.update(window(i + 31, course=0.49))
+    w = cs.update(window(i + 31, course=0.78))
     assert 0 < w.measures["course_cusum"] < P.thresholds["course_cusum"]
-    changes = [dec.update(cs.update(window(i + 32 + j, course=-0.2))) for j in range(20)]
+    changes = [dec.update(cs.update(window(i + 32 + j, course=-0.2))) for j in range(40)]
     assert [c.kind for c in changes if c] == ["spoofing_cleared"] and not dec.declared
-    outlier = cs.update(window(i + 52, course=40.0))  # clipped: adds 1.5 - 0.5 to an empty sum
+    outlier = cs.update(window(i + 72, course=40.0))  # clipped: adds the threshold less the allowance
     assert outlier.measures["course_cusum"] < P.thresholds["course_cusum"] and dec.update(outlier) is None
 
 
 def test_a_clear_still_takes_k_clean_windows_once_the_cusums_have_drained():
     dec, cs = declarer_and_course()
-    changes = [dec.update(cs.update(window(i, course=20.0 * ramp(i, 1041.0)))) for i in range(24)]
+    feed = [window(i, 20.0 * ramp(i, 1041.0), step=20.0 * step_ramp(i, 1041.0)) for i in range(20)]
+    changes = [dec.update(cs.update(w)) for w in feed]
     assert [c.kind for c in changes if c] == ["spoofing_declared"]
-    after = [(cs.update(window(24 + j, course=-8.0 if j < 3 else 0.0)), j) for j in range(30)]
+    after = [(cs.update(window(20 + j, course=-8.0 if j < 3 else 0.0)), j) for j in range(80)]
     cleared = [(j, w) for w, j in after if (c := dec.update(w)) and c.kind == "spoofing_cleared"]
-    # three large negative departures drain the high sum at once but fill the low one, which drains
-    # at 0.5 a window: held until it is back at 0, then cleared on that window (k clean ones behind it)
+    # three large negative departures drain the high sum but fill the low one, which drains at
+    # the allowance a window: held until it is back at 0, then cleared on that window (k clean ones behind it)
     assert len(cleared) == 1
     j, w = cleared[0]
     assert "course_cusum" not in w.measures or w.measures["course_cusum"] == 0.0
@@ -241,3 +262,49 @@ def test_the_speed_cusum_is_fed_the_newer_half_of_each_window():
     assert not any(w.flags["speed"] for w in out)
     # each adds (0.095 x 0.8 (the half-window weight) - 0.03 (the allowance))
     assert [w.measures["speed_cusum"] for w in out] == pytest.approx([0.046, 0.092, 0.138], abs=0.003)
+
+
+def test_the_course_reference_waits_for_its_trusted_distance():
+    """GPS error wanders by metres over minutes: a course reference learned over the first 30 s at
+    4 m/s (about 150 m of straight track) came out up to 1 deg off on clean flights, past the
+    allowance, and the CUSUM then grew for the rest of the flight. It is final once `learn.course_m`
+    of straight track has been judged too (the windows' news steps, 20 m each here)."""
+    r = Reference(None, learn_s=10.0, min_windows=4, accept=1.0, angle=True, learn_m=600.0)
+    for t in range(0, 40, 2):
+        assert r.departure(0.0, float(t), 0.1, track_m=20.0 * t)[1] is False or 20.0 * t >= 600.0
+    assert r.value is not None  # at 600 m, not at 10 s
+    cs = CourseSpeed(P)
+    for i in range(int(P.learn_course_m // STEP_M) - 1):  # well past trusted_s (30 s at 2 s a window)
+        cs.update(window(i, course=0.2))
+        assert cs.course.value is None
+    cs.update(window(99, course=0.2))
+    assert cs.course.value == pytest.approx(0.2)
+
+
+# clean point flights of the campaign (issue 24: clean-point-00021 and -00029), which declared 7 and
+# 6 times under the old course CUSUM: (condition, seed)
+SLOW_CLEAN = {
+    "line": (
+        Condition("line", 71.1, 4.49, 102.0, 1200.0, 1971.8, 0.0, 0.0, 1, False, 0.0, 0.141, False, False),
+        261003,
+    ),
+    "corridor": (
+        Condition("corridor", 91.2, 6.17, 261.0, 1200.0, 53.0, 0.0, 0.0, 1, False, 0.0, 0.068, False, False),
+        767769,
+    ),
+}
+
+
+@pytest.mark.parametrize("shape", sorted(SLOW_CLEAN))
+def test_gps_wander_on_slow_clean_flights_does_not_declare(shape):
+    """20 minutes at 4.5-6 m/s and 70-90 m up, the point simulator's GPS error (Gauss-Markov 0.75 m an
+    axis over 60 s, 0.2 m white; the latency 0.03-0.04 s off). The windows' course wandered +-1 deg
+    (a metre across 110 m), the reference was learned 0.4-0.55 deg off, and the old CUSUM, in degrees
+    per window with each step in 8 windows, held a metre of wander against a threshold of 0.4 m."""
+    condition, seed = SLOW_CLEAN[shape]
+    flight = CampaignFlight(shape, False, condition, None, seed, "", ())
+    lag = condition.gps_latency_s - 0.1  # the shipped latency, not told the true one
+    outs = detect_flight(keyframes_from_motion(scenario(flight), NoiseModel(), seed=seed, gps_lag_s=lag), P)
+    assert not [o.change for o in outs if o.change]
+    peak = max(o.window.measures.get("course_cusum", 0.0) for o in outs if o.window)
+    assert peak < 0.6 * P.thresholds["course_cusum"]

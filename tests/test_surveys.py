@@ -79,8 +79,10 @@ def test_windows_holding_a_turn_judge_course_on_their_straight_legs():
     judged = [w for w in turning if "course" in w.measures]
     assert len(judged) > 0.25 * len(turning)  # ...and those with a long enough leg judge course on it
     assert sum("course" in w.measures for w in ws) > 1.5 * sum((w.track_turn_deg or 0.0) <= 30.0 for w in ws)
-    learned = [o.learned for o in detect_flight(kfs) if o.learned]
-    assert learned and set(learned[0]) == {"course_offset_deg", "speed_log_scale"}  # in the trusted period
+    # both learned; course once its 600 m of straight track is in, which a survey's short straight
+    # runs take longer to fly than the 30 s the speed reference needs
+    learned = {k for o in detect_flight(kfs) if o.learned for k in o.learned}
+    assert learned == {"course_offset_deg", "speed_log_scale"}
 
 
 def test_the_onset_of_a_cusum_declaration_is_its_change_point():
@@ -135,3 +137,22 @@ def test_a_window_holding_a_corner_measures_course_on_the_legs_either_side(turn_
     slow = [dataclasses.replace(k, time_s=k.time_s + (1.5 if k.index >= 3 else 0.0)) for k in stop]
     w = judge_window(to_arrays(slow), shipped())  # step 3 takes 4 s instead of 2.5: a stop, not steady
     assert w.course_span_m == pytest.approx(4 * 25.0, rel=1e-3)  # nor the slow step and the one before it
+
+
+@pytest.mark.parametrize(("turn_at", "news"), [(5, -5.0), (6, None), (7, None)])
+def test_the_course_cusum_is_fed_the_second_newest_step_within_a_straight_run(turn_at, news):
+    """Each window feeds the course CUSUM one step, its second newest (step 7 of 8): every step is that
+    of one window only. It must be straight, and so must the step before it: GPS error telescopes
+    along a run of straight steps, where an isolated one (an orbit turning about max_step_turn_deg a
+    step) is a step of white GPS noise, which summed over a flight made a random walk of metres."""
+    h = np.full(9, 30.0)
+    h[turn_at:] += 20.0  # steps 1 .. turn_at-1 on one leg, the rest on the other
+    step = np.full(9, 25.0)
+    sc = tr.PointScenario("corner", 9, h + 5.0, step, h, step.copy())  # led 5 deg clockwise of GPS
+    w = judge_window(to_arrays(keyframes_from_scenario(sc, NoiseModel.none())), shipped())
+    if news is None:
+        assert w.step_offset_deg is None or w.step_span_m is None
+    else:
+        assert w.step_offset_deg == pytest.approx(news, abs=0.02)
+        assert w.step_span_m == pytest.approx(25.0, rel=1e-3)
+        assert w.step_time_s is not None and w.step_time_s[1] - w.step_time_s[0] == pytest.approx(2.5)

@@ -25,7 +25,7 @@ detector:
     # departs across the camera's (metres, each step counted once): GPS error wanders by a metre or
     # two and comes back, a redirection's departure grows with the distance flown;
     course: 1.2
-    course_cusum: 5.0
+    course_cusum: 3.0
     # log(GPS distance / VO distance in metres, scaled by the height above ground) departing from its
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
@@ -72,6 +72,10 @@ detector:
     # CUSUM drift allowance: a course departure smaller than this does not accumulate (the CUSUM's
     # allowance is this angle times each step's length, metres)
     allowance_deg: 0.5
+    # ... plus this speed times each step's duration (metres): GPS error wanders with time (a
+    # Gauss-Markov error of 0.75 m an axis over 60 s moves about 0.14 m in the first second, a metre
+    # in a minute), so slow flights need more than an angle
+    allowance_mps: 0.05
     # Course is judged on the window's straight steps: those into and out of which the camera's track
     # turns by less than this. In a turn, a GPS-to-camera time offset of dt turns the GPS course by the
     # turn rate times dt; a window holding a turn still judges its straight legs.

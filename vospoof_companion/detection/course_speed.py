@@ -190,13 +190,19 @@ class CourseSpeed:
         window feeds) takes the GPS across the course the camera's step and the reference give, metres.
         Summed, these are the GPS track's departure across the camera's, each metre counted once: GPS
         error wanders by metres and comes back (its steps' parts telescope), where a redirection of
-        theta adds theta x distance for as long as it lasts; the allowance is an angle times the step."""
+        theta adds theta x distance for as long as it lasts. The allowance is an angle times the step
+        (the reference's own error, a few tenths of a degree) plus a speed times its duration: GPS
+        error wanders with time, not distance (a metre in a minute), which at 3-6 m/s is many degrees
+        over a short run."""
         ref, offset, length, times = self.course.current(), w.step_offset_deg, w.step_span_m, w.step_time_s
         if ref is None or offset is None or not length or times is None:
             return
         across = length * math.sin(math.radians(_wrap(offset - ref)))
         span = Span(times[0], times[1], w.where, w.newest)
-        extra["course_cusum"] = self._course_cusum.update(across, span, scale=length)
+        allowance = self._course_cusum.allowance * length + self.p.course_allowance_mps * (
+            times[1] - times[0]
+        )
+        extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""

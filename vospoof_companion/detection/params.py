@@ -53,7 +53,8 @@ class DetectorParams:
     distance_floor_m: float  # SEDCP/HOD_TD flag only above this mean deviation per point
     declare_immediate: tuple[str, ...]  # any of these flags declares at once (the sequential tests)
     course_offset_deg: float | None  # the genuine GPS-to-camera course offset; None: learned
-    course_allowance_deg: float  # CUSUM drift allowance
+    course_allowance_deg: float  # CUSUM drift allowance, per metre of track
+    course_allowance_mps: float  # ... and per second
     max_step_turn_deg: float  # a step is straight when the track turns less than this into and out of it
     speed_log_scale: float | None  # the genuine log(GPS distance / VO distance); None: learned
     speed_allowance: float
@@ -115,6 +116,7 @@ class DetectorParams:
             )
         for key in (
             "course_allowance_deg",
+            "course_allowance_mps",
             "max_step_turn_deg",
             "speed_allowance",
             "max_level_mismatch",
@@ -205,6 +207,7 @@ class DetectorParams:
             declare_immediate=tuple(declare["immediate"]),
             course_offset_deg=_opt_float(course["offset_deg"], _KEYS["course_offset_deg"]),
             course_allowance_deg=float(course["allowance_deg"]),
+            course_allowance_mps=float(course["allowance_mps"]),
             max_step_turn_deg=float(course["max_step_turn_deg"]),
             speed_log_scale=_opt_float(speed["log_scale"], _KEYS["speed_log_scale"]),
             speed_allowance=float(speed["allowance"]),
@@ -234,6 +237,7 @@ def _shipped() -> DetectorParams:
 _KEYS = {
     "course_offset_deg": "detector.course.offset_deg",
     "course_allowance_deg": "detector.course.allowance_deg",
+    "course_allowance_mps": "detector.course.allowance_mps",
     "max_step_turn_deg": "detector.course.max_step_turn_deg",
     "speed_log_scale": "detector.speed.log_scale",
     "speed_allowance": "detector.speed.allowance",

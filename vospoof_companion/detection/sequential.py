@@ -63,11 +63,11 @@ class Cusum:
         """The larger of the two sums: how much evidence of a persistent departure, either sign."""
         return max(self.high, self.low)
 
-    def update(self, x: float, span: Span | None = None, scale: float = 1.0) -> float:
-        """Add the sample x; `scale` multiplies the allowance (a sample measured over `scale` metres of
-        track, with an allowance per metre)."""
+    def update(self, x: float, span: Span | None = None, allowance: float | None = None) -> float:
+        """Add the sample x, less `allowance` (the CUSUM's own where None: a sample measured over a
+        stretch of its own length and duration may have its own)."""
         raw, x = x, min(self.clip, max(-self.clip, x))
-        allowance = self.allowance * scale
+        allowance = self.allowance if allowance is None else allowance
         self.high = max(0.0, self.high + x - allowance)
         self.low = max(0.0, self.low - x - allowance)
         hi, lo = self._since_zero
