@@ -18,7 +18,7 @@ LABELS = {
     "sedcp": "SEDCP",
     "hod_ad": "HOD_AD",
     "hod_td": "HOD_TD",
-    "course_cusum": "course CUSUM (deg)",
+    "course_cusum": "course CUSUM (m across)",
     "speed_cusum": "speed CUSUM (log)",
     "turn_cusum": "turn CUSUM (deg)",
 }
