@@ -277,6 +277,11 @@ def test_the_course_reference_waits_for_its_trusted_distance():
     for i in range(int(P.learn_course_m // STEP_M) - 1):  # well past trusted_s (30 s at 2 s a window)
         cs.update(window(i, course=0.2))
         assert cs.course.value is None
+    said = CourseSpeed(P)
+    reports = [said.update(window(i, course=0.2)) and said.not_learned for i in range(20)]
+    assert [r for r in reports if r] == [
+        {"course_offset_deg": "340 of the 600 m of straight, steady track needed in the first 30 s"}
+    ]  # said once, 32 s after the first window: 17 news steps of 20 m; enough windows, not track
     cs.update(window(99, course=0.2))
     assert cs.course.value == pytest.approx(0.2)
 

@@ -240,6 +240,11 @@ class CourseSpeed:
                     f"{ref.samples} of the {need} windows needed had {span:.0f} m of {track} track in "
                     f"the first {self.p.learn_s:.0f} s"
                 )
+                if ref is self.course and ref.samples >= need:  # what it waits for is the distance
+                    self.not_learned[name] = (
+                        f"{self._course_m:.0f} of the {self.p.learn_course_m:.0f} m of straight, steady "
+                        f"track needed in the first {self.p.learn_s:.0f} s"
+                    )
 
 
 def _carry(extra: dict[str, float], name: str, cusum: Cusum) -> None:
