@@ -49,7 +49,8 @@ MEASURE_TEXT = {
     "hod_td": "HOD_TD (Eq. 14): the taxicab distance between the GPS and camera HODs; empty when not judged",
     "course": "|course_offset_deg - its reference| x the span weight, degrees; empty where course is not "
     "judged (a turn, a short span, no compass yaw, too few windows yet)",
-    "course_cusum": "the CUSUM of how far the GPS track departs across the camera's, metres; empty where course is not judged",
+    "course_cusum": "the CUSUM of how far the GPS track departs across the camera's, metres; empty where "
+    "course is not judged",
     "speed": "|log_scale - its reference| x the span weight; empty where speed is not judged (no height, "
     "ground not level, a short span, too few windows yet)",
     "speed_cusum": "the CUSUM of the signed speed departures; empty where speed is not judged",
