@@ -2,8 +2,8 @@
 the simulated GPS error changed: what declares, and how close course_cusum comes to its threshold.
 
 Minutes where the campaign takes an hour (no rendered flights, no configs/paper.yaml): for sweeping the
-course CUSUM's allowance, threshold and trusted distance against GPS wander (issue 24,
-docs/operating_curve.md). Prints one line per flight that declared or came over 60 %, then JSON.
+course CUSUM's allowance, threshold and trusted distance against GPS wander
+(docs/operating_curve.md). Prints one line per flight that declared or came over 60 %, then JSON.
 """
 
 from __future__ import annotations

@@ -286,7 +286,7 @@ def test_the_course_reference_waits_for_its_trusted_distance():
     assert cs.course.value == pytest.approx(0.2)
 
 
-# clean point flights of the campaign (issue 24: clean-point-00021 and -00029), which declared 7 and
+# clean point flights of the campaign (clean-point-00021 and -00029), which declared 7 and
 # 6 times under the old course CUSUM: (condition, seed)
 SLOW_CLEAN = {
     "line": (
