@@ -22,13 +22,17 @@ that the two are compared under the same load on a shared machine.
 OpenCV on one thread (the daemon's `app.OPENCV_THREADS`) against OpenCV's default thread pool, alternated
 with those too (the `opencv_threads_default_` figure).
 
+VO tracks at most `vo.max_fps` of the camera's 30 frames a second (the shipped default; the rest passed
+over before they are decoded), against every frame tracked (`vo.max_fps: 0`, as before the cap),
+alternated with those too (the `every_frame_` figures: CPU, keyframes, windows).
+
 Short of CPU (`daemon/cpu_quota.py`, as root where a CPU cgroup can be made; the `quota_` figures are null
 elsewhere): the daemon in a process of its own held to 10 % and then 5 % of one core, recording, with a
 30 fps 640x480 camera on an attack flight (north at 10 m/s, redirected from 18 s), flown at real time
-until 2 s after the declaration (or the video's end): the share of the camera's frames it used (the
-rest dropped at the source), the verdict delay p99, the largest HEARTBEAT gap, whether and when the
-attack was declared, and the "lost" lines (link, GPS) it said, which would be false (the autopilot never
-went silent).
+until 2 s after the declaration (or the video's end): the share of the frames to track (those
+`vo.max_fps` takes of the camera's) it used (the rest dropped at the source), the verdict delay p99,
+the largest HEARTBEAT gap, whether and when the attack was declared, and the "lost" lines (link, GPS)
+it said, which would be false (the autopilot never went silent).
 
 Run: python benchmarks/daemon.py [--seconds S] [--repeats N] [--no-quota]
 Last line: one JSON object with the figures.
@@ -100,20 +104,33 @@ class Measured:
     fps: float
     rss_peak_mb: float
     latency_ms: Any  # np.ndarray of verdict delays
-    frames: int
+    frames: int  # tracked
+    keyframes: int
     windows: int
     record_bytes: int  # the run directory's size (0 without recording)
+    grabbed: int  # by the camera
 
 
 def run_once(
-    flight: Any, tmp: Path, record: bool, gps_extrapolate: float, reduce: int, cv_threads: int | None = 1
+    flight: Any,
+    tmp: Path,
+    record: bool,
+    gps_extrapolate: float,
+    reduce: int,
+    cv_threads: int | None = 1,
+    max_fps: float | None = None,
 ) -> Measured:
     app.OPENCV_THREADS = cv_threads  # the daemon's own setting (1), or OpenCV's default (None) to compare
     runs = tmp / f"runs-{time.monotonic_ns()}"
     loop = Loopback(
         flight,
         1.0,
-        {"record.enabled": record, "record.dir": str(runs), "pipeline.gps_extrapolate_s": gps_extrapolate},
+        {
+            "record.enabled": record,
+            "record.dir": str(runs),
+            "pipeline.gps_extrapolate_s": gps_extrapolate,
+            **({} if max_fps is None else {"vo.max_fps": max_fps}),  # None: the shipped default
+        },
         source="benchmark",
         lead_s=3.0,  # the autopilot (a process of its own) and the camera start their timelines together
         in_process=False,
@@ -159,8 +176,10 @@ def run_once(
         max(peak),
         np.array(daemon.stats.verdict_latency_s) * 1000,
         daemon.stats.frames,
+        daemon.pipeline.counts.keyframes,
         daemon.stats.windows,
         size,
+        camera.frames,
     )
 
 
@@ -198,8 +217,9 @@ def short_of_cpu(tmp: Path, reduce: int) -> dict[str, Any]:
             f"quota_{name}_false_lost": len(lost),
         }
         print(
-            f"short of CPU, {share:.0%} of one core: {r.frames_used} of {r.frames_grabbed} frames used "
-            f"({r.frames_dropped} dropped at the source), verdict delay p99 {p99 and round(p99)} ms, "
+            f"short of CPU, {share:.0%} of one core: {r.frames_used} of {r.frames_grabbed - r.frames_capped} "
+            f"frames to track used ({r.frames_dropped} dropped at the source; {r.frames_capped} passed "
+            "over by vo.max_fps), verdict delay p99 {p99 and round(p99)} ms, "
             f"HEARTBEAT gaps up to {r.heartbeat_gaps_max_s:.2f} s, declared "
             + (f"{r.declared_after_onset_s:.1f} s after the onset" if r.declared_after_onset_s else "NOT")
             + (f", said {lost}" if lost else ", no false 'lost'")
@@ -231,12 +251,14 @@ def main() -> None:
         full_off: list[Measured] = []
         full_on: list[Measured] = []
         threaded: list[Measured] = []
+        every: list[Measured] = []
         for _ in range(args.repeats):  # alternated, so a load burst on the machine hits all alike
             off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced))
             full_off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, 1))
             on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, reduced))
             full_on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, 1))
             threaded.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced, None))
+            every.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced, max_fps=0.0))
         quota = {} if args.no_quota else short_of_cpu(Path(tmp), reduced)
     base = off[0]
     lat = np.concatenate([m.latency_ms for m in off])
@@ -245,6 +267,7 @@ def main() -> None:
     mb_per_min = float(np.mean([m.record_bytes / 1e6 / (m.wall_s / 60.0) for m in on]))
     full_off_share = float(np.mean([m.cpu_share for m in full_off]))
     full_on_share = float(np.mean([m.cpu_share for m in full_on]))
+    every_share = float(np.mean([m.cpu_share for m in every]))
     fig = {
         "cpu_core_share_30fps": round(share_off, 3),
         "cpu_core_share_whole_run": round(float(np.mean([m.whole_share for m in off])), 3),
@@ -257,12 +280,20 @@ def main() -> None:
         "opencv_threads_default_cpu_core_share_30fps": round(
             float(np.mean([m.cpu_share for m in threaded])), 3
         ),
+        "max_fps": shipped_settings().vo.max_fps,
+        "every_frame_cpu_core_share_30fps": round(every_share, 3),
+        "max_fps_cpu_ratio": round(share_off / every_share, 2),
+        "keyframes": base.keyframes,
+        "every_frame_keyframes": every[0].keyframes,
+        "every_frame_windows": every[0].windows,
+        "every_frame_frames": every[0].frames,
         "rss_mb": round(max(m.rss_peak_mb for m in off), 1),
         "rss_mb_recording": round(max(m.rss_peak_mb for m in on), 1),
         "rss_mb_before_start": round(rss_before, 1),
         "verdict_latency_ms_p50": round(float(np.percentile(lat, 50)), 1) if len(lat) else None,
         "verdict_latency_ms_p99": round(float(np.percentile(lat, 99)), 1) if len(lat) else None,
         "frames": base.frames,
+        "frames_grabbed": base.grabbed,
         "steady_state_s": round(base.wall_s, 1),
         "fps": round(base.fps, 1),
         "windows": base.windows,
@@ -286,6 +317,13 @@ def main() -> None:
         f"decode: grey at 1/{reduced} size {share_off:.1%} of one core against {full_off_share:.1%} "
         f"decoding in full colour (x{fig['decode_cpu_ratio']}); recording "
         f"{share_on:.1%} against {full_on_share:.1%}; same runs, alternated"
+    )
+    print(
+        f"VO at most {fig['max_fps']:g} frames a second (vo.max_fps, the default): {share_off:.1%} of one "
+        f"core, {base.frames} of {base.grabbed} frames tracked, {base.keyframes} keyframes, {base.windows} "
+        f"windows; every frame tracked (vo.max_fps 0): {every_share:.1%} (x{fig['max_fps_cpu_ratio']}), "
+        f"{every[0].frames} frames, {every[0].keyframes} keyframes, {every[0].windows} windows; same runs, "
+        "alternated"
     )
     print(
         f"OpenCV on one thread (the daemon's): {share_off:.1%} of one core against "

@@ -9,6 +9,10 @@ does), and the speed-ups are given against both, so that they do not rest on res
 Each front end makes --repeats passes over the frames, round robin with the others, and its fastest
 pass is kept: the machines this runs on are shared, and a burst of load should not decide a ratio.
 
+A 30 fps camera: ours on every frame against ours on the frames `vo.max_fps` takes (the daemon's cap,
+`FrameRateCap`), the same render (gimbal, and strapdown with sway), the keyframe steps' errors of both
+(the `fps30_` figures).
+
 Run: python benchmarks/vo.py [--seconds-of-flight S] [--repeats N]
 Prints a table and the ratios, then, last, one JSON object with the figures.
 """
@@ -23,8 +27,10 @@ import json
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from vospoof_companion.camera.frames import FrameRateCap
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.config.build import shipped_settings
 from vospoof_companion.cvcompat import cv2 as opencv
@@ -44,7 +50,7 @@ Run = Callable[[], tuple[float, Keyframes]]  # one timed pass of a front end: ms
 
 
 def render_jpegs(
-    width: int, height: int, seconds: float, stabilized: bool, sway: float
+    width: int, height: int, seconds: float, stabilized: bool, sway: float, fps: float = 10.0
 ) -> tuple[Intrinsics, Motion, SyntheticSource, Jpegs]:
     intr = Intrinsics.nominal(width, height)
     motion = simulate_motion([Leg(400, 150, 10.0)], agl=60.0, t0=T0, sway_deg=sway, seed=4)
@@ -52,7 +58,7 @@ def render_jpegs(
     src = SyntheticSource(
         SyntheticCamera(ground, intr, stabilized=stabilized, noise_sigma=2.0, seed=3),
         motion,
-        fps=10.0,
+        fps=fps,
         t0_s=T0 + 3.0,
         duration_s=seconds,
     )  # from cruise speed on
@@ -176,6 +182,24 @@ def best_of(repeats: int, runs: dict[str, Run]) -> dict[str, tuple[float, Keyfra
     return best
 
 
+def capped_at_30fps(seconds: float, rows: list[Any]) -> dict[str, float]:
+    """Ours on a 30 fps camera's every frame, and on those `vo.max_fps` takes: the keyframe steps'
+    errors (one pass each: accuracy, not speed)."""
+    cap_fps = shipped_settings().vo.max_fps
+    fig: dict[str, float] = {"fps30_max_fps": cap_fps}
+    for stabilized, sway, name in ((True, 0.0, "gimbal"), (False, 3.0, "strapdown")):
+        intr, motion, src, frames = render_jpegs(640, 480, seconds, stabilized, sway, fps=30.0)
+        cap = FrameRateCap(cap_fps)
+        for label, jpegs in (("every", frames), ("capped", [f for f in frames if cap.take(f[0])])):
+            ms, kfs = run_ours(intr, jpegs, src, stabilized)
+            he, le, n = errors(motion, kfs)
+            rows.append((f"ours 640x480 30 fps, {name}, {label} ({len(jpegs)} frames)", ms, he, le, n))
+            fig[f"fps30_{name}_{label}_heading_err_deg_rms"] = round(he, 4)
+            fig[f"fps30_{name}_{label}_step_len_err_pct_rms"] = round(le, 4)
+            fig[f"fps30_{name}_{label}_keyframes"] = n
+    return fig
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds-of-flight", type=float, default=25.0)
@@ -229,6 +253,7 @@ def main() -> None:
         rows.append((f"ours {w}x{h} (strapdown, +-3 deg sway)", ms, she, sle, sn))
         fig["strapdown_ms_per_frame_640x480"] = round(ms, 3)
         fig["strapdown_heading_err_deg_rms"] = round(she, 4)
+    fig |= capped_at_30fps(args.seconds_of_flight, rows)
     fig["repeats"] = args.repeats
     print(f"{'front end':58s} {'ms/frame':>9s} {'heading rms deg':>16s} {'length rms %':>13s} {'steps':>6s}")
     for name, ms, he, le, n in rows:

@@ -1,6 +1,7 @@
 """Live camera plumbing: a worker thread, the newest frame only, reopening a failed device."""
 
 import asyncio
+import dataclasses
 import itertools
 import time
 
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 from vospoof_companion.camera.files import decode_reduction
-from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError
 from vospoof_companion.camera.live import (
     Grab,
     OpenCvCamera,
@@ -333,3 +334,73 @@ def test_a_busy_loop_decodes_only_the_frames_it_takes():
 
     asyncio.run(main())
     assert got and all(f.image.shape == (4, 4) for f in got)
+
+
+def taken(cap_fps: float, times: list[float]) -> list[float]:
+    cap = FrameRateCap(cap_fps)
+    return [t for t in times if cap.take(t)]
+
+
+def test_the_rate_cap_takes_frames_by_their_times_at_most_max_fps():
+    t0 = 1.8e9
+    at = lambda fps, n, jitter=0.0: [t0 + i / fps + (jitter if i % 2 else -jitter) for i in range(n)]  # noqa: E731
+    assert len(taken(15, at(30, 300))) == 150  # every other frame of a 30 fps camera
+    assert len(taken(15, at(30, 300, jitter=0.004))) == 150  # a camera's jitter does not change it
+    assert len(taken(20, at(30, 300))) == 200  # two of three, on the slots' grid
+    assert 148 <= len(taken(15, at(25, 250))) <= 152  # 10 s of a 25 fps camera: 15 a second
+    assert taken(15, at(10, 50)) == at(10, 50)  # slower than the cap: every frame
+    assert taken(0, at(30, 90)) == at(30, 90)  # 0: every frame
+    kept = taken(15, at(30, 300))
+    assert min(b - a for a, b in itertools.pairwise(kept)) > 0.9 / 15
+
+
+def test_the_rate_cap_restarts_after_a_gap_and_a_clock_stepped_back():
+    t0 = 1.8e9
+    cap = FrameRateCap(15)
+    assert [cap.take(t) for t in (t0, t0 + 0.033, t0 + 5.0, t0 + 5.033, t0 + 5.067)] == [
+        True,
+        False,
+        True,  # a gap (the camera stalled): the slots start again from this frame
+        False,
+        True,
+    ]
+    # the wall clock stepped back an hour (NTP): VO is not starved until it catches up
+    assert [cap.take(t) for t in (t0 - 3600.0, t0 - 3599.967, t0 - 3599.933)] == [True, False, True]
+
+
+class Stamped(Deferred):
+    """`Deferred` at 30 fps by the driver's stamps (a grab a millisecond apart: a loop far behind)."""
+
+    name = "stamped"
+
+    def grab(self) -> Grab | None:
+        g = super().grab()
+        return None if g is None else dataclasses.replace(g, exposed_wall=1.8e9 + self.n / 30.0)
+
+
+@pytest.mark.realtime
+def test_the_rate_cap_passes_over_frames_before_their_decode_and_hands_them_on_to_record():
+    """`vo.max_fps` 15 on a 30 fps camera: half the frames are never decoded, counted apart from those
+    a busy loop dropped, and handed over undecoded in time order to be recorded."""
+    got: list[Frame] = []
+
+    async def main() -> None:
+        cam = Stamped()
+        cam.cap, cam.record_untracked = FrameRateCap(15.0), True
+        cam.start(asyncio.get_running_loop(), got.append)
+        for _ in range(12):
+            time.sleep(0.03)  # the loop is busy: frames to track are replaced, the others wait
+            await asyncio.sleep(0)
+        await asyncio.sleep(0.3)
+        cam.stop()
+        assert cam.capped == 100 and cam.dropped > 20 and cam.unrecorded == 0
+        tracked = [f for f in got if f.tracked]
+        assert len(cam.decoded) == len(tracked) + cam.undecodable  # only those tracked were decoded
+        untracked = [f for f in got if not f.tracked]
+        # the odd frames tracked, the even passed over; the last (200, the corrupt one) is handed on
+        # only if the last to track (199) was still waiting for the loop when it came
+        assert 99 <= len(untracked) <= 100 and len(tracked) + cam.dropped == 100 and cam.undecodable == 0
+        assert all(f.image.size == 0 and f.jpeg == b"jpeg" for f in untracked)
+
+    asyncio.run(main())
+    assert all(b.time_s > a.time_s for a, b in itertools.pairwise(got))  # in time order, for the recording

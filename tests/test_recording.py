@@ -64,7 +64,27 @@ def test_a_run_directory_holds_everything_and_replays_as_video(tmp_path):
         and oct((run / "flight.tlog").stat().st_mode & 0o777) == "0o640"
     )
     header, first = (run / "video-0000.times.csv").read_text().splitlines()[:2]
-    assert header == "frame,time_unix_s,autopilot_boot_s" and first.endswith(",1799999000.000000")
+    assert header == "frame,time_unix_s,autopilot_boot_s,tracked" and first.endswith(",1799999000.000000,1")
+
+
+def test_frames_vo_passed_over_are_recorded_and_a_replay_of_the_run_passes_over_them(tmp_path):
+    """`vo.max_fps`: the recording keeps every camera frame, each marked whether the live daemon
+    tracked it, and the run's replay tracks exactly those (the others are not even decoded)."""
+    from vospoof_companion.replay.run_dir import RecordedVideo, load_run
+
+    r = recorder(tmp_path, [])
+    run = r.start()
+    assert run is not None
+    for f in frames(12):
+        jpeg = cv2.imencode(".jpg", f.image)[1].tobytes()
+        r.frame(Frame(f.index, f.time_s, np.zeros((0, 0), np.uint8), jpeg, tracked=f.index % 3 == 0), None)
+    r.close()
+    assert r.stats.frames == 12
+    rows = (run / "video-0000.times.csv").read_text().splitlines()[1:]
+    assert [row.split(",")[-1] for row in rows] == ["1", "0", "0"] * 4
+    src = RecordedVideo(load_run(run), 64, 48, 64)
+    got = list(src.frames())
+    assert [f.index for f in got] == [0, 3, 6, 9] and all(f.image.shape == (48, 64, 3) for f in got)
 
 
 def test_two_starts_in_the_same_second_never_overwrite(tmp_path):

@@ -30,7 +30,7 @@ def test_at_five_percent_of_a_core_it_drops_frames_says_so_once_and_declares_the
     r = fly_short_of_cpu(
         flight, 0.05, ONSET_S, 1, {"record.enabled": True, "record.dir": str(tmp_path / "runs")}
     )
-    assert r.frames_dropped > 0 and r.frames_used + r.frames_dropped == r.frames_grabbed
+    assert r.frames_dropped > 0 and r.frames_used + r.frames_dropped + r.frames_capped == r.frames_grabbed
     assert sum("frames dropped" in s for s in r.statustexts) == 1
     # the goal is < 1.2 s; measured 1.10-1.26 s at 5 % (docs/daemon.md): held here to what it keeps, a
     # HEARTBEAT late by half a second at most, far inside any ground station's link timeout

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError
 from vospoof_companion.cvcompat import cv2
 
 log = logging.getLogger(__name__)
@@ -29,11 +29,15 @@ def default_times_path(video: Path) -> Path:
     return video.with_name(video.stem + ".times.csv")
 
 
-def read_times_csv(path: Path, torn_tail: list[str] | None = None) -> list[float]:
+def read_times_csv(
+    path: Path, torn_tail: list[str] | None = None, untracked: set[int] | None = None
+) -> list[float]:
     """Frame times from `frame,time_unix_s`; errors name the file and the line.
 
     `torn_tail`: a recording's last row may be torn by a power cut; given a list, a bad last row is
     dropped (and said there) instead of failing the whole file: everything up to it is kept.
+    `untracked`: given a set, the frames a recording's `tracked` column marks 0 are added to it (the
+    live daemon passed over them, `vo.max_fps`); a file without the column has none.
     """
     if not path.is_file():  # a FIFO, or a link to /dev/zero, would never end
         raise FrameSourceError(f"{path}: cannot read frame times: no such regular file")
@@ -49,6 +53,8 @@ def read_times_csv(path: Path, torn_tail: list[str] | None = None) -> list[float
             f"{path}: expected the header 'frame,time_unix_s', got {rows[0] if rows else 'nothing'}"
         )
     last = max((i for i, row in enumerate(rows) if "".join(row).strip()), default=0)
+    header = [c.strip() for c in rows[0]]
+    tracked_col = header.index("tracked") if "tracked" in header else None
     times: list[float] = []
     for line_no, row in enumerate(rows[1:], start=2):
         if not row or not "".join(row).strip():
@@ -59,6 +65,9 @@ def read_times_csv(path: Path, torn_tail: list[str] | None = None) -> list[float
             if torn_tail is None or line_no != last + 1:
                 raise
             torn_tail.append(f"{e} (the last row, torn: dropped, the {len(times)} before it kept)")
+            continue
+        if untracked is not None and tracked_col is not None and row[tracked_col:][:1] == ["0"]:
+            untracked.add(len(times) - 1)
     if not times:
         raise FrameSourceError(f"{path}: no frame times")
     return times
@@ -129,15 +138,23 @@ class VideoFileSource:
         times_csv: str | Path | None = None,
         reduce: int = 1,
         recorded: bool = False,
+        max_fps: float = 0.0,
     ) -> None:
         """`recorded`: a segment the daemon wrote, whose last times row a power cut may have torn
-        (dropped, and said in `notes`)."""
+        (dropped, and said in `notes`), and whose frames the live daemon passed over (its `tracked`
+        column) are passed over here too. `max_fps`: at most that many frames a second, passed over
+        by their times as a live camera's cap does (`FrameRateCap`; 0: every frame). Frames passed
+        over are read but not decoded, and not yielded."""
         self.path = Path(video)
         if not self.path.is_file():
             raise FrameSourceError(f"{self.path}: no such video file (or not a regular file)")
         self.times_path = Path(times_csv) if times_csv else default_times_path(self.path)
         self.notes: list[str] = []
-        self.times = read_times_csv(self.times_path, self.notes if recorded else None)
+        self.untracked: set[int] = set()
+        self.times = read_times_csv(
+            self.times_path, self.notes if recorded else None, self.untracked if recorded else None
+        )
+        self.max_fps = max_fps
         cv = cv2()
         self._cap = cv.VideoCapture(str(self.path))
         if not self._cap.isOpened():
@@ -184,8 +201,10 @@ class VideoFileSource:
         return self._frames(defer=True)
 
     def _frames(self, defer: bool) -> Iterator[tuple[Frame, Callable[[], NDArray[np.uint8] | None] | None]]:
+        cap = FrameRateCap(self.max_fps)
         for i, t in enumerate(self.times):
-            ok, img = self._read(defer)
+            tracked = i not in self.untracked and cap.take(t)
+            ok, img = self._read(defer or not tracked)
             if not ok:
                 log.warning(
                     "%s: video ends after %d frames; %s lists %d",
@@ -195,7 +214,7 @@ class VideoFileSource:
                     len(self.times),
                 )
                 return
-            if img is None:
+            if img is None or not tracked:
                 continue
             jpeg, reduce = self._jpeg, self.reduce
             if defer and jpeg is not None:

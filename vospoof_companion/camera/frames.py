@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Protocol
@@ -25,6 +26,39 @@ class Frame:
     # the image is 1/reduce of the camera's size, grey: decoded straight at VO's working size or larger
     # (`files.decode_reduction`), or delivered so by the camera; the camera's size is the config's
     reduce: int = 1
+    # VO tracks it: False for a frame the rate cap (`FrameRateCap`) passed over, which is only recorded
+    tracked: bool = True
+
+
+CAP_SLACK = 0.25  # a frame up to this part of a slot early still takes it (a camera's jitter)
+
+
+class FrameRateCap:
+    """At most `max_fps` frames a second for VO to track (`vo.max_fps`; 0: every frame), chosen by the
+    frames' own times, so that a live camera and a replay of its video pass over the same frames.
+
+    Keyframes go by overlap, and at 10 m/s 60 m up a frame moves a few pixels in 1/15 s: tracking all
+    30 of a camera's frames a second decodes and tracks twice what the physics needs. The slots are
+    1/max_fps apart from the first frame; a frame takes the next slot when it is at or after it (less
+    `CAP_SLACK` of a slot), the others are passed over. A frame more than a slot late starts the slots
+    again from itself; one earlier than the last taken (the wall clock stepped back) too, so a clock
+    step never starves VO."""
+
+    def __init__(self, max_fps: float) -> None:
+        self.period = 1.0 / max_fps if max_fps > 0 else 0.0
+        self._due: float | None = None  # the next slot
+        self._last = -math.inf  # the last frame taken
+
+    def take(self, time_s: float) -> bool:
+        """Whether VO tracks the frame taken at `time_s`; frames come in time order."""
+        if self.period == 0.0:
+            return True
+        if self._due is not None and self._last <= time_s < self._due - CAP_SLACK * self.period:
+            return False
+        due = (time_s if self._due is None or time_s < self._last else self._due) + self.period
+        self._due = due if due > time_s else time_s + self.period
+        self._last = time_s
+        return True
 
 
 class FrameSource(Protocol):

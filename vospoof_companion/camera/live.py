@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vospoof_companion.camera.files import VideoFileSource, decode_jpeg
-from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError
 from vospoof_companion.cvcompat import cv2
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,9 @@ class Grab:
 NOT_DECODED: NDArray[np.uint8] = np.zeros((0, 0), np.uint8)  # a frame's image until it is decoded
 
 
+# frames passed over by the cap wait, to be recorded, for the next frame the loop takes; a loop busy for
+# this many of them sheds the oldest (`unrecorded`)
+UNTRACKED_QUEUE = 60
 BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
 
 
@@ -83,11 +86,18 @@ class ThreadedCamera:
         self.last_frame_wall: float | None = None
         self.error = ""
         self.dropped = 0  # frames replaced before the loop took them (the loop was busy)
+        self.cap = FrameRateCap(0.0)  # the frames VO tracks (`vo.max_fps`), chosen before any decode
+        self.capped = 0  # frames the cap passed over (not a fault: VO needs no more)
+        self.record_untracked = False  # those go to the loop too (undecoded), to be recorded
+        self.unrecorded = 0  # of those, shed because the loop was busy for UNTRACKED_QUEUE of them
         self.undecodable = 0  # frames whose JPEG did not decode (skipped)
         self.uncertain = 0  # frames whose exposure time is unknown (a burst without driver stamps)
         self.fps = 0.0  # the frame rate asked for (0: unknown, no burst detection)
         self._last_grab: float | None = None
-        self._slot: tuple[Frame, Callable[[], Any] | None] | None = None
+        # what the loop has not taken yet, in time order: frames passed over (to record) and at most
+        # one to track, the newest, with its decode
+        self._slot: list[tuple[Frame, Callable[[], Any] | None]] = []
+        self._pending = False  # a frame to track is in the slot (a callback is scheduled to take it)
         self._slot_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -132,31 +142,39 @@ class ThreadedCamera:
         frame: Frame,
         decode: Callable[[], Any] | None = None,
     ) -> bool:
-        """Put `frame` in the one-frame slot; a frame the loop has not taken yet is replaced (and counted
+        """Put `frame` in the slot; a frame to track the loop has not taken yet is replaced (and counted
         as dropped), so the pipeline only ever gets the newest frame, and only that one is decoded
-        (`decode`, on the loop as it takes it). False when the loop has closed."""
+        (`decode`, on the loop as it takes it). A frame not to track (`Frame.tracked` False: the cap
+        passed over it) waits, undecoded, for the next one the loop takes, and is handed over before
+        it, in time order, to be recorded. False when the loop has closed."""
         with self._slot_lock:
-            pending = self._slot is not None
-            if pending:
-                self.dropped += 1
-            self._slot = (frame, decode)
+            if frame.tracked:
+                pending, self._pending = self._pending, True
+                if pending:
+                    self.dropped += 1
+                    self._slot = [(f, d) for f, d in self._slot if not f.tracked]
+            else:
+                pending = True  # taken with the next frame to track
+                if len(self._slot) >= UNTRACKED_QUEUE:
+                    oldest = next(i for i, (f, _) in enumerate(self._slot) if not f.tracked)
+                    del self._slot[oldest]
+                    self.unrecorded += 1
+            self._slot.append((frame, decode))
         if pending:
-            return True  # a callback is already scheduled: it will take the newest frame
+            return True  # a callback is already scheduled (or will be): it will take the newest frame
 
         def take() -> None:
             with self._slot_lock:
-                taken, self._slot = self._slot, None
-            if taken is None:
-                return
-            f, dec = taken
-            if dec is not None:
-                image = dec()
-                if image is None:
-                    self.undecodable += 1
-                    log.warning("camera %s: a frame's JPEG does not decode; skipped", self.name)
-                    return
-                f = dataclasses.replace(f, image=image)
-            deliver(f)
+                taken, self._slot, self._pending = self._slot, [], False
+            for f, dec in taken:
+                if f.tracked and dec is not None:
+                    image = dec()
+                    if image is None:
+                        self.undecodable += 1
+                        log.warning("camera %s: a frame's JPEG does not decode; skipped", self.name)
+                        continue
+                    f = dataclasses.replace(f, image=image)
+                deliver(f)
 
         try:
             loop.call_soon_threadsafe(take)
@@ -195,6 +213,11 @@ class ThreadedCamera:
                     frame = self._stamp(g)
                     self.frames += 1
                     self.last_frame_wall = self.clock()
+                    if not self.cap.take(frame.time_s):
+                        self.capped += 1
+                        if not self.record_untracked:
+                            continue
+                        frame = dataclasses.replace(frame, tracked=False)
                     if not self._offer(loop, deliver, frame, g.decode):
                         return
             except Exception as e:  # a driver's RuntimeError or cv2.error too: never a dead thread

@@ -60,11 +60,16 @@ def vo_params(cfg: Config, source: str = "config") -> VoParams:
             )
         if v["work_width"] < 80:
             raise ConfigError(f"{source}: 'vo.work_width' must be >= 80, got {v['work_width']!r}")
+        if not (v["max_fps"] == 0 or 1.0 <= v["max_fps"] <= 1000.0):  # NaN fails both
+            raise ConfigError(
+                f"{source}: 'vo.max_fps' must be 0 (every frame) or in [1, 1000], got {v['max_fps']!r}"
+            )
         return VoParams(
             work_width=int(v["work_width"]),
             max_corners=int(v["max_corners"]),
             min_corners=int(v["min_corners"]),
             keyframe_overlap=float(v["keyframe_overlap"]),
+            max_fps=float(v["max_fps"]),
         )
 
     return _build(source, "vo", make)

@@ -43,7 +43,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from vospoof_companion.camera.frames import Frame
+from vospoof_companion.camera.frames import Frame, FrameRateCap
 from vospoof_companion.camera.live import ThreadedCamera
 from vospoof_companion.config.build import Settings, settings
 from vospoof_companion.config.loader import Config
@@ -156,6 +156,10 @@ class Daemon:
         # (the estimate below is reported, not applied), and so the turn check runs only then
         self.pipeline.camera_clock(live_clock_known(s.camera.clock_offset_s))
         self.camera = camera or open_camera(s.camera, s.intrinsics, clock=clock, work_width=s.vo.work_width)
+        # VO tracks at most `vo.max_fps`, chosen on the camera's thread before the decode; the frames
+        # passed over still reach the recording, undecoded
+        self.camera.cap = FrameRateCap(s.vo.max_fps)
+        self.camera.record_untracked = s.record.enabled and s.record.video
         self.link_factory = link_factory
         self.notifier = notifier or SystemdNotifier()
         self.limits = limits
@@ -396,8 +400,9 @@ class Daemon:
             if change is not None:
                 self._link_change(change)
             cam = self.camera
+            offered = cam.frames - cam.capped  # dropped out of those to track, not of those passed over
             view = CameraView(
-                cam.last_frame_wall, cam.failures, cam.finished, cam.error, cam.frames, cam.dropped
+                cam.last_frame_wall, cam.failures, cam.finished, cam.error, offered, cam.dropped
             )
             self.gcs.send_line(self.camera_watch.check(now, view))
             self.gcs.send_line(self.drop_watch.check(view))
@@ -508,11 +513,14 @@ class Daemon:
         self._handle(self.pipeline.add(sample, rx))
 
     def _on_frame(self, frame: Frame) -> None:
-        self.stats.frames += 1
-        self._first_frame = True
-        frame = self.recorder.as_recorded(frame)  # what the pipeline judges is what replay will
+        if frame.tracked:
+            self.stats.frames += 1
+            self._first_frame = True
+            frame = self.recorder.as_recorded(frame)  # what the pipeline judges is what replay will
         offset = self.timebase.offset_s  # the autopilot's boot time this capture maps to, for replay
         self.recorder.frame(frame, None if offset is None else frame.time_s - offset)
+        if not frame.tracked:
+            return  # passed over by `vo.max_fps`: recorded (marked so: replay passes over it too), not judged
         configured = self.settings.camera.clock_offset_s
         if configured:
             frame = dataclasses.replace(frame, time_s=frame.time_s + configured)

@@ -40,6 +40,7 @@ class ShortOfCpu:
 
     share: float  # of one core
     frames_grabbed: int  # by the camera at its rate
+    frames_capped: int  # of those, passed over by `vo.max_fps` (VO needs no more; not a fault)
     frames_used: int  # reached the pipeline
     frames_dropped: int  # replaced at the source before the loop took them (newest kept)
     heartbeat_gaps_max_s: float  # between the daemon's own HEARTBEATs, as sent
@@ -52,7 +53,8 @@ class ShortOfCpu:
 
     @property
     def frames_used_share(self) -> float:
-        return self.frames_used / max(1, self.frames_grabbed)
+        """Of the frames offered to track (the cap's taken), those the pipeline got."""
+        return self.frames_used / max(1, self.frames_grabbed - self.frames_capped)
 
 
 @contextmanager
@@ -214,6 +216,7 @@ def _child(argv: list[str]) -> None:
     result = ShortOfCpu(
         share=float(run["share"]),
         frames_grabbed=daemon.camera.frames,
+        frames_capped=daemon.camera.capped,
         frames_used=daemon.stats.frames,
         frames_dropped=daemon.camera.dropped,
         heartbeat_gaps_max_s=max((b - a for a, b in itertools.pairwise(beats)), default=0.0),

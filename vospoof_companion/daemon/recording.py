@@ -55,7 +55,8 @@ log = logging.getLogger(__name__)
 
 MANIFEST = "run.json"
 TLOG = "flight.tlog"
-TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s"]
+# `tracked` 0: a frame VO passed over live (`vo.max_fps`), which a replay of the run passes over too
+TIMES_HEADER = ["frame", "time_unix_s", "autopilot_boot_s", "tracked"]
 FLUSH_S = 1.0
 FREE_CHECK_S = 10.0  # how often the card's free space is checked against record.min_free_mb
 CARD_SHARE = 0.5  # record.max_mb unset: the recordings may use this share of the card
@@ -356,7 +357,12 @@ class _Writers:
         self.video.write(jpeg)
         self.written += len(jpeg) + 40
         self.times_csv.writerow(
-            [self.segment_frames, f"{f.time_s:.6f}", "" if boot_s is None else f"{boot_s:.6f}"]
+            [
+                self.segment_frames,
+                f"{f.time_s:.6f}",
+                "" if boot_s is None else f"{boot_s:.6f}",
+                int(f.tracked),
+            ]
         )
         self.segment_frames += 1
         self.r.stats.frames += 1

@@ -220,7 +220,7 @@ def _frames(
     reduce = decode_reduction(intr.width, intr.height, s.vo.work_width)  # as the live daemon decodes
 
     def read() -> Iterator[Frame]:
-        v = VideoFileSource(video, frame_times, reduce=reduce)
+        v = VideoFileSource(video, frame_times, reduce=reduce, max_fps=s.vo.max_fps)  # as the daemon tracks
         sources.append(v)
         return _checked_size(v.frames(), intr)
 

@@ -109,6 +109,8 @@ class RecordedVideo:
         self._current: VideoFileSource | None = None
 
     def frames(self) -> Iterator[Frame]:
+        """The frames the live daemon tracked (those it passed over, `vo.max_fps`, are passed over
+        here, undecoded), numbered over all the recorded ones."""
         index = 0
         for seg in self.run.segments:
             try:
@@ -122,8 +124,8 @@ class RecordedVideo:
             self._current = src
             self.skipped += [Skipped(src.times_path.name, _short(n, self.run.path)) for n in src.notes]
             for f in src.frames():
-                yield Frame(index, f.time_s, f.image, f.jpeg, reduce=scale * f.reduce)
-                index += 1
+                yield Frame(index + f.index, f.time_s, f.image, f.jpeg, reduce=scale * f.reduce)
+            index += len(src.times)
             if src.decode_errors:
                 self.skipped.append(Skipped(seg.name, f"{src.decode_errors} frames do not decode: skipped"))
             self.decode_errors += src.decode_errors

@@ -43,6 +43,7 @@ class VoParams:
     max_corners: int
     min_corners: int  # fewer corners than this at a keyframe: the view is too poor to track
     keyframe_overlap: float
+    max_fps: float  # the frames a second VO tracks at most (`camera.frames.FrameRateCap`; 0: all)
     corner_quality: float = 0.01
     min_distance_px: int = 10
     lk_window_px: int = 13
