@@ -7,6 +7,7 @@ import socket
 import threading
 import time
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from vospoof_companion.config import load_config
@@ -153,6 +154,35 @@ def test_the_stream_guard_refuses_stale_and_leaping_stamps_and_follows_a_reboot(
     assert g.accept("GPS_RAW_INT", 100.4, t0 + 0.4)
     assert g.accept("GPS_RAW_INT", 2.0, t0 + 4.0)  # nothing for 3.6 s: the autopilot rebooted
     assert g.refused == {"GPS_RAW_INT stale": 1, "GPS_RAW_INT ahead of the stream": 1}
+
+
+def naive_fastest(offsets: list[tuple[float, float]], now: float, settle_s: float) -> float:
+    """The stream's clock mapping by its definition: a scan of the minute kept."""
+    settled = [d for t, d in offsets if t <= now - settle_s]
+    return min(settled) if settled else min(d for _, d in offsets)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_stream_guard_s_sliding_minimum_is_the_scan_s(seed):
+    """The guard keeps the smallest settled offset as a sliding minimum instead of scanning the last
+    minute at every message; it must give what the scan gives: a jittery stream, copies ahead, gaps, a
+    wall clock stepped back (where it scans)."""
+    rng = np.random.default_rng(seed)
+    g = StreamGuard(window_s=20.0)
+    rx, boot, kept, scanned = 1.8e9, 100.0, [], False
+    for i in range(3000):
+        dt = float(rng.choice([0.1, 0.1, 0.1, 0.02, 1.0]))
+        rx += dt - (30.0 if seed % 2 and i == 1500 else 0.0)  # odd seeds: the clock steps back at 1500
+        boot += 0.1 if dt != 1.0 else 1.0
+        stamp = boot + float(rng.normal(0, 0.03)) + (0.5 if rng.random() < 0.02 else 0.0)
+        st = g._streams.get("ATTITUDE")
+        if st is not None and rx - st.rx < g.reset_after_s and len(st.offsets):
+            assert st.fastest(rx, g.settle_s) == naive_fastest(list(st.offsets), rx, g.settle_s)
+            scanned |= not st._ordered
+        if g.accept("ATTITUDE", stamp, rx):
+            kept.append(stamp)
+    assert len(kept) > 1500 and g.refused  # it judged, and refused some
+    assert scanned == (seed % 2 == 1)  # the clock stepped back: scanned (until the stream restarts)
 
 
 @pytest.mark.realtime
