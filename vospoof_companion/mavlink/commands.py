@@ -63,6 +63,20 @@ class AckWaiter:
         self._waiting.pop(command, None)
 
 
+async def _get_within(q: asyncio.Queue[Any], timeout_s: float) -> Any:
+    """The next item of `q`, or None after `timeout_s`. Not `asyncio.wait_for`: on Python 3.10 and 3.11
+    it returns the item when it came in the same turn of the loop as a cancellation of the task, and
+    the cancellation is lost (the daemon's stream loop then ran on past its stop, which waited for it
+    for ever). An item not taken stays in the queue."""
+    getter = asyncio.ensure_future(q.get())
+    try:
+        done, _ = await asyncio.wait({getter}, timeout=timeout_s)
+    finally:
+        if not getter.done():
+            getter.cancel()
+    return getter.result() if getter in done else None
+
+
 async def command_long(
     send: Callable[[Any], None],
     mav: Any,
@@ -82,9 +96,8 @@ async def command_long(
             send(mav.command_long_encode(target_system, target_component, command, attempt, *p))
             timeout = ack_timeout_s
             while True:
-                try:
-                    ack = await asyncio.wait_for(q.get(), timeout)
-                except asyncio.TimeoutError:
+                ack = await _get_within(q, timeout)
+                if ack is None:
                     break  # resend
                 code = int(ack.result)
                 if code == MAV_RESULT_IN_PROGRESS:  # the autopilot is working on it
