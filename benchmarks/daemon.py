@@ -34,7 +34,7 @@ until 2 s after the declaration (or the video's end): the share of the frames to
 the largest HEARTBEAT gap, whether and when the attack was declared, and the "lost" lines (link, GPS)
 it said, which would be false (the autopilot never went silent).
 
-Run: python benchmarks/daemon.py [--seconds S] [--repeats N] [--no-quota]
+Run: python benchmarks/daemon.py [--seconds S] [--repeats N] [--no-quota | --only-quota]
 Last line: one JSON object with the figures.
 """
 
@@ -219,7 +219,7 @@ def short_of_cpu(tmp: Path, reduce: int) -> dict[str, Any]:
         print(
             f"short of CPU, {share:.0%} of one core: {r.frames_used} of {r.frames_grabbed - r.frames_capped} "
             f"frames to track used ({r.frames_dropped} dropped at the source; {r.frames_capped} passed "
-            "over by vo.max_fps), verdict delay p99 {p99 and round(p99)} ms, "
+            f"over by vo.max_fps), verdict delay p99 {p99 and round(p99)} ms, "
             f"HEARTBEAT gaps up to {r.heartbeat_gaps_max_s:.2f} s, declared "
             + (f"{r.declared_after_onset_s:.1f} s after the onset" if r.declared_after_onset_s else "NOT")
             + (f", said {lost}" if lost else ", no false 'lost'")
@@ -239,6 +239,7 @@ def main() -> None:
         help="pipeline.gps_extrapolate_s: don't wait for the next GPS fix (0: interpolate)",
     )
     ap.add_argument("--no-quota", action="store_true", help="skip the short-of-CPU runs")
+    ap.add_argument("--only-quota", action="store_true", help="only the short-of-CPU runs")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         sc = load_scenario("clean", {"flight.legs": [[0.0, 10.0 * args.seconds]], "camera.fps": 30.0})
@@ -252,7 +253,7 @@ def main() -> None:
         full_on: list[Measured] = []
         threaded: list[Measured] = []
         every: list[Measured] = []
-        for _ in range(args.repeats):  # alternated, so a load burst on the machine hits all alike
+        for _ in range(0 if args.only_quota else args.repeats):  # alternated: a load burst hits all alike
             off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced))
             full_off.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, 1))
             on.append(run_once(flight, Path(tmp), True, args.gps_extrapolate, reduced))
@@ -260,6 +261,9 @@ def main() -> None:
             threaded.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced, None))
             every.append(run_once(flight, Path(tmp), False, args.gps_extrapolate, reduced, max_fps=0.0))
         quota = {} if args.no_quota else short_of_cpu(Path(tmp), reduced)
+    if args.only_quota:
+        print(json.dumps(quota))
+        return
     base = off[0]
     lat = np.concatenate([m.latency_ms for m in off])
     share_off = float(np.mean([m.cpu_share for m in off]))

@@ -378,29 +378,50 @@ class Stamped(Deferred):
         return None if g is None else dataclasses.replace(g, exposed_wall=1.8e9 + self.n / 30.0)
 
 
-@pytest.mark.realtime
-def test_the_rate_cap_passes_over_frames_before_their_decode_and_hands_them_on_to_record():
-    """`vo.max_fps` 15 on a 30 fps camera: half the frames are never decoded, counted apart from those
-    a busy loop dropped, and handed over undecoded in time order to be recorded."""
+def run_stamped(busy: bool) -> tuple[Stamped, list[Frame]]:
+    """`Stamped` with `vo.max_fps` 15, its frames recorded; the loop `busy` (blocked 30 ms at a time)
+    or free."""
     got: list[Frame] = []
+    cam = Stamped()
+    cam.cap, cam.record_untracked = FrameRateCap(15.0), True
 
     async def main() -> None:
-        cam = Stamped()
-        cam.cap, cam.record_untracked = FrameRateCap(15.0), True
         cam.start(asyncio.get_running_loop(), got.append)
         for _ in range(12):
-            time.sleep(0.03)  # the loop is busy: frames to track are replaced, the others wait
-            await asyncio.sleep(0)
+            if busy:
+                time.sleep(0.03)  # frames to track are replaced, and what waits with them
+            await asyncio.sleep(0 if busy else 0.03)
         await asyncio.sleep(0.3)
         cam.stop()
-        assert cam.capped == 100 and cam.dropped > 20 and cam.unrecorded == 0
-        tracked = [f for f in got if f.tracked]
-        assert len(cam.decoded) == len(tracked) + cam.undecodable  # only those tracked were decoded
-        untracked = [f for f in got if not f.tracked]
-        # the odd frames tracked, the even passed over; the last (200, the corrupt one) is handed on
-        # only if the last to track (199) was still waiting for the loop when it came
-        assert 99 <= len(untracked) <= 100 and len(tracked) + cam.dropped == 100 and cam.undecodable == 0
-        assert all(f.image.size == 0 and f.jpeg == b"jpeg" for f in untracked)
 
     asyncio.run(main())
+    return cam, got
+
+
+@pytest.mark.realtime
+def test_the_rate_cap_passes_over_frames_before_their_decode_and_hands_them_on_to_record():
+    """`vo.max_fps` 15 on a 30 fps camera: half the frames are never decoded, not counted as dropped,
+    and handed over undecoded in time order to be recorded."""
+    cam, got = run_stamped(busy=False)
+    tracked = [f for f in got if f.tracked]
+    untracked = [f for f in got if not f.tracked]
+    assert cam.capped == 100 and cam.dropped == 0 and cam.unrecorded == 0 and cam.undecodable == 0
+    assert len(cam.decoded) == len(tracked) == 100  # the odd frames, and only they, decoded
+    # the even passed over; the last (200, the corrupt one) is handed on only if the last to track (199)
+    # was still waiting for the loop when it came
+    assert 99 <= len(untracked) <= 100
+    assert all(f.image.size == 0 and f.jpeg == b"jpeg" for f in untracked)
     assert all(b.time_s > a.time_s for a, b in itertools.pairwise(got))  # in time order, for the recording
+
+
+@pytest.mark.realtime
+def test_a_loop_short_of_cpu_records_what_it_tracks():
+    """A frame to track dropped (the loop short of CPU) takes the frames passed over that waited with it
+    out of the recording too, counted: at 5 % of a core writing them held the HEARTBEAT back."""
+    cam, got = run_stamped(busy=True)
+    tracked = [f for f in got if f.tracked]
+    untracked = [f for f in got if not f.tracked]
+    assert cam.capped == 100 and cam.dropped > 20 and cam.unrecorded > 20
+    assert len(tracked) + cam.dropped == 100 and len(cam.decoded) == len(tracked)
+    assert 99 <= len(untracked) + cam.unrecorded <= 100
+    assert all(b.time_s > a.time_s for a, b in itertools.pairwise(got))

@@ -64,7 +64,7 @@ NOT_DECODED: NDArray[np.uint8] = np.zeros((0, 0), np.uint8)  # a frame's image u
 
 
 # frames passed over by the cap wait, to be recorded, for the next frame the loop takes; a loop busy for
-# this many of them sheds the oldest (`unrecorded`)
+# this many of them sheds the oldest (`unrecorded`), as it does when a frame to track is dropped
 UNTRACKED_QUEUE = 60
 BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
 
@@ -89,7 +89,7 @@ class ThreadedCamera:
         self.cap = FrameRateCap(0.0)  # the frames VO tracks (`vo.max_fps`), chosen before any decode
         self.capped = 0  # frames the cap passed over (not a fault: VO needs no more)
         self.record_untracked = False  # those go to the loop too (undecoded), to be recorded
-        self.unrecorded = 0  # of those, shed because the loop was busy for UNTRACKED_QUEUE of them
+        self.unrecorded = 0  # of those, shed because the loop fell behind (a frame to track dropped)
         self.undecodable = 0  # frames whose JPEG did not decode (skipped)
         self.uncertain = 0  # frames whose exposure time is unknown (a burst without driver stamps)
         self.fps = 0.0  # the frame rate asked for (0: unknown, no burst detection)
@@ -146,13 +146,16 @@ class ThreadedCamera:
         as dropped), so the pipeline only ever gets the newest frame, and only that one is decoded
         (`decode`, on the loop as it takes it). A frame not to track (`Frame.tracked` False: the cap
         passed over it) waits, undecoded, for the next one the loop takes, and is handed over before
-        it, in time order, to be recorded. False when the loop has closed."""
+        it, in time order, to be recorded, unless the loop falls behind: a loop short of CPU records
+        what it tracks, as before the cap (at 5 % of a core the frames passed over, written too, held
+        the HEARTBEAT back). False when the loop has closed."""
         with self._slot_lock:
             if frame.tracked:
                 pending, self._pending = self._pending, True
-                if pending:
+                if pending:  # the loop is short of CPU: the frames waiting go, those only to record too
                     self.dropped += 1
-                    self._slot = [(f, d) for f, d in self._slot if not f.tracked]
+                    self.unrecorded += sum(not f.tracked for f, _ in self._slot)
+                    self._slot = []
             else:
                 pending = True  # taken with the next frame to track
                 if len(self._slot) >= UNTRACKED_QUEUE:
