@@ -5,7 +5,8 @@ The daemon opens its link first on port 0 (a free port the kernel picks, never o
 on, which another process could take in between); the simulated autopilot is then pointed at the port the
 daemon got (UDP), or listens on port 0 itself and the daemon connects to the port it got (TCP). The
 autopilot's telemetry and the camera's frames start on one timeline, `lead_s` after the set-up, `speed`
-times faster than the flight.
+times faster than the flight; `vo.max_fps` is scaled with it (a camera's frames come `speed` times
+as often on the wall clock, and VO tracks as many of the flight's as a live run would).
 """
 
 from __future__ import annotations
@@ -89,6 +90,9 @@ class Loopback:
             self.flight.out_dir / "replay.yaml",
             {"mavlink.connect": connect, "camera.source": f"file:{self.flight.video}", **self.overrides},
         )
+        cap = cfg["vo"]["max_fps"]
+        if cap and self.speed != 1.0:  # frames a second of the flight's time, as a real camera's
+            cfg["vo"]["max_fps"] = min(1000.0, cap * self.speed)
         if self.camera is not None:
             camera = self.camera(self.wall_start)
         else:
