@@ -387,11 +387,12 @@ def run_stamped(busy: bool) -> tuple[Stamped, list[Frame]]:
 
     async def main() -> None:
         cam.start(asyncio.get_running_loop(), got.append)
-        for _ in range(12):
+        deadline = time.monotonic() + 10.0
+        while cam.n < 200 and time.monotonic() < deadline:  # a loaded machine makes them slower
             if busy:
                 time.sleep(0.03)  # frames to track are replaced, and what waits with them
             await asyncio.sleep(0 if busy else 0.03)
-        await asyncio.sleep(0.3)
+        await asyncio.sleep(0.1)
         cam.stop()
 
     asyncio.run(main())
