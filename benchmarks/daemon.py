@@ -210,6 +210,7 @@ def short_of_cpu(tmp: Path, reduce: int) -> dict[str, Any]:
             f"quota_{name}_frames_used_share": round(r.frames_used_share, 3),
             f"quota_{name}_verdict_p99_ms": None if p99 is None else round(p99, 1),
             f"quota_{name}_heartbeat_gap_max_s": round(r.heartbeat_gaps_max_s, 2),
+            f"quota_{name}_heartbeat_gap_p95_s": round(r.heartbeat_gaps_p95_s, 3),
             f"quota_{name}_declared": r.declared_after_onset_s is not None and not r.declared_before_onset,
             f"quota_{name}_declared_after_s": None
             if r.declared_after_onset_s is None
@@ -220,7 +221,8 @@ def short_of_cpu(tmp: Path, reduce: int) -> dict[str, Any]:
             f"short of CPU, {share:.0%} of one core: {r.frames_used} of {r.frames_grabbed - r.frames_capped} "
             f"frames to track used ({r.frames_dropped} dropped at the source; {r.frames_capped} passed "
             f"over by vo.max_fps), verdict delay p99 {p99 and round(p99)} ms, "
-            f"HEARTBEAT gaps up to {r.heartbeat_gaps_max_s:.2f} s, declared "
+            f"HEARTBEAT gaps up to {r.heartbeat_gaps_max_s:.2f} s (p95 {r.heartbeat_gaps_p95_s:.3f}), "
+            "declared "
             + (f"{r.declared_after_onset_s:.1f} s after the onset" if r.declared_after_onset_s else "NOT")
             + (f", said {lost}" if lost else ", no false 'lost'")
             + f"; the daemon used {r.cpu_s / r.wall_s:.1%} of a core"

@@ -44,6 +44,7 @@ class ShortOfCpu:
     frames_used: int  # reached the pipeline
     frames_dropped: int  # replaced at the source before the loop took them (newest kept)
     heartbeat_gaps_max_s: float  # between the daemon's own HEARTBEATs, as sent
+    heartbeat_gaps_p95_s: float  # the same, less noisy than the largest of a run's ~50
     verdict_delays_s: list[float]
     declared_after_onset_s: float | None  # None: not declared
     declared_before_onset: bool
@@ -145,6 +146,8 @@ p.finished.wait()
 def _child(argv: list[str]) -> None:
     import asyncio
 
+    import numpy as np
+
     from vospoof_companion.camera.live import PacedFileCamera
     from vospoof_companion.daemon.app import DaemonStats, RunLimits
     from vospoof_companion.daemon.loopback import Loopback
@@ -212,6 +215,7 @@ def _child(argv: list[str]) -> None:
         p.terminate()
         p.wait(timeout=30)
     onset_wall = loop.wall_start + float(run["onset_s"])
+    gaps = [b - a for a, b in itertools.pairwise(beats)]
     declared = [e.time_s for e in daemon.stats.events if type(e.payload).__name__ == "SpoofingDeclared"]
     result = ShortOfCpu(
         share=float(run["share"]),
@@ -219,7 +223,8 @@ def _child(argv: list[str]) -> None:
         frames_capped=daemon.camera.capped,
         frames_used=daemon.stats.frames,
         frames_dropped=daemon.camera.dropped,
-        heartbeat_gaps_max_s=max((b - a for a, b in itertools.pairwise(beats)), default=0.0),
+        heartbeat_gaps_max_s=max(gaps, default=0.0),
+        heartbeat_gaps_p95_s=float(np.percentile(gaps, 95)) if gaps else 0.0,
         verdict_delays_s=list(daemon.stats.verdict_latency_s),
         declared_after_onset_s=None if not declared_at else declared_at[0] - onset_wall,
         declared_before_onset=any(t < onset_wall for t in declared),
