@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError
 from vospoof_companion.camera.live import (
+    UNTRACKED_BATCH,
     Grab,
     OpenCvCamera,
     PacedFileCamera,
@@ -378,12 +379,12 @@ class Stamped(Deferred):
         return None if g is None else dataclasses.replace(g, exposed_wall=1.8e9 + self.n / 30.0)
 
 
-def run_stamped(busy: bool) -> tuple[Stamped, list[Frame]]:
-    """`Stamped` with `vo.max_fps` 15, its frames recorded; the loop `busy` (blocked 30 ms at a time)
-    or free."""
+def run_stamped(busy: bool, max_fps: float = 15.0) -> tuple[Stamped, list[Frame]]:
+    """`Stamped` with `vo.max_fps` `max_fps`, its frames recorded; the loop `busy` (blocked 30 ms at a
+    time) or free."""
     got: list[Frame] = []
     cam = Stamped()
-    cam.cap, cam.record_untracked = FrameRateCap(15.0), True
+    cam.cap, cam.record_untracked = FrameRateCap(max_fps), True
 
     async def main() -> None:
         cam.start(asyncio.get_running_loop(), got.append)
@@ -425,4 +426,15 @@ def test_a_loop_short_of_cpu_records_what_it_tracks():
     assert cam.capped == 100 and cam.dropped > 20 and cam.unrecorded > 20
     assert len(tracked) + cam.dropped == 100 and len(cam.decoded) == len(tracked)
     assert 99 <= len(untracked) + cam.unrecorded <= 100
+    assert all(b.time_s > a.time_s for a, b in itertools.pairwise(got))
+
+
+@pytest.mark.realtime
+def test_frames_passed_over_reach_the_recording_when_few_are_tracked():
+    """`vo.max_fps` 1 of a 30 fps camera: the frames passed over are handed on in batches, not held
+    until the next frame to track (29 of them) nor shed."""
+    cam, got = run_stamped(busy=False, max_fps=1.0)
+    untracked = [f for f in got if not f.tracked]
+    assert cam.capped == 193 and cam.unrecorded == 0 and cam.dropped == 0
+    assert len(untracked) >= 193 - UNTRACKED_BATCH
     assert all(b.time_s > a.time_s for a, b in itertools.pairwise(got))

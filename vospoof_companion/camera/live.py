@@ -63,8 +63,10 @@ class Grab:
 NOT_DECODED: NDArray[np.uint8] = np.zeros((0, 0), np.uint8)  # a frame's image until it is decoded
 
 
-# frames passed over by the cap wait, to be recorded, for the next frame the loop takes; a loop busy for
-# this many of them sheds the oldest (`unrecorded`), as it does when a frame to track is dropped
+# frames passed over by the cap wait, to be recorded, for the next frame the loop takes, or until this
+# many wait (a cap far below the camera's rate: 1 of 100 fps); a loop that has not come for UNTRACKED_QUEUE
+# of them sheds the oldest (`unrecorded`), as it does with them when a frame to track is dropped
+UNTRACKED_BATCH = 30
 UNTRACKED_QUEUE = 60
 BURST_FRACTION = 0.25  # frames grabbed closer together than this part of the frame period: a burst
 
@@ -97,7 +99,8 @@ class ThreadedCamera:
         # what the loop has not taken yet, in time order: frames passed over (to record) and at most
         # one to track, the newest, with its decode
         self._slot: list[tuple[Frame, Callable[[], Any] | None]] = []
-        self._pending = False  # a frame to track is in the slot (a callback is scheduled to take it)
+        self._pending = False  # a frame to track is in the slot
+        self._scheduled = False  # a callback is scheduled to take the slot
         self._slot_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -151,24 +154,26 @@ class ThreadedCamera:
         the HEARTBEAT back). False when the loop has closed."""
         with self._slot_lock:
             if frame.tracked:
-                pending, self._pending = self._pending, True
-                if pending:  # the loop is short of CPU: the frames waiting go, those only to record too
+                if self._pending:  # the loop is short of CPU: the frames waiting go, those to record too
                     self.dropped += 1
                     self.unrecorded += sum(not f.tracked for f, _ in self._slot)
                     self._slot = []
-            else:
-                pending = True  # taken with the next frame to track
-                if len(self._slot) >= UNTRACKED_QUEUE:
-                    oldest = next(i for i, (f, _) in enumerate(self._slot) if not f.tracked)
-                    del self._slot[oldest]
-                    self.unrecorded += 1
+                self._pending = True
+            elif self._scheduled and len(self._slot) >= UNTRACKED_QUEUE:  # the loop has not come for them
+                oldest = next(i for i, (f, _) in enumerate(self._slot) if not f.tracked)
+                del self._slot[oldest]
+                self.unrecorded += 1
             self._slot.append((frame, decode))
-        if pending:
-            return True  # a callback is already scheduled (or will be): it will take the newest frame
+            # a frame to track is taken at once; frames only to record wait for one, or for a batch of
+            # them (a cap far below the camera's rate)
+            wake = not self._scheduled and (frame.tracked or len(self._slot) >= UNTRACKED_BATCH)
+            self._scheduled = self._scheduled or wake
+        if not wake:
+            return True  # a callback is already scheduled (or not needed yet)
 
         def take() -> None:
             with self._slot_lock:
-                taken, self._slot, self._pending = self._slot, [], False
+                taken, self._slot, self._pending, self._scheduled = self._slot, [], False, False
             for f, dec in taken:
                 if f.tracked and dec is not None:
                     image = dec()
