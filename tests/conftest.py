@@ -9,6 +9,7 @@ works on `writable_copy`.
 
 from __future__ import annotations
 
+import compileall
 import dataclasses
 import fcntl
 import hashlib
@@ -168,10 +169,16 @@ LONGEST_FIRST = (
 
 def pytest_configure(config: pytest.Config) -> None:
     """OpenCV on one thread in each worker: the workers already fill the cores, and OpenCV's own pool
-    only spins on frames this small (the same results: its parallel loops split rows)."""
+    only spins on frames this small (the same results: its parallel loops split rows).
+
+    The package compiled once, before the workers start: where PYTHONDONTWRITEBYTECODE is set (as on
+    these machines) every worker and every daemon or CLI process a test starts would otherwise compile
+    it again from source (0.06 s of CPU a process); a compiled file is still read where none is written."""
     from vospoof_companion.cvcompat import cv2
 
     cv2().setNumThreads(1)
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        compileall.compile_dir(Path(__file__).parents[1] / "vospoof_companion", quiet=2)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -137,14 +137,23 @@ def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
     )
     flight = simulate(sc, tmp_path_factory.mktemp("skewed"))
     cfg = load_config(flight.out_dir / "replay.yaml")
-    r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("r"), video=flight.video, show_progress=False)
+    r = replay(
+        flight.tlog, cfg, tmp_path_factory.mktemp("r"), video=flight.video, show_progress=False, plots=False
+    )
     assert r.clock is not None and r.clock.payload.observable
     assert r.clock.payload.offset_s == pytest.approx(-1.24, abs=0.03)
     assert r.declarations == []
     lines = (r.out_dir / "events.jsonl").read_text().splitlines()
     assert '"type": "clock_offset_estimated"' in lines[0]
     forced = load_config(flight.out_dir / "replay.yaml", {"camera.clock_offset_s": 0.0})
-    r0 = replay(flight.tlog, forced, tmp_path_factory.mktemp("r0"), video=flight.video, show_progress=False)
+    r0 = replay(
+        flight.tlog,
+        forced,
+        tmp_path_factory.mktemp("r0"),
+        video=flight.video,
+        show_progress=False,
+        plots=False,
+    )
     assert r0.clock is not None and isinstance(r0.clock.payload, ClockAligned)
     assert r0.clock.payload.source == "configured"
     assert r0.declarations, "unaligned frames 1.24 s late should look like spoofing at the turns"
@@ -218,7 +227,9 @@ def sitl_with_recorded_camera(tlog: Path, tmp: Path, **overrides: object):
     cfg = load_config(None, {"camera.width": 320, "camera.height": 240, **overrides})
     video = render_camera(tlog, cfg, tmp / "cam")
     assert video.truth == "simstate" and video.clock == "record"
-    r = replay(tlog, load_config(video.config), tmp / "replay", video=video.video, show_progress=False)
+    r = replay(
+        tlog, load_config(video.config), tmp / "replay", video=video.video, show_progress=False, plots=False
+    )
     assert r.clock is not None and r.clock.payload.observable and r.clock.payload.source == "estimated"
     return r
 

@@ -15,7 +15,7 @@ ONSET_S = 18.0
 
 
 @pytest.mark.realtime
-@pytest.mark.quota  # alone on the machine: .ci/run runs it before the suite
+@pytest.mark.quota  # in the suite: four workers beside it leave the quota the bound (docs/daemon.md)
 def test_at_five_percent_of_a_core_it_drops_frames_says_so_once_and_declares_the_attack(tmp_path):
     try:
         with cpu_cgroup(0.05):

@@ -105,7 +105,12 @@ def video_survey(tmp_path_factory):
     )
     f = simulate(sc, out / "sim")
     r = replay(
-        f.tlog, load_config(f.out_dir / "replay.yaml"), out / "replay", video=f.video, show_progress=False
+        f.tlog,
+        load_config(f.out_dir / "replay.yaml"),
+        out / "replay",
+        video=f.video,
+        show_progress=False,
+        plots=False,
     )
     return f, r
 

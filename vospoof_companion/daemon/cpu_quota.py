@@ -8,6 +8,7 @@ For `benchmarks/daemon.py` (the quota figures) and `tests/test_short_of_cpu.py`.
 
 from __future__ import annotations
 
+import faulthandler
 import itertools
 import json
 import os
@@ -27,6 +28,7 @@ from vospoof_companion.sim.simulate import SimulatedFlight
 # run 5 ms and then holds it 95 ms, which a HEARTBEAT falling in the hold shows as a 1.1-1.2 s gap.
 PERIOD_US = 20_000
 V2_ROOT = Path("/sys/fs/cgroup")
+CHILD_MARGIN_S = 20.0  # the daemon's run may outlast the flight by this (its lead-in, the drain)
 V1_CPU = Path("/sys/fs/cgroup/cpu")
 
 
@@ -120,10 +122,12 @@ def fly_short_of_cpu(
         run = {"share": share, "onset_s": onset_s, "reduce": reduce, "until_declared": until_declared}
         args = [json.dumps(fields), str(procs), json.dumps(run), json.dumps(overrides)]
         home = own_cgroup_procs(procs.parent.parent)
+        # the child's own limit is the flight plus its margin (`RunLimits.run_for_s`); past that plus a
+        # minute it is stuck, and its threads' stacks (faulthandler, on its stderr) say where
         subprocess.run(
             [sys.executable, "-m", "vospoof_companion.daemon.cpu_quota", *args, str(out), str(home)],
             check=True,
-            timeout=600,
+            timeout=flight.duration_s + CHILD_MARGIN_S + 60.0,
         )
         got = json.loads(out.read_text())
         out.unlink()
@@ -167,7 +171,9 @@ def _child(argv: list[str]) -> None:
             declared_at.append(time.time())
         return bool(run["until_declared"]) and bool(declared_at) and time.time() > declared_at[0] + 2.0
 
-    limits = RunLimits(run_for_s=flight.duration_s + 20, camera_done=True, until=done)
+    limits = RunLimits(run_for_s=flight.duration_s + CHILD_MARGIN_S, camera_done=True, until=done)
+    # stuck well past that (seen once, beside four test workers), its threads' stacks go to stderr
+    faulthandler.dump_traceback_later(flight.duration_s + CHILD_MARGIN_S + 45.0, exit=True)
     reduce = int(run["reduce"])
     loop = Loopback(
         flight,
