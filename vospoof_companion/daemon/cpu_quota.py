@@ -27,6 +27,13 @@ from vospoof_companion.sim.simulate import SimulatedFlight
 # A slow or throttled CPU runs the daemon a little all the time; the default 100 ms period instead lets it
 # run 5 ms and then holds it 95 ms, which a HEARTBEAT falling in the hold shows as a 1.1-1.2 s gap.
 PERIOD_US = 20_000
+# Its weight against whatever else runs: a hundred times the default, so that up to the quota it runs
+# when it is ready, as on a Pi whose other services leave it that share: the quota, not the neighbours,
+# is what is measured. At the default weight, in the suite beside two other engineers' jobs (load 8-9 on
+# two cores), a 5 % daemon's HEARTBEAT once lapsed 2.2 s; beside eight busy loops, 1.22 s at the default
+# weight and 1.14 s at this one (one run each).
+V2_WEIGHT = 10_000  # cpu.weight: 1-10000, default 100
+V1_SHARES = 102_400  # cpu.shares: default 1024
 V2_ROOT = Path("/sys/fs/cgroup")
 CHILD_MARGIN_S = 20.0  # the daemon's run may outlast the flight by this (its lead-in, the drain)
 V1_CPU = Path("/sys/fs/cgroup/cpu")
@@ -69,11 +76,13 @@ def cpu_cgroup(share: float, name: str = "vospoof-short-of-cpu") -> Iterator[Pat
             made = V2_ROOT / f"{name}-{os.getpid()}"
             made.mkdir()
             (made / "cpu.max").write_text(f"{quota} {PERIOD_US}")
+            (made / "cpu.weight").write_text(str(V2_WEIGHT))
         elif (V1_CPU / "cpu.cfs_quota_us").exists():
             made = V1_CPU / f"{name}-{os.getpid()}"
             made.mkdir()
             (made / "cpu.cfs_period_us").write_text(str(PERIOD_US))
             (made / "cpu.cfs_quota_us").write_text(quota)
+            (made / "cpu.shares").write_text(str(V1_SHARES))
         else:
             raise QuotaUnavailable("neither cgroup v2's cpu controller nor cgroup v1's cpu hierarchy is here")
     except OSError as e:
