@@ -33,6 +33,7 @@ ground station on the link would see from the companion.
 
 from __future__ import annotations
 
+import select
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -69,6 +70,11 @@ PX4_MAIN_MODES = {main for _, main, _ in mavutil.px4_map.values()}
 ARDUPILOT_ONLY = frozenset(ardupilotmega.mavlink_map) - frozenset(common.mavlink_map)
 DEVELOPMENT_ONLY = frozenset(development.mavlink_map) - frozenset(common.mavlink_map)
 PX4_MODES = {(main, sub) for _, main, sub in mavutil.px4_map.values()}
+
+
+# the longest the peer sleeps between looks at its channels and its timers (the strict boot, a delayed
+# mode change): its messages are due every 10-25 ms anyway
+IDLE_MAX_S = 0.02
 
 
 @dataclass
@@ -212,7 +218,7 @@ class SimAutopilot:
                 wait = due - self.clock()
                 if wait <= 0:
                     break
-                time.sleep(min(wait, 0.005))
+                self._idle(conns, wait)
             if self._stop.is_set():
                 return
             if self.sitl is not None:
@@ -228,7 +234,7 @@ class SimAutopilot:
         end = self.clock() + 2.0
         while self.clock() < end and not self._stop.is_set():
             self._serve(conns)
-            time.sleep(0.005)
+            self._idle(conns, end - self.clock())
 
     def _await_contact(self, conns: list[Any]) -> float | None:
         """Strict: silence until the first channel is connected to (TCP) or heard from; its time."""
@@ -241,8 +247,21 @@ class SimAutopilot:
                 assert self.strict is not None
                 self.strict.contact(now)
                 return now
-            time.sleep(0.005)
+            self._idle(conns, IDLE_MAX_S)
         return None
+
+    def _idle(self, conns: list[Any], wait_s: float) -> None:
+        """Until a channel has something to read, or `wait_s` (at most IDLE_MAX_S) has passed. Polling
+        every 5 ms instead took 4 % of a core per simulated autopilot, most of a daemon test's own CPU."""
+        fds = [fd for c in conns if isinstance(fd := getattr(c, "fd", None), int) and fd >= 0]
+        timeout = max(0.0, min(wait_s, IDLE_MAX_S))
+        try:
+            if fds:
+                select.select(fds, [], [], timeout)
+                return
+        except (OSError, ValueError):  # a channel closed under us: its next recv says so
+            timeout = min(timeout, 0.005)
+        time.sleep(timeout)
 
     def _restamp(self, value_s: float, boot0: float) -> float:
         return boot0 + (value_s - boot0) / self.speed

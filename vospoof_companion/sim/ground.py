@@ -41,7 +41,7 @@ def _value_noise(rng: np.random.Generator, shape: tuple[int, int], cell_px: floa
     small = (max(2, int(shape[1] / cell_px) + 2), max(2, int(shape[0] / cell_px) + 2))
     base = rng.uniform(-1, 1, (small[1], small[0])).astype(np.float32)
     out = cv.resize(base, (shape[1], shape[0]), interpolation=cv.INTER_CUBIC)
-    return np.clip(out, -1, 1)
+    return np.clip(out, -1, 1, out=out)
 
 
 def make_ground(
@@ -68,8 +68,16 @@ def make_ground(
     _roads(img, rng, res_m)
     _trees_and_buildings(img, rng, res_m)
     # fine texture everywhere (soil grain, vegetation): multi-scale noise, multiplicative
-    tex = 1.0 + 0.10 * _value_noise(rng, (h, w), 6) + 0.10 * _value_noise(rng, (h, w), 2)
-    out = np.clip(img.astype(np.float32) * tex[..., None], 0, 255).astype(np.uint8)
+    # (in place, the same arithmetic as 1 + 0.1 a + 0.1 b: these arrays are the map's size, tens of MB)
+    tex = _value_noise(rng, (h, w), 6)
+    tex *= 0.10
+    tex += 1.0
+    fine = _value_noise(rng, (h, w), 2)
+    fine *= 0.10
+    tex += fine
+    shaded = img.astype(np.float32)
+    shaded *= tex[..., None]
+    out = np.clip(shaded, 0, 255, out=shaded).astype(np.uint8)
     for poly in water:
         pts = np.array([px(e, n) for e, n in poly], dtype=np.int32)
         cv.fillPoly(out, [pts], (92, 70, 40))  # calm water: no texture at all
@@ -109,7 +117,7 @@ def _fields(img: NDArray[np.uint8], rng: np.random.Generator, res: float) -> Non
             xe, ye = min(w, x2), min(h, y2)
             if xe <= xs or ye <= ys:
                 continue
-            yy, xx = np.mgrid[ys:ye, xs:xe].astype(np.float32)
+            yy, xx = (a.astype(np.float32) for a in np.ogrid[ys:ye, xs:xe])  # broadcast, not two full grids
             ang = rng.uniform(0, math.pi)
             period = rng.uniform(1.0, 3.5) / res
             rows = 0.5 + 0.5 * np.sin((xx * math.cos(ang) + yy * math.sin(ang)) * (2 * math.pi / period))
