@@ -151,6 +151,7 @@ LONGEST_FIRST = (
     "test_replay.py",
     "test_daemon.py",
     "test_audit.py",
+    "test_replay_logs.py",
     "test_hardening.py",
     "test_vo.py",
     "test_check.py",
