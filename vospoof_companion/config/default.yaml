@@ -128,9 +128,9 @@ vo:
   min_corners: 40
   keyframe_overlap: 0.8  # a new keyframe when the overlap with the last falls below this
   # at most this many of the camera's frames a second are decoded and tracked (by their capture times,
-  # the rest passed over before they are decoded, still recorded); keyframes go by overlap, which a few
-  # frames a second keep: 15 costs half of 30 fps and changes no keyframe step measurably (docs/daemon.md).
-  # 0: every frame
+  # the rest passed over before they are decoded, still recorded); keyframes go by overlap: at 15 of a
+  # 30 fps camera the daemon took 0.56-0.72 of the CPU of every frame (docs/daemon.md), the keyframe
+  # steps as accurate (docs/vo.md). 0: every frame
   max_fps: 15.0
 
 gps:
