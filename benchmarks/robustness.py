@@ -258,7 +258,7 @@ def audit_worker_killed(tmp: Path, flights: int = 6) -> int:
     for i in range(flights):
         shutil.copytree(one, tmp / "fleet" / f"f{i}", ignore=shutil.ignore_patterns("replay", "truth*"))
     done, killed = threading.Event(), list[int]()
-    killer = threading.Thread(target=kill_a_worker_while_busy, args=(done, killed))
+    killer = threading.Thread(target=kill_a_worker_while_busy, args=(done, killed, tmp / "out"))
     killer.start()
     try:
         a = run_audit([tmp / "fleet"], tmp / "out", workers=2, plots=False)

@@ -129,16 +129,15 @@ def worker_pids() -> list[int]:
     return pids
 
 
-def kill_a_worker_while_busy(done: threading.Event, killed: list[int]) -> None:
-    """SIGKILL one worker 1.5 s after the pool is up (as the OOM killer would), once."""
+def kill_a_worker_while_busy(done: threading.Event, killed: list[int], out: Path) -> None:
+    """SIGKILL one worker of the pool (as the OOM killer would), once, as soon as the first flight's
+    result is in `out`: the others are then being judged or waiting. (A fixed 1.5 s after the pool was
+    up came after the whole audit once replays had got faster, and killed nothing.)"""
     deadline = time.monotonic() + 60
     while not done.is_set() and time.monotonic() < deadline:
         pids = worker_pids()
-        if len(pids) >= 2:
-            time.sleep(1.5)
-            pids = worker_pids()
-            if pids:
-                os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
+        if len(pids) >= 2 and next(out.rglob("audit.json"), None) is not None:
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
             return
-        time.sleep(0.05)
+        time.sleep(0.02)

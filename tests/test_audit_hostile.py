@@ -70,7 +70,7 @@ def test_a_killed_worker_loses_no_other_flight(flight, tmp_path):
     names = [f"f{i}" for i in range(5)]
     fleet = copies(flight, tmp_path / "fleet", names)
     done, killed = threading.Event(), list[int]()
-    killer = threading.Thread(target=kill_a_worker_while_busy, args=(done, killed))
+    killer = threading.Thread(target=kill_a_worker_while_busy, args=(done, killed, tmp_path / "out"))
     killer.start()
     try:
         run_audit([fleet], tmp_path / "out", workers=2, plots=False)
