@@ -99,7 +99,6 @@ class ThreadedCamera:
         # what the loop has not taken yet, in time order: frames passed over (to record) and at most
         # one to track, the newest, with its decode
         self._slot: list[tuple[Frame, Callable[[], Any] | None]] = []
-        self._pending = False  # a frame to track is in the slot
         self._scheduled = False  # a callback is scheduled to take the slot
         self._slot_lock = threading.Lock()
         self._stop = threading.Event()
@@ -154,11 +153,10 @@ class ThreadedCamera:
         the HEARTBEAT back). False when the loop has closed."""
         with self._slot_lock:
             if frame.tracked:
-                if self._pending:  # the loop is short of CPU: the frames waiting go, those to record too
-                    self.dropped += 1
+                if any(f.tracked for f, _ in self._slot):  # the loop is short of CPU: the frames
+                    self.dropped += 1  # waiting go, those to record too
                     self.unrecorded += sum(not f.tracked for f, _ in self._slot)
                     self._slot = []
-                self._pending = True
             elif self._scheduled and len(self._slot) >= UNTRACKED_QUEUE:  # the loop has not come for them
                 oldest = next(i for i, (f, _) in enumerate(self._slot) if not f.tracked)
                 del self._slot[oldest]
@@ -173,7 +171,7 @@ class ThreadedCamera:
 
         def take() -> None:
             with self._slot_lock:
-                taken, self._slot, self._pending, self._scheduled = self._slot, [], False, False
+                taken, self._slot, self._scheduled = self._slot, [], False
             for f, dec in taken:
                 if f.tracked and dec is not None:
                     image = dec()
