@@ -44,6 +44,8 @@ def test_paper_config_is_the_paper_exactly():
         ("detector:\n  learn:\n    min_windows: 0\n", "detector.learn.min_windows: got 0"),
         ("detector:\n  declare:\n    immediate: [bogus]\n", "detector.declare.immediate: got ['bogus']"),
         ("gps:\n  estimate_latency:\n    max_s: -1\n", "gps.estimate_latency"),
+        ("vo:\n  max_fps: 0.5\n", "'vo.max_fps' must be 0 (every frame) or in [1, 1000], got 0.5"),
+        ("vo:\n  max_fps: .nan\n", "'vo.max_fps' must be 0 (every frame) or in [1, 1000], got nan"),
     ],
 )
 def test_beyond_the_paper_keys_are_checked(tmp_path, text, message):
