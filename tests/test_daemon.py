@@ -26,6 +26,8 @@ def failsafe_run(attack, tmp_path_factory):
     return run_daemon(
         attack,
         tmp_path_factory.mktemp("run"),
+        # every frame of the 10 fps camera tracked (vo.max_fps 15): VO at half of it here failed to
+        # declare in one run of four (the cap's recording and replay: test_recording, test_camera_live)
         cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"},
         until=then_for(confirmed, 1.0),  # 4 s of flight more: no second command
     )
@@ -262,6 +264,8 @@ def test_a_recorded_run_replays_to_the_same_declarations(failsafe_run, tmp_path)
     assert {"video-0000.avi", "video-0000.times.csv"} <= names
     live = [e.payload.change for e in failsafe_run.stats.events if e.type == "spoofing_declared"]
     assert live
+    assert failsafe_run.daemon.camera.capped == 0  # 10 fps, under the cap
+    assert not any("CPU short" in t for _, t in failsafe_run.seen_statustexts)
     assert main(["replay", str(run_dir), "--out", str(tmp_path / "r"), "--no-plots"]) == 0
     replayed = [
         json.loads(line)

@@ -8,6 +8,7 @@ For `benchmarks/daemon.py` (the quota figures) and `tests/test_short_of_cpu.py`.
 
 from __future__ import annotations
 
+import faulthandler
 import itertools
 import json
 import os
@@ -26,7 +27,15 @@ from vospoof_companion.sim.simulate import SimulatedFlight
 # A slow or throttled CPU runs the daemon a little all the time; the default 100 ms period instead lets it
 # run 5 ms and then holds it 95 ms, which a HEARTBEAT falling in the hold shows as a 1.1-1.2 s gap.
 PERIOD_US = 20_000
+# Its weight against whatever else runs: a hundred times the default, so that up to the quota it runs
+# when it is ready, as on a Pi whose other services leave it that share: the quota, not the neighbours,
+# is what is measured. At the default weight, in the suite beside two other engineers' jobs (load 8-9 on
+# two cores), a 5 % daemon's HEARTBEAT once lapsed 2.2 s; beside eight busy loops, 1.22 s at the default
+# weight and 1.14 s at this one (one run each).
+V2_WEIGHT = 10_000  # cpu.weight: 1-10000, default 100
+V1_SHARES = 102_400  # cpu.shares: default 1024
 V2_ROOT = Path("/sys/fs/cgroup")
+CHILD_MARGIN_S = 20.0  # the daemon's run may outlast the flight by this (its lead-in, the drain)
 V1_CPU = Path("/sys/fs/cgroup/cpu")
 
 
@@ -40,9 +49,11 @@ class ShortOfCpu:
 
     share: float  # of one core
     frames_grabbed: int  # by the camera at its rate
+    frames_capped: int  # of those, passed over by `vo.max_fps` (VO needs no more; not a fault)
     frames_used: int  # reached the pipeline
     frames_dropped: int  # replaced at the source before the loop took them (newest kept)
     heartbeat_gaps_max_s: float  # between the daemon's own HEARTBEATs, as sent
+    heartbeat_gaps_p95_s: float  # the same, less noisy than the largest of a run's ~50
     verdict_delays_s: list[float]
     declared_after_onset_s: float | None  # None: not declared
     declared_before_onset: bool
@@ -52,7 +63,8 @@ class ShortOfCpu:
 
     @property
     def frames_used_share(self) -> float:
-        return self.frames_used / max(1, self.frames_grabbed)
+        """Of the frames offered to track (the cap's taken), those the pipeline got."""
+        return self.frames_used / max(1, self.frames_grabbed - self.frames_capped)
 
 
 @contextmanager
@@ -67,11 +79,13 @@ def cpu_cgroup(share: float, name: str = "vospoof-short-of-cpu") -> Iterator[Pat
             made = V2_ROOT / f"{name}-{os.getpid()}"
             made.mkdir()
             (made / "cpu.max").write_text(f"{quota} {PERIOD_US}")
+            (made / "cpu.weight").write_text(str(V2_WEIGHT))
         elif (V1_CPU / "cpu.cfs_quota_us").exists():
             made = V1_CPU / f"{name}-{os.getpid()}"
             made.mkdir()
             (made / "cpu.cfs_period_us").write_text(str(PERIOD_US))
             (made / "cpu.cfs_quota_us").write_text(quota)
+            (made / "cpu.shares").write_text(str(V1_SHARES))
         else:
             raise QuotaUnavailable("neither cgroup v2's cpu controller nor cgroup v1's cpu hierarchy is here")
     except OSError as e:
@@ -120,10 +134,12 @@ def fly_short_of_cpu(
         run = {"share": share, "onset_s": onset_s, "reduce": reduce, "until_declared": until_declared}
         args = [json.dumps(fields), str(procs), json.dumps(run), json.dumps(overrides)]
         home = own_cgroup_procs(procs.parent.parent)
+        # the child's own limit is the flight plus its margin (`RunLimits.run_for_s`); past that plus a
+        # minute it is stuck, and its threads' stacks (faulthandler, on its stderr) say where
         subprocess.run(
             [sys.executable, "-m", "vospoof_companion.daemon.cpu_quota", *args, str(out), str(home)],
             check=True,
-            timeout=600,
+            timeout=flight.duration_s + CHILD_MARGIN_S + 60.0,
         )
         got = json.loads(out.read_text())
         out.unlink()
@@ -142,6 +158,8 @@ p.finished.wait()
 
 def _child(argv: list[str]) -> None:
     import asyncio
+
+    import numpy as np
 
     from vospoof_companion.camera.live import PacedFileCamera
     from vospoof_companion.daemon.app import DaemonStats, RunLimits
@@ -167,7 +185,9 @@ def _child(argv: list[str]) -> None:
             declared_at.append(time.time())
         return bool(run["until_declared"]) and bool(declared_at) and time.time() > declared_at[0] + 2.0
 
-    limits = RunLimits(run_for_s=flight.duration_s + 20, camera_done=True, until=done)
+    limits = RunLimits(run_for_s=flight.duration_s + CHILD_MARGIN_S, camera_done=True, until=done)
+    # stuck well past that (seen once, beside four test workers), its threads' stacks go to stderr
+    faulthandler.dump_traceback_later(flight.duration_s + CHILD_MARGIN_S + 45.0, exit=True)
     reduce = int(run["reduce"])
     loop = Loopback(
         flight,
@@ -210,13 +230,16 @@ def _child(argv: list[str]) -> None:
         p.terminate()
         p.wait(timeout=30)
     onset_wall = loop.wall_start + float(run["onset_s"])
+    gaps = [b - a for a, b in itertools.pairwise(beats)]
     declared = [e.time_s for e in daemon.stats.events if type(e.payload).__name__ == "SpoofingDeclared"]
     result = ShortOfCpu(
         share=float(run["share"]),
         frames_grabbed=daemon.camera.frames,
+        frames_capped=daemon.camera.capped,
         frames_used=daemon.stats.frames,
         frames_dropped=daemon.camera.dropped,
-        heartbeat_gaps_max_s=max((b - a for a, b in itertools.pairwise(beats)), default=0.0),
+        heartbeat_gaps_max_s=max(gaps, default=0.0),
+        heartbeat_gaps_p95_s=float(np.percentile(gaps, 95)) if gaps else 0.0,
         verdict_delays_s=list(daemon.stats.verdict_latency_s),
         declared_after_onset_s=None if not declared_at else declared_at[0] - onset_wall,
         declared_before_onset=any(t < onset_wall for t in declared),
