@@ -313,3 +313,19 @@ def test_gps_wander_on_slow_clean_flights_does_not_declare(shape):
     assert not [o.change for o in outs if o.change]
     peak = max(o.window.measures.get("course_cusum", 0.0) for o in outs if o.window)
     assert peak < 0.6 * P.thresholds["course_cusum"]
+
+
+def test_a_declaration_by_votes_reports_the_change_point_of_the_cusum_beside_them():
+    """A survey redirection votes by `course` before course_cusum reaches its threshold: the onset was
+    the first voting window's centre, up to half a window (4.7 s on the surveys) before the true one.
+    Now it is the change point of the CUSUM summing the same departure (`test_surveys.py` on flights)."""
+    p = dataclasses.replace(P, thresholds={**P.thresholds, "course_cusum": 1e6})  # it never fires
+    dec, cs = Declarer(p), CourseSpeed(p)
+    feed = (cs.update(window(i, 5 * ramp(i, 1041.0), step=5 * step_ramp(i, 1041.0))) for i in range(60))
+    declared = [c for c in (dec.update(w, cs.change_point) for w in feed) if c]
+    assert [c.kind for c in declared] == ["spoofing_declared"] and not declared[0].immediate
+    c = declared[0]
+    assert c.measures == ("course",) and c.onset_source == "cusum" and c.onset_time_s is not None
+    assert abs(c.onset_time_s - 1041.0) <= 1.0 and c.onset_index == 20
+    first_vote = 1000.0 + 2 * min(i for i in range(60) if 5 * ramp(i, 1041.0) > P.thresholds["course"])
+    assert first_vote < 1041.0 - 2.0  # where the votes would have put it

@@ -125,6 +125,11 @@ class CourseSpeed:
         self._course_cusum = Cusum(
             math.radians(p.course_allowance_deg), t.get("course_cusum", math.inf), p.window
         )
+        # ... and its change point fitted to the windows' course departures (degrees, each window's
+        # straight steps): they overlap, so a change reaches them as the ramp the fit knows, and a
+        # corner's windows still judge their straight legs where the sum is fed no step. Summed as
+        # the course CUSUM once was, only to say which recent windows the fit looks at.
+        self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
         self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
@@ -149,6 +154,7 @@ class CourseSpeed:
             dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg, self._course_m)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
+                self._course_windows.update(dev * weight, whole)
         if self._use_course:
             self._step_across(w, extra)
         _carry(extra, "course_cusum", self._course_cusum)
@@ -180,9 +186,20 @@ class CourseSpeed:
 
     def change_point(self, name: str) -> ChangePoint | None:
         """Where the departure a CUSUM (`CUSUMS`) holds began, fitted to its recent samples now: asked
-        when it declares (the fit is too dear for every window)."""
-        cusums = {"course_cusum": self._course_cusum, "speed_cusum": self._speed_cusum}
-        cusum = cusums.get(name, self._turn_cusum if name == "turn_cusum" else None)
+        when it declares (the fit is too dear for every window). Course's is fitted twice, to its own
+        steps and to the windows' departures, and the later of the two is taken, the earlier lower
+        bound kept: noise the sums gathered before the onset can pull either fit early, seldom both
+        (the steps leave a survey's corners uncovered, and one noisy step before a corner put its
+        onset 24-27 s early; the windows overlap, and a clean line's wander before the onset put it
+        10-13 s early), while neither is put late by a departure that lasts."""
+        if name == "course_cusum":
+            fits = [c for c in (self._course_windows.change_point, self._course_cusum.change_point) if c]
+            if not fits:
+                return None
+            later = max(fits, key=lambda c: c.onset.time_s)
+            return ChangePoint(later.onset, min(c.earliest_s for c in fits))
+        cusums = {"speed_cusum": self._speed_cusum, "turn_cusum": self._turn_cusum}
+        cusum = cusums.get(name)
         return None if cusum is None else cusum.change_point
 
     def _step_across(self, w: WindowResult, extra: dict[str, float]) -> None:

@@ -86,18 +86,33 @@ class Declarer:
     def _onset(self, w: WindowResult, change_point: ChangePoints) -> tuple[Onset, float, str]:
         """The onset, the earliest it could be, and their source. Declared by a CUSUM: the change point
         of the one that fired by the most (the most evidence, the best fit), and the earliest lower bound
-        of those that fired; by votes: the first voting window's centre, and its start (its fake
-        positions can be anywhere in it)."""
-        fired = [
-            (w.measures[m] / self._p.thresholds[m], cp)
-            for m in self._p.declare_immediate
-            if w.flags.get(m, False) and change_point is not None and (cp := change_point(m))
-        ]
+        of those that fired. By votes: the same from the CUSUMs beside the measures that voted (course's
+        votes: course_cusum), which sum the same departure and hold evidence short of their threshold
+        (a 3 deg survey redirection votes by course before course_cusum reaches 3 m); without one, the
+        first voting window's centre and its start (its fake positions can be anywhere in it: a course
+        vote's centre was 4.7 s before the onset on the surveys)."""
+        fired = self._change_points(w, change_point, lambda m: w.flags.get(m, False))
+        source = "cusum"
+        if not fired:
+            voted = {m for flag, win in self._votes if flag for m, f in win.flags.items() if f}
+            fired = self._change_points(w, change_point, lambda m: m.removesuffix("_cusum") in voted)
         if fired:
             best = max(fired, key=lambda f: f[0])[1]
-            return best.onset, min(cp.earliest_s for _, cp in fired), "cusum"
+            return best.onset, min(cp.earliest_s for _, cp in fired), source
         first = next(win for flag, win in self._votes if flag)
         return first.where, first.start_time_s, "votes"
+
+    def _change_points(
+        self, w: WindowResult, change_point: ChangePoints, chosen: Callable[[str], bool]
+    ) -> list[tuple[float, ChangePoint]]:
+        """The chosen declaring CUSUMs' change points, each with its evidence (value over threshold)."""
+        if change_point is None:
+            return []
+        return [
+            (w.measures.get(m, 0.0) / self._p.thresholds[m], cp)
+            for m in self._p.declare_immediate
+            if chosen(m) and m in self._p.thresholds and (cp := change_point(m))
+        ]
 
     def _change(
         self,
