@@ -1,6 +1,7 @@
 """Course and speed against the compass and the altitude: references, CUSUMs and the declaration."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -210,14 +211,15 @@ def test_a_declaration_is_held_while_a_cusum_holds_evidence_and_cleared_once_it_
     changes = [dec.update(cs.update(w), cs.change_point) for w in feed]
     assert [c.kind for c in changes if c] == ["spoofing_declared"]
     i = 28
-    # drains 0.5 deg x 20 m + 0.05 m/s x 2 s a window
+    # drains the allowance a window (allowance_deg x 20 m + allowance_mps x 2 s; the run's is paid)
     while cs.update(window(i, course=0.0)).measures["course_cusum"] >= 0.8 * P.thresholds["course_cusum"]:
         i += 1
-    # now 0.78 deg: just inside the allowance (0.5 deg x 20 m + 0.05 m/s x 2 s: 0.79 deg across a
-    # 20 m step), under the threshold, the sum drains by 2 mm a window
-    held = [dec.update(cs.update(window(i + 1 + j, course=0.78))) for j in range(30)]
+    allowance_m = math.radians(P.course_allowance_deg) * STEP_M + P.course_allowance_mps * 2.0
+    inside = math.degrees(math.asin(allowance_m / STEP_M)) - 0.01  # 0.42 deg across a 20 m step
+    # now just inside the allowance, under the threshold: the sum drains by 3 mm a window
+    held = [dec.update(cs.update(window(i + 1 + j, course=inside))) for j in range(30)]
     assert not any(held) and dec.declared  # it cleared after k = 9 windows without the drain rule
-    w = cs.update(window(i + 31, course=0.78))
+    w = cs.update(window(i + 31, course=inside))
     assert 0 < w.measures["course_cusum"] < P.thresholds["course_cusum"]
     changes = [dec.update(cs.update(window(i + 32 + j, course=-0.2))) for j in range(40)]
     assert [c.kind for c in changes if c] == ["spoofing_cleared"] and not dec.declared
@@ -329,3 +331,19 @@ def test_a_declaration_by_votes_reports_the_change_point_of_the_cusum_beside_the
     assert abs(c.onset_time_s - 1041.0) <= 1.0 and c.onset_index == 20
     first_vote = 1000.0 + 2 * min(i for i in range(60) if 5 * ramp(i, 1041.0) > P.thresholds["course"])
     assert first_vote < 1041.0 - 2.0  # where the votes would have put it
+
+
+def test_each_straight_run_pays_the_run_allowance_on_its_first_step():
+    """Along contiguous steps GPS error telescopes (a run adds its last fix's error less its first's),
+    but each run starts from a fresh fix: one step a run between bends, the white part of GPS error
+    (0.2 m a fix) added up like a random walk, and a clean corridor at 47 m with a bend every 47 m
+    (clean-point-00055) reached 3.0 m. A run's first step pays `allowance_run_m` besides."""
+    p = dataclasses.replace(P, course_offset_deg=0.0)
+    across = STEP_M * math.sin(math.radians(2.0))
+    step_allowance = math.radians(p.course_allowance_deg) * STEP_M + p.course_allowance_mps * 2.0
+    run, apart = CourseSpeed(p), CourseSpeed(p)
+    for i in range(10):
+        along = run.update(window(i, course=2.0)).measures["course_cusum"]  # steps end to end
+        alone = apart.update(window(2 * i, course=2.0)).measures["course_cusum"]  # a step apart
+    assert along == pytest.approx(10 * (across - step_allowance) - p.course_allowance_run_m)
+    assert alone == pytest.approx(10 * (across - step_allowance - p.course_allowance_run_m))

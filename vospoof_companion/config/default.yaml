@@ -25,7 +25,7 @@ detector:
     # departs across the camera's (metres, each step counted once): GPS error wanders by a metre or
     # two and comes back, a redirection's departure grows with the distance flown;
     course: 1.2
-    course_cusum: 3.0
+    course_cusum: 2.0
     # log(GPS distance / VO distance in metres, scaled by the height above ground) departing from its
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
@@ -69,13 +69,17 @@ detector:
     # The GPS-to-camera course offset while GPS is genuine (camera mounting, compass declination
     # error), degrees clockwise; null: learned over the trusted period.
     offset_deg: null
-    # CUSUM drift allowance: a course departure smaller than this does not accumulate (the CUSUM's
-    # allowance is this angle times each step's length, metres)
-    allowance_deg: 0.5
-    # ... plus this speed times each step's duration (metres): GPS error wanders with time (a
-    # Gauss-Markov error of 0.75 m an axis over 60 s moves about 0.14 m in the first second, a metre
-    # in a minute), so slow flights need more than an angle
-    allowance_mps: 0.05
+    # The course CUSUM's allowance (docs/beyond.md, Course and speed), in metres across a step: this
+    # angle times the step's length (the learned reference's own error, under 0.45 deg over 600 m;
+    # VO's heading noise, a random walk across the track)
+    allowance_deg: 0.2
+    # ... plus this speed times the step's duration: the Gauss-Markov part of GPS error wanders with
+    # time, not distance (0.75 m an axis over 60 s: about a metre in a minute)
+    allowance_mps: 0.04
+    # ... plus this on the first step of each straight run: along contiguous steps GPS error
+    # telescopes (a run adds its last fix's error less its first's), but each run starts from a fresh
+    # fix, so short runs between bends added up like a random walk (0.2 m white a fix: 0.28 m a run)
+    allowance_run_m: 0.3
     # Course is judged on the window's straight steps: those into and out of which the camera's track
     # turns by less than this. In a turn, a GPS-to-camera time offset of dt turns the GPS course by the
     # turn rate times dt; a window holding a turn still judges its straight legs.

@@ -14,7 +14,7 @@ from vospoof_companion.detection.types import WindowResult
 # otherwise get a threshold of 0, and fire on its first positive step.
 FLOORS = {
     "course": 0.5,
-    "course_cusum": 3.0,  # metres: a clean flight's GPS wanders across its track by 1-2 m
+    "course_cusum": 2.0,  # metres: a clean flight's GPS wanders across its track by a metre or so
     "speed": 0.015,
     "speed_cusum": 0.05,
     "turn": 0.5,

@@ -118,6 +118,7 @@ class CourseSpeed:
             learn_m=p.learn_course_m,
         )
         self._course_m = 0.0  # straight, steady track judged so far (each window's news step)
+        self._run_end: float | None = None  # when the last step fed to the course CUSUM ended
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", math.inf))
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can;
         # each sample comes with the stretch of track it was measured over, for the change point
@@ -219,6 +220,9 @@ class CourseSpeed:
         allowance = self._course_cusum.allowance * length + self.p.course_allowance_mps * (
             times[1] - times[0]
         )
+        if times[0] != self._run_end:  # a new run: its first fix's error is fresh
+            allowance += self.p.course_allowance_run_m
+        self._run_end = times[1]
         extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
 
     def _recent(self, w: WindowResult) -> float | None:

@@ -55,6 +55,7 @@ class DetectorParams:
     course_offset_deg: float | None  # the genuine GPS-to-camera course offset; None: learned
     course_allowance_deg: float  # CUSUM drift allowance, per metre of track
     course_allowance_mps: float  # ... and per second
+    course_allowance_run_m: float  # ... and once per straight run
     max_step_turn_deg: float  # a step is straight when the track turns less than this into and out of it
     speed_log_scale: float | None  # the genuine log(GPS distance / VO distance); None: learned
     speed_allowance: float
@@ -117,6 +118,7 @@ class DetectorParams:
         for key in (
             "course_allowance_deg",
             "course_allowance_mps",
+            "course_allowance_run_m",
             "max_step_turn_deg",
             "speed_allowance",
             "max_level_mismatch",
@@ -208,6 +210,7 @@ class DetectorParams:
             course_offset_deg=_opt_float(course["offset_deg"], _KEYS["course_offset_deg"]),
             course_allowance_deg=float(course["allowance_deg"]),
             course_allowance_mps=float(course["allowance_mps"]),
+            course_allowance_run_m=float(course["allowance_run_m"]),
             max_step_turn_deg=float(course["max_step_turn_deg"]),
             speed_log_scale=_opt_float(speed["log_scale"], _KEYS["speed_log_scale"]),
             speed_allowance=float(speed["allowance"]),
@@ -238,6 +241,7 @@ _KEYS = {
     "course_offset_deg": "detector.course.offset_deg",
     "course_allowance_deg": "detector.course.allowance_deg",
     "course_allowance_mps": "detector.course.allowance_mps",
+    "course_allowance_run_m": "detector.course.allowance_run_m",
     "max_step_turn_deg": "detector.course.max_step_turn_deg",
     "speed_log_scale": "detector.speed.log_scale",
     "speed_allowance": "detector.speed.allowance",
