@@ -29,6 +29,7 @@ def main() -> None:
     ap.add_argument("--threshold", type=float, help="course_cusum's threshold, m")
     ap.add_argument("--allowance-deg", type=float, help="detector.course.allowance_deg")
     ap.add_argument("--allowance-mps", type=float, help="detector.course.allowance_mps")
+    ap.add_argument("--allowance-run", type=float, help="detector.course.allowance_run_m")
     ap.add_argument("--course-m", type=float, help="detector.learn.course_m")
     a = ap.parse_args()
     p = _params(None)
@@ -37,6 +38,7 @@ def main() -> None:
         for k, v in (
             ("course_allowance_deg", a.allowance_deg),
             ("course_allowance_mps", a.allowance_mps),
+            ("course_allowance_run_m", a.allowance_run),
             ("learn_course_m", a.course_m),
         )
         if v is not None

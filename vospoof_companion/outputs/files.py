@@ -204,7 +204,8 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             *_CHANGE_FIELDS,
             (
                 "onset_time_unix_s",
-                "when spoofing began: the declaring CUSUM's change point, or the first voting window's",
+                "when spoofing began: the declaring CUSUM's change point (declared by votes: that of the "
+                "CUSUM beside the voting measures), else the first voting window's",
             ),
             ("onset_lat", "the GPS latitude of the last fix before it: where spoofing began"),
             ("onset_lon", "its GPS longitude"),
