@@ -18,7 +18,10 @@ from daemon_harness import SPEED, small_flight
 SIDE = 240  # square frames, so that a video turned 90 deg keeps its size
 # 15 s north, a 90 deg turn to the east, 12 s east: movement for the course, a turn for the rotation
 LEGS = [[0.0, 150.0], [120.0, 150.0]]
-SECONDS = 9.0  # of wall time: 36 s of flight at SPEED
+SECONDS = 9.0  # of wall time: 36 s of flight at SPEED, the turn in it for the camera's checks
+# for a check judged on the link, the clock, the disk or the failsafe alone: HEARTBEATs, a stream's rate
+# over a few seconds, SYSTEM_TIME, the parameters
+LINK_SECONDS = 3.0
 
 
 def flight(tmp_path_factory, name, scenario, **kw):
@@ -39,9 +42,9 @@ def swaying(tmp_path_factory):
     return flight(tmp_path_factory, "strapdown", "strapdown", **{"flight.legs": [[0.0, 400.0]]})
 
 
-def check(f, tmp_path, video=None, edit_records=None, peer=None, **overrides):
-    """Run the check against the simulated autopilot replaying `f` (`peer`: its keyword arguments), its
-    video as the camera (none with camera.source synthetic)."""
+def check(f, tmp_path, video=None, edit_records=None, peer=None, seconds=SECONDS, **overrides):
+    """Run the check for `seconds` against the simulated autopilot replaying `f` (`peer`: its keyword
+    arguments), its video as the camera (none with camera.source synthetic)."""
     start = time.time() + 1.0
     ap = SimAutopilot(f.tlog, "tcpin:127.0.0.1:0", speed=SPEED, start_wall=start, **(peer or {}))
     if edit_records:
@@ -61,7 +64,7 @@ def check(f, tmp_path, video=None, edit_records=None, peer=None, **overrides):
     try:
         synthetic = cfg["camera"]["source"] == "synthetic"
         camera = None if synthetic else PacedFileCamera(video or f.video, speed=SPEED, start_wall=start)
-        return run_check(cfg, "test", SECONDS, camera=camera)
+        return run_check(cfg, "test", seconds, camera=camera)
     finally:
         ap.stop()
 
@@ -130,7 +133,8 @@ def test_stabilized_true_on_a_swaying_strapdown_camera(swaying, tmp_path):
 
 @pytest.mark.realtime
 def test_a_companion_clock_3_s_off_the_vehicle_s_gps_time_wants_ntp(good, tmp_path):
-    r = check(good, tmp_path, peer={"strict": StrictArduPilot(system_time_offset_s=3.0)})
+    strict = StrictArduPilot(system_time_offset_s=3.0)
+    r = check(good, tmp_path, peer={"strict": strict}, seconds=LINK_SECONDS)
     clock = r.line("clock")
     assert clock.status == "warn" and "-3.0" in clock.text and "run NTP" in clock.text, r.text()
 
@@ -139,7 +143,7 @@ def test_a_companion_clock_3_s_off_the_vehicle_s_gps_time_wants_ntp(good, tmp_pa
 def test_against_sitl_its_gps_clock_is_not_judged_and_the_skipped_camera_check_is_said(good, tmp_path):
     """SITL (the synthetic camera): SYSTEM_TIME is its simulated GPS's clock, 3 s off; no camera to check."""
     strict = StrictArduPilot(system_time_offset_s=3.0)
-    r = check(good, tmp_path, peer={"strict": strict}, **{"camera.source": "synthetic"})
+    r = check(good, tmp_path, peer={"strict": strict}, seconds=LINK_SECONDS, **{"camera.source": "synthetic"})
     clock = r.line("clock")
     assert clock.status == "ok" and "NTP" not in clock.text and "simulated GPS" in clock.text, r.text()
     camera = r.line("camera")
@@ -164,6 +168,7 @@ def test_a_companion_set_up_wrong_in_four_ways_gets_a_fix_for_each(good, tmp_pat
         good,
         tmp_path,
         edit_records=no_attitude_no_fix,
+        seconds=LINK_SECONDS,
         **{"camera.width": 320, "camera.height": 240, "record.min_free_mb": 1e12},
     )
     fails = failing(r)
@@ -176,7 +181,7 @@ def test_a_companion_set_up_wrong_in_four_ways_gets_a_fix_for_each(good, tmp_pat
 
 @pytest.mark.realtime
 def test_camera_nav_on_a_source_set_left_at_its_defaults_fails(good, tmp_path):
-    report = check(good, tmp_path, **{"failsafe.action": "camera_nav"})
+    report = check(good, tmp_path, seconds=LINK_SECONDS, **{"failsafe.action": "camera_nav"})
     line = failing(report)["failsafe"]
     assert line.startswith("camera_nav refused: EK3_SRC2_POSXY 0 is not ExternalNav (6)")
     assert "VISO_TYPE 0" in line
