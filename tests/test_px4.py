@@ -10,6 +10,7 @@ import yaml
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.config import load_config
+from vospoof_companion.daemon import supervision
 from vospoof_companion.daemon.streams import StreamRequests
 from vospoof_companion.mavlink import DIALECT
 from vospoof_companion.mavlink.autopilots import PX4, mode_command, mode_name
@@ -186,9 +187,15 @@ def test_the_receivers_transitions_reach_the_ground_station(px4_run):
         ),
     ],
 )
-def test_what_px4_cannot_do_is_refused_at_connection(px4_short, tmp_path, cfg, line):
+def test_what_px4_cannot_do_is_refused_at_connection(px4_short, tmp_path, monkeypatch, cfg, line):
+    """At connection, over an in-process pair, the receiver's wait shortened: a rule, not a flight."""
+    monkeypatch.setattr(supervision, "RECEIVER_WAIT_S", 0.5)
     run = run_daemon(
-        px4_short, tmp_path, cfg=cfg, until=both(said("failsafe refused"), said("no receiver spoofing flag"))
+        px4_short,
+        tmp_path,
+        transport="pair",
+        cfg=cfg,
+        until=both(said("failsafe refused"), said("no receiver spoofing flag")),
     )
     assert line in told(run)
     assert (mav.MAV_SEVERITY_ERROR, line[:50]) in run.seen_statustexts

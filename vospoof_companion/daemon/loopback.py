@@ -3,7 +3,8 @@ that the demo, the tests and the benchmarks fly.
 
 The daemon opens its link first on port 0 (a free port the kernel picks, never one guessed and handed
 on, which another process could take in between); the simulated autopilot is then pointed at the port the
-daemon got (UDP), or listens on port 0 itself and the daemon connects to the port it got (TCP). The
+daemon got (UDP), or listens on port 0 itself and the daemon connects to the port it got (TCP), or the
+two are joined in-process (`pair`: no port at all, `mavlink/pair.py`; for the rules above the link). The
 autopilot's telemetry and the camera's frames start on one timeline, `lead_s` after the set-up, `speed`
 times faster than the flight; `vo.max_fps` is scaled with it (a camera's frames come `speed` times
 as often on the wall clock, and VO tracks as many of the flight's as a live run would).
@@ -21,10 +22,11 @@ from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
 from vospoof_companion.config.loader import load_config
 from vospoof_companion.daemon.app import Daemon, RunLimits
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
+from vospoof_companion.mavlink.pair import PairEnd, pair, pair_factory
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.simulate import SimulatedFlight
 
-TRANSPORTS = ("udp", "tcp")
+TRANSPORTS = ("udp", "tcp", "pair")
 
 
 @dataclass
@@ -56,11 +58,16 @@ class Loopback:
         self.peers: list[SimAutopilot] = []
         self.port: int | None = None  # the daemon's (UDP) or the autopilot's (TCP) bound port
         self.wall_start = 0.0  # when the flight's timeline starts, on the wall clock
+        self._pair: tuple[PairEnd, PairEnd] | None = None  # (the daemon's end, the autopilot's), `pair`
 
     def peer(self, start_at_s: float = 0.0, **kw: Any) -> SimAutopilot:
         """A simulated autopilot on this loopback's wiring (a second one after a restart, say)."""
         if self.channels is not None:
-            connect: str | list[str] = list(self.channels)
+            connect: str | PairEnd | list[str] = list(self.channels)
+        elif self.transport == "pair":
+            if self._pair is None or self.peers:
+                raise ValueError("transport pair: one autopilot per pair (a restart needs udp or tcp)")
+            connect = self._pair[1]
         elif self.transport == "udp":
             connect = f"udpout:127.0.0.1:{self.port}"
         else:
@@ -75,15 +82,19 @@ class Loopback:
     def build(self) -> Daemon:
         """The daemon, its camera paced on the shared timeline; a TCP autopilot is listening already."""
         self.wall_start = time.time() + self.lead_s
-        if self.channels is not None or self.transport == "tcp":
+        if self.transport == "pair" and self.channels is None:
+            self._pair = pair()
+        if self.channels is not None or self.transport in ("tcp", "pair"):
             first = self.peer().start()  # the listener must be up before the daemon connects
             self.peers.append(first)
-            if self.channels is None:
+            if self.channels is None and self.transport == "tcp":
                 self.port = first.addresses[0][1]
         if self.connect is not None:
             connect = self.connect
         elif self.transport == "udp":
             connect = "udpin:127.0.0.1:0"
+        elif self.transport == "pair":
+            connect = "pair"  # said in the daemon's log; the link is the pair's end, below
         else:
             connect = f"tcp:127.0.0.1:{self.port}"
         cfg = load_config(
@@ -99,7 +110,8 @@ class Loopback:
             camera = PacedFileCamera(self.flight.video, speed=self.speed, start_wall=self.wall_start)
         whole_flight = RunLimits(run_for_s=self.flight.duration_s / self.speed + 20, camera_done=True)
         limits = self.limits or whole_flight
-        return Daemon(cfg, self.source, camera=camera, notifier=self.notifier, limits=limits)
+        factory = {} if self._pair is None else {"link_factory": pair_factory(self._pair[0])}
+        return Daemon(cfg, self.source, camera=camera, notifier=self.notifier, limits=limits, **factory)
 
     async def fly(self, daemon: Daemon, on_listening: Callable[[Loopback], None] | None = None) -> None:
         """Run `daemon` to its limits; a UDP autopilot starts once the daemon's port is known, then

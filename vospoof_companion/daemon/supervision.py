@@ -77,8 +77,8 @@ class ReceiverWatch:
     """Once: no GNSS_INTEGRITY `wait_s` after the autopilot's first HEARTBEAT, so the receiver's own
     spoofing flag is not available. Its first message instead is said as an event of the pipeline."""
 
-    def __init__(self, wait_s: float = RECEIVER_WAIT_S) -> None:
-        self.wait_s = wait_s
+    def __init__(self, wait_s: float | None = None) -> None:
+        self.wait_s = RECEIVER_WAIT_S if wait_s is None else wait_s  # read here: a test shortens it
         self.done = False
 
     def check(self, now: float, found_at: float | None, seen: bool) -> StatusLine | None:

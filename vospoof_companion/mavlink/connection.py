@@ -133,8 +133,8 @@ def local_address(link: Any) -> tuple[str, int] | None:
     sock = getattr(link, "listen", None)  # tcpin's listening socket (`port` is the accepted one)
     if not isinstance(sock, socket.socket):
         sock = getattr(link, "port", None)
-    if not isinstance(sock, socket.socket):
-        return None
+    if not isinstance(sock, socket.socket) or sock.family not in (socket.AF_INET, socket.AF_INET6):
+        return None  # a serial port, an in-process pair (`pair.py`)
     try:
         host, port = sock.getsockname()[:2]
     except OSError:

@@ -48,6 +48,7 @@ from pymavlink.dialects.v20 import ardupilotmega, common, development
 from vospoof_companion.mavlink import DIALECT  # (MAVLINK20 before pymavlink)
 from vospoof_companion.mavlink.autopilots import mode_name, px4_custom_mode
 from vospoof_companion.mavlink.connection import local_address
+from vospoof_companion.mavlink.pair import PairEnd
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.ekf import SimEkf
 from vospoof_companion.sim.routing import Router
@@ -106,7 +107,7 @@ class SimAutopilot:
     def __init__(
         self,
         tlog: str | Path,
-        connect: str | Sequence[str],
+        connect: str | PairEnd | Sequence[str | PairEnd],  # pymavlink strings, or an in-process pair's end
         speed: float = 1.0,
         withhold_acks: int = 0,
         armed: bool | None = None,
@@ -172,9 +173,11 @@ class SimAutopilot:
             self._thread.join(timeout=5.0)
 
     def _open(self) -> list[Any]:
-        channels = [self.connect] if isinstance(self.connect, str) else list(self.connect)
+        channels = [self.connect] if isinstance(self.connect, (str, PairEnd)) else list(self.connect)
         conns = [
-            mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect=DIALECT)
+            c
+            if isinstance(c, PairEnd)
+            else mavutil.mavlink_connection(c, source_system=1, source_component=1, dialect=DIALECT)
             for c in channels
         ]
         for conn in conns:
