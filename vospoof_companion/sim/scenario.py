@@ -124,8 +124,22 @@ def spoofed_track(
         angle -= (float(spoof["turn_ratio"]) - 1.0) * np.where(after, _turned_deg(d, after), 0.0)
     turned = d * np.exp(-1j * np.radians(angle)) * float(spoof["speed_ratio"])
     track = east[0] + 1j * north[0] + np.cumsum(np.where(after, turned, d))
-    bearing = np.radians(float(spoof["offset_bearing_deg"]))
-    towards = complex(np.sin(bearing), np.cos(bearing))  # east + i north
     since = np.where(after, times - t_on, 0.0)
-    track = track + towards * np.where(after, float(spoof["jump_m"]) + float(spoof["drift_mps"]) * since, 0.0)
+    track = track + _towards(spoof) * np.where(after, float(spoof["drift_mps"]) * since, 0.0)
+    track = track + jump_offset(times, spoof, t_start)
     return track.real, track.imag
+
+
+def jump_offset(times: FloatArray, spoof: Mapping[str, Any], t_start: float) -> NDArray[np.complex128]:
+    """The spoof's jump alone (east + i north, metres) at each time: a step, which a receiver's Doppler
+    velocity and an EKF's velocity never show (the EKF resets its position to it)."""
+    onset = spoof["onset_s"]
+    if onset is None or not float(spoof["jump_m"]):
+        return np.zeros(len(times), dtype=np.complex128)
+    after = times >= t_start + float(onset)
+    return _towards(spoof) * np.where(after, float(spoof["jump_m"]), 0.0)
+
+
+def _towards(spoof: Mapping[str, Any]) -> complex:
+    bearing = np.radians(float(spoof["offset_bearing_deg"]))
+    return complex(np.sin(bearing), np.cos(bearing))  # east + i north

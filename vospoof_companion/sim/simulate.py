@@ -35,7 +35,7 @@ from vospoof_companion.sim.gps_noise import gauss_markov_noise
 from vospoof_companion.sim.ground import GroundMap, make_ground
 from vospoof_companion.sim.motion import Leg, Motion, simulate_motion
 from vospoof_companion.sim.render import SyntheticCamera
-from vospoof_companion.sim.scenario import spoofed_track
+from vospoof_companion.sim.scenario import jump_offset, spoofed_track
 from vospoof_companion.sim.synthetic_source import SyntheticSource
 
 log = logging.getLogger(__name__)
@@ -310,7 +310,10 @@ def _write_tlog(
     e_ekf = np.interp(t10, motion.time_s, gps_e) + err10.real
     n_ekf = np.interp(t10, motion.time_s, gps_n) + err10.imag
     lat10, lon10, _ = plane.to_geodetic(e_ekf, n_ekf)
-    ve, vn = np.gradient(e_ekf, t10), np.gradient(n_ekf, t10)
+    # the EKF's velocity: its position's rate without the jump's step, to which it resets its position
+    # (a 100 m step over one 0.1 s sample is 1000 m/s, beyond GLOBAL_POSITION_INT's int16 cm/s)
+    jump = jump_offset(t10, sc["spoof"], t0)
+    ve, vn = np.gradient(e_ekf - jump.real, t10), np.gradient(n_ekf - jump.imag, t10)
     for j, t in enumerate(t10):
         records.append(
             (
