@@ -80,10 +80,11 @@ def run_daemon(
     `until` holds (the outcome the test is about: `declared`, `confirmed`, `windows(n)`, ...).
 
     Optionally stop the autopilot at `restart_at_s` of flight time and start a new one `gap_s` (wall)
-    later, from where the flight then is. `links` wires the autopilot's channels and the daemon
-    explicitly; `ground` is entered once the autopilot listens and before the daemon starts (a ground
-    station and what stands between it and the autopilot). `intruder` is another sender on the daemon's
-    UDP port: it is given the port and a stop event."""
+    later, from where the flight then is (over udp or tcp: a `pair` joins one autopilot). `transport`
+    is the daemon's link: "udp", "tcp", or "pair" (in-process, no port). `links` wires the autopilot's
+    channels and the daemon explicitly; `ground` is entered once the autopilot listens and before the
+    daemon starts (a ground station and what stands between it and the autopilot). `intruder` is another
+    sender on the daemon's UDP port: it is given the port and a stop event."""
     loop = Loopback(
         flight,
         SPEED,
