@@ -124,7 +124,11 @@ def test_a_video_survey_redirection_is_declared_within_15_s_and_not_before(video
     declared = [e for e in r.events if e.type == "spoofing_declared"]
     assert declared and f.onset_unix_s <= declared[0].time_s <= f.onset_unix_s + DEADLINE_S
     assert any(e.type == "references_learned" for e in r.events)
-    assert not any(e.type == "references_not_learned" for e in r.events)
+    # course's reference waits for 600 m of straight, steady track, which the video survey's short
+    # runs (97 m of it in its first 30 s) do not fly: said once, the provisional median meanwhile
+    said = [e.payload.reasons for e in r.events if e.type == "references_not_learned"]
+    assert len(said) <= 1 and all(set(why) == {"course_offset_deg"} for why in said)
+    assert all("m of straight, steady track" in why["course_offset_deg"] for why in said)
 
 
 @pytest.mark.parametrize("turn_deg", [90.0, -120.0])
