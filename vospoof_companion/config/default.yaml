@@ -70,7 +70,7 @@ detector:
     # error), degrees clockwise; null: learned over the trusted period.
     offset_deg: null
     # The course CUSUM's allowance (docs/beyond.md, Course and speed), in metres across a step: this
-    # angle times the step's length (the learned reference's own error, under 0.45 deg over 600 m;
+    # angle times the step's length (the learned reference's own error, p90 0.21 deg over 600 m, and
     # VO's heading noise, a random walk across the track)
     allowance_deg: 0.2
     # ... plus this speed times the step's duration: the Gauss-Markov part of GPS error wanders with
