@@ -21,9 +21,11 @@ detector:
     hod_ad: 0.002
     hod_td: 0.13
     # Beyond the paper (docs/beyond.md): the GPS course less the camera's, north-referenced by the
-    # compass, departing from its reference (degrees), and the same accumulated by a CUSUM;
+    # compass, departing from its reference (degrees, per window), and a CUSUM of how far the GPS track
+    # departs across the camera's (metres, each step counted once): GPS error wanders by a metre or
+    # two and comes back, a redirection's departure grows with the distance flown;
     course: 1.2
-    course_cusum: 1.5
+    course_cusum: 2.0
     # log(GPS distance / VO distance in metres, scaled by the height above ground) departing from its
     # reference (0.05 is 5 %), and its CUSUM.
     speed: 0.04
@@ -67,7 +69,17 @@ detector:
     # The GPS-to-camera course offset while GPS is genuine (camera mounting, compass declination
     # error), degrees clockwise; null: learned over the trusted period.
     offset_deg: null
-    allowance_deg: 0.5  # CUSUM drift allowance: departures smaller than this do not accumulate
+    # The course CUSUM's allowance (docs/beyond.md, Course and speed), in metres across a step: this
+    # angle times the step's length (the learned reference's own error, p90 0.21 deg over 600 m, and
+    # VO's heading noise, a random walk across the track)
+    allowance_deg: 0.2
+    # ... plus this speed times the step's duration: the Gauss-Markov part of GPS error wanders with
+    # time, not distance (0.75 m an axis over 60 s: about a metre in a minute)
+    allowance_mps: 0.04
+    # ... plus this on the first step of each straight run: along contiguous steps GPS error
+    # telescopes (a run adds its last fix's error less its first's), but each run starts from a fresh
+    # fix, so short runs between bends added up like a random walk (0.2 m white a fix: 0.28 m a run)
+    allowance_run_m: 0.3
     # Course is judged on the window's straight steps: those into and out of which the camera's track
     # turns by less than this. In a turn, a GPS-to-camera time offset of dt turns the GPS course by the
     # turn rate times dt; a window holding a turn still judges its straight legs.
@@ -102,6 +114,11 @@ detector:
     # this many seconds after the first judged one (at least min_windows); GPS must be genuine then.
     trusted_s: 30.0
     min_windows: 8
+    # The course reference also needs this much straight, steady GPS track in the trusted period: GPS
+    # error wanders by metres over minutes, so a reference learned over 150 m (30 s at 5 m/s) was up
+    # to a degree off, over 600 m under half a degree, which the course allowance covers
+    # (docs/beyond.md).
+    course_m: 600.0
 
 camera:
   # Where frames come from (the daemon): v4l2:/dev/video0 | gst:PIPELINE | picamera2 | file:PATH | synthetic

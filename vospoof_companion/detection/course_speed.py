@@ -54,22 +54,30 @@ class Reference:
     """
 
     def __init__(
-        self, fixed: float | None, learn_s: float, min_windows: int, accept: float, angle: bool = False
+        self,
+        fixed: float | None,
+        learn_s: float,
+        min_windows: int,
+        accept: float,
+        angle: bool = False,
+        learn_m: float = 0.0,
     ) -> None:
         self.value = fixed
         self._learn_s, self._min, self._accept, self._angle = learn_s, min_windows, accept, angle
+        self._learn_m = learn_m
         self._samples: list[float] = []
 
-    def departure(self, t0: float, t: float, x: float) -> tuple[float | None, bool]:
+    def departure(self, t0: float, t: float, x: float, track_m: float = 0.0) -> tuple[float | None, bool]:
         """x less the reference (None: too early to tell) at window time t (t0: the first judged
-        window's), and whether the reference has just become final."""
+        window's; `track_m`: the track flown since, as `learn_m` counts it), and whether the reference
+        has just become final."""
         if self.value is not None:
             return self._less(x, self.value), False
         ref = self._median() if len(self._samples) >= PROVISIONAL else None
         dev = None if ref is None else self._less(x, ref)
         if dev is None or abs(dev) <= self._accept:
             self._samples.append(x)
-        if t - t0 > self._learn_s and len(self._samples) >= self._min:
+        if t - t0 > self._learn_s and len(self._samples) >= self._min and track_m >= self._learn_m:
             self.value = self._median()
             return dev, True
         return dev, False
@@ -102,12 +110,27 @@ class CourseSpeed:
         # a window departing from the reference by more than the measure's threshold is not learned
         # from; a measure without one (null: dropped) never flags, and learns from every window
         self.course = Reference(
-            p.course_offset_deg, p.learn_s, p.learn_min_windows, t.get("course", math.inf), angle=True
+            p.course_offset_deg,
+            p.learn_s,
+            p.learn_min_windows,
+            t.get("course", math.inf),
+            angle=True,
+            learn_m=p.learn_course_m,
         )
+        self._course_m = 0.0  # straight, steady track judged so far (each window's news step)
+        self._run_end: float | None = None  # when the last step fed to the course CUSUM ended
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", math.inf))
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can;
         # each sample comes with the stretch of track it was measured over, for the change point
-        self._course_cusum = Cusum(p.course_allowance_deg, t.get("course_cusum", math.inf), p.window)
+        # course's in metres of track across its reference course, the allowance an angle (per metre)
+        self._course_cusum = Cusum(
+            math.radians(p.course_allowance_deg), t.get("course_cusum", math.inf), p.window
+        )
+        # ... and its change point fitted to the windows' course departures (degrees, each window's
+        # straight steps): they overlap, so a change reaches them as the ramp the fit knows, and a
+        # corner's windows still judge their straight legs where the sum is fed no step. Summed as
+        # the course CUSUM once was, only to say which recent windows the fit looks at.
+        self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
         self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
@@ -127,11 +150,14 @@ class CourseSpeed:
         extra: dict[str, float] = {}
         whole = Span(w.start_time_s, w.end_time_s, w.where, w.newest)
         weight = self._weight(w.course_span_m)
+        self._course_m += w.step_span_m or 0.0
         if self._use_course and w.course_offset_deg is not None and weight >= MIN_WEIGHT:
-            dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg)
+            dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg, self._course_m)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
-                extra["course_cusum"] = self._course_cusum.update(dev * weight, whole)
+                self._course_windows.update(dev * weight, whole)
+        if self._use_course:
+            self._step_across(w, extra)
         _carry(extra, "course_cusum", self._course_cusum)
         weight = self._weight(w.gps_span_m)
         level = w.level_mismatch is not None and abs(w.level_mismatch) <= self.p.max_level_mismatch
@@ -161,10 +187,43 @@ class CourseSpeed:
 
     def change_point(self, name: str) -> ChangePoint | None:
         """Where the departure a CUSUM (`CUSUMS`) holds began, fitted to its recent samples now: asked
-        when it declares (the fit is too dear for every window)."""
-        cusums = {"course_cusum": self._course_cusum, "speed_cusum": self._speed_cusum}
-        cusum = cusums.get(name, self._turn_cusum if name == "turn_cusum" else None)
+        when it declares (the fit is too dear for every window). Course's is fitted twice, to its own
+        steps and to the windows' departures, and the later of the two is taken, the earlier lower
+        bound kept: noise the sums gathered before the onset can pull either fit early, seldom both
+        (the steps leave a survey's corners uncovered, and one noisy step before a corner put its
+        onset 24-27 s early; the windows overlap, and a clean line's wander before the onset put it
+        10-13 s early), while neither is put late by a departure that lasts."""
+        if name == "course_cusum":
+            fits = [c for c in (self._course_windows.change_point, self._course_cusum.change_point) if c]
+            if not fits:
+                return None
+            later = max(fits, key=lambda c: c.onset.time_s)
+            return ChangePoint(later.onset, min(c.earliest_s for c in fits))
+        cusums = {"speed_cusum": self._speed_cusum, "turn_cusum": self._turn_cusum}
+        cusum = cusums.get(name)
         return None if cusum is None else cusum.change_point
+
+    def _step_across(self, w: WindowResult, extra: dict[str, float]) -> None:
+        """The course CUSUM's sample: how far the window's news (its second newest step, which no other
+        window feeds) takes the GPS across the course the camera's step and the reference give, metres.
+        Summed, these are the GPS track's departure across the camera's, each metre counted once: GPS
+        error wanders by metres and comes back (its steps' parts telescope), where a redirection of
+        theta adds theta x distance for as long as it lasts. The allowance is an angle times the step
+        (the reference's own error, a few tenths of a degree) plus a speed times its duration: GPS
+        error wanders with time, not distance (a metre in a minute), which at 3-6 m/s is many degrees
+        over a short run."""
+        ref, offset, length, times = self.course.current(), w.step_offset_deg, w.step_span_m, w.step_time_s
+        if ref is None or offset is None or not length or times is None:
+            return
+        across = length * math.sin(math.radians(_wrap(offset - ref)))
+        span = Span(times[0], times[1], w.where, w.newest)
+        allowance = self._course_cusum.allowance * length + self.p.course_allowance_mps * (
+            times[1] - times[0]
+        )
+        if times[0] != self._run_end:  # a new run: its first fix's error is fresh
+            allowance += self.p.course_allowance_run_m
+        self._run_end = times[1]
+        extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
@@ -177,9 +236,11 @@ class CourseSpeed:
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)
 
-    def _departure(self, ref: Reference, name: str, w: WindowResult, x: float) -> float | None:
+    def _departure(
+        self, ref: Reference, name: str, w: WindowResult, x: float, track_m: float = 0.0
+    ) -> float | None:
         """x less its reference, or None while too few windows have been seen to tell."""
-        dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x)
+        dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x, track_m)
         if final and ref.value is not None:
             self.just_learned[name] = ref.value
         return dev
@@ -200,6 +261,11 @@ class CourseSpeed:
                     f"{ref.samples} of the {need} windows needed had {span:.0f} m of {track} track in "
                     f"the first {self.p.learn_s:.0f} s"
                 )
+                if ref is self.course and ref.samples >= need:  # what it waits for is the distance
+                    self.not_learned[name] = (
+                        f"{self._course_m:.0f} of the {self.p.learn_course_m:.0f} m of straight, steady "
+                        f"track needed in the first {self.p.learn_s:.0f} s"
+                    )
 
 
 def _carry(extra: dict[str, float], name: str, cusum: Cusum) -> None:

@@ -53,7 +53,9 @@ class DetectorParams:
     distance_floor_m: float  # SEDCP/HOD_TD flag only above this mean deviation per point
     declare_immediate: tuple[str, ...]  # any of these flags declares at once (the sequential tests)
     course_offset_deg: float | None  # the genuine GPS-to-camera course offset; None: learned
-    course_allowance_deg: float  # CUSUM drift allowance
+    course_allowance_deg: float  # CUSUM drift allowance, per metre of track
+    course_allowance_mps: float  # ... and per second
+    course_allowance_run_m: float  # ... and once per straight run
     max_step_turn_deg: float  # a step is straight when the track turns less than this into and out of it
     speed_log_scale: float | None  # the genuine log(GPS distance / VO distance); None: learned
     speed_allowance: float
@@ -65,6 +67,7 @@ class DetectorParams:
     max_timing_s: float  # ... and the camera-to-GPS time offset is known to within this
     learn_s: float  # the trusted period after the first judged window, for learned references
     learn_min_windows: int
+    learn_course_m: float  # ... and, for the course reference, this much straight track
 
     def __post_init__(self) -> None:
         _check(
@@ -114,6 +117,8 @@ class DetectorParams:
             )
         for key in (
             "course_allowance_deg",
+            "course_allowance_mps",
+            "course_allowance_run_m",
             "max_step_turn_deg",
             "speed_allowance",
             "max_level_mismatch",
@@ -124,8 +129,9 @@ class DetectorParams:
         ):
             v = getattr(self, key)
             _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
-        learn = self.learn_s
-        _check(math.isfinite(learn) and learn >= 0, _KEYS["learn_s"], learn, "a number >= 0")
+        for key in ("learn_s", "learn_course_m"):
+            v = getattr(self, key)
+            _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
         _check(
             self.learn_min_windows >= 1, _KEYS["learn_min_windows"], self.learn_min_windows, "an integer >= 1"
         )
@@ -203,6 +209,8 @@ class DetectorParams:
             declare_immediate=tuple(declare["immediate"]),
             course_offset_deg=_opt_float(course["offset_deg"], _KEYS["course_offset_deg"]),
             course_allowance_deg=float(course["allowance_deg"]),
+            course_allowance_mps=float(course["allowance_mps"]),
+            course_allowance_run_m=float(course["allowance_run_m"]),
             max_step_turn_deg=float(course["max_step_turn_deg"]),
             speed_log_scale=_opt_float(speed["log_scale"], _KEYS["speed_log_scale"]),
             speed_allowance=float(speed["allowance"]),
@@ -214,6 +222,7 @@ class DetectorParams:
             max_timing_s=float(turn["max_timing_s"]),
             learn_s=float(learn["trusted_s"]),
             learn_min_windows=int(learn["min_windows"]),
+            learn_course_m=float(learn["course_m"]),
         )
 
 
@@ -231,6 +240,8 @@ def _shipped() -> DetectorParams:
 _KEYS = {
     "course_offset_deg": "detector.course.offset_deg",
     "course_allowance_deg": "detector.course.allowance_deg",
+    "course_allowance_mps": "detector.course.allowance_mps",
+    "course_allowance_run_m": "detector.course.allowance_run_m",
     "max_step_turn_deg": "detector.course.max_step_turn_deg",
     "speed_log_scale": "detector.speed.log_scale",
     "speed_allowance": "detector.speed.allowance",
@@ -241,6 +252,7 @@ _KEYS = {
     "max_timing_s": "detector.turn.max_timing_s",
     "learn_s": "detector.learn.trusted_s",
     "learn_min_windows": "detector.learn.min_windows",
+    "learn_course_m": "detector.learn.course_m",
 }
 
 
