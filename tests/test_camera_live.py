@@ -296,13 +296,14 @@ class Deferred(ThreadedCamera):
 
     name = "deferred"
 
-    def __init__(self) -> None:
+    def __init__(self, grab_s: float = 0.001) -> None:
         super().__init__()
         self.n = 0
         self.decoded: list[int] = []
+        self.grab_s = grab_s  # between two grabs, on the wall clock
 
     def grab(self) -> Grab | None:
-        time.sleep(0.001)
+        time.sleep(self.grab_s)
         self.n += 1
         if self.n > 200:
             self._stop.wait(10)
@@ -381,9 +382,11 @@ class Stamped(Deferred):
 
 def run_stamped(busy: bool, max_fps: float = 15.0) -> tuple[Stamped, list[Frame]]:
     """`Stamped` with `vo.max_fps` `max_fps`, its frames recorded; the loop `busy` (blocked 30 ms at a
-    time) or free."""
+    time, frames grabbed a millisecond apart) or free (10 ms apart: a loop that keeps up even where the
+    machine's other work delays its thread by milliseconds; 2 ms apart, one frame to track was dropped
+    in a run of the whole suite)."""
     got: list[Frame] = []
-    cam = Stamped()
+    cam = Stamped(grab_s=0.001 if busy else 0.01)
     cam.cap, cam.record_untracked = FrameRateCap(max_fps), True
 
     async def main() -> None:
