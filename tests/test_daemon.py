@@ -299,6 +299,28 @@ def test_the_live_camera_clock_is_estimated_and_reported(tmp_path):
     assert any(t.startswith("VOSPOOF camera clock ") for _, t in run.seen_statustexts)
 
 
+def test_the_reader_lets_go_what_the_daemon_does_not_read(clean):
+    """Not recording, the reader is told the ids the daemon reads: the EKF's reports beside each
+    GLOBAL_POSITION_INT go undecoded, unless camera_nav reads them; recording, every message is kept."""
+    from vospoof_companion.camera.live import PacedFileCamera
+    from vospoof_companion.config import load_config
+    from vospoof_companion.daemon.app import Daemon
+    from vospoof_companion.mavlink.messages import message_id
+
+    def kept(overrides: dict) -> frozenset[int] | None:
+        cfg = load_config(clean.out_dir / "replay.yaml", overrides)
+        return Daemon(cfg, "test", camera=PacedFileCamera(clean.video))._read_ids()
+
+    ids = kept({"record.enabled": False})
+    assert ids is not None
+    read = ("HEARTBEAT", "COMMAND_ACK", "ATTITUDE", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "SYSTEM_TIME")
+    assert {message_id(k) for k in (*read, "GNSS_INTEGRITY", "DISTANCE_SENSOR")} <= ids
+    assert not {message_id("LOCAL_POSITION_NED"), message_id("EKF_STATUS_REPORT")} & ids
+    nav = kept({"record.enabled": False, "failsafe.action": "camera_nav"})
+    assert nav is not None and message_id("LOCAL_POSITION_NED") in nav
+    assert kept({"record.enabled": True}) is None
+
+
 def test_the_watchdog_is_fed_only_while_the_camera_and_reader_threads_run(clean, tmp_path):
     """A dead camera thread or reader thread starves systemd's watchdog, so systemd restarts the daemon
     (the loop itself feeding it would hide a blind or deaf daemon)."""

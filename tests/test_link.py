@@ -11,7 +11,14 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from vospoof_companion.mavlink.connection import Reader, UdpServer, local_address, open_link
+from vospoof_companion.mavlink.connection import (
+    Reader,
+    UdpServer,
+    local_address,
+    open_link,
+    single_frame_id,
+)
+from vospoof_companion.mavlink.signing import Signing
 
 
 def gps(mav, i: int) -> bytes:
@@ -28,16 +35,19 @@ def unknown_frame(msgid: int, seq: int) -> bytes:
     return header + payload + b"\x00\x00"
 
 
-def collect(send, seconds: float, tick=None):
+def collect(send, seconds: float, tick=None, keep=None, signing=None, decoded=None):
     """Run a Reader on udpin:127.0.0.1 (port 0: a free port) while `send(port)` runs on a thread;
-    returns (reader, messages)."""
+    returns (reader, messages). `decoded`, a list, gets the type of every frame pymavlink decodes."""
     got: list = []
 
     async def main() -> Reader:
-        link = open_link("udpin:127.0.0.1:0", system_id=1, component_id=191)
+        link = open_link("udpin:127.0.0.1:0", system_id=1, component_id=191, signing=signing)
+        if decoded is not None:
+            decode = link.mav.decode
+            link.mav.decode = lambda buf: decoded.append(m := decode(buf)) or m
         address = local_address(link)
         assert address is not None
-        reader = Reader(link, asyncio.get_running_loop(), lambda rx, m: got.append(m))
+        reader = Reader(link, asyncio.get_running_loop(), lambda rx, m: got.append(m), keep=keep)
         reader.start()
         t = threading.Thread(target=send, args=(address[1],), daemon=True)
         t.start()
@@ -189,3 +199,59 @@ def test_a_send_while_the_reader_hears_a_new_peer_goes_out_whole():
             link.close()
         sink.settimeout(1.0)
         assert sink.recv(100) == b"\xfd" * 20  # the first peer had every send
+
+
+def test_single_frame_id_is_read_from_a_whole_frame_only():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    v2 = gps(mav, 1)
+    assert single_frame_id(v2) == mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
+    v1 = bytes(mavlink.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(mav, force_mavlink1=True))
+    assert v1[0] == 0xFE and single_frame_id(v1) == mavlink.MAVLINK_MSG_ID_HEARTBEAT
+    signed = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    signed.signing.secret_key, signed.signing.sign_outgoing = b"k" * 32, True
+    assert single_frame_id(bytes(mavlink.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0).pack(signed))) == 30
+    # two frames, a torn one, junk: not one whole frame
+    assert single_frame_id(v2 + v2) is None and single_frame_id(v2[:-1]) is None
+    assert single_frame_id(b"\x00" * 40) is None and single_frame_id(b"") is None
+
+
+@pytest.mark.realtime
+def test_ids_nobody_reads_are_counted_and_go_no_further():
+    """The reader told which ids the loop reads (`keep`): a datagram that is one frame of another id
+    is not even decoded, one among other frames is decoded but not delivered; both are counted."""
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    attitude = bytes(mavlink.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0).pack(mav))
+    local = bytes(mavlink.MAVLink_local_position_ned_message(1, 0, 0, 0, 0, 0, 0).pack(mav))
+    decoded: list = []
+
+    def send(port: int) -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(50):
+                s.sendto(local, ("127.0.0.1", port))
+                s.sendto(attitude, ("127.0.0.1", port))
+                time.sleep(0.002)
+            s.sendto(attitude + local, ("127.0.0.1", port))
+
+    keep = {mavlink.MAVLINK_MSG_ID_ATTITUDE}
+    reader, got = collect(send, 0.5, keep=keep, decoded=decoded)
+    assert [m.get_type() for m in got] == ["ATTITUDE"] * 51
+    assert reader.stats.ignored == 51 and reader.stats.received == 51
+    assert sorted(m.get_type() for m in decoded) == ["ATTITUDE"] * 51 + ["LOCAL_POSITION_NED"]
+
+
+@pytest.mark.realtime
+def test_on_a_signed_link_every_frame_is_checked():
+    """Signed: a frame of an id nobody reads is still decoded, so that an unsigned or forged one is
+    refused and counted like any other (`Daemon._check_signing` says how many)."""
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    local = bytes(mavlink.MAVLink_local_position_ned_message(1, 0, 0, 0, 0, 0, 0).pack(mav))
+
+    def send(port: int) -> None:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(20):
+                s.sendto(local, ("127.0.0.1", port))
+                time.sleep(0.002)
+
+    signing = Signing(b"k" * 32, require_signed=True)
+    reader, got = collect(send, 0.5, keep={mavlink.MAVLINK_MSG_ID_ATTITUDE}, signing=signing)
+    assert got == [] and reader.stats.bad_data == 20 and reader.stats.ignored == 0

@@ -83,6 +83,7 @@ from vospoof_companion.mavlink.messages import (
     SAMPLERS,
     armed_sample,
     boot_time_s,
+    message_id,
     stream_stamp_s,
 )
 from vospoof_companion.mavlink.signing import signature_check
@@ -241,7 +242,7 @@ class Daemon:
         self.address = local_address(self._link)
         self.listening.set()
         self.recorder.start()
-        self._reader = Reader(self._link, loop, self._on_message, clock=self.clock)
+        self._reader = Reader(self._link, loop, self._on_message, clock=self.clock, keep=self._read_ids())
         self._reader.start()
         self.camera.start(loop, self._on_frame)
         log.info(
@@ -323,7 +324,8 @@ class Daemon:
                 log.debug("send %s failed: %s", msg.get_type(), e)
                 return
             self.stats.sent[msg.get_type()] += 1
-            self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
+            if self.recorder.active:
+                self.recorder.message(self.clock(), bytes(msg.get_msgbuf()))
 
     def _status(self) -> int:
         if self._declared:
@@ -472,10 +474,22 @@ class Daemon:
 
     # -- receiving ----------------------------------------------------------------------------------
 
+    def _read_ids(self) -> frozenset[int] | None:
+        """The ids of the messages `_on_message` reads, so that the reader lets the others go undecoded
+        (`Reader.keep`); None, every message, while recording: the tlog keeps all the link brings."""
+        if self.settings.record.enabled:
+            return None
+        kinds = {"HEARTBEAT", "COMMAND_ACK", *GUARDED, *SAMPLERS, *LIVE_TIMEBASE_TYPES}
+        kinds |= {*self.streams.rates_hz, *self.camera.wanted_messages}  # the streams asked for: measured
+        if self.camera_nav is not None:
+            kinds |= NAV_MESSAGES
+        return frozenset(message_id(k) for k in kinds)
+
     def _on_message(self, rx: float, msg: Any) -> None:
         kind = msg.get_type()
         self.stats.received[kind] += 1
-        self.recorder.message(rx, bytes(msg.get_msgbuf()))
+        if self.recorder.active:
+            self.recorder.message(rx, bytes(msg.get_msgbuf()))
         if kind == "HEARTBEAT":
             change = self.tracker.heartbeat(rx, msg)
             if change is not None:

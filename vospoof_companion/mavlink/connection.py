@@ -17,7 +17,7 @@ import socket
 import threading
 import time
 from collections import Counter, deque
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -149,6 +149,7 @@ class LinkStats:
     bad_data: int = 0  # BAD_DATA: corrupt bytes, bad CRCs
     unknown: int = 0  # frames of message ids this dialect does not know (their CRC cannot be checked)
     received: int = 0
+    ignored: int = 0  # frames of ids nobody reads (`Reader.keep`): not delivered, where possible not decoded
     shed: Counter[str] = field(default_factory=Counter)  # telemetry dropped, oldest first, under a flood
 
 
@@ -164,6 +165,12 @@ class Reader:
       messages of the flooding type (counted in `stats.shed`), HEARTBEAT and COMMAND_ACK have room for
       thousands; the loop takes them in arrival order in slices of `slice_s`, so its own tasks (the
       1 Hz HEARTBEAT) run whatever comes in.
+    - `keep`, when given, are the message ids the loop reads; the others are counted (`stats.ignored`)
+      and go no further. An autopilot streams telemetry nobody here reads (ArduPilot's EKF_STATUS_REPORT
+      and LOCAL_POSITION_NED beside each GLOBAL_POSITION_INT: 20 of the 45 messages a second of the
+      simulated flight), and each one decoded and handed to the loop cost both threads their Python. A
+      datagram that is one such frame is not even decoded (its id read from the header), unless the link
+      is signed: then its signature is checked, and a forged one counted, as for any other.
     """
 
     PRIORITY = frozenset({"HEARTBEAT", "COMMAND_ACK"})
@@ -176,8 +183,10 @@ class Reader:
         clock: Callable[[], float] = time.time,
         per_type: int = 256,
         slice_s: float = 0.02,
+        keep: Collection[int] | None = None,
     ) -> None:
         self.link = link
+        self.keep = None if keep is None else frozenset(keep)
         self.loop = loop
         self.deliver = deliver
         self.clock = clock
@@ -220,6 +229,9 @@ class Reader:
             if not data:
                 continue
             rx = self.clock()
+            if self._skippable(data):
+                self.stats.ignored += 1
+                continue
             for msg in self._parse(data):
                 self._offer(rx, msg)
 
@@ -248,13 +260,24 @@ class Reader:
             self.stats.bad_data += 1
             return []
 
+    def _skippable(self, data: bytes) -> bool:
+        """A datagram that is exactly one frame of an id nobody reads, on an unsigned link: not decoded."""
+        if self.keep is None or not self.datagrams or getattr(self.link.mav.signing, "secret_key", None):
+            return False
+        msg_id = single_frame_id(data)
+        return msg_id is not None and msg_id not in self.keep
+
     def _offer(self, rx: float, msg: Any) -> None:
         kind = msg.get_type()
         if kind == "BAD_DATA":
             self.stats.bad_data += 1
             return
-        if msg.get_msgId() < 0 or kind.startswith("UNKNOWN"):
+        msg_id = msg.get_msgId()
+        if msg_id < 0 or kind.startswith("UNKNOWN"):
             self.stats.unknown += 1
+            return
+        if self.keep is not None and msg_id not in self.keep:
+            self.stats.ignored += 1
             return
         self.stats.received += 1
         with self._lock:
@@ -298,6 +321,20 @@ class Reader:
                     self._scheduled = True
             if more:
                 self.loop.call_soon(self._drain)
+
+
+def single_frame_id(data: bytes) -> int | None:
+    """The message id of a datagram that is exactly one MAVLink 1 or 2 frame by its header's length
+    (its CRC unchecked); None for anything else (several frames, junk, a torn frame)."""
+    if len(data) < 8:
+        return None
+    if data[0] == mavlink.PROTOCOL_MARKER_V2 and len(data) >= 12:
+        signed = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if data[2] & mavlink.MAVLINK_IFLAG_SIGNED else 0
+        whole = len(data) == mavlink.HEADER_LEN_V2 + data[1] + 2 + signed
+        return data[7] | data[8] << 8 | data[9] << 16 if whole else None
+    if data[0] == mavlink.PROTOCOL_MARKER_V1:
+        return data[5] if len(data) == mavlink.HEADER_LEN_V1 + data[1] + 2 else None
+    return None
 
 
 MAX_UDP_CLIENTS = 4  # pymavlink's udpin replies to every address it ever heard; we keep the newest few

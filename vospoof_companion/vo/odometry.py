@@ -117,7 +117,14 @@ class VisualOdometry:
         self.stabilized = stabilized
         self.full = intrinsics
         self.work = intrinsics.scaled(self.p.work_width / intrinsics.width)
-        self._k_inv = np.linalg.inv(self.work.matrix())
+        self._k = self.work.matrix()
+        self._k_inv = np.linalg.inv(self._k)
+        # the work image's corners, in pixels and in normalised coordinates: `_overlap` maps them at
+        # every frame (four small array operations a frame, saved)
+        w, h = self.work.width, self.work.height
+        view = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        self._view_px = view.astype(np.float32)
+        self._view_norm = view @ self._k_inv[:2, :2].T + self._k_inv[:2, 2]
         self._lk = dict(
             winSize=(self.p.lk_window_px, self.p.lk_window_px),
             maxLevel=self.p.lk_levels,
@@ -181,9 +188,7 @@ class VisualOdometry:
     def _normalise(self, pts: NDArray[np.float32], attitude_deg: tuple[float, float] | None) -> FloatArray:
         """Work-image pixels -> normalised coordinates of the virtual nadir camera (y still down)."""
         if self._undistort:
-            und = self._cv.undistortPoints(
-                pts.reshape(-1, 1, 2), self.work.matrix(), np.array(self.full.dist)
-            )
+            und = self._cv.undistortPoints(pts.reshape(-1, 1, 2), self._k, np.array(self.full.dist))
             norm = und.reshape(-1, 2).astype(np.float64)
         else:
             norm = pts.reshape(-1, 2).astype(np.float64) @ self._k_inv[:2, :2].T + self._k_inv[:2, 2]
@@ -237,7 +242,8 @@ class VisualOdometry:
                 self._prev, gray, self._pts, guess, flags=cv.OPTFLOW_USE_INITIAL_FLOW, **self._lk
             )
         ok = status.reshape(-1).astype(bool)
-        if nxt is None or ok.sum() < self.p.min_inliers:
+        n_ok = int(np.count_nonzero(ok))
+        if nxt is None or n_ok < self.p.min_inliers:
             self._interval_problem = self._interval_problem or "tracking_lost"
             return 0, 0.0, self._start_keyframe(gray, time_s, attitude_deg, step=None)
         self._pts = nxt[ok]
@@ -254,9 +260,9 @@ class VisualOdometry:
         )
         if m is None:
             self._interval_problem = self._interval_problem or "no_motion_model"
-            return int(ok.sum()), 0.0, self._start_keyframe(gray, time_s, attitude_deg, step=None)
+            return n_ok, 0.0, self._start_keyframe(gray, time_s, attitude_deg, step=None)
         inliers = inl.reshape(-1).astype(bool)
-        n_in = int(inliers.sum())
+        n_in = int(np.count_nonzero(inliers))
         overlap = self._overlap(m)
         self._rot_since_kf = math.atan2(float(m[1, 0]), float(m[0, 0]))  # VoStep's sign: similarity_y_up
         a, b = similarity_y_up((float(m[0, 0]), float(m[1, 0]), float(m[0, 2]), float(m[1, 2])))
@@ -289,7 +295,7 @@ class VisualOdometry:
             return None
         if max(abs(attitude_deg[0] - self._prev_att[0]), abs(attitude_deg[1] - self._prev_att[1])) < 0.5:
             return None
-        k_inv, k = self._k_inv, self.work.matrix()
+        k_inv, k = self._k_inv, self._k
         norm = pts.reshape(-1, 2).astype(np.float64) @ k_inv[:2, :2].T + k_inv[:2, 2]
         moved = from_nadir(to_nadir(norm, *self._prev_att), *attitude_deg)
         return (moved @ k[:2, :2].T + k[:2, 2]).astype(np.float32).reshape(-1, 1, 2)
@@ -297,11 +303,7 @@ class VisualOdometry:
     def _overlap(self, m: NDArray[np.float64]) -> float:
         """Share of the keyframe's view still in the current view, from the fitted similarity. Computed in
         work-image pixels: OpenCV's polygon intersection has pixel-sized tolerances."""
-        cv = self._cv
-        w, h = self.work.width, self.work.height
-        corners = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
-        norm = corners @ self._k_inv[:2, :2].T + self._k_inv[:2, 2]
-        k = self.work.matrix()
-        mapped = (norm @ m[:, :2].T + m[:, 2]) @ k[:2, :2].T + k[:2, 2]  # keyframe's view, current pixels
-        area, _ = cv.intersectConvexConvex(corners.astype(np.float32), mapped.astype(np.float32))
-        return max(0.0, min(1.0, float(area) / float(w * h)))
+        k = self._k
+        mapped = (self._view_norm @ m[:, :2].T + m[:, 2]) @ k[:2, :2].T + k[:2, 2]  # in current pixels
+        area, _ = self._cv.intersectConvexConvex(self._view_px, mapped.astype(np.float32))
+        return max(0.0, min(1.0, float(area) / float(self.work.width * self.work.height)))
