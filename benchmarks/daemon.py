@@ -8,8 +8,10 @@ camera paced at 30 fps (decoding included: a USB camera's MJPG needs it too).
 
 CPU share and frame rate are measured over the steady state only: from the camera grabbing its first
 frame to the camera reaching the end of the video, by process CPU time (`time.process_time`: all
-threads of this process, not the autopilot's) and wall time snapshots taken on the camera's thread.
-Start-up (imports, config, link) and the 3 s the daemon waits for the last telemetry are outside it.
+threads of this process, not the autopilot's) and wall time snapshots taken on the camera's thread;
+each thread's share too (`thread_shares_30fps`, by `time.pthread_getcpuclockid`: MainThread is the
+asyncio loop). Start-up (imports, config, link) and the 3 s the daemon waits for the last telemetry
+are outside it.
 
 The recording's cost is the difference between runs with and without it (`record.enabled`),
 alternated in the same command, and the run directory's size a minute.
@@ -46,6 +48,7 @@ import json
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,24 +79,45 @@ def rss_mb() -> float:
     return float("nan")
 
 
+def thread_cpu() -> dict[str, float]:
+    """Each Python thread's CPU time so far, by its name (the camera's without its source)."""
+    out = {}
+    for t in threading.enumerate():
+        if t.ident is not None:
+            name = "camera" if t.name.startswith("camera-") else t.name
+            out[name] = time.clock_gettime(time.pthread_getcpuclockid(t.ident))
+    return out
+
+
 class SteadyStateCamera(PacedFileCamera):
     """The benchmark's camera: the paced video, with (wall, process CPU) snapshots at its first frame
-    and when it reaches the end of the video, the steady state between them."""
+    and when it reaches the end of the video, the steady state between them, and each thread's CPU
+    time at both (`thread_shares`)."""
 
     def __init__(self, *a: Any, **kw: Any) -> None:
         super().__init__(*a, **kw)
         self.first: tuple[float, float] | None = None
         self.last: tuple[float, float] | None = None
         self.frames_before_last = 0
+        self.threads: list[dict[str, float]] = []
 
     def grab(self) -> Any:
         img = super().grab()
         if img is not None and self.first is None:
+            self.threads.append(thread_cpu())
             self.first = (time.perf_counter(), time.process_time())
         elif img is None and self.last is None and self.finished:
             self.last = (time.perf_counter(), time.process_time())
+            self.threads.append(thread_cpu())
             self.frames_before_last = self.frames
         return img
+
+    def thread_shares(self) -> dict[str, float]:
+        """Each thread's share of one core over the steady state (the loop is MainThread)."""
+        assert self.first is not None and self.last is not None
+        wall = self.last[0] - self.first[0]
+        (a, b) = self.threads
+        return {n: (b[n] - a.get(n, 0.0)) / wall for n in b}
 
 
 @dataclass
@@ -109,6 +133,7 @@ class Measured:
     windows: int
     record_bytes: int  # the run directory's size (0 without recording)
     grabbed: int  # by the camera
+    threads: dict[str, float]  # each thread's share of one core over the steady state
 
 
 def run_once(
@@ -180,6 +205,7 @@ def run_once(
         daemon.stats.windows,
         size,
         camera.frames,
+        camera.thread_shares(),
     )
 
 
@@ -293,6 +319,9 @@ def main() -> None:
         "every_frame_keyframes": every[0].keyframes,
         "every_frame_windows": every[0].windows,
         "every_frame_frames": every[0].frames,
+        "thread_shares_30fps": {
+            n: round(float(np.mean([m.threads.get(n, 0.0) for m in off])), 4) for n in base.threads
+        },
         "rss_mb": round(max(m.rss_peak_mb for m in off), 1),
         "rss_mb_recording": round(max(m.rss_peak_mb for m in on), 1),
         "rss_mb_before_start": round(rss_before, 1),
@@ -330,6 +359,11 @@ def main() -> None:
         f"windows; every frame tracked (vo.max_fps 0): {every_share:.1%} (x{fig['max_fps_cpu_ratio']}), "
         f"{every[0].frames} frames, {every[0].keyframes} keyframes, {every[0].windows} windows; same runs, "
         "alternated"
+    )
+    print(
+        "per thread (no recording, the default): "
+        + ", ".join(f"{n} {v:.2%}" for n, v in fig["thread_shares_30fps"].items())
+        + " of one core (MainThread: the asyncio loop)"
     )
     print(
         f"OpenCV on one thread (the daemon's): {share_off:.1%} of one core against "
