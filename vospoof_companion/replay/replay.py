@@ -178,9 +178,12 @@ def replay(
 def _skipped(
     result: ReplayResult, sources: list[FrameSource], time_s: float, events_jsonl: EventsJsonl
 ) -> None:
-    """The recording's files skipped since the last call, as events when the replay reached them."""
-    skipped: list[Skipped] = [sk for src in sources for sk in getattr(src, "skipped", [])]
-    new = skipped[len(result.skipped) :]
+    """The recording's files skipped since the last call, as events when the replay reached them
+    (called at every input: what no source has skipped returns at once)."""
+    lists: list[list[Skipped]] = [sk for src in sources if (sk := getattr(src, "skipped", None))]
+    if sum(map(len, lists)) == len(result.skipped):
+        return
+    new = [sk for sks in lists for sk in sks][len(result.skipped) :]
     for sk in new:
         log.warning("%s: %s", sk.file, sk.why)
     events = [Event(time_s, None, None, InputSkipped(sk.file, sk.why)) for sk in new]
@@ -277,8 +280,8 @@ def _span(data: LogData) -> tuple[float, float]:
 def _checked_size(frames: Iterator[Frame], intr: Any) -> Iterator[Frame]:
     """The config's intrinsics must be for the video's size: VO's geometry depends on them."""
     for f in frames:
-        h, w = (v * f.reduce for v in f.image.shape[:2])
-        if (w, h) != (intr.width, intr.height):
+        h, w = f.image.shape[:2]
+        if (w * f.reduce, h * f.reduce) != (intr.width, intr.height):
             raise FrameSourceError(
                 f"the video is {w}x{h} but camera.width/height in the config say "
                 f"{intr.width}x{intr.height}: give the camera's intrinsics for this size"
