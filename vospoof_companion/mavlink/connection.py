@@ -167,7 +167,7 @@ class Reader:
       1 Hz HEARTBEAT) run whatever comes in.
     - `keep`, when given, are the message ids the loop reads; the others are counted (`stats.ignored`)
       and go no further. An autopilot streams telemetry nobody here reads (ArduPilot's EKF_STATUS_REPORT
-      and LOCAL_POSITION_NED beside each GLOBAL_POSITION_INT: 20 of the 45 messages a second of the
+      and LOCAL_POSITION_NED beside each GLOBAL_POSITION_INT: 20 of the 48 messages a second of the
       simulated flight), and each one decoded and handed to the loop cost both threads their Python. A
       datagram that is one such frame is not even decoded (its id read from the header), unless the link
       is signed: then its signature is checked, and a forged one counted, as for any other.
