@@ -36,7 +36,10 @@ until 2 s after the declaration (or the video's end): the share of the frames to
 the largest HEARTBEAT gap, whether and when the attack was declared, and the "lost" lines (link, GPS)
 it said, which would be false (the autopilot never went silent).
 
-Run: python benchmarks/daemon.py [--seconds S] [--repeats N] [--no-quota | --only-quota]
+`--only-default`: only the default runs (no recording), `--repeats` of them, each run's figures: to
+compare two trees run by run, alternated.
+
+Run: python benchmarks/daemon.py [--seconds S] [--repeats N] [--no-quota | --only-quota | --only-default]
 Last line: one JSON object with the figures.
 """
 
@@ -256,6 +259,23 @@ def short_of_cpu(tmp: Path, reduce: int) -> dict[str, Any]:
     return fig
 
 
+def default_runs(flight: Any, tmp: Path, n: int, gps_extrapolate: float, reduce: int) -> dict[str, Any]:
+    """`--only-default`: n runs of the shipped settings without recording, each one's figures."""
+    runs = [run_once(flight, tmp, False, gps_extrapolate, reduce) for _ in range(n)]
+    for m in runs:
+        print(
+            f"CPU {m.cpu_share:.2%} of one core: "
+            + ", ".join(f"{k} {v:.2%}" for k, v in m.threads.items())
+            + f"; {m.frames} frames tracked, {m.keyframes} keyframes, {m.windows} windows"
+        )
+    return {
+        "cpu_core_share_30fps_runs": [round(m.cpu_share, 4) for m in runs],
+        "thread_shares_30fps_runs": [{k: round(v, 4) for k, v in m.threads.items()} for m in runs],
+        "keyframes_runs": [m.keyframes for m in runs],
+        "windows_runs": [m.windows for m in runs],
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=40.0)
@@ -268,6 +288,7 @@ def main() -> None:
     )
     ap.add_argument("--no-quota", action="store_true", help="skip the short-of-CPU runs")
     ap.add_argument("--only-quota", action="store_true", help="only the short-of-CPU runs")
+    ap.add_argument("--only-default", action="store_true", help="only the default runs, each one's figures")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         sc = load_scenario("clean", {"flight.legs": [[0.0, 10.0 * args.seconds]], "camera.fps": 30.0})
@@ -275,6 +296,9 @@ def main() -> None:
         rss_before = rss_mb()
         cam = sc["camera"]
         reduced = decode_reduction(cam["width"], cam["height"], shipped_settings().vo.work_width)
+        if args.only_default:
+            print(json.dumps(default_runs(flight, Path(tmp), args.repeats, args.gps_extrapolate, reduced)))
+            return
         off: list[Measured] = []
         on: list[Measured] = []
         full_off: list[Measured] = []
