@@ -4,6 +4,7 @@ link is, and a closed peer is the end of the data, not an error."""
 import select
 
 from pymavlink.dialects.v20 import all as mav
+from vospoof_companion.mavlink import pair as pair_module
 from vospoof_companion.mavlink.connection import local_address
 from vospoof_companion.mavlink.pair import pair, pair_factory
 from vospoof_companion.mavlink.signing import Signing
@@ -55,8 +56,32 @@ def test_the_companion_end_is_signed_as_configured():
 
 
 def test_a_closed_peer_ends_the_data_and_a_write_to_it_is_dropped():
+    """...and the end is no longer selected on: a closed peer's socket is always readable, which spun
+    the daemon's reader and the simulated autopilot at a full core."""
     companion, autopilot = pair()
     autopilot.close()
     companion.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     assert companion.recv() == b""
+    assert companion.port is None and companion.fd == -1 and local_address(companion) is None
+    companion.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
     companion.close()
+
+
+def test_a_peer_that_reads_nothing_ends_the_stream_instead_of_tearing_a_frame(monkeypatch):
+    monkeypatch.setattr(pair_module, "WRITE_WAIT_S", 0.05)
+    companion, autopilot = pair()
+    try:
+        text = b"x" * 50
+        for _ in range(100_000):  # bounded: the buffer fills within a few thousand
+            autopilot.mav.statustext_send(mav.MAV_SEVERITY_INFO, text)
+            if autopilot.port is None:
+                break
+        assert autopilot.port is None  # gave up on a full buffer, and said so by ending the stream
+        messages: list = []
+        while data := companion.recv():
+            messages += companion.mav.parse_buffer(data) or []
+        assert messages and all(m.get_type() == "STATUSTEXT" for m in messages)  # whole frames only
+        assert companion.port is None  # the end of the stream reached
+    finally:
+        companion.close()
+        autopilot.close()

@@ -149,7 +149,9 @@ class LinkStats:
     bad_data: int = 0  # BAD_DATA: corrupt bytes, bad CRCs
     unknown: int = 0  # frames of message ids this dialect does not know (their CRC cannot be checked)
     received: int = 0
-    ignored: int = 0  # frames of ids nobody reads (`Reader.keep`): not delivered, where possible not decoded
+    # frames of ids nobody reads (`Reader.keep`): not delivered, where possible not decoded (a datagram
+    # skipped by its header is counted here even if its CRC is bad or its id unknown: it is not checked)
+    ignored: int = 0
     shed: Counter[str] = field(default_factory=Counter)  # telemetry dropped, oldest first, under a flood
 
 

@@ -25,38 +25,62 @@ WRITE_WAIT_S = 1.0  # a peer that has read nothing for this long is gone: the re
 
 
 class PairEnd(mavutil.mavfile):
-    """One end of a `pair()`. `port` is its socket (the attribute pymavlink's own links and our reader
-    look at), never blocking: a read of nothing is b"", a write waits for room at most WRITE_WAIT_S."""
+    """One end of a `pair()`, never blocking: a read of nothing is b"", a write waits for room at most
+    WRITE_WAIT_S. `port` is its socket (the attribute pymavlink's own links and our reader select on)
+    until the other end has gone; then None, and `fd` -1: a closed peer's socket is always readable, and
+    selecting on it would spin the reader and the simulated autopilot at a full core."""
 
     def __init__(self, sock: socket.socket, name: str, source_system: int, source_component: int) -> None:
-        self.port = sock
+        self._sock = sock
+        self.port: socket.socket | None = sock
         sock.setblocking(False)
         mavutil.set_dialect(DIALECT)  # as `mavlink_connection(dialect=...)` does: mavfile's encoder is its
         super().__init__(sock.fileno(), name, source_system=source_system, source_component=source_component)
         self.mav.robust_parsing = True
 
     def recv(self, n: int | None = None) -> bytes:
+        if self.port is None:
+            return b""
         try:
-            return self.port.recv(n or 4096)
+            data = self._sock.recv(n or 4096)
         except BlockingIOError:
             return b""
         except OSError as e:
-            if e.errno in (errno.ECONNRESET, errno.EPIPE, errno.EBADF):
-                return b""  # the other end has closed: nothing more will come
-            raise
+            if e.errno not in (errno.ECONNRESET, errno.EPIPE, errno.EBADF):
+                raise
+            data = b""
+        if not data:  # end of the stream: the other end has closed, nothing more will come
+            self._gone()
+        return data
 
     def write(self, buf: bytes) -> None:
+        """All of `buf`, or, where the peer has read nothing for WRITE_WAIT_S, none of what is left and
+        no more: the stream is ended (the peer sees its end), so that a frame cut short is the last one
+        and never eats the next."""
         view, give_up = memoryview(bytes(buf)), time.monotonic() + WRITE_WAIT_S
-        while view and time.monotonic() < give_up:
+        while view and self.port is not None:
             try:
-                view = view[self.port.send(view) :]
+                view = view[self._sock.send(view) :]
+                continue
             except BlockingIOError:
-                select.select([], [self.port], [], WRITE_WAIT_S)
+                pass
             except OSError:
-                return  # the other end has closed: as pymavlink's links, a lost write is not an error
+                self._gone()  # the other end has closed: as pymavlink's links, a lost write is not an error
+                return
+            left = give_up - time.monotonic()
+            try:
+                if left <= 0 or not select.select([], [self._sock], [], left)[1]:
+                    self._sock.shutdown(socket.SHUT_WR)
+                    self._gone()
+            except (OSError, ValueError):  # closed under us
+                self._gone()
+
+    def _gone(self) -> None:
+        self.port, self.fd = None, -1
 
     def close(self) -> None:
-        self.port.close()
+        self._gone()
+        self._sock.close()
 
 
 def pair() -> tuple[PairEnd, PairEnd]:
