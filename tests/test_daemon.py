@@ -82,10 +82,15 @@ def test_the_daemon_records_its_own_tlog(failsafe_run, tmp_path):
     assert {"GPS_RAW_INT", "ATTITUDE", "HEARTBEAT", "STATUSTEXT", "COMMAND_LONG", "COMMAND_ACK"} <= kinds
 
 
+# The three runs below are about what is commanded once spoofing is declared, not how soon: they fly the
+# long attack (65 s of flight, not 38) and end at their outcome, so that a daemon short of CPU on a busy
+# machine (31 of 213 frames dropped in one fresh-clone run) still declares before the flight's end.
+
+
 @pytest.mark.realtime
-def test_a_withheld_ack_is_retried_with_confirmation_incremented(attack, tmp_path):
+def test_a_withheld_ack_is_retried_with_confirmation_incremented(long_attack, tmp_path):
     run = run_daemon(
-        attack,
+        long_attack,
         tmp_path,
         cfg={"failsafe.action": "mode", "failsafe.mode": "GUIDED_NOGPS"},
         peer_kw={"withhold_acks": 1},
@@ -98,9 +103,9 @@ def test_a_withheld_ack_is_retried_with_confirmation_incremented(attack, tmp_pat
 
 
 @pytest.mark.realtime
-def test_no_command_while_disarmed(attack, tmp_path):
+def test_no_command_while_disarmed(long_attack, tmp_path):
     run = run_daemon(
-        attack,
+        long_attack,
         tmp_path,
         cfg={"failsafe.action": "mode"},
         peer_kw={"armed": False},
@@ -112,9 +117,9 @@ def test_no_command_while_disarmed(attack, tmp_path):
 
 
 @pytest.mark.realtime
-def test_ekf_source_set_command(attack, tmp_path):
+def test_ekf_source_set_command(long_attack, tmp_path):
     run = run_daemon(
-        attack,
+        long_attack,
         tmp_path,
         cfg={"failsafe.action": "ekf_source_set", "failsafe.source_set": 2},
         until=then_for(lambda stats: bool(stats.commands), 1.0),
