@@ -7,6 +7,8 @@ import shutil
 
 import numpy as np
 import pytest
+from vospoof_companion.camera.frames import Frame, FrameSourceError
+from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.cli import main
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params, settings
@@ -14,7 +16,7 @@ from vospoof_companion.config.loader import load_layers
 from vospoof_companion.mavlink.tlog import TlogStats, read_tlog
 from vospoof_companion.outputs.files import WINDOW_COLUMNS
 from vospoof_companion.pipeline.events import LatencyEstimated
-from vospoof_companion.replay.replay import replay
+from vospoof_companion.replay.replay import _checked_size, replay
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import simulate
 
@@ -276,3 +278,12 @@ def test_calibrate_writes_a_fragment_the_daemon_loads(attack, clean, tmp_path_fa
     assert attack.onset_unix_s <= r.declarations[0].time_s <= attack.onset_unix_s + (4 + 3) * kf_dt
     assert main(["calibrate", str(clean.tlog), "--out", str(out)]) == 2  # no video, no synthetic camera
     assert "one --video per tlog" in caplog.text
+
+
+def test_a_video_of_another_size_than_the_config_s_is_named_by_its_own_size_when_decoded_reduced():
+    """A 640x480 video decoded at a quarter (160x120 grey) against a config for 1280x960: the error says
+    640x480, the video's size, not the decoded image's."""
+    intr = Intrinsics(1280, 960, 1000.0, 1000.0, 640.0, 480.0)
+    frames = iter([Frame(0, 0.0, np.zeros((120, 160), np.uint8), reduce=4)])
+    with pytest.raises(FrameSourceError, match=r"the video is 640x480 but camera\.width/height"):
+        next(_checked_size(frames, intr))

@@ -281,9 +281,10 @@ def _checked_size(frames: Iterator[Frame], intr: Any) -> Iterator[Frame]:
     """The config's intrinsics must be for the video's size: VO's geometry depends on them."""
     for f in frames:
         h, w = f.image.shape[:2]
-        if (w * f.reduce, h * f.reduce) != (intr.width, intr.height):
+        size = (w * f.reduce, h * f.reduce)  # the video's own, not the decoded image's (reduced) size
+        if size != (intr.width, intr.height):
             raise FrameSourceError(
-                f"the video is {w}x{h} but camera.width/height in the config say "
+                f"the video is {size[0]}x{size[1]} but camera.width/height in the config say "
                 f"{intr.width}x{intr.height}: give the camera's intrinsics for this size"
             )
         yield f
