@@ -22,6 +22,7 @@ from vospoof_companion.camera.live import PacedFileCamera, ThreadedCamera
 from vospoof_companion.config.loader import load_config
 from vospoof_companion.daemon.app import Daemon, RunLimits
 from vospoof_companion.daemon.sdnotify import SystemdNotifier
+from vospoof_companion.mavlink.connection import open_link
 from vospoof_companion.mavlink.pair import PairEnd, pair, pair_factory
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.simulate import SimulatedFlight
@@ -110,8 +111,8 @@ class Loopback:
             camera = PacedFileCamera(self.flight.video, speed=self.speed, start_wall=self.wall_start)
         whole_flight = RunLimits(run_for_s=self.flight.duration_s / self.speed + 20, camera_done=True)
         limits = self.limits or whole_flight
-        factory = {} if self._pair is None else {"link_factory": pair_factory(self._pair[0])}
-        return Daemon(cfg, self.source, camera=camera, notifier=self.notifier, limits=limits, **factory)
+        link = open_link if self._pair is None else pair_factory(self._pair[0])
+        return Daemon(cfg, self.source, link, camera=camera, notifier=self.notifier, limits=limits)
 
     async def fly(self, daemon: Daemon, on_listening: Callable[[Loopback], None] | None = None) -> None:
         """Run `daemon` to its limits; a UDP autopilot starts once the daemon's port is known, then
