@@ -173,19 +173,23 @@ def test_calibrate_from_a_recorded_run(clean_run, tmp_path):
 @pytest.mark.realtime
 def test_a_restart_of_the_autopilot_mid_flight_is_survived(attack, tmp_path):
     # the autopilot goes away for 2.5 s (10 s of flight) early on: 1.5 s beyond the 1 s link timeout,
-    # three of the daemon's 0.5 s supervision ticks, so the loss is seen however the ticks fall
+    # three of the daemon's 0.5 s supervision ticks, so the loss is seen however the ticks fall. Not
+    # recording, as a drone without a card runs: the reader skips the datagrams of ids nobody reads by
+    # their header, and what it keeps is still all the daemon needs to judge
     run = run_daemon(
         attack,
         tmp_path,
         restart_at_s=1.0,
         gap_s=2.5,
-        cfg={"mavlink.link_timeout_s": 1.0},
+        cfg={"mavlink.link_timeout_s": 1.0, "record.enabled": False},
         until=both(said("recovered"), declared),
     )
     assert len(run.peers) == 2
     assert any("recovered" in t for _, t in run.peers[1].seen.statustexts)
     assert run.peers[1].seen.heartbeats  # the daemon kept beating to the new autopilot
     assert run.stats.declared >= 1  # and kept judging after the gap
+    reader = run.daemon._reader
+    assert reader is not None and reader.keep is not None and reader.stats.ignored > 0
 
 
 @pytest.mark.realtime
@@ -195,8 +199,15 @@ def test_against_an_autopilot_as_strict_as_ardupilot(attack, tmp_path):
     the strict autopilot and sees the daemon's mode command confirmed)."""
     strict = StrictArduPilot()
     run = run_daemon(
-        attack, tmp_path, transport="tcp", cfg={"failsafe.action": "mode"}, peer_kw={"strict": strict}
+        attack,
+        tmp_path,
+        transport="tcp",
+        # not recording: over a stream the reader decodes each frame and lets go the ids nobody reads
+        cfg={"failsafe.action": "mode", "record.enabled": False},
+        peer_kw={"strict": strict},
     )
+    reader = run.daemon._reader
+    assert reader is not None and reader.keep is not None and reader.stats.ignored > 0
     ap = run.peers[0]
     asked = [i for i, _ in ap.seen.message_intervals]
     assert asked.count(mav.MAVLINK_MSG_ID_ATTITUDE) >= 2  # re-asserted at least once
