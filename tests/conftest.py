@@ -40,6 +40,8 @@ FLIGHTS = {
     # 38 s north at 10 m/s, redirected 20 deg from 18 s on
     "attack": Spec("redirection", {"flight.legs": [[0.0, 380.0]], "spoof.onset_s": 18.0}),
     "clean": Spec("clean", {"flight.legs": [[0.0, 380.0]]}),
+    # 20 s north: the signing, strict-autopilot and CLI-error tests' flight
+    "short_clean": Spec("clean", {"flight.legs": [[0.0, 200.0]]}),
     # long enough after the onset for a failsafe that needs a second round of retries
     "long_attack": Spec("redirection", {"flight.legs": [[0.0, 650.0]], "spoof.onset_s": 18.0}),
     "px4_attack": Spec(
@@ -122,6 +124,11 @@ def attack(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
 @pytest.fixture(scope="session")
 def clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
     return shared_flights("clean")
+
+
+@pytest.fixture(scope="session")
+def short_clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("short_clean")
 
 
 @pytest.fixture(scope="session")

@@ -8,8 +8,6 @@ import sys
 import time
 
 import pytest
-from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
 
 from daemon_harness import daemon_process, started
 
@@ -21,9 +19,8 @@ def cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory):
-    sc = load_scenario("clean", {"camera.width": 320, "camera.height": 240, "flight.legs": [[0.0, 200.0]]})
-    return simulate(sc, tmp_path_factory.mktemp("flight"))
+def flight(short_clean):
+    return short_clean
 
 
 def replay_args(flight, *extra: str) -> list[str]:

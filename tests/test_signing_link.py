@@ -24,7 +24,7 @@ from vospoof_companion.sim.signing_attack import (
     send_poison,
 )
 
-from daemon_harness import run_daemon, small_flight
+from daemon_harness import run_daemon
 
 KEY = key_from_passphrase("vospoof test key")
 
@@ -71,11 +71,6 @@ def test_refusals_are_said_at_once_then_at_most_every_minute():
     assert report.line(30.0, Counter({BAD_SIGNATURE: 300})) is None  # new, but within the minute
     later = report.line(61.5, Counter({BAD_SIGNATURE: 300, REPLAYED: 2}))
     assert later is not None and "46 signed packets refused" in later.text, later
-
-
-@pytest.fixture(scope="module")
-def short_clean(tmp_path_factory):
-    return small_flight(tmp_path_factory.mktemp("clean"), "clean", **{"flight.legs": [[0.0, 200.0]]})
 
 
 @pytest.mark.realtime

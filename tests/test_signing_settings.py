@@ -19,15 +19,15 @@ from vospoof_companion.config.secrets import check_config_secrets
 from vospoof_companion.mavlink.signing import key_from_passphrase
 from vospoof_companion.sim.autopilot import SimAutopilot
 
-from daemon_harness import SPEED, free_port, small_flight
+from daemon_harness import SPEED, free_port
 
 PASSPHRASE = "vospoof test key"
 SIGNED = {"mavlink.signing_passphrase": PASSPHRASE, "mavlink.require_signed": True}
 
 
 @pytest.fixture(scope="module")
-def flight(tmp_path_factory):
-    return small_flight(tmp_path_factory.mktemp("flight"), "clean", **{"flight.legs": [[0.0, 200.0]]})
+def flight(short_clean):
+    return short_clean
 
 
 @pytest.mark.realtime

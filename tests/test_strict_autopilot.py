@@ -10,8 +10,6 @@ from pymavlink.dialects.v20 import all as mav
 from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.strict import STABILIZE, ChannelStreams, StrictArduPilot, StrictState
 
-from daemon_harness import small_flight
-
 MODES = mavutil.mode_mapping_byname(mav.MAV_TYPE_QUADROTOR)
 GUIDED, RTL = MODES["GUIDED"], MODES["RTL"]
 
@@ -91,9 +89,8 @@ def test_streams_go_out_on_a_channel_only_as_asked():
 
 
 @pytest.mark.realtime
-def test_over_tcp_nothing_before_the_connection_then_heartbeats_then_what_was_asked(tmp_path):
-    f = small_flight(tmp_path / "flight", "clean", **{"flight.legs": [[0.0, 200.0]]})
-    ap = SimAutopilot(f.tlog, "tcpin:127.0.0.1:0", speed=4.0, strict=StrictArduPilot(boot_s=0.5))
+def test_over_tcp_nothing_before_the_connection_then_heartbeats_then_what_was_asked(short_clean):
+    ap = SimAutopilot(short_clean.tlog, "tcpin:127.0.0.1:0", speed=4.0, strict=StrictArduPilot(boot_s=0.5))
     port = ap.start().addresses[0][1]
     try:
         time.sleep(0.5)

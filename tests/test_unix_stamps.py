@@ -11,7 +11,7 @@ from vospoof_companion.daemon.telemetry_guard import StreamGuard
 from vospoof_companion.mavlink.messages import boot_time_s, stream_stamp_s
 from vospoof_companion.mavlink.tlog import read_tlog
 
-from daemon_harness import SPEED, run_daemon, small_flight
+from daemon_harness import SPEED, run_daemon
 
 UNIX0 = 1_780_000_000.0  # 2026
 
@@ -41,11 +41,6 @@ def test_old_unix_stamped_fixes_cycling_back_are_refused():
 
 def test_a_stamp_less_fix_is_not_judged_by_time():
     assert stream_stamp_s(fix(0.0, 0)) is None  # time_usec 0: no stamp at all
-
-
-@pytest.fixture(scope="module")
-def clean(tmp_path_factory):
-    return small_flight(tmp_path_factory.mktemp("clean"), "clean", **{"flight.legs": [[0.0, 380.0]]})
 
 
 @pytest.mark.realtime
