@@ -20,7 +20,7 @@ from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.replay.replay import replay, summary
 from vospoof_companion.sim.autopilot import SimAutopilot
 
-from daemon_harness import both, confirmed, run_daemon, said, small_flight, then_for
+from daemon_harness import both, confirmed, run_daemon, said, then_for
 
 RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
 ALTCTL = mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL << 16
@@ -81,9 +81,8 @@ def test_with_the_vote_the_receivers_flag_declares_as_configured(px4_clean, tmp_
 
 
 @pytest.mark.realtime
-def test_a_log_without_gnss_integrity_says_so(tmp_path):
-    flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 250.0]]})
-    r, _ = replay_events(flight, tmp_path / "r")
+def test_a_log_without_gnss_integrity_says_so(short_clean, tmp_path):
+    r, _ = replay_events(short_clean, tmp_path / "r")
     assert "no GNSS_INTEGRITY in the log" in summary(r)
 
 
