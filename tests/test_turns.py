@@ -9,6 +9,9 @@ import math
 
 import numpy as np
 import pytest
+from vospoof_companion.bench.campaign import CampaignFlight, Condition
+from vospoof_companion.bench.campaign import _points as bench_points
+from vospoof_companion.bench.campaign import scenario as bench_scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import shipped
@@ -101,6 +104,48 @@ def test_clean_orbits_and_corridors_make_no_declaration_with_the_turn_check_on(s
     # the corridor of the scenario file, as VO picks its keyframes (footprint overlap and turns)
     corridor = keyframes_from_motion(load_scenario("corridor_timed", {"seed": seed}), seed=seed)
     assert declarations([dataclasses.replace(k, timing_s=KNOWN) for k in corridor]) == []
+
+
+def fast_orbit(seed):
+    """The campaign's clean-point-00107: a 20 min orbit of 184 m radius at 14 m/s and 110 m, the GPS
+    latency configured. Its steps turn about 4.8 deg, just over `max_step_turn_deg`, so the turning
+    pairs come one by one between straight ones, and each brings fresh GPS noise."""
+    c = Condition(
+        "orbit", 110.5, 14.04, 139.8, 1200.0, 183.7, 0.0, 0.0, 317206, False, 0.0, 0.106, True, False
+    )
+    flight = CampaignFlight("fast-orbit", False, c, None, seed, "", ())
+    return bench_points(flight, bench_scenario(flight))[0]
+
+
+@pytest.mark.parametrize("seed", [742889, 2])
+def test_a_clean_fast_orbit_does_not_add_its_gps_noise_up_into_a_declaration(seed):
+    """Fed each window's mean excess, the turn CUSUM counted each pair's noise in the k - 2 windows
+    holding it: this flight declared 3 times (seed 742889, largest 137 % of the threshold). Fed each
+    pair once, in metres, it stays well under its threshold."""
+    judged = [w for w in windows(fast_orbit(seed)) if w.judged]
+    assert sum(w.turn_pair_deg is not None for w in judged) > 300  # its turns are judged
+    assert max(w.measures.get("turn_cusum", 0.0) for w in judged) < 0.9 * P.thresholds["turn_cusum"]
+    assert declarations(fast_orbit(seed)) == []
+
+
+def test_the_turn_cusum_counts_each_pair_once_a_run_telescoping():
+    """A noise-free orbit exaggerated by 10 % from its onset: each window feeds its newest pair only,
+    (r - 1) x the camera's turn x the step in metres, so the sum grows by about that a keyframe, less
+    the allowance, and not k - 2 times as fast."""
+    sc = tr.orbit(1.1)
+    kfs = [
+        dataclasses.replace(k, timing_s=0.0)
+        for k in keyframes_from_scenario(sc, NoiseModel.none(), agl_m=100.0)
+    ]
+    ws = [w for w in windows(kfs, TURN_ONLY) if w.judged and w.turn_pair_time_s is not None]
+    fed = [w for w in ws if w.turn_pair_time_s[0] >= kfs[sc.onset].time_s]
+    assert len({w.turn_pair_time_s for w in ws}) == len(ws)  # each pair is one window's
+    pair = [abs(w.turn_pair_m) * math.sin(math.radians(w.turn_pair_deg)) for w in fed[:4]]
+    assert pair[1] == pytest.approx(0.1 * math.radians(12.0) * abs(fed[1].turn_pair_m), rel=0.1)
+    # inside the run: each pair adds its own, less the angle's allowance (the run's was paid once)
+    allowance = [math.radians(P.turn_allowance_deg) * abs(w.turn_pair_m) for w in fed[1:4]]
+    grown = fed[3].measures["turn_cusum"] - fed[0].measures["turn_cusum"]
+    assert grown == pytest.approx(sum(pair[1:]) - sum(allowance), abs=0.01)
 
 
 def test_the_timing_bound_is_the_sum_of_both_parts_and_says_what_is_missing():

@@ -31,10 +31,11 @@ detector:
     speed: 0.04
     speed_cusum: 0.15
     # Through turns, where course is not judged: how much more the GPS track turns than the camera's
-    # per step, in each turn's direction (degrees, weighted by length), and its CUSUM. Judged only where
-    # the camera-to-GPS time offset is known (turn.max_timing_s).
+    # per step, in each turn's direction (degrees, weighted by length, per window), and a CUSUM of how
+    # far that moves the GPS track sideways (metres, each pair of steps counted once). Judged only
+    # where the camera-to-GPS time offset is known (turn.max_timing_s).
     turn: 2.0
-    turn_cusum: 3.0
+    turn_cusum: 2.5
     # The GNSS receiver's own flag (GNSS_INTEGRITY.spoofing_state, the worst over the window: 1
     # NOT_SPOOFED, 2 MITIGATED, 3 DETECTED) flags above this: 2 counts DETECTED, 1 MITIGATED too. It
     # votes only where declare.measures names it (add gnss_spoofing there), in judged windows.
@@ -101,7 +102,14 @@ detector:
     # clock's plus the GPS latency's) is known to within max_timing_s; a configured one counts as known.
     max_timing_s: 0.03
     min_step_m: 10.0  # both GPS steps at least this long: a shorter step's heading is mostly GPS noise
-    allowance_deg: 0.5  # CUSUM drift allowance
+    # The turn CUSUM (docs/beyond.md, Turns) is fed each pair of steps once, in metres: the shorter
+    # GPS step times how much more the GPS turns there. Its allowance is this angle times that step
+    # (inside a run of pairs the sum restarts from the run's lowest GPS error; VO's rotation error) ...
+    allowance_deg: 0.3
+    # ... plus this once per run of consecutive pairs turning the same way: along a run the GPS
+    # errors telescope (a run adds its last step's cross-track error less its first's: 2 x 0.2 m
+    # white a fix in the simulator), each run's fresh
+    allowance_run_m: 0.2
   # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
   # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time
   # offset moves the GPS positions by a changing amount.

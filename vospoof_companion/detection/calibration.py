@@ -18,7 +18,7 @@ FLOORS = {
     "speed": 0.015,
     "speed_cusum": 0.05,
     "turn": 0.5,
-    "turn_cusum": 1.0,
+    "turn_cusum": 1.0,  # metres: one clean run of turning pairs adds 0.4-0.5 m of GPS error
 }
 
 

@@ -42,6 +42,10 @@ from vospoof_companion.detection.types import ChangePoint, WindowResult
 MIN_WEIGHT = 0.3
 PROVISIONAL = 3  # windows before a reference being learned is used
 CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
+# the turn CUSUM's samples are clipped to this share of its threshold: one pair's GPS error is a second
+# difference of three fixes, heavy-tailed (a clean rendered orbit's reached 1.8 m, a 5 deg excess at
+# 21 m), and the bends of a corridor that a spoof turns bring 0.4-0.9 m each
+TURN_CLIP = 0.5
 
 
 class Reference:
@@ -132,7 +136,11 @@ class CourseSpeed:
         # the course CUSUM once was, only to say which recent windows the fit looks at.
         self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
-        self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
+        # turn's in metres too: each window's news pair once, the allowance an angle (per metre)
+        self._turn_cusum = Cusum(
+            math.radians(p.turn_allowance_deg), t.get("turn_cusum", math.inf) * TURN_CLIP, p.window
+        )
+        self._turn_run: tuple[float, bool] | None = None  # the last pair fed: its newest time, its sign
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -174,7 +182,8 @@ class CourseSpeed:
         weight = self._weight(w.turn_span_m)
         if self._use_turn and w.turn_excess_deg is not None and weight >= MIN_WEIGHT:
             extra["turn"] = abs(w.turn_excess_deg * weight)
-            extra["turn_cusum"] = self._turn_cusum.update(w.turn_excess_deg * weight, whole)
+        if self._use_turn:
+            self._pair_across(w, extra)
         _carry(extra, "turn_cusum", self._turn_cusum)
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
@@ -224,6 +233,39 @@ class CourseSpeed:
             allowance += self.p.course_allowance_run_m
         self._run_end = times[1]
         extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
+
+    def _pair_across(self, w: WindowResult, extra: dict[str, float]) -> None:
+        """The turn CUSUM's sample: the window's news pair (its newest, which no other window feeds),
+        how far its GPS step lands beside where the GPS step before it, turned as the camera turned,
+        would put it (metres: the shorter step times the sine of the excess, signed as the turn).
+
+        Derivation. A pair's excess is the change, from one step to the next, of the angle from the
+        camera's step to the GPS step; GPS error turns a step of length L by its cross-track error
+        c / L. Times L, the pair's sample is c_m - c_(m-1) (the two steps about equally long: steady
+        speed), a second difference of the fixes' errors: sqrt(6) x the white error a fix (0.2 m in
+        the simulator: 0.49 m) for an isolated pair. Along a run of consecutive pairs turning the
+        same way the errors telescope, to c_last - c_first (2 x 0.2 = 0.4 m, and the slow error's
+        steps at either end), however long the run; fed each window's mean instead, as it once was,
+        each pair's noise was counted in the k - 2 windows holding it, and a clean 14 m/s orbit
+        declared 3 times in 20 min. Each run is charged `turn_allowance_run_m` (0.2 m) once, and
+        every pair the angle `turn_allowance_deg` (0.3 deg) times L: inside a run the sum restarts
+        from its lowest point (the CUSUM's max(0, ...)), so what it holds is c_now less the lowest
+        c of the run so far, which that per-pair charge keeps from reaching back far; it also covers
+        VO's rotation error, which does grow along a run. An isolated pair of 20 m steps is charged
+        0.3 m, about 0.6 of its noise; the threshold (2.5 m) is about five of its deviations, and a
+        sample is clipped to half of it (`TURN_CLIP`). A turn exaggerated by the ratio r adds
+        (r - 1) x the camera's turn x L a pair: 0.5 m a pair on an orbit of 100 m radius flown at
+        21 m steps at x1.1, about 0.75 m a bend on a corridor of 10-40 deg bends at x1.1 or x0.9."""
+        deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
+        if deg is None or not signed_m or times is None:
+            return
+        length, sign = abs(signed_m), signed_m > 0
+        span = Span(times[0], times[2], w.where, w.newest)
+        allowance = self._turn_cusum.allowance * length
+        if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh
+            allowance += self.p.turn_allowance_run_m
+        self._turn_run = (times[2], sign)
+        extra["turn_cusum"] = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""

@@ -422,6 +422,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     course_dot, course_m, step_dot, step_m = _straight_steps(w, d, length, a)
     turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
     turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
+    pair_m = float(w.turn_w[-1])  # the news pair's weight, signed as the camera turns
+    pair_deg = _pair_excess(azimuth, pair_m) if pair_m else None
     yaw0 = _first_yaw(w)
     # the newer half in metres: GPS against VO, scaled by the first keyframe's height (CT's unit)
     recent_gps, recent_vo = abs(gt_end - gt_half), abs(ct_end - ct_half) * agl0
@@ -451,6 +453,11 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         step_time_s=(float(w.time_s[-3]), float(w.time_s[-2])),
         turn_excess_deg=turn_excess,
         turn_span_m=turn_m if turn_excess is not None else None,
+        turn_pair_deg=pair_deg,
+        turn_pair_m=pair_m if pair_deg is not None else None,
+        turn_pair_time_s=None
+        if pair_deg is None
+        else (float(w.time_s[-3]), float(w.time_s[-2]), float(w.time_s[-1])),
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
         recent_log_scale=math.log(recent_gps / recent_vo) if recent_gps > 0 and recent_vo > 0 else None,
         recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
@@ -520,6 +527,14 @@ def _turn_excess(w: FlightArrays, azimuth: FloatArray, turn_m: float) -> float:
     two numpy calls on the (2, n) azimuths the window already has, and one on the weights."""
     e = azimuth[1] - azimuth[0]
     return math.degrees(float(np.sin(e[1:] - e[:-1]) @ w.turn_w[2:]) / turn_m)
+
+
+def _pair_excess(azimuth: FloatArray, signed_m: float) -> float:
+    """`_turn_excess` for the window's newest pair alone (its last two steps), degrees, signed as the
+    turn (`signed_m`: the pair's `turn_w`)."""
+    e1 = float(azimuth[1, -1] - azimuth[0, -1])
+    e0 = float(azimuth[1, -2] - azimuth[0, -2])
+    return math.degrees(math.sin(e1 - e0)) * (1.0 if signed_m > 0 else -1.0)
 
 
 def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:

@@ -56,7 +56,8 @@ MEASURE_TEXT = {
     "speed_cusum": "the CUSUM of the signed speed departures; empty where speed is not judged",
     "turn": "|turn_excess_deg| x the span weight, degrees; empty where turn is not judged (no turning "
     "pair, or the camera-to-GPS time offset not known to within `detector.turn.max_timing_s`)",
-    "turn_cusum": "the CUSUM of the signed turn excesses, degrees; empty where turn is not judged",
+    "turn_cusum": "the CUSUM of how far the GPS track's turns depart sideways from the camera's, metres, "
+    "each pair of steps once; empty where turn is not judged",
 }
 METRIC_FLOOR = ("sedcp", "hod_td")  # these flag only above detector.distance_floor_m per point too
 

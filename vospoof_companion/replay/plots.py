@@ -20,7 +20,7 @@ LABELS = {
     "hod_td": "HOD_TD",
     "course_cusum": "course CUSUM (m across)",
     "speed_cusum": "speed CUSUM (log)",
-    "turn_cusum": "turn CUSUM (deg)",
+    "turn_cusum": "turn CUSUM (m)",
 }
 
 

@@ -1,0 +1,94 @@
+"""The turn CUSUM on the campaign's point flights under the shipped defaults, its settings changed: how
+close it comes to its threshold on the clean flights whose turns are judged (orbits and corridors with
+the GPS latency configured), and how soon it declares the turning spoofs (the plan's turn family).
+
+Seconds where the campaign takes an hour (point flights only, no configs/paper.yaml): for sweeping the
+turn CUSUM's allowance and threshold against GPS noise (docs/beyond.md, Turns). `--all-configured`
+flies every clean orbit and corridor of the plan with its latency configured (the turn check on), for
+more turning hours than the plan's 30 %. Prints one line per clean flight that declared or came over
+60 % and per turning spoof, then JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from collections import Counter
+
+import numpy as np
+from vospoof_companion.bench.campaign import Plan, _params, _points, judge, scenario
+from vospoof_companion.detection.detector import detect_flight
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--hours", type=float, default=45.0, help="the campaign plan's --hours (default 45)")
+    ap.add_argument("--attacks", type=int, default=6, help="the plan's --attacks (default 6)")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--all-configured", action="store_true", help="every clean orbit and corridor timed")
+    ap.add_argument("--threshold", type=float, help="turn_cusum's threshold, m")
+    ap.add_argument("--allowance-deg", type=float, help="detector.turn.allowance_deg")
+    ap.add_argument("--allowance-run", type=float, help="detector.turn.allowance_run_m")
+    a = ap.parse_args()
+    p = _params(None)
+    changes = {
+        k: v
+        for k, v in (("turn_allowance_deg", a.allowance_deg), ("turn_allowance_run_m", a.allowance_run))
+        if v is not None
+    }
+    if a.threshold is not None:
+        changes["thresholds"] = {**p.thresholds, "turn_cusum": a.threshold}
+    p = dataclasses.replace(p, **changes)
+    threshold = p.thresholds["turn_cusum"]
+    plan = Plan(a.hours, a.attacks, 0.2, a.seed).flights("", ())
+    clean = [
+        f for f in plan if not f.video and f.attack is None and f.condition.shape in ("orbit", "corridor")
+    ]
+    if a.all_configured:
+        clean = [
+            dataclasses.replace(f, condition=dataclasses.replace(f.condition, latency_configured=True))
+            for f in clean
+        ]
+    clean = [f for f in clean if f.condition.latency_configured]
+    peaks, by, hours = [], Counter[str](), 0.0
+    for f in clean:
+        kfs, start, end = _points(f, scenario(f))
+        hours += (end - start) / 3600.0
+        outs = detect_flight(kfs, p)
+        decl = [o.change for o in outs if o.change is not None and o.change.kind == "spoofing_declared"]
+        peak = max((o.window.measures.get("turn_cusum", 0.0) for o in outs if o.window), default=0.0)
+        peaks.append(peak / threshold)
+        by.update("/".join(c.measures) for c in decl)
+        if decl or peak > 0.6 * threshold:
+            print(
+                f"{f.flight_id} ({f.condition.label()}): {len(decl)} declared, "
+                f"turn_cusum {peak / threshold:.0%}"
+            )
+    delays: dict[str, list[float | None]] = {}
+    for f in plan:
+        if f.video or f.attack is None or f.attack.family != "turn" or not f.condition.latency_configured:
+            continue
+        kfs, start, _ = _points(f, scenario(f))
+        j = judge(detect_flight(kfs, p), p, start, start + f.attack.onset_s)
+        delays.setdefault(f"{f.attack.size:g}", []).append(j.delay_s)
+        print(
+            f"{f.flight_id} ({f.condition.label()}): declared after {j.delay_s} s "
+            f"by {'/'.join(j.by)}, early {j.early}"
+        )
+    fig = {
+        "clean_flights": len(clean),
+        "clean_hours": round(hours, 2),
+        "declarations": sum(by.values()),
+        "by": dict(by),
+        "turn_cusum_peak_pct": {
+            q: round(100 * float(np.quantile(peaks, x)), 1) if peaks else None
+            for q, x in (("p50", 0.5), ("p90", 0.9), ("p99", 0.99), ("max", 1.0))
+        },
+        "turn_attacks_timed": {s: d for s, d in sorted(delays.items())},
+    }
+    print(json.dumps(fig))
+
+
+if __name__ == "__main__":
+    main()
