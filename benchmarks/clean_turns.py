@@ -1,12 +1,12 @@
 """The turn CUSUM on the campaign's point flights under the shipped defaults, its settings changed: how
-close it comes to its threshold on the clean flights whose turns are judged (orbits and corridors with
-the GPS latency configured), and how soon it declares the turning spoofs (the plan's turn family).
+close it comes to its threshold on the clean flights whose turns are judged (those with the GPS latency
+configured, 30 % of the plan's), and how soon it declares the turning spoofs (the plan's turn family).
 
 Seconds where the campaign takes an hour (point flights only, no configs/paper.yaml): for sweeping the
 turn CUSUM's allowance and threshold against GPS noise (docs/beyond.md, Turns). `--all-configured`
-flies every clean orbit and corridor of the plan with its latency configured (the turn check on), for
-more turning hours than the plan's 30 %. Prints one line per clean flight that declared or came over
-60 % and per turning spoof, then JSON.
+flies every clean point flight of the plan with its latency configured (the turn check on), for more
+turning hours; `--shapes orbit,corridor` only those. Prints one line per clean flight that declared or
+came over 60 % and per turning spoof, then JSON.
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=45.0, help="the campaign plan's --hours (default 45)")
     ap.add_argument("--attacks", type=int, default=6, help="the plan's --attacks (default 6)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--all-configured", action="store_true", help="every clean orbit and corridor timed")
+    ap.add_argument("--all-configured", action="store_true", help="every clean flight flown timed")
+    ap.add_argument("--shapes", default="", help="only these shapes, comma-separated (default: all)")
     ap.add_argument("--threshold", type=float, help="turn_cusum's threshold, m")
     ap.add_argument("--allowance-deg", type=float, help="detector.turn.allowance_deg")
     ap.add_argument("--allowance-run", type=float, help="detector.turn.allowance_run_m")
@@ -42,8 +43,11 @@ def main() -> None:
     p = dataclasses.replace(p, **changes)
     threshold = p.thresholds["turn_cusum"]
     plan = Plan(a.hours, a.attacks, 0.2, a.seed).flights("", ())
+    shapes = set(a.shapes.split(",")) if a.shapes else None
     clean = [
-        f for f in plan if not f.video and f.attack is None and f.condition.shape in ("orbit", "corridor")
+        f
+        for f in plan
+        if not f.video and f.attack is None and (shapes is None or f.condition.shape in shapes)
     ]
     if a.all_configured:
         clean = [

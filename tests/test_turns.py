@@ -14,6 +14,7 @@ from vospoof_companion.bench.campaign import _points as bench_points
 from vospoof_companion.bench.campaign import scenario as bench_scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.detection import detect_flight
+from vospoof_companion.detection.course_speed import TURN_CLIP
 from vospoof_companion.detection.params import shipped
 from vospoof_companion.geometry.geodesy import LocalTangentPlane
 from vospoof_companion.pipeline.events import ClockAligned, TurnCheck
@@ -122,30 +123,32 @@ def test_a_clean_fast_orbit_does_not_add_its_gps_noise_up_into_a_declaration(see
     """Fed each window's mean excess, the turn CUSUM counted each pair's noise in the k - 2 windows
     holding it: this flight declared 3 times (seed 742889, largest 137 % of the threshold). Fed each
     pair once, in metres, it stays well under its threshold."""
-    judged = [w for w in windows(fast_orbit(seed)) if w.judged]
+    outs = detect_flight(fast_orbit(seed), P)
+    judged = [o.window for o in outs if o.window and o.window.judged]
     assert sum(w.turn_pair_deg is not None for w in judged) > 300  # its turns are judged
     assert max(w.measures.get("turn_cusum", 0.0) for w in judged) < 0.9 * P.thresholds["turn_cusum"]
-    assert declarations(fast_orbit(seed)) == []
+    assert not [o for o in outs if o.change and o.change.kind == "spoofing_declared"]
 
 
-def test_the_turn_cusum_counts_each_pair_once_a_run_telescoping():
-    """A noise-free orbit exaggerated by 10 % from its onset: each window feeds its newest pair only,
-    (r - 1) x the camera's turn x the step in metres, so the sum grows by about that a keyframe, less
-    the allowance, and not k - 2 times as fast."""
+def test_the_turn_cusum_is_fed_each_pair_once_between_two_step_chords():
+    """A noise-free orbit exaggerated by 10 % from its onset: each window feeds one pair only (its
+    second newest), its excess measured between the two-step chords either side, (x_before + 2 x +
+    x_after) / 2, which on a steady orbit is 2 x (r - 1) x the camera's turn; in metres, times the
+    step. Inside the run the sum grows by that a keyframe less the angle's allowance (the run's was
+    paid once), not k - 2 times as fast."""
     sc = tr.orbit(1.1)
-    kfs = [
-        dataclasses.replace(k, timing_s=0.0)
-        for k in keyframes_from_scenario(sc, NoiseModel.none(), agl_m=100.0)
-    ]
+    clean = keyframes_from_scenario(sc, NoiseModel.none(), agl_m=100.0)
+    kfs = [dataclasses.replace(k, timing_s=0.0) for k in clean]
     ws = [w for w in windows(kfs, TURN_ONLY) if w.judged and w.turn_pair_time_s is not None]
-    fed = [w for w in ws if w.turn_pair_time_s[0] >= kfs[sc.onset].time_s]
     assert len({w.turn_pair_time_s for w in ws}) == len(ws)  # each pair is one window's
+    onset_s = kfs[sc.onset].time_s
+    fed = [w for w in ws if w.turn_pair_time_s[0] >= onset_s + 3 * (kfs[1].time_s - kfs[0].time_s)]
     pair = [abs(w.turn_pair_m) * math.sin(math.radians(w.turn_pair_deg)) for w in fed[:4]]
-    assert pair[1] == pytest.approx(0.1 * math.radians(12.0) * abs(fed[1].turn_pair_m), rel=0.1)
-    # inside the run: each pair adds its own, less the angle's allowance (the run's was paid once)
+    assert pair[1] == pytest.approx(2 * 0.1 * math.radians(12.0) * abs(fed[1].turn_pair_m), rel=0.1)
     allowance = [math.radians(P.turn_allowance_deg) * abs(w.turn_pair_m) for w in fed[1:4]]
     grown = fed[3].measures["turn_cusum"] - fed[0].measures["turn_cusum"]
-    assert grown == pytest.approx(sum(pair[1:]) - sum(allowance), abs=0.01)
+    clip = P.thresholds["turn_cusum"] * TURN_CLIP
+    assert grown == pytest.approx(sum(min(x, clip) for x in pair[1:]) - sum(allowance), abs=0.01)
 
 
 def test_the_timing_bound_is_the_sum_of_both_parts_and_says_what_is_missing():

@@ -35,7 +35,7 @@ detector:
     # far that moves the GPS track sideways (metres, each pair of steps counted once). Judged only
     # where the camera-to-GPS time offset is known (turn.max_timing_s).
     turn: 2.0
-    turn_cusum: 2.5
+    turn_cusum: 2.0
     # The GNSS receiver's own flag (GNSS_INTEGRITY.spoofing_state, the worst over the window: 1
     # NOT_SPOOFED, 2 MITIGATED, 3 DETECTED) flags above this: 2 counts DETECTED, 1 MITIGATED too. It
     # votes only where declare.measures names it (add gnss_spoofing there), in judged windows.
@@ -103,12 +103,13 @@ detector:
     max_timing_s: 0.03
     min_step_m: 10.0  # both GPS steps at least this long: a shorter step's heading is mostly GPS noise
     # The turn CUSUM (docs/beyond.md, Turns) is fed each pair of steps once, in metres: the shorter
-    # GPS step times how much more the GPS turns there. Its allowance is this angle times that step
-    # (inside a run of pairs the sum restarts from the run's lowest GPS error; VO's rotation error) ...
+    # GPS step times how much more the GPS turns there, measured between the two-step chords either
+    # side. Its allowance is this angle times that step (inside a run of pairs the sum restarts from
+    # the run's lowest GPS error; VO's rotation error) ...
     allowance_deg: 0.3
     # ... plus this once per run of consecutive pairs turning the same way: along a run the GPS
-    # errors telescope (a run adds its last step's cross-track error less its first's: 2 x 0.2 m
-    # white a fix in the simulator), each run's fresh
+    # errors telescope (a run adds its last chord's cross-track error less its first's), each run's
+    # fresh (an isolated pair's: sqrt(6) / 2 x 0.2 m white a fix in the simulator, 0.24 m)
     allowance_run_m: 0.2
   # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
   # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time

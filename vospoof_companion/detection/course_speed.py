@@ -22,7 +22,8 @@ the altitude is the height of the ground the camera sees.
 
 Turns, which course leaves out, are judged by how much more the GPS track turns than the camera's per
 step ("turn", `WindowResult.turn_excess_deg`, weighted by its span as course is) and its CUSUM
-("turn_cusum"), where the camera-to-GPS time offset is known. No reference is learned for it: the fit's
+("turn_cusum", in metres, each pair of steps fed once: `_pair_across`), where the camera-to-GPS time
+offset is known. No reference is learned for it: the fit's
 rotation, the mounting and the compass cancel in a heading *change*, and so does a constant time offset
 in a steady turn; what is left (VO's rotation error, hundredths of a degree a step) is below its
 allowance, and a learned reference would let a spoofer who starts in the trusted period set it.
@@ -235,27 +236,28 @@ class CourseSpeed:
         extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
 
     def _pair_across(self, w: WindowResult, extra: dict[str, float]) -> None:
-        """The turn CUSUM's sample: the window's news pair (its newest, which no other window feeds),
-        how far its GPS step lands beside where the GPS step before it, turned as the camera turned,
-        would put it (metres: the shorter step times the sine of the excess, signed as the turn).
+        """The turn CUSUM's sample: the window's news pair (its second newest, which no other window
+        feeds), how far its GPS track lands beside where the GPS track before it, turned as the camera
+        turned, would put it (metres: the pair's shorter step times the sine of its excess, signed as
+        the turn), the excess measured between the two-step chords either side (`window._pair_excess`).
 
-        Derivation. A pair's excess is the change, from one step to the next, of the angle from the
-        camera's step to the GPS step; GPS error turns a step of length L by its cross-track error
-        c / L. Times L, the pair's sample is c_m - c_(m-1) (the two steps about equally long: steady
-        speed), a second difference of the fixes' errors: sqrt(6) x the white error a fix (0.2 m in
-        the simulator: 0.49 m) for an isolated pair. Along a run of consecutive pairs turning the
-        same way the errors telescope, to c_last - c_first (2 x 0.2 = 0.4 m, and the slow error's
-        steps at either end), however long the run; fed each window's mean instead, as it once was,
-        each pair's noise was counted in the k - 2 windows holding it, and a clean 14 m/s orbit
-        declared 3 times in 20 min. Each run is charged `turn_allowance_run_m` (0.2 m) once, and
-        every pair the angle `turn_allowance_deg` (0.3 deg) times L: inside a run the sum restarts
-        from its lowest point (the CUSUM's max(0, ...)), so what it holds is c_now less the lowest
-        c of the run so far, which that per-pair charge keeps from reaching back far; it also covers
-        VO's rotation error, which does grow along a run. An isolated pair of 20 m steps is charged
-        0.3 m, about 0.6 of its noise; the threshold (2.5 m) is about five of its deviations, and a
+        Derivation. A step's excess angle (GPS less camera) is its cross-track GPS error c over its
+        length L, and a pair's excess the change of that angle: times L, c_after - c_before. With
+        single steps that is a second difference of three fixes' errors, sqrt(6) x the white error a
+        fix (0.2 m in the simulator: 0.49 m); between two-step chords, whose cross-track error is that
+        of their end fixes while a turn's excess is not shared, half of it (0.24 m). Along a run of
+        consecutive pairs turning one way the errors telescope to the run's end chords', however long
+        the run. Fed each window's mean instead, as it once was, each pair's noise was counted in the
+        k - 2 windows holding it, and a clean 14 m/s orbit declared 3 times in 20 min. Each run is
+        charged `turn_allowance_run_m` (0.2 m) once, and every pair the angle `turn_allowance_deg`
+        (0.3 deg) times L: inside a run the sum restarts from its lowest point (the CUSUM's
+        max(0, ...)), so what it holds is the error now less the run's lowest so far, which that
+        per-pair charge keeps from reaching back far; it also covers VO's rotation error, which grows
+        along a run. An isolated pair of 20 m steps is charged 0.3 m; the threshold is 2 m, and a
         sample is clipped to half of it (`TURN_CLIP`). A turn exaggerated by the ratio r adds
-        (r - 1) x the camera's turn x L a pair: 0.5 m a pair on an orbit of 100 m radius flown at
-        21 m steps at x1.1, about 0.75 m a bend on a corridor of 10-40 deg bends at x1.1 or x0.9."""
+        (r - 1) x the camera's turn x L: a corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m
+        (20 m steps), an orbit's pair twice its own (its neighbours turn too: 0.9 m a pair at 21 m steps
+        on 100 m radius)."""
         deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
         if deg is None or not signed_m or times is None:
             return

@@ -117,10 +117,12 @@ class WindowResult:
     # their GPS length: None where no pair is judged (no turn, or the time offset is not known)
     turn_excess_deg: float | None = None
     turn_span_m: float | None = None
-    # the same for one pair alone, the window's newest (into its last keyframe): as the window slides,
-    # every pair is that pair of one window only, so the turn CUSUM, fed these, counts each pair once
-    # (`detection/course_speed.py`); its weight (the shorter GPS step, metres, signed as the camera
-    # turns: + clockwise), and its three keyframes' times. None where that pair is not judged for turn
+    # the same for one pair alone, the window's second newest (into its second newest keyframe: the
+    # newest with a step after it), measured between the two-step chords either side
+    # (`detection/window.py` `_pair_excess`): as the window slides, every pair is that pair of one
+    # window only, so the turn CUSUM, fed these, counts each pair once (`detection/course_speed.py`);
+    # its weight (the shorter GPS step, metres, signed as the camera turns: + clockwise), and its
+    # three keyframes' times. None where that pair is not judged for turn
     turn_pair_deg: float | None = None
     turn_pair_m: float | None = None
     turn_pair_time_s: tuple[float, float, float] | None = None

@@ -422,8 +422,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     course_dot, course_m, step_dot, step_m = _straight_steps(w, d, length, a)
     turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
     turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
-    pair_m = float(w.turn_w[-1])  # the news pair's weight, signed as the camera turns
-    pair_deg = _pair_excess(azimuth, pair_m) if pair_m else None
+    pair_m = float(w.turn_w[-2])  # the news pair's weight (into keyframe k-2), signed as the turn
+    pair_deg = _pair_excess(w, azimuth, pair_m) if pair_m else None
     yaw0 = _first_yaw(w)
     # the newer half in metres: GPS against VO, scaled by the first keyframe's height (CT's unit)
     recent_gps, recent_vo = abs(gt_end - gt_half), abs(ct_end - ct_half) * agl0
@@ -457,7 +457,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         turn_pair_m=pair_m if pair_deg is not None else None,
         turn_pair_time_s=None
         if pair_deg is None
-        else (float(w.time_s[-3]), float(w.time_s[-2]), float(w.time_s[-1])),
+        else (float(w.time_s[-4]), float(w.time_s[-3]), float(w.time_s[-2])),
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
         recent_log_scale=math.log(recent_gps / recent_vo) if recent_gps > 0 and recent_vo > 0 else None,
         recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
@@ -529,12 +529,19 @@ def _turn_excess(w: FlightArrays, azimuth: FloatArray, turn_m: float) -> float:
     return math.degrees(float(np.sin(e[1:] - e[:-1]) @ w.turn_w[2:]) / turn_m)
 
 
-def _pair_excess(azimuth: FloatArray, signed_m: float) -> float:
-    """`_turn_excess` for the window's newest pair alone (its last two steps), degrees, signed as the
-    turn (`signed_m`: the pair's `turn_w`)."""
-    e1 = float(azimuth[1, -1] - azimuth[0, -1])
-    e0 = float(azimuth[1, -2] - azimuth[0, -2])
-    return math.degrees(math.sin(e1 - e0)) * (1.0 if signed_m > 0 else -1.0)
+def _pair_excess(w: FlightArrays, azimuth: FloatArray, signed_m: float) -> float:
+    """The turn excess of the window's news pair (into its second newest keyframe, the newest with a
+    step after it), degrees, signed as the turn (`signed_m`: the pair's `turn_w`), measured between
+    two-step chords: the change from the steps into keyframes k-4 and k-3 to those into k-2 and k-1
+    of the angle from the camera's track to the GPS's, where each neighbouring pair is steady (straight
+    or turning; else that side is the single step). A two-step chord's heading has half the GPS
+    noise of a step's, which a turn's excess does not share: (x_before + 2 x + x_after) / 2 of the
+    three pairs' excesses, whose GPS noise telescopes to the chords' ends (`CourseSpeed._pair_across`)."""
+    e = azimuth[1] - azimuth[0]
+    x = np.sin(e[-3:] - e[-4:-1])  # the pairs into keyframes k-3, k-2 and k-1
+    steady = (w.straight[-3] or w.turn_w[-3] != 0, w.straight[-1] or w.turn_w[-1] != 0)
+    excess = float(x[1]) + 0.5 * (float(x[0]) * steady[0] + float(x[2]) * steady[1])
+    return math.degrees(excess) * (1.0 if signed_m > 0 else -1.0)
 
 
 def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:
