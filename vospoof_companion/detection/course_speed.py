@@ -22,7 +22,8 @@ the altitude is the height of the ground the camera sees.
 
 Turns, which course leaves out, are judged by how much more the GPS track turns than the camera's per
 step ("turn", `WindowResult.turn_excess_deg`, weighted by its span as course is) and its CUSUM
-("turn_cusum"), where the camera-to-GPS time offset is known. No reference is learned for it: the fit's
+("turn_cusum", in metres, each pair of steps fed once: `_pair_across`), where the camera-to-GPS time
+offset is known. No reference is learned for it: the fit's
 rotation, the mounting and the compass cancel in a heading *change*, and so does a constant time offset
 in a steady turn; what is left (VO's rotation error, hundredths of a degree a step) is below its
 allowance, and a learned reference would let a spoofer who starts in the trusted period set it.
@@ -42,6 +43,10 @@ from vospoof_companion.detection.types import ChangePoint, WindowResult
 MIN_WEIGHT = 0.3
 PROVISIONAL = 3  # windows before a reference being learned is used
 CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
+# the turn CUSUM's samples are clipped to this share of its threshold: one pair's GPS error is a second
+# difference of three fixes, heavy-tailed (a clean rendered orbit's reached 1.8 m, a 5 deg excess at
+# 21 m), and the bends of a corridor that a spoof turns bring 0.4-0.9 m each
+TURN_CLIP = 0.5
 
 
 class Reference:
@@ -132,7 +137,11 @@ class CourseSpeed:
         # the course CUSUM once was, only to say which recent windows the fit looks at.
         self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
-        self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
+        # turn's in metres too: each window's news pair once, the allowance an angle (per metre)
+        self._turn_cusum = Cusum(
+            math.radians(p.turn_allowance_deg), t.get("turn_cusum", math.inf) * TURN_CLIP, p.window
+        )
+        self._turn_run: tuple[float, bool] | None = None  # the last pair fed: its newest time, its sign
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -174,7 +183,8 @@ class CourseSpeed:
         weight = self._weight(w.turn_span_m)
         if self._use_turn and w.turn_excess_deg is not None and weight >= MIN_WEIGHT:
             extra["turn"] = abs(w.turn_excess_deg * weight)
-            extra["turn_cusum"] = self._turn_cusum.update(w.turn_excess_deg * weight, whole)
+        if self._use_turn:
+            self._pair_across(w, extra)
         _carry(extra, "turn_cusum", self._turn_cusum)
         self._end_of_trust(w.center_time_s - self._t0)
         # completed in place: the window is the detector's own until `Detector.update` returns it
@@ -224,6 +234,40 @@ class CourseSpeed:
             allowance += self.p.course_allowance_run_m
         self._run_end = times[1]
         extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
+
+    def _pair_across(self, w: WindowResult, extra: dict[str, float]) -> None:
+        """The turn CUSUM's sample: the window's news pair (its second newest, which no other window
+        feeds), how far its GPS track lands beside where the GPS track before it, turned as the camera
+        turned, would put it (metres: the pair's shorter step times the sine of its excess, signed as
+        the turn), the excess measured between the two-step chords either side (`window._pair_excess`).
+
+        Derivation. A step's excess angle (GPS less camera) is its cross-track GPS error c over its
+        length L, and a pair's excess the change of that angle: times L, c_after - c_before. With
+        single steps that is a second difference of three fixes' errors, sqrt(6) x the white error a
+        fix (0.2 m in the simulator: 0.49 m); between two-step chords, whose cross-track error is that
+        of their end fixes while a turn's excess is not shared, half of it (0.24 m). Along a run of
+        consecutive pairs turning one way the errors telescope to the run's end chords', however long
+        the run. Fed each window's mean instead, as it once was, each pair's noise was counted in the
+        k - 2 windows holding it, and a clean 14 m/s orbit declared 3 times in 20 min. Each run is
+        charged `turn_allowance_run_m` (0.2 m) once, and every pair the angle `turn_allowance_deg`
+        (0.3 deg) times L: inside a run the sum restarts from its lowest point (the CUSUM's
+        max(0, ...)), so what it holds is the error now less the run's lowest so far, which that
+        per-pair charge keeps from reaching back far; it also covers VO's rotation error, which grows
+        along a run. An isolated pair of 20 m steps is charged 0.3 m; the threshold is 2 m, and a
+        sample is clipped to half of it (`TURN_CLIP`). A turn exaggerated by the ratio r adds
+        (r - 1) x the camera's turn x L: a corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m
+        (20 m steps), an orbit's pair twice its own (its neighbours turn too: 0.9 m a pair at 21 m steps
+        on 100 m radius)."""
+        deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
+        if deg is None or not signed_m or times is None:
+            return
+        length, sign = abs(signed_m), signed_m > 0
+        span = Span(times[0], times[2], w.where, w.newest)
+        allowance = self._turn_cusum.allowance * length
+        if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh
+            allowance += self.p.turn_allowance_run_m
+        self._turn_run = (times[2], sign)
+        extra["turn_cusum"] = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
