@@ -49,6 +49,9 @@ class ClockOffset:
     why: str = ""  # when not observable, why
     # how far off offset_s may be (`pipeline/timing.py`: the cost curve's valley); nan when not observable
     uncertainty_s: float = math.nan
+    # what it was told from: "heading" (the camera's rotation against the yaw, here) or "sway" (a
+    # strapdown camera's image shifts against the roll and pitch, `pipeline/sway_clock.py`)
+    method: str = "heading"
 
 
 class ClockOffsetEstimator:

@@ -16,6 +16,7 @@ ground station's tlog (give its frame times with `--frame-times`; a rough start 
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
@@ -24,6 +25,7 @@ from vospoof_companion.camera.frames import Frame
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.pipeline.clock import ClockOffset, ClockOffsetEstimator, ClockParams
 from vospoof_companion.pipeline.pipeline import track
+from vospoof_companion.pipeline.sway_clock import SwayClockEstimator
 from vospoof_companion.pipeline.telemetry import AttitudeSample
 from vospoof_companion.vo.odometry import TrackedFrame, VisualOdometry, VoParams
 
@@ -54,8 +56,11 @@ def align(
     """Track `frames` until the offset can be told, estimate it, and hand every frame on. `reread`
     opens the video again from its start: only for a strapdown camera's long flight without turns."""
     est = ClockOffsetEstimator(params)
+    sway = None if stabilized else SwayClockEstimator()
     for a in attitude:
         est.add_attitude(a.time_s, a.yaw_deg)
+        if sway is not None:
+            sway.add_attitude(a.time_s, a.roll_deg, a.pitch_deg)
     # the rotation about the optical axis is what is matched, so roll/pitch compensation (which needs
     # the attitude at a frame time not yet known) is left out: a stabilized camera's tracking exactly
     odometry = VisualOdometry(intrinsics, vo, stabilized=True)
@@ -64,6 +69,9 @@ def align(
     for f in frames:
         r = track(odometry, f)
         est.add_frame(f.time_s, r.heading_rad, r.chain)
+        if sway is not None:
+            kf = r.keyframe
+            sway.add_frame(f.time_s, r.chain, kf.step if kf else None, r.since_keyframe, kf is not None)
         if held is not None:
             held_bytes += 0 if stabilized else f.image.nbytes
             held.append(TrackedFrame(r) if stabilized else f)
@@ -71,11 +79,25 @@ def align(
                 held = None  # the strapdown frames are read again after the estimate
         if est.turn_deg >= ENOUGH_TURN * est.p.min_turn_deg:
             break
-    clock = est.estimate()
+        if sway is not None and sway.span_s >= sway.p.enough_s:
+            break
+    clock = _strapdown(sway, est) if sway is not None else est.estimate()
     if held is None:
         return Aligned(clock, iter(reread()))
     rest = (TrackedFrame(track(odometry, f)) for f in frames) if stabilized else frames
     return Aligned(clock, itertools.chain(held, rest))
+
+
+def _strapdown(sway: SwayClockEstimator, heading: ClockOffsetEstimator) -> ClockOffset:
+    """A strapdown camera's clock: from its sway where that tells it (every swaying flight, orbits
+    included, and sharper than the heading's), else from its turns as a stabilized camera's."""
+    clock = sway.estimate()
+    if clock.observable:
+        return clock
+    by_heading = heading.estimate()
+    if by_heading.observable:
+        return by_heading
+    return dataclasses.replace(by_heading, why=f"{by_heading.why}; {clock.why}")
 
 
 def estimate_clock_offset(

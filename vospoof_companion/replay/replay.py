@@ -245,8 +245,9 @@ def _clock(
         return Event(first, None, None, payload), frames
     a = align(frames, (a for _, a in data.attitude), s.intrinsics, s.vo, s.pipeline.stabilized, reread)
     c = a.clock
+    source = "estimated from the sway" if c.method == "sway" else "estimated"
     payload = ClockAligned(
-        c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
+        c.offset_s, source, c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
     )
     return Event(first, None, None, payload), a.frames
 
@@ -415,6 +416,11 @@ def clock_line(c: ClockAligned) -> str:
         return "camera clock: the recording's own (frames and telemetry replayed on the companion's clock)"
     if not c.observable:
         return f"camera clock: not estimated, frames taken as on the telemetry's clock ({c.why})"
+    if c.source == "estimated from the sway":
+        return (
+            f"camera clock: {c.offset_s:+.3f} s added to the frame times, from the strapdown camera's "
+            f"image shifts against ATTITUDE roll and pitch ({c.residual_deg:.2f} deg RMS unexplained)"
+        )
     return (
         f"camera clock: {c.offset_s:+.3f} s added to the frame times, from the camera's rotation against "
         f"ATTITUDE yaw ({c.turn_deg:.0f} deg of turns, {c.residual_deg:.2f} deg RMS)"
