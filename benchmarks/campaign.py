@@ -12,7 +12,9 @@ second run into the same --out flies only the flights not there yet (so `--hours
 
 Run: python benchmarks/campaign.py [--hours 6] [--attacks 6] [--video-share 0.2] [--seed 1]
          [--out out/campaign] [--workers 2 | --scheduler ADDRESS] [--doc docs/operating_curve.md]
-Last line: one JSON object with the headline figures.
+Last line: one JSON object with the headline figures. `--flights ID ...` flies only the named flights of
+the plan, here, one at a time, and prints their declarations (`--why ID ...`: a clean point flight with
+each part of its error left out).
 """
 
 from __future__ import annotations
@@ -521,6 +523,29 @@ def explain(plan: Plan, ids: Sequence[str]) -> dict[str, Any]:
     return fig
 
 
+def fly_named(plan: Plan, ids: Sequence[str], out: Path) -> dict[str, Any]:
+    """--flights: fly these flights of the plan here, one at a time (a rendered one is CPU-heavy), and
+    print each one's declarations under each config; nothing is written to --out's results."""
+    flights = {f.flight_id: f for f in plan.flights(str(out.resolve() / "work"), CONFIGS)}
+    if unknown := [i for i in ids if i not in flights]:
+        raise SystemExit(f"--flights: {', '.join(unknown)} not in this plan (--hours, --attacks, --seed)")
+    fig: dict[str, Any] = {}
+    for fid in ids:
+        r = flights[fid].run()
+        fig[fid] = {"error": r.error} if r.error else {"judged": r.judged, "windows": r.windows}
+        print(f"{fid} ({r.condition.label()}): {r.error or f'{r.judged} of {r.windows} windows judged'}")
+        for name, j in r.judgements.items():
+            fig[fid][name] = {"early": j.early, "first_false_s": j.first_false_s, "delay_s": j.delay_s}
+            print(
+                f"  {name}: {j.early} false declarations"
+                + (f" (first at {j.first_false_s} s, by {'/'.join(j.first_false_by)})" if j.early else "")
+                + ("" if r.attack is None else f", declared {_fmt(j.delay_s, ' s')} after the onset")
+                + (f" by {'/'.join(j.by)}" if j.by else "")
+            )
+    print(json.dumps(fig))
+    return fig
+
+
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--hours", type=float, default=6.0, help="clean flight hours (default 6)")
@@ -541,6 +566,13 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         help="re-fly these point flights of the plan "
         "with each part of their error left out, and print their declarations (nothing else)",
     )
+    ap.add_argument(
+        "--flights",
+        nargs="+",
+        metavar="FLIGHT",
+        help="fly these flights of the plan (clean or attacked, point or rendered) in this process, one "
+        "at a time, and print their declarations (nothing else; --out's results are left alone)",
+    )
     ap.add_argument("--report-only", action="store_true", help="fly nothing: report what --out holds")
     ap.add_argument("--doc", type=Path, help="write the figures and plots here (docs/operating_curve.md)")
     args = ap.parse_args(argv)
@@ -558,6 +590,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     )
     if args.why:
         return explain(plan, args.why)
+    if args.flights:
+        return fly_named(plan, args.flights, args.out)
     if args.report_only:
         done = load_results(args.out / RESULTS)
         ids = [f.flight_id for f in plan.flights("", CONFIGS)]

@@ -113,6 +113,19 @@ def test_why_re_flies_a_point_flight_with_each_part_of_its_error_left_out(capsys
     assert "clean-point-00000 (" in capsys.readouterr().out
 
 
+def test_flights_flies_named_flights_of_the_plan_and_prints_their_declarations(tmp_path, capsys):
+    campaign = campaign_module()
+    ids = ["clean-point-00000", "jump-100-point-000"]
+    fig = campaign.main([*TINY, "--out", str(tmp_path), "--flights", *ids])
+    assert set(fig) == set(ids) and fig["clean-point-00000"]["defaults"]["early"] == 0
+    assert fig["jump-100-point-000"]["defaults"]["delay_s"] is not None  # a 100 m jump: declared
+    out = capsys.readouterr().out
+    assert "clean-point-00000 (" in out and "after the onset" in out
+    assert not (tmp_path / "results.jsonl").exists()  # nothing written to --out's results
+    with pytest.raises(SystemExit, match="not in this plan"):
+        campaign.main([*TINY, "--flights", "clean-video-09999"])
+
+
 def test_a_flight_that_could_not_be_flown_is_listed_not_counted(tmp_path):
     campaign = campaign_module()
     plan = Plan(0.01, 1, 0.0, 1, clean_point_s=60.0, families=("jump",))

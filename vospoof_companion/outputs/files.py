@@ -261,11 +261,17 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("offset_s", "seconds added to the frame times: the camera's clock onto the telemetry's"),
             (
                 "source",
-                "estimated (rotation against ATTITUDE yaw), configured, or recorded (a run directory)",
+                "estimated (rotation against ATTITUDE yaw), estimated from the sway (a strapdown camera's "
+                "image shifts against ATTITUDE roll and pitch: docs/beyond.md, Time), configured, or "
+                "recorded (a run directory)",
             ),
             ("observable", "false when it could not be estimated (then offset_s is 0): see why"),
-            ("turn_deg", "how much the camera turned over the frames it was estimated on"),
-            ("residual_deg", "RMS heading disagreement at offset_s, degrees"),
+            ("turn_deg", "how much the camera turned over the frames it was estimated on (0 from the sway)"),
+            (
+                "residual_deg",
+                "RMS heading disagreement at offset_s, degrees (from the sway: the image jitter the tilt "
+                "leaves unexplained, in degrees of tilt)",
+            ),
             ("why", "why it could not be estimated, or what overrides it; empty otherwise"),
             (
                 "uncertainty_s",
