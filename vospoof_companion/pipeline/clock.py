@@ -78,6 +78,17 @@ class ClockOffsetEstimator:
     def turn_deg(self) -> float:
         return self._turn
 
+    def costs_at(self, offsets: FloatArray) -> FloatArray:
+        """The heading's cost (`_costs`) at these offsets, however little the camera turned (inf where
+        it cannot be computed): to choose between offsets another estimate cannot tell apart."""
+        if len(self._att) < 10 or len(self._frames) < 10:
+            return np.full(len(offsets), np.inf)
+        att = np.array(sorted(self._att))
+        t_att, yaw_att = att[:, 0], np.degrees(np.unwrap(np.radians(att[:, 1])))
+        fr = np.array(self._frames)
+        chains = np.unique(fr[:, 2], return_inverse=True)[1]
+        return _costs(offsets, fr[:, 0], fr[:, 1], chains, t_att, yaw_att)
+
     def estimate(self) -> ClockOffset:
         p = self.p
         if len(self._att) < 10 or len(self._frames) < 10:
@@ -108,7 +119,7 @@ class ClockOffsetEstimator:
         if contrast < p.min_contrast:
             why = f"no clear best offset (contrast {contrast:.1f}, {p.min_contrast:g} needed)"
             return ClockOffset(0.0, False, turn, math.sqrt(cost), len(fr), why)
-        rival = _rival(coarse, costs, best)
+        rival = alias_minimum(coarse, costs, best)
         if rival is not None and costs[rival] < p.min_contrast * max(cost, 1e-12):
             why = (
                 f"turns repeat: offsets {best:+.2f} s and {coarse[rival]:+.2f} s fit alike "
@@ -121,10 +132,16 @@ class ClockOffsetEstimator:
         return ClockOffset(offset, True, turn, math.sqrt(cost), len(fr), uncertainty_s=spread)
 
 
-def _rival(offsets: FloatArray, costs: FloatArray, best: float, ridge: float = 2.0) -> int | None:
+def alias_minimum(offsets: FloatArray, costs: FloatArray, best: float, ridge: float = 2.0) -> int | None:
     """The lowest local minimum of the cost in a valley of its own (a cost `ridge` times higher
     between it and the best): a periodic flight's alias, if any. Ripples in the best one's valley
     (a slow turn's) do not count."""
+    rivals = alias_minima(offsets, costs, best, ridge)
+    return rivals[0] if rivals else None
+
+
+def alias_minima(offsets: FloatArray, costs: FloatArray, best: float, ridge: float = 2.0) -> list[int]:
+    """Every such minimum (`alias_minimum`), the lowest first."""
     c = costs
     i_best = int(np.argmin(np.abs(offsets - best)))
     minima = np.flatnonzero((c[1:-1] <= c[:-2]) & (c[1:-1] <= c[2:]) & np.isfinite(c[1:-1])) + 1
@@ -135,7 +152,7 @@ def _rival(offsets: FloatArray, costs: FloatArray, best: float, ridge: float = 2
         peak = float(np.max(between[np.isfinite(between)]))
         if i != i_best and peak > ridge * max(float(c[i]), float(c[i_best])):
             rivals.append(i)
-    return None if not rivals else int(min(rivals, key=lambda i: c[i]))
+    return sorted(rivals, key=lambda i: float(c[i]))
 
 
 def _costs(

@@ -19,6 +19,7 @@ fed samples with their times.
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vospoof_companion.detection.types import VoStep
-from vospoof_companion.pipeline.clock import ClockOffset
+from vospoof_companion.pipeline.clock import ClockOffset, ClockOffsetEstimator, alias_minima
 from vospoof_companion.pipeline.timing import valley_half_width
 from vospoof_companion.vo.attitude import R_BODY_CAMERA
 
@@ -44,6 +45,9 @@ class SwayParams:
     # median offset must explain at most a quarter of what the best does (a sharp valley)
     min_explained: float = 0.3
     min_contrast: float = 4.0
+    # another offset in a valley of its own that explains this share of what the best does: a sway
+    # that repeats (one steady wobble), whose periods fit alike
+    max_rival: float = 0.95
     enough_s: float = 60.0  # frames over this long are enough to tell (a minute of sway)
     spacing_s: float = 0.2  # the second differences are taken over frames this far apart
 
@@ -93,7 +97,11 @@ class SwayClockEstimator:
                     math.cos(keyframe_step.rotation_rad), math.sin(keyframe_step.rotation_rad)
                 )
             self._frames.append((time_s, self._kf_pos, self._kf_frame, chain))
-        elif since_keyframe is not None and not since_keyframe.quality.degraded:
+        elif (
+            since_keyframe is not None
+            and not since_keyframe.quality.degraded
+            and cmath.isfinite(since_keyframe.translation)
+        ):
             s = since_keyframe
             frame = self._kf_frame * s.scale * complex(math.cos(s.rotation_rad), math.sin(s.rotation_rad))
             self._frames.append((time_s, self._kf_pos + self._kf_frame * s.translation, frame, chain))
@@ -102,33 +110,30 @@ class SwayClockEstimator:
     def span_s(self) -> float:
         return self._frames[-1][0] - self._frames[0][0] if self._frames else 0.0
 
-    def estimate(self) -> ClockOffset:
+    def estimate(self, heading: ClockOffsetEstimator | None = None) -> ClockOffset:
+        """The offset; `heading`'s cost (the camera's rotation against the yaw) chooses between offsets
+        the sway fits alike, where it tells them apart (a flight's sway may repeat: the simulator's
+        does every 29.97 s, within the 30 s searched)."""
         p = self.p
-        if len(self._att) < 10 or len(self._frames) < p.min_frames:
-            return ClockOffset(0.0, False, 0.0, math.nan, len(self._frames), "too few frames or ATTITUDE")
-        att = np.array(sorted(self._att))
+        att = np.array(sorted(a for a in self._att if all(map(math.isfinite, a))))
+        if len(att) < 10 or len(self._frames) < p.min_frames:
+            return _refused(len(self._frames), "too few frames or ATTITUDE")
         t_att, shift = att[:, 0], tilt_shift(att[:, 1], att[:, 2])
         fr = np.array(self._frames)
-        t, pos, frame, chain = fr[:, 0].real, fr[:, 1], fr[:, 2], fr[:, 3].real
-        # triples of frames `m` apart (about `spacing_s`: at a high frame rate the sway's change from one
-        # frame to the next drowns in tracking noise), in one chain and evenly spaced
-        m = max(1, round(p.spacing_s / float(np.median(np.diff(t))))) if len(t) > 1 else 1
-        if len(t) <= 2 * m:
-            return ClockOffset(0.0, False, 0.0, math.nan, len(t), "too few evenly spaced frames")
-        dt1, dt2 = t[m:-m] - t[: -2 * m], t[2 * m :] - t[m:-m]
-        ok = (
-            (chain[: -2 * m] == chain[2 * m :]) & (np.abs(dt1 - dt2) < 0.1 * np.maximum(dt1, dt2)) & (dt1 > 0)
-        )
-        idx = np.flatnonzero(ok)
-        if len(idx) < p.min_frames:
-            return ClockOffset(0.0, False, 0.0, math.nan, len(t), "too few evenly spaced frames")
+        t, pos, frame = fr[:, 0].real, fr[:, 1], fr[:, 2]
+        triples = _triples(t, fr[:, 3].real, p)
+        if triples is None:
+            return _refused(len(t), "too few evenly spaced frames")
+        idx, m = triples
         a = pos[idx] - 2 * pos[idx + m] + pos[idx + 2 * m]
         coarse = np.arange(-p.max_offset_s, p.max_offset_s + 1e-9, p.coarse_step_s)
-        costs = _costs(coarse, t, frame, (idx, m), a, t_att, shift)
+        costs = _costs(coarse, t, frame, triples, a, t_att, shift)
+        if not np.isfinite(costs).any():
+            return _refused(len(t), "ATTITUDE does not cover the frames at any offset searched")
         i_best = int(np.nanargmin(costs))
         best = float(coarse[i_best])
         fine = np.arange(best - 2 * p.coarse_step_s, best + 2 * p.coarse_step_s + 1e-12, p.fine_step_s)
-        fine_costs = _costs(fine, t, frame, (idx, m), a, t_att, shift)
+        fine_costs = _costs(fine, t, frame, triples, a, t_att, shift)
         i = int(np.nanargmin(fine_costs))
         offset, cost = float(fine[i]), float(fine_costs[i])
         median = float(np.nanmedian(costs))
@@ -137,11 +142,58 @@ class SwayClockEstimator:
             why = (
                 f"the sway explains {1 - cost:.0%} of the image's jitter at best, {1 - median:.0%} typically"
             )
-            return ClockOffset(0.0, False, 0.0, residual, len(t), why)
+            return _refused(len(t), why, residual)
+        if i_best in (0, len(coarse) - 1):
+            why = f"the best offset is at the edge of the +-{p.max_offset_s:g} s searched"
+            return _refused(len(t), why, residual)
+        alike = [r for r in alias_minima(coarse, costs, best) if 1 - costs[r] >= p.max_rival * (1 - cost)]
+        chosen = _told_apart(coarse[[i_best, *alike]], heading, p.min_contrast) if alike else best
+        if chosen is None:
+            others = ", ".join(f"{coarse[r]:+.2f} s" for r in alike)
+            return _refused(
+                len(t), f"the sway repeats: offsets {best:+.2f} s and {others} fit alike", residual
+            )
+        if chosen != best:  # the heading's choice among the sway's aliases: its valley searched finely
+            i_best = int(np.argmin(np.abs(coarse - chosen)))
+            fine = np.arange(
+                chosen - 2 * p.coarse_step_s, chosen + 2 * p.coarse_step_s + 1e-12, p.fine_step_s
+            )
+            fine_costs = _costs(fine, t, frame, triples, a, t_att, shift)
+            i = int(np.nanargmin(fine_costs))
+            offset = float(fine[i])
         spread = valley_half_width(fine, fine_costs, i)
         if math.isinf(spread):
             spread = valley_half_width(coarse, costs, i_best)
         return ClockOffset(offset, True, 0.0, residual, len(t), uncertainty_s=spread, method="sway")
+
+
+def _told_apart(offsets: FloatArray, heading: ClockOffsetEstimator | None, contrast: float) -> float | None:
+    """The one of `offsets` whose heading cost is `contrast` times lower than every other's; None when
+    none is (or there is no heading)."""
+    if heading is None:
+        return None
+    h = heading.costs_at(offsets)
+    order = np.argsort(h)
+    if not np.isfinite(h[order[0]]) or h[order[1]] < contrast * max(float(h[order[0]]), 1e-12):
+        return None
+    return float(offsets[order[0]])
+
+
+def _refused(frames: int, why: str, residual: float = math.nan) -> ClockOffset:
+    return ClockOffset(0.0, False, 0.0, residual, frames, why, method="sway")
+
+
+def _triples(t: FloatArray, chain: FloatArray, p: SwayParams) -> tuple[NDArray[np.intp], int] | None:
+    """The first frames of the triples compared, and their spacing `m` in frames (about `spacing_s`: at
+    a high frame rate the sway's change from one frame to the next drowns in tracking noise): frames
+    `m` apart in one chain, evenly spaced (a skipped frame breaks a second difference)."""
+    m = max(1, round(p.spacing_s / float(np.median(np.diff(t))))) if len(t) > 1 else 1
+    if len(t) <= 2 * m:
+        return None
+    dt1, dt2 = t[m:-m] - t[: -2 * m], t[2 * m :] - t[m:-m]
+    even = np.abs(dt1 - dt2) < 0.1 * np.maximum(dt1, dt2)
+    idx = np.flatnonzero((chain[: -2 * m] == chain[2 * m :]) & even & (dt1 > 0))
+    return (idx, m) if len(idx) >= p.min_frames else None
 
 
 def _costs(

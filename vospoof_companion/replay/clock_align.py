@@ -91,7 +91,7 @@ def align(
 def _strapdown(sway: SwayClockEstimator, heading: ClockOffsetEstimator) -> ClockOffset:
     """A strapdown camera's clock: from its sway where that tells it (every swaying flight, orbits
     included, and sharper than the heading's), else from its turns as a stabilized camera's."""
-    clock = sway.estimate()
+    clock = sway.estimate(heading)
     if clock.observable:
         return clock
     by_heading = heading.estimate()
