@@ -2,12 +2,15 @@
 in the same pass over the video as the detection.
 
 The video's frames are tracked until the camera has turned enough to tell, and their headings matched
-against the log's ATTITUDE yaw (`pipeline/clock.py`). A stabilized camera's tracks do not depend on the
-offset (only the frames' times do), so those tracks are the pipeline's: each frame is decoded and
-tracked once, the offset estimated, then every frame handed on with its time shifted. A strapdown
-camera's tracking needs the roll and pitch at each frame's time, which the offset decides: the frames
-seen while aligning are held (decoded) and tracked again, with the attitude, by the pipeline; a flight
-that turns too little for that within `MAX_HELD_BYTES` is read a second time instead.
+against the log's ATTITUDE yaw (`pipeline/clock.py`); a strapdown camera's are also matched by their
+image shifts against the roll and pitch, from a minute of frames (`pipeline/sway_clock.py`), which
+tells the offset where the heading cannot (a straight line, an orbit's steady turn). A stabilized
+camera's tracks do not depend on the offset (only the frames' times do), so those tracks are the
+pipeline's: each frame is decoded and tracked once, the offset estimated, then every frame handed on
+with its time shifted. A strapdown camera's tracking needs the roll and pitch at each frame's time,
+which the offset decides: the frames seen while aligning are held (decoded) and tracked again, with the
+attitude, by the pipeline; a flight that turns too little for that within `MAX_HELD_BYTES` is read a
+second time instead.
 
 Works the same for any recorder: the daemon's own recordings, or an action camera's video with a
 ground station's tlog (give its frame times with `--frame-times`; a rough start time is enough, within
@@ -57,6 +60,7 @@ def align(
     opens the video again from its start: only for a strapdown camera's long flight without turns."""
     est = ClockOffsetEstimator(params)
     sway = None if stabilized else SwayClockEstimator()
+    by_sway: ClockOffset | None = None
     for a in attitude:
         est.add_attitude(a.time_s, a.yaw_deg)
         if sway is not None:
@@ -79,19 +83,22 @@ def align(
                 held = None  # the strapdown frames are read again after the estimate
         if est.turn_deg >= ENOUGH_TURN * est.p.min_turn_deg:
             break
-        if sway is not None and sway.span_s >= sway.p.enough_s:
-            break
-    clock = _strapdown(sway, est) if sway is not None else est.estimate()
+        if sway is not None and by_sway is None and sway.span_s >= sway.p.enough_s:
+            by_sway = sway.estimate(est)  # once: where it cannot tell yet, the turns (or more sway) may
+            if by_sway.observable:
+                break
+    if sway is not None and not (by_sway and by_sway.observable):
+        by_sway = sway.estimate(est)  # over every frame seen
+    clock = est.estimate() if by_sway is None else _strapdown(by_sway, est)
     if held is None:
         return Aligned(clock, iter(reread()))
     rest = (TrackedFrame(track(odometry, f)) for f in frames) if stabilized else frames
     return Aligned(clock, itertools.chain(held, rest))
 
 
-def _strapdown(sway: SwayClockEstimator, heading: ClockOffsetEstimator) -> ClockOffset:
-    """A strapdown camera's clock: from its sway where that tells it (every swaying flight, orbits
-    included, and sharper than the heading's), else from its turns as a stabilized camera's."""
-    clock = sway.estimate(heading)
+def _strapdown(clock: ClockOffset, heading: ClockOffsetEstimator) -> ClockOffset:
+    """A strapdown camera's clock: from its sway (`clock`) where that tells it (every swaying flight,
+    orbits included, and sharper than the heading's), else from its turns as a stabilized camera's."""
     if clock.observable:
         return clock
     by_heading = heading.estimate()
