@@ -333,18 +333,24 @@ def goal_lines(results: Sequence[FlightResult]) -> tuple[dict[str, Any], list[st
             f"| {_fmt(_pct(d, 90), ' s')} | {'yes' if met else 'no'} |"
         )
         fig[f"goal {what}"] = med
-    errs = [
-        abs(j.onset_error_s)
-        for r in results
-        if r.attack and not r.error and (j := r.judgements["defaults"]).onset_error_s is not None
-    ]
-    within = sum(e <= ONSET_GOAL_S for e in errs)
-    onset_met = "yes" if errs and within == len(errs) else "no"
-    lines.append(
-        f"| reported onset within {ONSET_GOAL_S:g} s of the true one | {len(errs)} | {within} within "
-        f"| {_fmt(_pct(errs, 50), ' s')} | {_fmt(_pct(errs, 90), ' s')} | {onset_met} |"
-    )
-    fig["onset_error_p90_s"] = _pct(errs, 90)
+    # the true onset as configured, and the first moment the spoofed GPS departs from the truth (a
+    # turning spoof's on a corridor: the next bend; a redirection's while hovering: the next move)
+    for key, what in (
+        ("onset_error_s", "the configured onset"),
+        ("departure_error_s", "the GPS's first departure"),
+    ):
+        errs = [
+            abs(e)
+            for r in results
+            if r.attack and not r.error and (e := getattr(r.judgements["defaults"], key)) is not None
+        ]
+        within = sum(e <= ONSET_GOAL_S for e in errs)
+        onset_met = "yes" if errs and within == len(errs) else "no"
+        lines.append(
+            f"| reported onset within {ONSET_GOAL_S:g} s of {what} | {len(errs)} | {within} within "
+            f"| {_fmt(_pct(errs, 50), ' s')} | {_fmt(_pct(errs, 90), ' s')} | {onset_met} |"
+        )
+        fig[f"{key.removesuffix('_s')}_p90_s"] = _pct(errs, 90)
     return fig, lines
 
 

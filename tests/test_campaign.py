@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from vospoof_companion.bench.campaign import FlightResult, Plan
+from vospoof_companion.bench.campaign import FlightResult, Plan, first_departure, scenario
+from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion
 from vospoof_companion.sim.scenario import load_scenario, spoofed_track
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -121,3 +122,26 @@ def test_a_flight_that_could_not_be_flown_is_listed_not_counted(tmp_path):
     text, fig = campaign.report(lost, plan, "python benchmarks/campaign.py", None)
     assert fig["errors"] == len(flights) and fig["clean_hours"] == 0
     assert "nothing was judged" in text
+
+
+def test_a_turning_spoofs_gps_departs_at_the_first_bend_after_its_onset_a_jumps_at_once():
+    """On a corridor the turning spoof's GPS is exactly true along the straight it starts on (a turn
+    ratio changes nothing there): the campaign reports the onset error from that first departure too."""
+    flights = {f.flight_id: f for f in Plan(45, 6, 0.2, 1).flights("", ())}
+    for fid, lo, hi in (("turn-0.8-point-002", 1.0, 30.0), ("jump-10-point-002", 0.0, 0.1)):
+        f = flights[fid]
+        assert f.attack is not None
+        sc = scenario(f)
+        onset = float(sc["start_unix_s"]) + f.attack.onset_s
+        departed = first_departure(sc)
+        assert departed is not None and lo <= departed - onset <= hi
+        kfs = [k for k in keyframes_from_motion(sc, NoiseModel.none(), seed=1) if k.gps is not None]
+        clean = keyframes_from_motion(
+            {**sc, "spoof": {**sc["spoof"], "onset_s": None}}, NoiseModel.none(), seed=1
+        )
+        for k, c in zip(kfs, clean, strict=True):  # the GPS is the truth until it departs
+            assert c.gps is not None and k.gps is not None
+            if k.time_s < departed:
+                assert (k.gps.lat_deg, k.gps.lon_deg) == pytest.approx(
+                    (c.gps.lat_deg, c.gps.lon_deg), abs=1e-9
+                )

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from vospoof_companion.bench.campaign import CampaignFlight, Condition, scenario
+from vospoof_companion.bench.campaign import CampaignFlight, Condition, Plan, _params, _points, scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection.course_speed import CourseSpeed, Reference, median
@@ -347,3 +347,22 @@ def test_each_straight_run_pays_the_run_allowance_on_its_first_step():
         alone = apart.update(window(2 * i, course=2.0)).measures["course_cusum"]  # a step apart
     assert along == pytest.approx(10 * (across - step_allowance) - p.course_allowance_run_m)
     assert alone == pytest.approx(10 * (across - step_allowance - p.course_allowance_run_m))
+
+
+def test_a_small_redirections_onset_is_fitted_where_it_began_not_where_the_sum_last_left_zero():
+    """The campaign's point flight redirection-1-point-002 (a 1 deg redirection on a line at 6.6 m/s,
+    declared by course_cusum 41 s after its onset): the step CUSUM's sum had left zero at the onset,
+    but the fit of the steps alone from there (and 9 before), the later of it and the windows' fit,
+    put the onset 33.7 s late. One fit to both, over the kept history, every sample measured against
+    the same reference, puts it within 2 s."""
+    flight = next(f for f in Plan(45, 6, 0.2, 1).flights("", ()) if f.flight_id == "redirection-1-point-002")
+    kfs, start, _ = _points(flight, scenario(flight))
+    assert flight.attack is not None
+    onset = start + flight.attack.onset_s
+    declared = [
+        o.change
+        for o in detect_flight(kfs, _params(None))
+        if o.change is not None and o.change.kind == "spoofing_declared"
+    ]
+    assert declared and declared[0].measures == ("course_cusum",)
+    assert declared[0].onset_time_s is not None and abs(declared[0].onset_time_s - onset) <= 2.0

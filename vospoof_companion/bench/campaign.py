@@ -30,7 +30,8 @@ from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, Keyframe
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion
-from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.scenario import load_scenario, spoofed_track
+from vospoof_companion.sim.simulate import true_motion
 
 CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
 SHAPES = ("line", "survey", "orbit", "corridor", "stops")
@@ -52,6 +53,7 @@ GOALS: Mapping[str, tuple[str, float, str, float, float, tuple[float, float], fl
     "1 deg redirection on a 120 m survey": ("redirection", 1.0, "survey", 120.0, 10.0, (150.0, 250.0), 10.0),
 }
 OBSERVE_S = 180.0  # an attacked flight goes on this long after the onset; not declared by then: missed
+DEPARTED_M = 0.01  # the spoofed GPS track is this far from the true one: it has departed from the truth
 VIDEO_EXTENT_M = 500.0  # a rendered flight stays within about this (the ground is drawn at 0.25 m)
 # the rendered camera: small and slow enough for hours of video on two cores (docs/operating_curve.md)
 VIDEO_CAMERA = {"camera.width": 320, "camera.height": 240, "camera.fps": 5.0}
@@ -119,6 +121,8 @@ class Judgement:
     delay_s: float | None  # from the onset to the first declaration after it (its window's last keyframe)
     by: tuple[str, ...] = ()  # what declared first (after the onset on an attacked flight)
     onset_error_s: float | None = None  # the declaration's reported onset less the true one
+    # ... less the first moment the spoofed GPS departs from the truth (`first_departure`)
+    departure_error_s: float | None = None
     cusum_peak: Mapping[str, float] = field(default_factory=dict)  # largest value / threshold, clean part
     first_false_s: float | None = None  # a false declaration's time after the start (to find its cause)
     first_false_by: tuple[str, ...] = ()
@@ -285,6 +289,7 @@ def _fly(flight: CampaignFlight) -> FlightResult:
     else:
         kfs, start, end = _points(flight, sc)
     onset = None if flight.attack is None else start + flight.attack.onset_s
+    departed = None if onset is None else first_departure(sc)
     base = FlightResult(
         flight.flight_id,
         flight.video,
@@ -298,7 +303,7 @@ def _fly(flight: CampaignFlight) -> FlightResult:
         outs = detect_flight(kfs, _params(path))
         ws = [o.window for o in outs if o.window is not None]
         windows, judged = max(windows, len(ws)), max(judged, sum(w.judged for w in ws))
-        judgements[name] = judge(outs, _params(path), start, onset)
+        judgements[name] = judge(outs, _params(path), start, onset, departed)
     return dataclasses.replace(base, windows=windows, judged=judged, judgements=judgements)
 
 
@@ -368,9 +373,27 @@ def why(flight: CampaignFlight) -> dict[str, int]:
     return out
 
 
-def judge(outs: Sequence[DetectorOutput], p: DetectorParams, start: float, onset: float | None) -> Judgement:
-    """Declarations, the first one's delay after the onset, and each CUSUM's largest value over the
-    clean part of the flight as a share of its threshold."""
+def first_departure(sc: dict[str, Any]) -> float | None:
+    """When the spoofed GPS track (noiseless) first departs from the true one by `DEPARTED_M`: the
+    configured onset for a jump or a drift, the first movement after it for a redirection or a velocity
+    spoof (a hovering drone's GPS is not moved), and the first turn after it for a turning spoof (on a
+    corridor's straight the GPS is exactly true until the next bend). None: it never departs."""
+    m = true_motion(sc)  # sampled densely, as the point flights' GPS is made from it
+    east, north = spoofed_track(m.time_s, m.east, m.north, sc["spoof"], float(m.time_s[0]))
+    off = np.hypot(east - m.east, north - m.north) > DEPARTED_M
+    return float(m.time_s[np.argmax(off)]) if off.any() else None
+
+
+def judge(
+    outs: Sequence[DetectorOutput],
+    p: DetectorParams,
+    start: float,
+    onset: float | None,
+    departed: float | None = None,
+) -> Judgement:
+    """Declarations, the first one's delay after the onset, its reported onset less the configured one
+    and less the GPS's first departure from the truth (`departed`), and each CUSUM's largest value over
+    the clean part of the flight as a share of its threshold."""
     decl = [o for o in outs if o.change is not None and o.change.kind == "spoofing_declared" and o.window]
     early = [o for o in decl if onset is None or (o.window is not None and o.window.end_time_s < onset)]
     after = [o for o in decl if o not in early]
@@ -381,13 +404,15 @@ def judge(outs: Sequence[DetectorOutput], p: DetectorParams, start: float, onset
         for m in CUSUMS
         if (t := p.thresholds.get(m))
     }
-    delay = onset_error = None
+    delay = onset_error = departure_error = None
     by: tuple[str, ...] = ()
     if first is not None and first.window is not None and first.change is not None and onset is not None:
         delay = round(first.window.end_time_s - onset, 2)
         by = first.change.measures
         if first.change.onset_time_s is not None:
             onset_error = round(first.change.onset_time_s - onset, 2)
+            if departed is not None:
+                departure_error = round(first.change.onset_time_s - departed, 2)
     f = early[0] if early else None
     return Judgement(
         declarations=len(decl),
@@ -395,6 +420,7 @@ def judge(outs: Sequence[DetectorOutput], p: DetectorParams, start: float, onset
         delay_s=delay,
         by=by,
         onset_error_s=onset_error,
+        departure_error_s=departure_error,
         cusum_peak=peak,
         first_false_s=None if f is None or f.window is None else round(f.window.end_time_s - start, 1),
         first_false_by=() if f is None or f.change is None else f.change.measures,

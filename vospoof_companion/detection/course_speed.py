@@ -32,9 +32,10 @@ from __future__ import annotations
 
 import math
 import statistics
+from collections import deque
 
 from vospoof_companion.detection.params import DetectorParams
-from vospoof_companion.detection.sequential import Cusum, Span
+from vospoof_companion.detection.sequential import Cusum, Series, Span, estimate_joint
 from vospoof_companion.detection.types import ChangePoint, WindowResult
 
 # windows spanning less than this fraction of `reference_span_m` (hover, slow flight) are not judged for
@@ -42,6 +43,8 @@ from vospoof_companion.detection.types import ChangePoint, WindowResult
 MIN_WEIGHT = 0.3
 PROVISIONAL = 3  # windows before a reference being learned is used
 CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
+# course samples kept for its change point: a 1 deg redirection at 4 m/s took 98 steps to declare
+COURSE_HISTORY = 256
 
 
 class Reference:
@@ -126,11 +129,13 @@ class CourseSpeed:
         self._course_cusum = Cusum(
             math.radians(p.course_allowance_deg), t.get("course_cusum", math.inf), p.window
         )
-        # ... and its change point fitted to the windows' course departures (degrees, each window's
-        # straight steps): they overlap, so a change reaches them as the ramp the fit knows, and a
-        # corner's windows still judge their straight legs where the sum is fed no step. Summed as
-        # the course CUSUM once was, only to say which recent windows the fit looks at.
-        self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
+        # its change point is fitted to the steps it is fed and to the windows' course departures
+        # (degrees, each window's straight steps: they overlap, so a change reaches them as the ramp
+        # the fit knows, and a corner's windows still judge their straight legs where the sum is fed
+        # no step), both kept as measured (course offset, length or weight, span) so that the fit
+        # measures every sample against the same reference
+        self._course_steps: deque[tuple[float, float, Span]] = deque(maxlen=COURSE_HISTORY)
+        self._course_windows: deque[tuple[float, float, Span]] = deque(maxlen=COURSE_HISTORY)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
         self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
@@ -155,7 +160,7 @@ class CourseSpeed:
             dev = self._departure(self.course, "course_offset_deg", w, w.course_offset_deg, self._course_m)
             if dev is not None:
                 extra["course"] = abs(dev * weight)
-                self._course_windows.update(dev * weight, whole)
+                self._course_windows.append((w.course_offset_deg, weight, whole))
         if self._use_course:
             self._step_across(w, extra)
         _carry(extra, "course_cusum", self._course_cusum)
@@ -187,21 +192,40 @@ class CourseSpeed:
 
     def change_point(self, name: str) -> ChangePoint | None:
         """Where the departure a CUSUM (`CUSUMS`) holds began, fitted to its recent samples now: asked
-        when it declares (the fit is too dear for every window). Course's is fitted twice, to its own
-        steps and to the windows' departures, and the later of the two is taken, the earlier lower
-        bound kept: noise the sums gathered before the onset can pull either fit early, seldom both
-        (the steps leave a survey's corners uncovered, and one noisy step before a corner put its
-        onset 24-27 s early; the windows overlap, and a clean line's wander before the onset put it
-        10-13 s early), while neither is put late by a departure that lasts."""
+        when it declares (the fit is too dear for every window)."""
         if name == "course_cusum":
-            fits = [c for c in (self._course_windows.change_point, self._course_cusum.change_point) if c]
-            if not fits:
-                return None
-            later = max(fits, key=lambda c: c.onset.time_s)
-            return ChangePoint(later.onset, min(c.earliest_s for c in fits))
+            return self._course_change()
         cusums = {"speed_cusum": self._speed_cusum, "turn_cusum": self._turn_cusum}
         cusum = cusums.get(name)
         return None if cusum is None else cusum.change_point
+
+    def _course_change(self) -> ChangePoint | None:
+        """Course's change point: one fit (`estimate_joint`) to the steps the CUSUM was fed and to the
+        windows' departures, over the whole kept history, every sample measured against the reference
+        in use now. Before, each was fitted alone from where its sum last left zero, and the later of
+        the two taken: on the campaign's small redirections the sum had often left zero after the
+        onset (a fit that cannot see it puts it late, 30-170 s on 1-2 deg), the samples were measured
+        against a reference still being learned (it absorbed part of the departure: not the constant
+        offset the fit allows for), and the later of two noisy fits is late."""
+        ref = self.course.current()
+        if ref is None or not (self._course_steps or self._course_windows):
+            return None
+        steps = Series(
+            [length * math.sin(math.radians(_wrap(o - ref))) for o, length, _ in self._course_steps],
+            [span for *_, span in self._course_steps],
+            self._course_cusum.clip,
+        )
+        windows = Series(
+            [_wrap(o - ref) * weight for o, weight, _ in self._course_windows],
+            [span for *_, span in self._course_windows],
+            self.p.thresholds.get("course", math.inf),
+        )
+        c = self._course_cusum
+        if c.value > 0:
+            sign = 1.0 if c.high >= c.low else -1.0
+        else:  # declared by the windows' votes alone: their recent departure's sign
+            sign = 1.0 if sum(windows.xs[-self.p.window :]) >= 0 else -1.0
+        return estimate_joint([steps, windows], sign)
 
     def _step_across(self, w: WindowResult, extra: dict[str, float]) -> None:
         """The course CUSUM's sample: how far the window's news (its second newest step, which no other
@@ -216,14 +240,14 @@ class CourseSpeed:
         if ref is None or offset is None or not length or times is None:
             return
         across = length * math.sin(math.radians(_wrap(offset - ref)))
-        span = Span(times[0], times[1], w.where, w.newest)
+        self._course_steps.append((offset, length, Span(times[0], times[1], w.where, w.newest)))
         allowance = self._course_cusum.allowance * length + self.p.course_allowance_mps * (
             times[1] - times[0]
         )
         if times[0] != self._run_end:  # a new run: its first fix's error is fresh
             allowance += self.p.course_allowance_run_m
         self._run_end = times[1]
-        extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
+        extra["course_cusum"] = self._course_cusum.update(across, allowance=allowance)
 
     def _recent(self, w: WindowResult) -> float | None:
         """The newer half-window's weighted departure from the speed reference, for the CUSUM."""

@@ -107,12 +107,59 @@ def estimate_change(xs: list[float], spans: list[Span], sign: float, clip: float
     keyframe at or before it, the last fix known genuine; its lower bound the earliest candidate of the
     same shape within `BOUND_LOGLIK` of the best, the noise's variance taken from what the best fit
     leaves."""
-    x = np.asarray(xs, dtype=np.float64)
-    start = np.array([s.start_s for s in spans])
-    end = np.array([s.end_s for s in spans])
-    knots = np.unique(np.concatenate([start, end, [s.where.time_s for s in spans]]))
-    knots = knots[knots >= spans[0].where.time_s]
+    return estimate_joint([Series(xs, spans, clip)], sign)
+
+
+@dataclass(frozen=True)
+class Series:
+    """One measure's samples of a departure (as measured, unclipped), their stretches and their clip."""
+
+    xs: list[float]
+    spans: list[Span]
+    clip: float
+
+
+def estimate_joint(series: list[Series], sign: float) -> ChangePoint | None:
+    """One change time fitted to several measures of the same departure at once (`estimate_change`'s
+    fit for each, on common candidate times): each series' cost is divided by its own noise variance
+    (what its best fit leaves), so that the sum is the joint log-likelihood's, and its minimum is the
+    change. Two measures with independent errors (course's steps, each counted once, and its windows,
+    whose overlap averages out a step's noise) pull the fit where both see the departure, where either
+    alone is pulled by its own noise; the lower bound is the earliest candidate within `BOUND_LOGLIK`
+    of the best."""
+    series = [s for s in series if s.xs]
+    if not series:
+        return None
+    first = min(s.spans[0].where.time_s for s in series)
+    knots = np.unique(
+        np.concatenate(
+            [[t for sp in s.spans for t in (sp.start_s, sp.end_s, sp.where.time_s)] for s in series]
+        )
+    )
+    knots = knots[knots >= first]
     tau = np.sort(np.concatenate([knots, (knots[1:] + knots[:-1]) / 2]))
+    total = np.zeros((2, len(tau)))
+    null = 0.0
+    for s in series:
+        cost, offset_only = _costs(s, tau, sign)
+        var = max(float(cost.min()) / max(len(s.xs) - 3, 1), 1e-12)  # the noise's, from the best fit
+        total += cost / var
+        null += offset_only / var
+    i, j = np.unravel_index(int(np.argmin(total)), total.shape)
+    best = float(total[i, j])
+    if not best < null:  # no change explains more than an offset
+        return None
+    plausible = tau[total[i] <= best + 2.0 * BOUND_LOGLIK]
+    return ChangePoint(_place([sp for s in series for sp in s.spans], float(tau[j])), float(plausible.min()))
+
+
+def _costs(s: Series, tau: np.ndarray, sign: float) -> tuple[np.ndarray, float]:
+    """The series' least-squares cost (shape: ramp, pulse; candidate) of a change at each `tau`, its
+    size of sign `sign` and its offset in closed form, each residual's square capped at the clip's;
+    and the cost of an offset alone."""
+    x = np.asarray(s.xs, dtype=np.float64)
+    start = np.array([sp.start_s for sp in s.spans])
+    end = np.array([sp.end_s for sp in s.spans])
     width = np.maximum(end - start, 1e-9)[:, None]
     shapes = np.stack(
         [
@@ -120,24 +167,15 @@ def estimate_change(xs: list[float], spans: list[Span], sign: float, clip: float
             ((start[:, None] < tau) & (tau <= end[:, None])).astype(np.float64),  # pulse: it holds tau
         ]
     )  # (shape, sample, tau)
-    # per shape and candidate, the least-squares size (of sign `sign`) and offset in closed form
-    n = len(x)
     centred = shapes - shapes.mean(axis=1, keepdims=True)  # (shape, sample, tau)
     spread = np.einsum("kit,kit->kt", centred, centred)
     size = np.einsum("kit,i->kt", centred, x - x.mean()) / np.where(spread > 0, spread, 1.0)
     size = np.where(size * sign > 0, size, 0.0)
     residual = x[None, :, None] - size[:, None, :] * shapes
     sq = (residual - residual.mean(axis=1, keepdims=True)) ** 2
-    if math.isfinite(clip):  # an outlier costs at most what it could add to the sum
-        np.minimum(sq, clip * clip, out=sq)
-    cost = sq.sum(axis=1)  # (shape, tau)
-    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
-    best = float(cost[i, j])
-    if not best < float(((x - x.mean()) ** 2).sum()):  # no change explains more than an offset
-        return None
-    var = max(best / max(n - 3, 1), 1e-12)  # the noise's variance, from what the fit leaves
-    plausible = tau[cost[i] <= best + 2.0 * BOUND_LOGLIK * var]
-    return ChangePoint(_place(spans, float(tau[j])), float(plausible.min()))
+    if math.isfinite(s.clip):  # an outlier costs at most what it could add to the sum
+        np.minimum(sq, s.clip * s.clip, out=sq)
+    return sq.sum(axis=1), float(((x - x.mean()) ** 2).sum())
 
 
 def _place(spans: list[Span], tau: float) -> Onset:
