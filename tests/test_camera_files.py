@@ -9,7 +9,7 @@ from vospoof_companion.camera.files import (
     default_times_path,
     read_times_csv,
 )
-from vospoof_companion.camera.frames import FrameSourceError
+from vospoof_companion.camera.frames import FrameSourceError, ReadAhead
 from vospoof_companion.camera.intrinsics import Intrinsics
 from vospoof_companion.cvcompat import cv2
 from vospoof_companion.sim.ground import make_ground
@@ -121,3 +121,39 @@ def test_reduced_decode_gives_grey_frames_at_the_working_size(tmp_path):
         assert np.abs(ref.astype(int) - b.image.astype(int)).mean() < 3.0
     with pytest.raises(ValueError, match="reduce"):
         VideoFileSource(tmp_path / "camera.avi", reduce=3)
+
+
+def test_read_ahead_gives_the_same_frames_and_stops_with_the_source(tmp_path):
+    """Replay's decode in a thread of its own (`ReadAhead`): the same frames, in order, as read in
+    line; closed half-way, its thread (blocked on a full queue) ends before the capture is released."""
+    frames = synthetic_frames(10)
+    w = VideoWriter(tmp_path / "camera.avi", 320, 240, 10.0)
+    for f in frames:
+        w.write(f.image, f.time_s)
+    w.close()
+    inline = list(VideoFileSource(tmp_path / "camera.avi", reduce=2).frames())
+    src = VideoFileSource(tmp_path / "camera.avi", reduce=2)
+    ahead = list(src.frames(ahead=3))
+    src.close()
+    assert [f.index for f in ahead] == [f.index for f in inline] == list(range(10))
+    same = [np.array_equal(a.image, b.image) and a.jpeg == b.jpeg for a, b in zip(ahead, inline, strict=True)]
+    assert all(same)
+    src = VideoFileSource(tmp_path / "camera.avi", reduce=2)
+    it = src.frames(ahead=2)
+    assert next(it).index == 0
+    thread = src._ahead._thread
+    src.close()
+    assert not thread.is_alive()
+
+
+def test_read_ahead_raises_the_iterators_error_in_its_place():
+    def items():
+        yield 1
+        yield 2
+        raise FrameSourceError("camera.avi: torn")
+
+    got = []
+    with pytest.raises(FrameSourceError, match="torn"):
+        for x in ReadAhead(items(), 1):
+            got.append(x)
+    assert got == [1, 2]

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError
+from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError, ReadAhead
 from vospoof_companion.cvcompat import cv2
 
 log = logging.getLogger(__name__)
@@ -167,6 +167,7 @@ class VideoFileSource:
         fourcc = int(self._cap.get(cv.CAP_PROP_FOURCC)).to_bytes(4, "little").decode("ascii", "replace")
         self._raw_jpeg = fourcc.upper() == "MJPG" and bool(self._cap.set(cv.CAP_PROP_FORMAT, -1))
         self._jpeg: bytes | None = None
+        self._ahead: ReadAhead[Frame] | None = None
 
     def _read(self, defer: bool = False) -> tuple[bool, NDArray[np.uint8] | None]:
         """(False, None) at the end; (True, None) for a frame that does not decode (skipped, counted).
@@ -191,9 +192,14 @@ class VideoFileSource:
         h, w = gray.shape
         return True, cv.resize(gray, (w // self.reduce, h // self.reduce), interpolation=cv.INTER_AREA)
 
-    def frames(self) -> Iterator[Frame]:
-        for frame, _ in self._frames(defer=False):
-            yield frame
+    def frames(self, ahead: int = 0) -> Iterator[Frame]:
+        """`ahead` > 0: read and decoded in a thread of their own, up to that many frames ahead
+        (`ReadAhead`; replay: the decode beside VO's tracking); the frames are the same."""
+        frames = (frame for frame, _ in self._frames(defer=False))
+        if ahead <= 0:
+            return frames
+        self._ahead = ReadAhead(frames, ahead, name=f"read {self.path.name}")
+        return iter(self._ahead)
 
     def frames_deferred(self) -> Iterator[tuple[Frame, Callable[[], NDArray[np.uint8] | None] | None]]:
         """As `frames`, but an MJPG frame comes undecoded (its image empty) with the function that
@@ -229,6 +235,8 @@ class VideoFileSource:
             )
 
     def close(self) -> None:
+        if self._ahead is not None:
+            self._ahead.close()  # its thread reads the capture: stopped first
         self._cap.release()
 
 

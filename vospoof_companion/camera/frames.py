@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+import queue
+import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,3 +74,59 @@ class FrameSource(Protocol):
 
 class FrameSourceError(RuntimeError):
     """A camera source cannot be opened or read; the message names the source."""
+
+
+T = TypeVar("T")
+
+
+class ReadAhead(Generic[T]):
+    """An iterator run in its own thread, up to `n` items ahead of the one consuming them: a replay's
+    video is read and decoded (OpenCV lets go of the GIL) while VO tracks the frames before, on a second
+    core where there is one. The items and their order are the iterator's own, so a replay's results
+    are the same; its exception is raised to the consumer, in its place. `close` stops the thread and
+    waits for it, so the iterator's resources (a video file) can be released after it."""
+
+    def __init__(self, items: Iterator[T], n: int, name: str = "read-ahead") -> None:
+        self._q: queue.Queue[tuple[str, object]] = queue.Queue(maxsize=max(1, n))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(items,), name=name, daemon=True)
+        self._thread.start()
+
+    def _run(self, items: Iterator[T]) -> None:
+        try:
+            for item in items:
+                if not self._put(("item", item)):
+                    return
+        except BaseException as e:  # raised to the consumer, where it would have been
+            self._put(("error", e))
+            return
+        self._put(("end", None))
+
+    def _put(self, entry: tuple[str, object]) -> bool:
+        """False once closed (the consumer is gone)."""
+        while not self._stop.is_set():
+            try:
+                self._q.put(entry, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def __iter__(self) -> Iterator[T]:
+        while not self._stop.is_set():
+            kind, value = self._q.get()
+            if kind == "end":
+                return
+            if kind == "error":
+                assert isinstance(value, BaseException)
+                raise value
+            yield value  # type: ignore[misc]
+
+    def close(self) -> None:
+        self._stop.set()
+        while self._thread.is_alive():
+            try:  # unblock a put that waits for room
+                self._q.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        self._thread.join()

@@ -57,6 +57,10 @@ from vospoof_companion.vo.odometry import TrackedFrame
 
 log = logging.getLogger(__name__)
 
+# a video's frames are read and decoded this many ahead of VO, in a thread of their own (`ReadAhead`):
+# the decode, a third of a replay, beside the tracking; the frames, so the results, are the same
+READ_AHEAD = 8
+
 
 @dataclass
 class ReplayResult:
@@ -225,7 +229,7 @@ def _frames(
     def read() -> Iterator[Frame]:
         v = VideoFileSource(video, frame_times, reduce=reduce, max_fps=s.vo.max_fps)  # as the daemon tracks
         sources.append(v)
-        return _checked_size(v.frames(), intr)
+        return _checked_size(v.frames(ahead=READ_AHEAD), intr)
 
     frames = read()
     result.camera = f"video {video}"
