@@ -141,6 +141,7 @@ def test_read_ahead_gives_the_same_frames_and_stops_with_the_source(tmp_path):
     src = VideoFileSource(tmp_path / "camera.avi", reduce=2)
     it = src.frames(ahead=2)
     assert next(it).index == 0
+    assert src._ahead is not None
     thread = src._ahead._thread
     src.close()
     assert not thread.is_alive()

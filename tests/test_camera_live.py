@@ -3,6 +3,7 @@
 import asyncio
 import dataclasses
 import itertools
+import threading
 import time
 
 import numpy as np
@@ -11,12 +12,14 @@ from numpy.typing import NDArray
 from vospoof_companion.camera.files import decode_reduction
 from vospoof_companion.camera.frames import Frame, FrameRateCap, FrameSourceError
 from vospoof_companion.camera.live import (
+    PAUSE_STEP_S,
     UNTRACKED_BATCH,
     Grab,
     OpenCvCamera,
     PacedFileCamera,
     ThreadedCamera,
     gray_pipeline,
+    pause,
     picamera2_config,
     picamera2_grab,
     sensor_wall,
@@ -164,6 +167,23 @@ def test_a_paced_file_camera_stamps_frames_when_due_however_late_the_grab(tmp_pa
     time.sleep(0.35)  # the thread was starved for a third of a second
     late = cam.grab()
     assert late.exposed_wall - first.exposed_wall == pytest.approx(0.1, abs=1e-6)
+
+
+@pytest.mark.realtime
+def test_a_paced_camera_s_pause_sleeps_its_time_and_ends_when_stopped():
+    """The file camera paces by `time.sleep` (half the CPU of a timed Event.wait a wake-up), yet a stop
+    still ends its pause within PAUSE_STEP_S, not at the frame's due time."""
+    stop = threading.Event()
+    t0 = time.monotonic()
+    pause(stop, 0.05)
+    assert time.monotonic() - t0 >= 0.05
+    threading.Timer(0.05, stop.set).start()
+    t0 = time.monotonic()
+    pause(stop, 10.0)
+    assert time.monotonic() - t0 < 0.05 + PAUSE_STEP_S + 0.2
+    t0 = time.monotonic()
+    pause(stop, 10.0)  # already stopped: at once
+    assert time.monotonic() - t0 < 0.01
 
 
 def test_the_decode_is_as_small_as_vo_still_works_from():

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from vospoof_companion.camera.files import VideoFileSource
 from vospoof_companion.camera.frames import Frame
-from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs
+from vospoof_companion.daemon.recording import Recorder, RecordSettings, run_dirs, take_queued
 from vospoof_companion.mavlink.tlog import read_tlog
 
 from daemon_harness import both, daemon_process, declared, run_daemon, said, small_flight, started
@@ -344,3 +344,29 @@ def test_a_run_replays_decoded_as_the_daemon_decoded_it(tmp_path):
         assert len(got) == 5 and all(f.reduce == 2 for f in got), kind
         assert got[0].image.shape[:2] == (24, 32), kind
     assert got[0].image.ndim == 3  # the grey JPEG as any recorded JPEG: VO takes its grey
+
+
+@pytest.mark.realtime
+def test_the_writer_takes_what_is_queued_in_batches_not_a_wake_up_an_item():
+    """At 200 items a second (a 30 fps camera's frames and the telemetry, recorded), the writer's loop
+    comes round about once a nap, taking everything queued, in order, none lost."""
+    import queue
+    import threading
+    import time
+
+    q: queue.Queue = queue.Queue(2000)
+
+    def produce():
+        for i in range(60):
+            q.put(("msg", i))
+            time.sleep(0.005)
+        q.put(("stop", None))
+
+    threading.Thread(target=produce).start()
+    got: list[tuple[str, int | None]] = []
+    calls = 0
+    while not got or got[-1][0] != "stop":
+        got += take_queued(q, 0.1)
+        calls += 1
+    assert [i for k, i in got[:-1]] == list(range(60))
+    assert calls <= 12  # one an item (61) before

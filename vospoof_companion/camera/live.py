@@ -442,6 +442,22 @@ def sensor_wall(sensor_ns: int | None, boottime_s: float, wall_s: float) -> floa
     return wall_s - age if 0.0 <= age < 2.0 else None
 
 
+PAUSE_STEP_S = 0.1  # a pause looks at its stop flag this often
+
+
+def pause(stop: threading.Event, seconds: float) -> None:
+    """Sleep `seconds`, or until `stop` is set (seen within PAUSE_STEP_S). `time.sleep` rather than
+    `stop.wait`: a timed `Event.wait` takes a condition and two locks, about twice the CPU of a sleep
+    per wake-up (120 against 65 us on the project's 2-core machine), and a paced file camera wakes
+    30 times a second (`docs/daemon.md`, Figures)."""
+    end = time.monotonic() + seconds
+    while not stop.is_set():
+        left = end - time.monotonic()
+        if left <= 0:
+            return
+        time.sleep(min(left, PAUSE_STEP_S))
+
+
 class PacedFileCamera(ThreadedCamera):
     """A video file played as if live: frame i is delivered at open + (t_i - t_0) / speed."""
 
@@ -487,7 +503,7 @@ class PacedFileCamera(ThreadedCamera):
         due = self._start + (f.time_s - self._t0) / self.speed
         wait = due - self.clock()
         if wait > 0:
-            self._stop.wait(wait)
+            pause(self._stop, wait)
         # exposed when due, however late the grab (a loaded CPU); decoded only if the loop takes it
         return Grab(None if decode else f.image, f.jpeg, due, f.reduce, decode=decode)
 

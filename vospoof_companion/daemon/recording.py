@@ -61,6 +61,9 @@ FLUSH_S = 1.0
 FREE_CHECK_S = 10.0  # how often the card's free space is checked against record.min_free_mb
 CARD_SHARE = 0.5  # record.max_mb unset: the recordings may use this share of the card
 QUEUE_ITEMS = 2000  # ~1 min of telemetry, or seconds of video, before anything is shed
+# the writer takes what is queued every this often, all of it, instead of waking for each frame and message
+# (~60 a second at 30 fps, each timed wake-up of a queue ~120 us of CPU on the project's machine)
+WRITER_NAP_S = 0.1
 DIR_MODE, FILE_MODE = 0o750, 0o640
 # Keys whose value is a secret (key material): a run records that one was set, never the value.
 SECRET_KEYS = frozenset({"signing_passphrase"})
@@ -276,14 +279,12 @@ class Recorder:
             w.open()
             next_flush = time.monotonic() + FLUSH_S
             next_free = time.monotonic() + FREE_CHECK_S
-            while True:
-                try:
-                    kind, item = self._q.get(timeout=FLUSH_S)
-                except queue.Empty:
-                    kind, item = "", None
-                if kind == "stop":
-                    break
-                w.handle(kind, item)
+            stop = False
+            while not stop:
+                for kind, item in take_queued(self._q, WRITER_NAP_S):
+                    stop = stop or kind == "stop"
+                    if not stop:
+                        w.handle(kind, item)
                 if time.monotonic() >= next_flush:
                     w.flush()
                     next_flush = time.monotonic() + FLUSH_S
@@ -294,6 +295,20 @@ class Recorder:
         except Exception as e:  # a full card, or anything else: said once, and detection goes on
             w.close(sync=False)
             self._failed(_why(e))
+
+
+def take_queued(q: queue.Queue[tuple[str, Any]], nap_s: float) -> list[tuple[str, Any]]:
+    """Everything `q` holds now; when it holds nothing, nothing, after a nap of `nap_s`: a writer that
+    calls this in a loop wakes about 1/nap_s times a second, however many items come (`WRITER_NAP_S`)."""
+    items: list[tuple[str, Any]] = []
+    try:
+        while True:
+            items.append(q.get_nowait())
+    except queue.Empty:
+        pass
+    if not items:
+        time.sleep(nap_s)
+    return items
 
 
 class _QuotaFull(Exception):
