@@ -5,14 +5,14 @@ import math
 
 import numpy as np
 import pytest
-from vospoof_companion.bench.campaign import CampaignFlight, Condition, scenario
+from vospoof_companion.bench.campaign import Attack, CampaignFlight, Condition, scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection.course_speed import CourseSpeed, Reference, median
 from vospoof_companion.detection.decision import Declarer
 from vospoof_companion.detection.detector import detect_flight
 from vospoof_companion.detection.sequential import Cusum, Span
-from vospoof_companion.detection.types import Onset, WindowResult
+from vospoof_companion.detection.types import Onset, SpeedSteps, WindowResult
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion
 
 P = detector_params(load_config(None))
@@ -21,9 +21,13 @@ P = detector_params(load_config(None))
 STEP_M = 20.0  # `window`'s steps: 8 of them, 2 s apart
 
 
-def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, recent=None, step=None):
+def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, news=None, step=None):
     """Window i: keyframes i-4 .. i+4, 2 s apart; its news step (into keyframe i+3, `step_offset_deg`)
-    has the window's course unless `step` is given."""
+    has the window's course unless `step` is given; its steps' GPS lengths are STEP_M x e^log_scale,
+    the newest's (speed's news) `news` x STEP_M where given."""
+    gps = [STEP_M * math.exp(log_scale)] * 8
+    if news is not None:
+        gps[-1] = news * STEP_M
     return WindowResult(
         center_index=i,
         center_time_s=1000.0 + 2 * i,
@@ -42,8 +46,7 @@ def window(i, course=0.0, log_scale=0.0, span=160.0, straight=None, level=0.0, r
         step_span_m=STEP_M,
         step_time_s=(1004.0 + 2 * i, 1006.0 + 2 * i),
         log_scale=log_scale,
-        recent_log_scale=log_scale if recent is None else recent,
-        recent_span_m=span / 2,
+        speed_steps=SpeedSteps(tuple(992.0 + 2 * (i + j) for j in range(9)), tuple(gps), (STEP_M,) * 8),
         level_mismatch=level,
     )
 
@@ -162,25 +165,25 @@ def test_the_change_point_is_fitted_to_the_ramp_not_where_the_sum_left_zero(size
     assert np.median(new) < np.median(old) - 1.0
 
 
-def test_the_change_point_of_a_jump_is_the_window_it_entered():
-    """A GPS jump moves the value of the windows that hold it and of none after (a pulse): the speed
-    CUSUM's samples are the windows' newer halves (centre to end)."""
+def test_the_change_point_of_a_jump_is_the_step_it_entered():
+    """A GPS jump lengthens the GPS steps it ramps over (SITL's 50 m glitch: over 1 s) and none after
+    (a pulse): the speed CUSUM's samples are the windows' news steps, each clipped to the threshold,
+    so the two steps of the ramp declare and the change point is the first's start."""
     cs = CourseSpeed(P)
     for i in range(20):
         cs.update(window(i, log_scale=0.002 * (-1) ** i))
-    jump = 1000.0 + 2 * 40 + 1.0  # between keyframes 40 and 41
-    first = None
+    jump = 1008.0 + 2 * 36  # the ramp: the steps into keyframes 41 and 42, window 37's and 38's news
+    declared = []
     for i in range(20, 60):
-        inside = 1000.0 + 2 * i < jump <= 1008.0 + 2 * i  # the newer half holds the jump
-        x = 0.3 if inside else 0.004 * (-1) ** i
-        w = cs.update(window(i, log_scale=x / 2, recent=x))
+        news = 2.0 if i in (37, 38) else 1.0 + 0.004 * (-1) ** i  # 20 m longer each
+        w = cs.update(window(i, log_scale=0.0, news=news))
         if w.flags.get("speed_cusum"):
-            first = w
+            declared.append(i)
             break
-    assert first is not None
+    assert declared == [38]
     cp = cs.change_point("speed_cusum")
     assert cp is not None
-    assert abs(cp.onset.time_s - jump) <= 1.0 and cp.onset.index == 40 and cp.earliest_s <= jump
+    assert abs(cp.onset.time_s - jump) <= 2.0 and cp.earliest_s <= jump + 1.0
 
 
 def test_the_fit_starts_where_the_sum_last_left_zero_less_a_lead():
@@ -254,16 +257,27 @@ def test_a_reference_that_could_not_be_learned_is_reported_once_with_why():
     assert cs.speed.value is not None
 
 
-def test_the_speed_cusum_is_fed_the_newer_half_of_each_window():
+def test_the_speed_cusum_counts_each_step_once_in_metres():
+    """Each window feeds its newest step: how much longer it is on the GPS than the camera's, metres,
+    less the allowance (a share of its length, a speed times its duration). A window not judged for
+    speed (here: a slope) leaves its step to the next judged one, whose sample takes both: the run
+    goes on, and pays no second run allowance."""
     cs = CourseSpeed(P)
     for i in range(20):
-        cs.update(window(i, log_scale=0.001 * (-1) ** i))
-    # a x1.1 speed spoof that has reached the newer half of the windows only: the whole-window ratio
-    # is still under the per-window threshold, but the CUSUM has started to add it up
-    out = [cs.update(window(20 + i, log_scale=0.03, recent=0.095)) for i in range(3)]
+        cs.update(window(i))
+    # a x1.05 speed spoof on the news steps only: the whole windows' ratio has not seen it
+    out = [cs.update(window(20 + i, news=1.05)) for i in range(3)]
     assert not any(w.flags["speed"] for w in out)
-    # each adds (0.095 x 0.8 (the half-window weight) - 0.03 (the allowance))
-    assert [w.measures["speed_cusum"] for w in out] == pytest.approx([0.046, 0.092, 0.138], abs=0.003)
+    each = 1.0 - STEP_M * P.speed_allowance - 2.0 * P.speed_allowance_mps  # 20 m x 5 %, less both
+    # each sample is the mean of its step's and the one before's (the first: a clean one)
+    values = [w.measures["speed_cusum"] for w in out]
+    assert values == pytest.approx([each - 0.5, 2 * each - 0.5, 3 * each - 0.5], abs=0.05)
+    cs.update(window(23, news=1.05, level=0.5))  # not judged for speed: its step waits
+    w = window(24, news=1.05)
+    gps = (*w.speed_steps.gps_m[:6], 1.05 * STEP_M, 1.05 * STEP_M)  # window 23's news, and its own
+    w = cs.update(dataclasses.replace(w, speed_steps=dataclasses.replace(w.speed_steps, gps_m=gps)))
+    # both steps in one sample, no run allowance: (2 + 1) / 2 m, less the mean of both allowances
+    assert w.measures["speed_cusum"] == pytest.approx(4.5 * each - 0.5, abs=0.05)
 
 
 def test_the_course_reference_waits_for_its_trusted_distance():
@@ -347,3 +361,34 @@ def test_each_straight_run_pays_the_run_allowance_on_its_first_step():
         alone = apart.update(window(2 * i, course=2.0)).measures["course_cusum"]  # a step apart
     assert along == pytest.approx(10 * (across - step_allowance) - p.course_allowance_run_m)
     assert alone == pytest.approx(10 * (across - step_allowance - p.course_allowance_run_m))
+
+
+# the campaign's goal flight "x1.05 velocity on a line" (goal-velocity-1.05-line-point-005: 100 m up,
+# 10 m/s, the GPS latency 0.05 s off): (condition, seed, onset after the start)
+LINE_X105 = (
+    Condition("line", 100.0, 10.0, 119.0, 267.8, 1400.0, 0.0, 0.0, 272966, False, 1.926, 0.154, False, False),
+    171600,
+    87.8,
+)
+
+
+def test_a_x1_05_velocity_spoof_on_a_line_is_declared_within_10_s():
+    """Summed over each window's news step in metres, x1.05 at 10 m/s adds 0.5 m a second less its
+    allowance; fed each window's newer half in log (each step in (k-1)/2 windows, 0.03 allowed a
+    window against 0.049), it took 22.8 s at the median on the campaign's goal flights."""
+    condition, seed, onset = LINE_X105
+    attack = Attack("velocity", 1.05, onset)
+    flight = CampaignFlight("goal", False, condition, attack, seed, "", ())
+    sc = scenario(flight)
+    kfs = keyframes_from_motion(sc, NoiseModel(), seed=seed, gps_lag_s=condition.gps_latency_s - 0.1)
+    outs = detect_flight(kfs, P)
+    decl = [o for o in outs if o.change is not None and o.change.kind == "spoofing_declared"]
+    t_onset = float(sc["start_unix_s"]) + onset
+    assert decl and decl[0].window is not None and decl[0].change is not None
+    assert 0.0 < decl[0].window.end_time_s - t_onset <= 10.0
+    assert decl[0].change.measures == ("speed_cusum",)
+    assert decl[0].change.onset_time_s is not None and abs(decl[0].change.onset_time_s - t_onset) <= 2.0
+    clean = [
+        o.window.measures.get("speed_cusum", 0.0) for o in outs if o.window and o.window.end_time_s < t_onset
+    ]
+    assert max(clean) < 0.6 * P.thresholds["speed_cusum"]  # and its clean part well under

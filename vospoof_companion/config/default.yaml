@@ -27,9 +27,12 @@ detector:
     course: 1.2
     course_cusum: 2.0
     # log(GPS distance / VO distance in metres, scaled by the height above ground) departing from its
-    # reference (0.05 is 5 %), and its CUSUM.
+    # reference (0.05 is 5 %, per window), and a CUSUM of how much longer the GPS track is than the
+    # camera's (metres, each step counted once): GPS error telescopes along the track, a velocity
+    # spoof of x adds (x - 1) x distance. Its largest value on the campaign's 108 clean point flights
+    # (50.4 h): 1.88 m (benchmarks/clean_speed.py).
     speed: 0.04
-    speed_cusum: 0.15
+    speed_cusum: 2.5
     # Through turns, where course is not judged: how much more the GPS track turns than the camera's
     # per step, in each turn's direction (degrees, weighted by length), and its CUSUM. Judged only where
     # the camera-to-GPS time offset is known (turn.max_timing_s).
@@ -88,7 +91,19 @@ detector:
     # log(GPS distance / VO distance) while GPS is genuine (altitude bias, lens focal error); null:
     # learned over the trusted period.
     log_scale: null
-    allowance: 0.03
+    # The speed CUSUM's allowance (docs/beyond.md, Speed), in metres along a stretch of steps: this
+    # fraction of the camera's length (the learned reference's own error, p50 0.27 %, p90 0.78 % on
+    # the campaign's clean point flights; VO's scale noise, 1 % a step in the simulator, a random walk)
+    allowance: 0.012
+    # ... plus this speed times the stretch's duration: the Gauss-Markov part of GPS error wanders
+    # with time (0.75 m an axis over 60 s)
+    allowance_mps: 0.04
+    # ... plus this once per run of contiguous steps: each run starts from a fresh fix's error
+    # (0.2 m white a fix)
+    allowance_run_m: 0.3
+    # ... plus this time times the camera's speed change over the stretch: a GPS latency error of dt
+    # puts each fix speed x dt along the track (0.05-0.3 s in the campaign against 0.1 s told)
+    allowance_latency_s: 0.2
     # Speed is judged only where VO's height change across the window matches the altitude's within
     # this (log): over a slope, a ridge or a valley the altitude is not the camera's height above ground.
     max_level_mismatch: 0.03

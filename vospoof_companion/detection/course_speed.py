@@ -35,12 +35,14 @@ import statistics
 
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.sequential import Cusum, Span
-from vospoof_companion.detection.types import ChangePoint, WindowResult
+from vospoof_companion.detection.types import ChangePoint, SpeedSteps, WindowResult
 
 # windows spanning less than this fraction of `reference_span_m` (hover, slow flight) are not judged for
 # course and speed, nor learned from: their angle and scale are mostly GPS noise
 MIN_WEIGHT = 0.3
 PROVISIONAL = 3  # windows before a reference being learned is used
+# the speed reference learns from windows whose ends the camera flies this close in speed (log)
+MAX_END_SPEED_CHANGE = 0.1
 CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
 
 
@@ -66,31 +68,38 @@ class Reference:
         self._learn_s, self._min, self._accept, self._angle = learn_s, min_windows, accept, angle
         self._learn_m = learn_m
         self._samples: list[float] = []
+        self._second: list[float] = []  # samples not to be learned from, but better than none
 
-    def departure(self, t0: float, t: float, x: float, track_m: float = 0.0) -> tuple[float | None, bool]:
+    def departure(
+        self, t0: float, t: float, x: float, track_m: float = 0.0, learn: bool = True
+    ) -> tuple[float | None, bool]:
         """x less the reference (None: too early to tell) at window time t (t0: the first judged
-        window's; `track_m`: the track flown since, as `learn_m` counts it), and whether the reference
-        has just become final."""
+        window's; `track_m`: the track flown since, as `learn_m` counts it; `learn`: whether x is a
+        sample to learn from, or only one to use while too few of those have been seen), and whether
+        the reference has just become final."""
         if self.value is not None:
             return self._less(x, self.value), False
-        ref = self._median() if len(self._samples) >= PROVISIONAL else None
+        ref = self.current()
         dev = None if ref is None else self._less(x, ref)
         if dev is None or abs(dev) <= self._accept:
-            self._samples.append(x)
-        if t - t0 > self._learn_s and len(self._samples) >= self._min and track_m >= self._learn_m:
-            self.value = self._median()
+            (self._samples if learn else self._second).append(x)
+        if t - t0 > self._learn_s and self.samples >= self._min and track_m >= self._learn_m:
+            self.value = self.current()
             return dev, True
         return dev, False
 
     @property
     def samples(self) -> int:
-        return len(self._samples)
+        return len(self._samples) + len(self._second)
 
     def current(self) -> float | None:
         """The reference in use: final, or provisional (None while too few windows have been seen)."""
         if self.value is not None:
             return self.value
-        return self._median() if len(self._samples) >= PROVISIONAL else None
+        if len(self._samples) >= PROVISIONAL:  # the better samples, once there are enough of them
+            return self._median()
+        either = self._samples + self._second
+        return median(either, self._angle) if len(either) >= PROVISIONAL else None
 
     def _median(self) -> float:
         return median(self._samples, self._angle)
@@ -131,7 +140,11 @@ class CourseSpeed:
         # corner's windows still judge their straight legs where the sum is fed no step. Summed as
         # the course CUSUM once was, only to say which recent windows the fit looks at.
         self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
+        # speed's in metres of track along it, the allowance a fraction (per metre)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
+        # when the last stretch fed to the speed CUSUM ended, and the camera's speed over its last step
+        self._speed_run: tuple[float | None, float] = (None, 0.0)
+        self._speed_prev: tuple[float, float, float] | None = None  # its sample, allowance and start
         self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
         self._trusted_over = False
@@ -162,14 +175,10 @@ class CourseSpeed:
         weight = self._weight(w.gps_span_m)
         level = w.level_mismatch is not None and abs(w.level_mismatch) <= self.p.max_level_mismatch
         if self._use_speed and w.log_scale is not None and level and weight >= MIN_WEIGHT:
-            dev = self._departure(self.speed, "speed_log_scale", w, w.log_scale)
+            dev = self._departure(self.speed, "speed_log_scale", w, w.log_scale, learn=_even(w))
             if dev is not None:
                 extra["speed"] = abs(dev * weight)
-                recent = self._recent(w)
-                if recent is not None:
-                    # the newer half: from the centre to the end
-                    half = Span(w.center_time_s, w.end_time_s, w.where, w.newest)
-                    extra["speed_cusum"] = self._speed_cusum.update(recent, half)
+            self._step_along(w, extra)
         _carry(extra, "speed_cusum", self._speed_cusum)
         weight = self._weight(w.turn_span_m)
         if self._use_turn and w.turn_excess_deg is not None and weight >= MIN_WEIGHT:
@@ -225,22 +234,60 @@ class CourseSpeed:
         self._run_end = times[1]
         extra["course_cusum"] = self._course_cusum.update(across, span, allowance)
 
-    def _recent(self, w: WindowResult) -> float | None:
-        """The newer half-window's weighted departure from the speed reference, for the CUSUM."""
-        ref = self.speed.current()
-        if w.recent_log_scale is None or ref is None:
-            return None
-        weight = self._weight(w.recent_span_m)
-        return None if weight < MIN_WEIGHT else (w.recent_log_scale - ref) * weight
-
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)
 
+    def _step_along(self, w: WindowResult, extra: dict[str, float]) -> None:
+        """The speed CUSUM's sample: how much longer the window's news (its steps no earlier sample
+        took: its newest, and those since the last sample's end where that is in this window) is on
+        the GPS than the camera's metric steps times the learned scale reference, metres. Summed, these
+        are the GPS track's length less the camera's, each metre counted once: GPS error along
+        contiguous steps telescopes (a run adds its last fix's error less its first's), where a
+        velocity spoof of x adds (x - 1) x distance for as long as it lasts. Steps of windows not
+        judged for speed (a stop, a short first step) join the next judged window's sample, so a run
+        goes on through them.
+
+        A GPS latency error of dt puts each fix speed x dt along the track: over a stretch that
+        telescopes to dt x (the speed at its end less the speed at its start), a transient at every
+        stop. So a sample is closed at steady speed only (its last step's speed within
+        `max_speed_change` of the step's before; the rest waits for the next window), where the
+        stretch through a stop ends at the speed it started at; or at once when it departs by more
+        than its allowance (a jump at a corner is not kept waiting), or when it fills the window.
+
+        The allowance has a part for each kind of error (`docs/beyond.md`, Speed): a fraction of the
+        camera's length (VO's scale noise, the reference's own error), a speed times the duration (the
+        GPS error's slow wander), a length once per run (its first fix's error is fresh), and the
+        latency error's bound times the speed change from the stretch's start to its end."""
+        ref, steps = self.speed.current(), w.speed_steps
+        if ref is None or steps is None:
+            return
+        times, (last, v0) = steps.time_s, self._speed_run
+        run = last is not None and times[0] <= last < times[-1] and last in times
+        first = times.index(last) if run else len(times) - 2
+        gps_m, vo_m = sum(steps.gps_m[first:]), sum(steps.vo_m[first:]) * math.exp(ref)
+        p, v = self.p, _speed(steps, len(times) - 2)
+        allowance = self._speed_cusum.allowance * vo_m + p.speed_allowance_mps * (times[-1] - times[first])
+        if not run:
+            allowance += p.speed_allowance_run_m
+        else:
+            allowance += p.speed_allowance_latency_s * abs(v - v0)
+        before = _speed(steps, len(times) - 3)
+        steady = v > 0 and before > 0 and abs(math.log(v / before)) <= p.max_speed_change
+        if not (steady or abs(gps_m - vo_m) > allowance or first == 0):
+            return  # the speed is changing: the stretch goes on in the next window
+        self._speed_run = (times[-1], v)
+        x, start, prev = gps_m - vo_m, times[first], self._speed_prev if run else None
+        self._speed_prev = (x, allowance, start)
+        if prev is not None:  # the mean of this stretch and the one before it in the run
+            x, allowance, start = (x + prev[0]) / 2, (allowance + prev[1]) / 2, prev[2]
+        span = Span(start, times[-1], w.where, w.newest)
+        extra["speed_cusum"] = self._speed_cusum.update(x, span, allowance)
+
     def _departure(
-        self, ref: Reference, name: str, w: WindowResult, x: float, track_m: float = 0.0
+        self, ref: Reference, name: str, w: WindowResult, x: float, track_m: float = 0.0, learn: bool = True
     ) -> float | None:
         """x less its reference, or None while too few windows have been seen to tell."""
-        dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x, track_m)
+        dev, final = ref.departure(self._t0 or 0.0, w.center_time_s, x, track_m, learn)
         if final and ref.value is not None:
             self.just_learned[name] = ref.value
         return dev
@@ -274,6 +321,24 @@ def _carry(extra: dict[str, float], name: str, cusum: Cusum) -> None:
     that can judge bring it back down, so a declaration is not cleared by a survey's turns."""
     if cusum.value > 0:
         extra.setdefault(name, cusum.value)
+
+
+def _even(w: WindowResult) -> bool:
+    """Whether the camera flies as fast at the window's end as at its start (`max_speed_change`): a
+    GPS latency error of dt moves the window's GPS ends along the track by their speeds x dt, so its
+    chord's scale is off by dt x their difference over the chord (1-2.6 % on the campaign's clean
+    flights with stops and 0.1-0.2 s of latency error, learned from every window)."""
+    steps = w.speed_steps
+    if steps is None:
+        return False
+    first, last = _speed(steps, 0), _speed(steps, len(steps.vo_m) - 1)
+    return first > 0 and last > 0 and abs(math.log(last / first)) <= MAX_END_SPEED_CHANGE
+
+
+def _speed(steps: SpeedSteps, i: int) -> float:
+    """The camera's speed over step i of the window (into keyframe i + 1), m/s; 0 where undefined."""
+    dt = steps.time_s[i + 1] - steps.time_s[i] if i >= 0 else 0.0
+    return steps.vo_m[i] / dt if dt > 0 else 0.0
 
 
 def median(values: list[float], angle: bool = False) -> float:

@@ -58,7 +58,10 @@ class DetectorParams:
     course_allowance_run_m: float  # ... and once per straight run
     max_step_turn_deg: float  # a step is straight when the track turns less than this into and out of it
     speed_log_scale: float | None  # the genuine log(GPS distance / VO distance); None: learned
-    speed_allowance: float
+    speed_allowance: float  # the speed CUSUM's drift allowance, per metre of track (a fraction)
+    speed_allowance_mps: float  # ... and per second
+    speed_allowance_run_m: float  # ... and once per run of contiguous steps
+    speed_allowance_latency_s: float  # ... and this times the camera's speed change (a latency error)
     max_level_mismatch: float  # speed is judged only over level ground (see WindowResult)
     max_speed_change: float  # a step is steady when its speed is within this (log) of its neighbours'
     reference_span_m: float  # windows whose judged steps span less weigh proportionally less
@@ -121,6 +124,9 @@ class DetectorParams:
             "course_allowance_run_m",
             "max_step_turn_deg",
             "speed_allowance",
+            "speed_allowance_mps",
+            "speed_allowance_run_m",
+            "speed_allowance_latency_s",
             "max_level_mismatch",
             "max_speed_change",
             "turn_allowance_deg",
@@ -214,6 +220,9 @@ class DetectorParams:
             max_step_turn_deg=float(course["max_step_turn_deg"]),
             speed_log_scale=_opt_float(speed["log_scale"], _KEYS["speed_log_scale"]),
             speed_allowance=float(speed["allowance"]),
+            speed_allowance_mps=float(speed["allowance_mps"]),
+            speed_allowance_run_m=float(speed["allowance_run_m"]),
+            speed_allowance_latency_s=float(speed["allowance_latency_s"]),
             max_level_mismatch=float(speed["max_level_mismatch"]),
             max_speed_change=float(section["max_speed_change"]),
             reference_span_m=float(section["reference_span_m"]),
@@ -245,6 +254,9 @@ _KEYS = {
     "max_step_turn_deg": "detector.course.max_step_turn_deg",
     "speed_log_scale": "detector.speed.log_scale",
     "speed_allowance": "detector.speed.allowance",
+    "speed_allowance_mps": "detector.speed.allowance_mps",
+    "speed_allowance_run_m": "detector.speed.allowance_run_m",
+    "speed_allowance_latency_s": "detector.speed.allowance_latency_s",
     "max_level_mismatch": "detector.speed.max_level_mismatch",
     "max_speed_change": "detector.max_speed_change",
     "turn_allowance_deg": "detector.turn.allowance_deg",

@@ -120,10 +120,9 @@ class WindowResult:
     # log(GPS distance / VO distance in metres) between the window's ends: about 0 while GPS is genuine;
     # None without a height above ground to give VO its scale
     log_scale: float | None = None
-    # the same over the window's newer half (centre to end), and its GPS distance: what the speed CUSUM
-    # is fed (see detection/window.py `_recent`)
-    recent_log_scale: float | None = None
-    recent_span_m: float | None = None
+    # the window's steps in metres, GPS and camera, for the speed CUSUM (None without a height above
+    # ground to give VO its scale)
+    speed_steps: SpeedSteps | None = None
     # log of VO's height ratio across the window less the altitude source's: the ground is not level
     # (or the altitude is not the height above it) where this is far from 0
     level_mismatch: float | None = None
@@ -137,6 +136,19 @@ class WindowResult:
         """Its centre as an onset: a CUSUM's change point is one window, asked for by every window after
         it while the sum stays over 0, so it is made once (a frozen dataclass still has a __dict__)."""
         return Onset(self.center_index, self.center_time_s, self.lat_deg, self.lon_deg)
+
+
+@dataclass(frozen=True)
+class SpeedSteps:
+    """A window's steps as the speed CUSUM takes them (`detection/course_speed.py`): its keyframes'
+    times (k), and each step's GPS length along the camera's step and the camera's length (k - 1,
+    into keyframes 1 .. k-1), metres (VO's step times its first keyframe's height above ground). As
+    the window slides, each window's newest step is news, and steps of windows not judged for speed
+    are in a later window that is."""
+
+    time_s: tuple[float, ...]
+    gps_m: tuple[float, ...]
+    vo_m: tuple[float, ...]
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from vospoof_companion.detection.measures import hod_ad, hod_from_polar, hod_td
 from vospoof_companion.detection.params import DetectorParams, shipped
-from vospoof_companion.detection.types import Keyframe, Onset, WindowResult
+from vospoof_companion.detection.types import Keyframe, Onset, SpeedSteps, WindowResult
 from vospoof_companion.geometry.conformal import fit_least_squares
 from vospoof_companion.geometry.geodesy import WGS84_A, WGS84_E2
 
@@ -381,13 +381,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     unit = first if params.units == "first_step" else float(np.add.reduce(np.abs(d[0]))) / n
     # row 1: GT's displacements, exact east + i*north in the plane tangent at the first fix
     np.matmul(w.decef[1:], w.en_row[0], out=d[1])
-    cum = d.cumsum(axis=1)  # CT and GT from their first points: ends, halves and SEDCP need them
-    # the newer half's first point and the end, in one read. The newer half (centre to end) is half
-    # news to the previous window, where all of the whole window is only 1 step in k - 1: the speed
-    # CUSUM is fed its log(GPS distance / VO distance), so a speed change reaches it in (k-1)/2
-    # keyframes rather than k - 1
-    half = n // 2
-    (ct_half, ct_end), (gt_half, gt_end) = cum[:, half - 1 :: n - half].tolist()
+    cum = d.cumsum(axis=1)  # CT and GT from their first points: ends and SEDCP need them
+    ct_end, gt_end = cum[:, -1].tolist()
     if abs(ct_end) < params.min_vo_span * unit:
         return _unjudged(w, "vo_span_too_short")
     if params.fit == "endpoints":  # similarity_from_pairs from (0, 0), inline: no translation
@@ -423,8 +418,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
     turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
     yaw0 = _first_yaw(w)
-    # the newer half in metres: GPS against VO, scaled by the first keyframe's height (CT's unit)
-    recent_gps, recent_vo = abs(gt_end - gt_half), abs(ct_end - ct_half) * agl0
+    steps_vo = np.abs(w.step_t[1:]) * w.agl[:-1] if metric else None
     c = k // 2
     return WindowResult(
         center_index=int(w.index[c]),
@@ -452,10 +446,20 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         turn_excess_deg=turn_excess,
         turn_span_m=turn_m if turn_excess is not None else None,
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
-        recent_log_scale=math.log(recent_gps / recent_vo) if recent_gps > 0 and recent_vo > 0 else None,
-        recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
+        speed_steps=None
+        if steps_vo is None
+        else SpeedSteps(tuple(w.time_s.tolist()), _along(d, length, a), tuple(steps_vo.tolist())),
         level_mismatch=_level_mismatch(w, chain) if metric else None,
     )
+
+
+def _along(d: ComplexArray, length: FloatArray, a: complex) -> tuple[float, ...]:
+    """Each GPS step's length along the camera's step, metres (the speed CUSUM's, `SpeedSteps`): the
+    projection is linear in the fixes' errors, so along a run they telescope, where a step's length
+    is biased long by its cross-track error (by metres over a corner turned on the spot, at steps of
+    a metre against 0.3 m of GPS noise). `d` is (CT, TGT) in the window's first camera frame."""
+    dot = (d[1] * d[0].conjugate()).real
+    return tuple(np.divide(dot, length[0] * abs(a), out=np.zeros_like(dot), where=length[0] > 0).tolist())
 
 
 def _endpoint_fit(gt_end: complex, ct_end: complex, min_span: float) -> complex:
