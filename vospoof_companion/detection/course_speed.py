@@ -83,8 +83,8 @@ class Reference:
         dev = None if ref is None else self._less(x, ref)
         if dev is None or abs(dev) <= self._accept:
             (self._samples if learn else self._second).append(x)
-        if t - t0 > self._learn_s and self.samples >= self._min and track_m >= self._learn_m:
-            self.value = self.current()
+        if t - t0 > self._learn_s and len(self._samples) >= self._min and track_m >= self._learn_m:
+            self.value = self._median()
             return dev, True
         return dev, False
 
@@ -303,7 +303,8 @@ class CourseSpeed:
             ("course_offset_deg", self.course, self._use_course, "straight, steady"),
             ("speed_log_scale", self.speed, self._use_speed, "level"),
         ):
-            if use and ref.value is None:
+            # (speed waits quietly for windows flown as fast at both ends once it has enough windows)
+            if use and ref.value is None and not (ref is self.speed and ref.samples >= need):
                 self.not_learned[name] = (
                     f"{ref.samples} of the {need} windows needed had {span:.0f} m of {track} track in "
                     f"the first {self.p.learn_s:.0f} s"
