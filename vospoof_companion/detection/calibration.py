@@ -16,7 +16,7 @@ FLOORS = {
     "course": 0.5,
     "course_cusum": 2.0,  # metres: a clean flight's GPS wanders across its track by a metre or so
     "speed": 0.015,
-    "speed_cusum": 0.05,
+    "speed_cusum": 2.0,  # metres: a clean flight's GPS track is a metre or two longer or shorter
     "turn": 0.5,
     "turn_cusum": 1.0,
 }

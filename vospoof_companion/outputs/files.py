@@ -53,7 +53,8 @@ MEASURE_TEXT = {
     "course is not judged",
     "speed": "|log_scale - its reference| x the span weight; empty where speed is not judged (no height, "
     "ground not level, a short span, too few windows yet)",
-    "speed_cusum": "the CUSUM of the signed speed departures; empty where speed is not judged",
+    "speed_cusum": "the CUSUM of how much longer the GPS track is than the camera's, metres; empty where "
+    "speed is not judged",
     "turn": "|turn_excess_deg| x the span weight, degrees; empty where turn is not judged (no turning "
     "pair, or the camera-to-GPS time offset not known to within `detector.turn.max_timing_s`)",
     "turn_cusum": "the CUSUM of the signed turn excesses, degrees; empty where turn is not judged",

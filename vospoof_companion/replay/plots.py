@@ -19,7 +19,7 @@ LABELS = {
     "hod_ad": "HOD_AD",
     "hod_td": "HOD_TD",
     "course_cusum": "course CUSUM (m across)",
-    "speed_cusum": "speed CUSUM (log)",
+    "speed_cusum": "speed CUSUM (m)",
     "turn_cusum": "turn CUSUM (deg)",
 }
 
