@@ -329,6 +329,9 @@ def test_gps_wander_on_slow_clean_flights_does_not_declare(shape):
     assert not [o.change for o in outs if o.change]
     peak = max(o.window.measures.get("course_cusum", 0.0) for o in outs if o.window)
     assert peak < 0.6 * P.thresholds["course_cusum"]
+    # ... nor speed's: summed in metres along, each step once, the GPS track's length wanders by a metre
+    speed = max(o.window.measures.get("speed_cusum", 0.0) for o in outs if o.window)
+    assert 0.0 < speed < 0.6 * P.thresholds["speed_cusum"]  # 33 % and 22 % here
 
 
 def test_a_declaration_by_votes_reports_the_change_point_of_the_cusum_beside_them():
