@@ -129,6 +129,9 @@ class CourseSpeed:
         self._course_m = 0.0  # straight, steady track judged so far (each window's news step)
         self._run_end: float | None = None  # when the last step fed to the course CUSUM ended
         self.speed = Reference(p.speed_log_scale, p.learn_s, p.learn_min_windows, t.get("speed", math.inf))
+        # when the last stretch fed to the speed CUSUM ended, and the camera's speed over its last step
+        self._speed_run: tuple[float | None, float] = (None, 0.0)
+        self._speed_prev: tuple[float, float, float] | None = None  # its sample, allowance and start
         # one window adds less than the CUSUM's threshold: an outlier cannot declare alone, two can;
         # each sample comes with the stretch of track it was measured over, for the change point
         # course's in metres of track across its reference course, the allowance an angle (per metre)
@@ -142,9 +145,6 @@ class CourseSpeed:
         self._course_windows = Cusum(p.course_allowance_deg, t.get("course", math.inf), p.window)
         # speed's in metres of track along it, the allowance a fraction (per metre)
         self._speed_cusum = Cusum(p.speed_allowance, t.get("speed_cusum", math.inf), p.window)
-        # when the last stretch fed to the speed CUSUM ended, and the camera's speed over its last step
-        self._speed_run: tuple[float | None, float] = (None, 0.0)
-        self._speed_prev: tuple[float, float, float] | None = None  # its sample, allowance and start
         self._turn_cusum = Cusum(p.turn_allowance_deg, t.get("turn_cusum", math.inf), p.window)
         self._t0: float | None = None
         self._trusted_over = False
