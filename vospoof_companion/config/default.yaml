@@ -103,8 +103,9 @@ detector:
     # (0.2 m white a fix)
     allowance_run_m: 0.3
     # ... plus this time times the camera's speed change over the stretch: a GPS latency error of dt
-    # puts each fix speed x dt along the track (0.05-0.3 s in the campaign against 0.1 s told)
-    allowance_latency_s: 0.2
+    # puts each fix speed x dt along the track (0.05-0.3 s in the campaign against 0.1 s told; a
+    # recorded VTOL at 22 m/s reached 62 % of the threshold at 0.2 s, 56 % at this)
+    allowance_latency_s: 0.25
     # Speed is judged only where VO's height change across the window matches the altitude's within
     # this (log): over a slope, a ridge or a valley the altitude is not the camera's height above ground.
     max_level_mismatch: 0.03
