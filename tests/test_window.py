@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from vospoof_companion.detection.params import shipped
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
-from vospoof_companion.detection.window import camera_trajectory, judge_window, to_arrays
+from vospoof_companion.detection.window import camera_trajectory, fit_lever, judge_window, to_arrays
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
 
@@ -245,3 +245,34 @@ def test_a_step_ratio_that_overflows_has_no_direction():
     p = shipped()
     prev = keyframe_row(tiny, p, keyframe_row(kfs[0], p))
     assert pair_row(0.3 + 0.1j, kfs[2].time_s, prev, kfs[0].time_s) == (math.pi, math.inf)
+
+
+def _end_error(headings, east_error_m):
+    """A clean window of 10 m steps on these headings, its last fix `east_error_m` east of the truth."""
+    h = np.array(headings, dtype=float)
+    s = np.full(len(h), 10.0)
+    kfs = keyframes_from_scenario(tr.PointScenario("u", len(h), h, s, h.copy(), s.copy()), NoiseModel.none())
+    g = kfs[-1].gps
+    east = east_error_m / (111_320.0 * math.cos(math.radians(g.lat_deg)))
+    return replace(kfs, len(kfs) - 1, gps=dataclasses.replace(g, lon_deg=g.lon_deg + east))
+
+
+def test_the_distance_floor_grows_with_the_endpoint_fits_lever():
+    """A 2 m error at a U-turn's end turns the whole endpoint fit (its ends 14 m apart, its points up to
+    31 m from the first): 2 m of mean deviation per point, SEDCP's vote without the lever. With the floor
+    times 2 x lever (2.2 here) it does not vote, a 4 m error does; a straight window with the same
+    error, and one with an
+    error it should see, are judged as before."""
+    uturn = to_arrays(_end_error([0, 0, 0, 0, 90, 180, 180, 180, 180], 2.0))
+    first = np.cumsum(uturn.decef[1:] @ uturn.en_row[0])
+    assert fit_lever(first, complex(first[-1])) == pytest.approx(1.09, abs=0.01)
+    before, after = (judge_window(uturn, shipped(floor_by_lever=b)) for b in (False, True))
+    assert before.sedcp_m / 9 > 1.5 * 1.2 and before.flags["sedcp"] and not after.flags["sedcp"]
+    assert before.measures == after.measures
+    for error in (2.0, 4.0):  # 0.8 m per point, not flagged; 1.6 m, flagged: both ways alike
+        straight = to_arrays(_end_error([0] * 9, error))
+        flags = [judge_window(straight, shipped(floor_by_lever=b)).flags for b in (False, True)]
+        assert flags[0] == flags[1] and flags[0]["sedcp"] == (error == 4.0)
+    assert judge_window(to_arrays(_end_error([0, 0, 0, 0, 90, 180, 180, 180, 180], 4.0)), shipped()).flags[
+        "sedcp"
+    ]

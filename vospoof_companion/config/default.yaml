@@ -66,6 +66,13 @@ detector:
   # 24-32 m steps and +-1.5 m GPS; in units alone it means centimetres at low altitude or slow speed,
   # where GPS noise alone exceeds it. 0 is the paper exactly (configs/paper.yaml).
   distance_floor_m: 1.5
+  # The endpoint fit turns and scales the whole window by its ends' GPS error e over the chord (their
+  # distance), moving a point r from the first by about r x e / chord: the mean of that over the
+  # window's points is e times its lever (mean r / chord), 1/2 on a straight window, where the floor
+  # above was set, and more where the track comes back (a U-turn, a loop: 1.1 and more). true: the floor
+  # is multiplied by 2 x lever where that exceeds 1 (docs/beyond.md, The endpoint fit's conditioning);
+  # false: the floor alone. (fit: least_squares, which the ends alone do not turn, keeps the floor.)
+  floor_by_lever: true
   course:
     # The GPS-to-camera course offset while GPS is genuine (camera mounting, compass declination
     # error), degrees clockwise; null: learned over the trusted period.

@@ -51,6 +51,7 @@ class DetectorParams:
     min_vo_span: float  # in first-step units
     min_first_step: float  # normalised (pixels / focal length), i.e. a fraction of the height
     distance_floor_m: float  # SEDCP/HOD_TD flag only above this mean deviation per point
+    floor_by_lever: bool  # ... that floor times the endpoint fit's lever (window.fit_lever), at least 1
     declare_immediate: tuple[str, ...]  # any of these flags declares at once (the sequential tests)
     course_offset_deg: float | None  # the genuine GPS-to-camera course offset; None: learned
     course_allowance_deg: float  # CUSUM drift allowance, per metre of track
@@ -208,6 +209,7 @@ class DetectorParams:
             min_vo_span=float(section["min_vo_span"]),
             min_first_step=float(section["min_first_step"]),
             distance_floor_m=float(section["distance_floor_m"]),
+            floor_by_lever=bool(section["floor_by_lever"]),
             declare_immediate=tuple(declare["immediate"]),
             course_offset_deg=_opt_float(course["offset_deg"], _KEYS["course_offset_deg"]),
             course_allowance_deg=float(course["allowance_deg"]),

@@ -413,8 +413,11 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     fit_scale = abs(a) / unit
     unit_m, unit_source = (1.0 / fit_scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
     metric = unit_source == "altitude" and agl0 > 0
-    # distance measures flag only when the mean deviation per point is also physically significant
+    # distance measures flag only when the mean deviation per point is also physically significant:
+    # more than the floor, which is the endpoint fit's noise on a straight window, scaled by its lever
     floor_units = params.distance_floor_m * k / unit_m
+    if params.floor_by_lever and floor_units and params.fit == "endpoints":
+        floor_units *= max(1.0, 2.0 * fit_lever(cum[1], gt_end))
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
@@ -463,6 +466,17 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
         level_mismatch=_level_mismatch(w, chain) if metric else None,
     )
+
+
+def fit_lever(gt: ComplexArray, gt_end: complex) -> float:
+    """The endpoint fit's lever: the mean distance of the window's GPS points from its first (`gt`: the
+    points after the first, which is 0) over the chord between its ends. A GPS error e at the ends
+    turns and scales the fit by about e / chord, moving a point r from the first by about r x e / chord,
+    so the fit's share of SEDCP's mean deviation per point is e x lever: 1/2 on a straight window at
+    even speed, about 1 in a U-turn whose ends are as far apart as its width, more on a loop. A chord
+    of 0 has no fit (`_endpoint_fit`): inf."""
+    chord = abs(gt_end)
+    return float(np.add.reduce(np.abs(gt))) / (len(gt) + 1) / chord if chord > 0 else math.inf
 
 
 def _endpoint_fit(gt_end: complex, ct_end: complex, min_span: float) -> complex:
