@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from vospoof_companion.detection.params import shipped
 from vospoof_companion.detection.types import GpsFix, Keyframe, StepQuality, VoStep
-from vospoof_companion.detection.window import camera_trajectory, fit_lever, judge_window, to_arrays
+from vospoof_companion.detection.window import camera_trajectory, judge_window, to_arrays
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_scenario
 
@@ -253,26 +253,27 @@ def _end_error(headings, east_error_m):
     s = np.full(len(h), 10.0)
     kfs = keyframes_from_scenario(tr.PointScenario("u", len(h), h, s, h.copy(), s.copy()), NoiseModel.none())
     g = kfs[-1].gps
+    assert g is not None
     east = east_error_m / (111_320.0 * math.cos(math.radians(g.lat_deg)))
-    return replace(kfs, len(kfs) - 1, gps=dataclasses.replace(g, lon_deg=g.lon_deg + east))
+    return to_arrays(replace(kfs, len(kfs) - 1, gps=dataclasses.replace(g, lon_deg=g.lon_deg + east)))
+
+
+UTURN = [0, 0, 0, 0, 90, 180, 180, 180, 180]  # 3 steps north, 1 east, 4 south: ends 14 m apart
 
 
 def test_the_distance_floor_grows_with_the_endpoint_fits_lever():
     """A 2 m error at a U-turn's end turns the whole endpoint fit (its ends 14 m apart, its points up to
-    31 m from the first): 2 m of mean deviation per point, SEDCP's vote without the lever. With the floor
-    times 2 x lever (2.2 here) it does not vote, a 4 m error does; a straight window with the same
-    error, and one with an
-    error it should see, are judged as before."""
-    uturn = to_arrays(_end_error([0, 0, 0, 0, 90, 180, 180, 180, 180], 2.0))
-    first = np.cumsum(uturn.decef[1:] @ uturn.en_row[0])
-    assert fit_lever(first, complex(first[-1])) == pytest.approx(1.09, abs=0.01)
-    before, after = (judge_window(uturn, shipped(floor_by_lever=b)) for b in (False, True))
-    assert before.sedcp_m / 9 > 1.5 * 1.2 and before.flags["sedcp"] and not after.flags["sedcp"]
-    assert before.measures == after.measures
-    for error in (2.0, 4.0):  # 0.8 m per point, not flagged; 1.6 m, flagged: both ways alike
-        straight = to_arrays(_end_error([0] * 9, error))
-        flags = [judge_window(straight, shipped(floor_by_lever=b)).flags for b in (False, True)]
-        assert flags[0] == flags[1] and flags[0]["sedcp"] == (error == 4.0)
-    assert judge_window(to_arrays(_end_error([0, 0, 0, 0, 90, 180, 180, 180, 180], 4.0)), shipped()).flags[
-        "sedcp"
-    ]
+    31 m from the first): 2 m of mean deviation per point, a SEDCP vote with the floor alone. With the
+    floor times 2 x lever (2.2 here) it does not vote, and a 4 m error still does; on a straight window
+    (lever 1/2) the same errors are judged as before (0.8 m a point, no vote; 1.6 m, a vote)."""
+    before, after = (judge_window(_end_error(UTURN, 2.0), shipped(floor_by_lever=b)) for b in (False, True))
+    assert after.fit_lever == pytest.approx(1.09, abs=0.01)
+    assert before.sedcp_m is not None and before.sedcp_m / 9 > 1.8
+    assert before.flags["sedcp"] and not after.flags["sedcp"] and before.measures == after.measures
+    assert judge_window(_end_error(UTURN, 4.0), shipped()).flags["sedcp"]
+    for error in (2.0, 4.0):
+        straight = [
+            judge_window(_end_error([0] * 9, error), shipped(floor_by_lever=b)) for b in (False, True)
+        ]
+        assert straight[1].fit_lever == pytest.approx(0.5, abs=0.01)
+        assert straight[0].flags == straight[1].flags and straight[0].flags["sedcp"] == (error == 4.0)

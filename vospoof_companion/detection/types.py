@@ -95,6 +95,9 @@ class WindowResult:
     unit_source: str = ""
     fit_scale: float | None = None
     fit_rotation_deg: float | None = None
+    # the endpoint fit's lever: the GPS points' mean distance from the first over the chord (1/2 on a
+    # straight window; what the distance floor is multiplied by twice, `window.fit_lever`)
+    fit_lever: float | None = None
     # the fit's rotation less the first keyframe's compass yaw: how far the GPS course is turned from the
     # camera's (constant while GPS is genuine: mounting, declination); None without ATTITUDE yaw
     course_offset_deg: float | None = None

@@ -416,8 +416,9 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     # distance measures flag only when the mean deviation per point is also physically significant:
     # more than the floor, which is the endpoint fit's noise on a straight window, scaled by its lever
     floor_units = params.distance_floor_m * k / unit_m
-    if params.floor_by_lever and floor_units and params.fit == "endpoints":
-        floor_units *= max(1.0, 2.0 * fit_lever(cum[1], gt_end))
+    lever = fit_lever(cum[1], gt_end)
+    if params.floor_by_lever and params.fit == "endpoints":
+        floor_units *= max(1.0, 2.0 * lever)
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
@@ -447,6 +448,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         unit_source=unit_source,
         fit_scale=fit_scale,
         fit_rotation_deg=math.degrees(cmath.phase(a)),
+        fit_lever=lever,
         course_offset_deg=None if math.isnan(yaw0) else _course_offset(course_dot, yaw0),
         gps_span_m=abs(gt_end),
         track_turn_deg=math.degrees(w.turn_sum[-1] - w.turn_sum[1]),
