@@ -22,6 +22,7 @@ import numpy as np
 from vospoof_companion.bench.campaign import CampaignFlight, Plan, _params, _points, judge, scenario
 from vospoof_companion.detection.detector import DetectorOutput, detect_flight
 from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.window import floor_factor
 
 SETTINGS = (False, True)
 
@@ -46,7 +47,7 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
             g["sedcp_votes"] += sum(w.flags.get("sedcp", False) for w in ws)
             line.append(f"{len(decl)} declared, {sum(w.flags.get('sedcp', False) for w in ws)} sedcp votes")
             if lever:
-                factors += [max(1.0, 2.0 * w.fit_lever) for w in ws if w.fit_lever is not None]
+                factors += [floor_factor(w.fit_lever) for w in ws if w.fit_lever is not None]
         if line[0] != line[1]:
             print(f"{f.flight_id} ({f.condition.label()}): without the lever {line[0]}; with it {line[1]}")
     fig["hours"] = round(fig["hours"], 2)

@@ -264,7 +264,7 @@ UTURN = [0, 0, 0, 0, 90, 180, 180, 180, 180]  # 3 steps north, 1 east, 4 south: 
 def test_the_distance_floor_grows_with_the_endpoint_fits_lever():
     """A 2 m error at a U-turn's end turns the whole endpoint fit (its ends 14 m apart, its points up to
     31 m from the first): 2 m of mean deviation per point, a SEDCP vote with the floor alone. With the
-    floor times 2 x lever (2.2 here) it does not vote, and a 4 m error still does; on a straight window
+    floor times 1/2 + lever (1.6 here) it does not vote, and a 4 m error still does; on a straight window
     (lever 1/2) the same errors are judged as before (0.8 m a point, no vote; 1.6 m, a vote)."""
     before, after = (judge_window(_end_error(UTURN, 2.0), shipped(floor_by_lever=b)) for b in (False, True))
     assert after.fit_lever == pytest.approx(1.09, abs=0.01)

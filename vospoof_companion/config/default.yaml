@@ -67,11 +67,11 @@ detector:
   # where GPS noise alone exceeds it. 0 is the paper exactly (configs/paper.yaml).
   distance_floor_m: 1.5
   # The endpoint fit turns and scales the whole window by its ends' GPS error e over the chord (their
-  # distance), moving a point r from the first by about r x e / chord: the mean of that over the
-  # window's points is e times its lever (mean r / chord), 1/2 on a straight window, where the floor
-  # above was set, and more where the track comes back (a U-turn, a loop: 1.1 and more). true: the floor
-  # is multiplied by 2 x lever where that exceeds 1 (docs/beyond.md, The endpoint fit's conditioning);
-  # false: the floor alone. (fit: least_squares, which the ends alone do not turn, keeps the floor.)
+  # distance), moving a point r from the first by about r x e / chord: e times the window's lever (mean
+  # r / chord) on average, 1/2 on a straight window, where the floor above was set, and more where the
+  # track comes back (a U-turn, a loop: 1 and more). true: the floor is multiplied by 1/2 + lever where
+  # that exceeds 1 (GPS error at each point, as on a straight window, plus the fit's: docs/beyond.md,
+  # The endpoint fit's conditioning); false: the floor alone. Only with fit: endpoints.
   floor_by_lever: true
   course:
     # The GPS-to-camera course offset while GPS is genuine (camera mounting, compass declination

@@ -51,7 +51,7 @@ class DetectorParams:
     min_vo_span: float  # in first-step units
     min_first_step: float  # normalised (pixels / focal length), i.e. a fraction of the height
     distance_floor_m: float  # SEDCP/HOD_TD flag only above this mean deviation per point
-    floor_by_lever: bool  # ... that floor times the endpoint fit's lever (window.fit_lever), at least 1
+    floor_by_lever: bool  # ... that floor times window.floor_factor of the endpoint fit's lever
     declare_immediate: tuple[str, ...]  # any of these flags declares at once (the sequential tests)
     course_offset_deg: float | None  # the genuine GPS-to-camera course offset; None: learned
     course_allowance_deg: float  # CUSUM drift allowance, per metre of track

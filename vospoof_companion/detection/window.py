@@ -418,7 +418,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     floor_units = params.distance_floor_m * k / unit_m
     lever = fit_lever(cum[1], gt_end)
     if params.floor_by_lever and params.fit == "endpoints":
-        floor_units *= max(1.0, 2.0 * lever)
+        floor_units *= floor_factor(lever)
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
@@ -468,6 +468,15 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         recent_span_m=recent_gps if recent_gps > 0 and recent_vo > 0 else None,
         level_mismatch=_level_mismatch(w, chain) if metric else None,
     )
+
+
+def floor_factor(lever: float) -> float:
+    """What the distance floor is multiplied by at this lever (`detector.floor_by_lever`): the mean
+    deviation per point is GPS error at each point, the same at any lever, plus the fit's, which
+    grows as the lever. On a straight window (lever 1/2, where the floor was set) the two are taken
+    equal, so the floor goes as (1/2 + lever), never below itself: as the clean point flights' median
+    deviation per point does (0.31 m at lever 1/2, 0.45 m at 1, 0.49 m at 1.25: docs/beyond.md)."""
+    return max(1.0, 0.5 + lever)
 
 
 def fit_lever(gt: ComplexArray, gt_end: complex) -> float:
