@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import math
 import time
@@ -32,6 +33,7 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
     for lever in SETTINGS:
         fig[f"lever_{lever}"] = {"declarations": 0, "by": Counter[str](), "sedcp_votes": 0, "flights": 0}
     factors: list[float] = []
+    noise: list[tuple[float, float]] = []  # (lever, mean deviation per point, m) of each judged window
     for f in flights:
         kfs, start, end = _points(f, scenario(f))
         fig["hours"] += (end - start) / 3600.0
@@ -48,6 +50,7 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
             line.append(f"{len(decl)} declared, {sum(w.flags.get('sedcp', False) for w in ws)} sedcp votes")
             if lever:
                 factors += [floor_factor(w.fit_lever) for w in ws if w.fit_lever is not None]
+                noise += [(w.fit_lever, w.sedcp_m / params[lever].window) for w in ws if _metric(w)]
         if line[0] != line[1]:
             print(f"{f.flight_id} ({f.condition.label()}): without the lever {line[0]}; with it {line[1]}")
     fig["hours"] = round(fig["hours"], 2)
@@ -58,9 +61,34 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
         zip(("p50", "p90", "p99", "max"), (round(float(x), 2) for x in q), strict=True)
     )
     fig["floor_raised_1_5x_pct"] = round(100.0 * sum(x >= 1.5 for x in factors) / max(len(factors), 1), 2)
+    fig["deviation_by_lever"] = _by_lever(noise)
     for lever in SETTINGS:
         fig[f"lever_{lever}"]["by"] = dict(fig[f"lever_{lever}"]["by"])
     return fig
+
+
+LEVER_BINS = (0.0, 0.45, 0.55, 0.65, 0.75, 0.9, 1.1, 1.4, math.inf)
+
+
+def _metric(w: Any) -> bool:
+    return w.fit_lever is not None and w.sedcp_m is not None and w.unit_source == "altitude"
+
+
+def _by_lever(noise: Sequence[tuple[float, float]]) -> dict[str, dict[str, float]]:
+    """The clean windows' mean deviation per point (metres) by the fit's lever: its median and p99 grow
+    as the lever does, which is what `floor_factor` models."""
+    out = {}
+    lv, dev = np.array([n[0] for n in noise]), np.array([n[1] for n in noise])
+    for lo, hi in itertools.pairwise(LEVER_BINS):
+        d = dev[(lv >= lo) & (lv < hi)]
+        if len(d):
+            q = np.quantile(d, [0.5, 0.99])
+            out[f"{lo:g}-{hi:g}"] = {
+                "windows": len(d),
+                "p50": round(float(q[0]), 2),
+                "p99": round(float(q[1]), 2),
+            }
+    return out
 
 
 def _declared(outs: Sequence[DetectorOutput]) -> list[tuple[str, ...]]:

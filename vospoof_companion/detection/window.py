@@ -475,7 +475,7 @@ def floor_factor(lever: float) -> float:
     deviation per point is GPS error at each point, the same at any lever, plus the fit's, which
     grows as the lever. On a straight window (lever 1/2, where the floor was set) the two are taken
     equal, so the floor goes as (1/2 + lever), never below itself: as the clean point flights' median
-    deviation per point does (0.31 m at lever 1/2, 0.45 m at 1, 0.49 m at 1.25: docs/beyond.md)."""
+    deviation per point does (0.31 m at lever 1/2, 0.45 m at 0.9-1.1, 0.53 m at 1.1-1.4: docs/beyond.md)."""
     return max(1.0, 0.5 + lever)
 
 

@@ -64,7 +64,10 @@ METRIC_FLOOR = ("sedcp", "hod_td")  # these flag only above detector.distance_fl
 
 def _flag_text(m: str) -> str:
     floor = (
-        " and the mean deviation per point exceeded `detector.distance_floor_m`" if m in METRIC_FLOOR else ""
+        " and the mean deviation per point exceeded `detector.distance_floor_m` (times the fit's lever: The"
+        " metric floor)"
+        if m in METRIC_FLOOR
+        else ""
     )
     return f"1 when {m} exceeded its threshold{floor}, else 0"
 
