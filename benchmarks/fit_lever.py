@@ -23,6 +23,7 @@ import numpy as np
 from vospoof_companion.bench.campaign import CampaignFlight, Plan, _params, _points, judge, scenario
 from vospoof_companion.detection.detector import DetectorOutput, detect_flight
 from vospoof_companion.detection.params import DetectorParams
+from vospoof_companion.detection.types import WindowResult
 from vospoof_companion.detection.window import floor_factor
 
 SETTINGS = (False, True)
@@ -50,7 +51,7 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
             line.append(f"{len(decl)} declared, {sum(w.flags.get('sedcp', False) for w in ws)} sedcp votes")
             if lever:
                 factors += [floor_factor(w.fit_lever) for w in ws if w.fit_lever is not None]
-                noise += [(w.fit_lever, w.sedcp_m / params[lever].window) for w in ws if _metric(w)]
+                noise += [m for w in ws if (m := _deviation(w, params[lever].window))]
         if line[0] != line[1]:
             print(f"{f.flight_id} ({f.condition.label()}): without the lever {line[0]}; with it {line[1]}")
     fig["hours"] = round(fig["hours"], 2)
@@ -70,8 +71,11 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
 LEVER_BINS = (0.0, 0.45, 0.55, 0.65, 0.75, 0.9, 1.1, 1.4, math.inf)
 
 
-def _metric(w: Any) -> bool:
-    return w.fit_lever is not None and w.sedcp_m is not None and w.unit_source == "altitude"
+def _deviation(w: WindowResult, k: int) -> tuple[float, float] | None:
+    """(lever, mean deviation per point in metres) of a window judged in metres (a known height)."""
+    if w.fit_lever is None or w.sedcp_m is None or w.unit_source != "altitude":
+        return None
+    return w.fit_lever, w.sedcp_m / k
 
 
 def _by_lever(noise: Sequence[tuple[float, float]]) -> dict[str, dict[str, float]]:
