@@ -245,3 +245,35 @@ def test_a_step_ratio_that_overflows_has_no_direction():
     p = shipped()
     prev = keyframe_row(tiny, p, keyframe_row(kfs[0], p))
     assert pair_row(0.3 + 0.1j, kfs[2].time_s, prev, kfs[0].time_s) == (math.pi, math.inf)
+
+
+def _end_error(headings, east_error_m):
+    """A clean window of 10 m steps on these headings, its last fix `east_error_m` east of the truth."""
+    h = np.array(headings, dtype=float)
+    s = np.full(len(h), 10.0)
+    kfs = keyframes_from_scenario(tr.PointScenario("u", len(h), h, s, h.copy(), s.copy()), NoiseModel.none())
+    g = kfs[-1].gps
+    assert g is not None
+    east = east_error_m / (111_320.0 * math.cos(math.radians(g.lat_deg)))
+    return to_arrays(replace(kfs, len(kfs) - 1, gps=dataclasses.replace(g, lon_deg=g.lon_deg + east)))
+
+
+UTURN = [0, 0, 0, 0, 90, 180, 180, 180, 180]  # 3 steps north, 1 east, 4 south: ends 14 m apart
+
+
+def test_the_distance_floor_grows_with_the_endpoint_fits_lever():
+    """A 2 m error at a U-turn's end turns the whole endpoint fit (its ends 14 m apart, its points up to
+    31 m from the first): 2 m of mean deviation per point, a SEDCP vote with the floor alone. With the
+    floor times 1/2 + lever (1.6 here) it does not vote, and a 4 m error still does; on a straight window
+    (lever 1/2) the same errors are judged as before (0.8 m a point, no vote; 1.6 m, a vote)."""
+    before, after = (judge_window(_end_error(UTURN, 2.0), shipped(floor_by_lever=b)) for b in (False, True))
+    assert after.fit_lever == pytest.approx(1.09, abs=0.01)
+    assert before.sedcp_m is not None and before.sedcp_m / 9 > 1.8
+    assert before.flags["sedcp"] and not after.flags["sedcp"] and before.measures == after.measures
+    assert judge_window(_end_error(UTURN, 4.0), shipped()).flags["sedcp"]
+    for error in (2.0, 4.0):
+        straight = [
+            judge_window(_end_error([0] * 9, error), shipped(floor_by_lever=b)) for b in (False, True)
+        ]
+        assert straight[1].fit_lever == pytest.approx(0.5, abs=0.01)
+        assert straight[0].flags == straight[1].flags and straight[0].flags["sedcp"] == (error == 4.0)

@@ -408,8 +408,12 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     fit_scale = abs(a) / unit
     unit_m, unit_source = (1.0 / fit_scale, "gps") if math.isnan(agl0) else (unit * agl0, "altitude")
     metric = unit_source == "altitude" and agl0 > 0
-    # distance measures flag only when the mean deviation per point is also physically significant
+    # distance measures flag only when the mean deviation per point is also physically significant:
+    # more than the floor, which is the endpoint fit's noise on a straight window, scaled by its lever
     floor_units = params.distance_floor_m * k / unit_m
+    lever = fit_lever(cum[1], gt_end)
+    if params.floor_by_lever and params.fit == "endpoints":
+        floor_units *= floor_factor(lever)
     flags = {
         m: values[m] > thr and (m == "hod_ad" or values[m] > floor_units)
         for m, thr in params.paper_thresholds
@@ -438,6 +442,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         unit_source=unit_source,
         fit_scale=fit_scale,
         fit_rotation_deg=math.degrees(cmath.phase(a)),
+        fit_lever=lever,
         course_offset_deg=None if math.isnan(yaw0) else _course_offset(course_dot, yaw0),
         gps_span_m=abs(gt_end),
         track_turn_deg=math.degrees(w.turn_sum[-1] - w.turn_sum[1]),
@@ -467,6 +472,26 @@ def _along(d: ComplexArray, length: FloatArray, a: complex) -> tuple[float, ...]
     a metre against 0.3 m of GPS noise). `d` is (CT, TGT) in the window's first camera frame."""
     dot = (d[1] * d[0].conjugate()).real
     return tuple(np.divide(dot, length[0] * abs(a), out=np.zeros_like(dot), where=length[0] > 0).tolist())
+
+
+def floor_factor(lever: float) -> float:
+    """What the distance floor is multiplied by at this lever (`detector.floor_by_lever`): the mean
+    deviation per point is GPS error at each point, the same at any lever, plus the fit's, which
+    grows as the lever. On a straight window (lever 1/2, where the floor was set) the two are taken
+    equal, so the floor goes as (1/2 + lever), never below itself: as the clean point flights' median
+    deviation per point does (0.31 m at lever 1/2, 0.45 m at 0.9-1.1, 0.53 m at 1.1-1.4: docs/beyond.md)."""
+    return max(1.0, 0.5 + lever)
+
+
+def fit_lever(gt: ComplexArray, gt_end: complex) -> float:
+    """The endpoint fit's lever: the mean distance of the window's GPS points from its first (`gt`: the
+    points after the first, which is 0) over the chord between its ends. A GPS error e at the ends
+    turns and scales the fit by about e / chord, moving a point r from the first by about r x e / chord,
+    so the fit's share of SEDCP's mean deviation per point is e x lever: 1/2 on a straight window at
+    even speed, about 1 in a U-turn whose ends are as far apart as its width, more on a loop. A chord
+    of 0 has no fit (`_endpoint_fit`): inf."""
+    chord = abs(gt_end)
+    return float(np.add.reduce(np.abs(gt))) / (len(gt) + 1) / chord if chord > 0 else math.inf
 
 
 def _endpoint_fit(gt_end: complex, ct_end: complex, min_span: float) -> complex:
