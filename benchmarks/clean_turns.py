@@ -5,7 +5,9 @@ configured, 30 % of the plan's), and how soon it declares the turning spoofs (th
 Seconds where the campaign takes an hour (point flights only, no configs/paper.yaml): for sweeping the
 turn CUSUM's allowance and threshold against GPS noise (docs/beyond.md, Turns). `--all-configured`
 flies every clean point flight of the plan with its latency configured (the turn check on), for more
-turning hours; `--shapes orbit,corridor` only those. Prints one line per clean flight that declared or
+turning hours; `--configured-only` only those with the latency configured (the others are judged
+pair by pair, their timing bound by the latency's search range: `--max-timing-share`); `--shapes
+orbit,corridor` only those. Prints one line per clean flight that declared or
 came over 60 % and per turning spoof, then JSON.
 """
 
@@ -27,15 +29,25 @@ def main() -> None:
     ap.add_argument("--attacks", type=int, default=6, help="the plan's --attacks (default 6)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--all-configured", action="store_true", help="every clean flight flown timed")
+    ap.add_argument(
+        "--configured-only",
+        action="store_true",
+        help="only the flights with the latency configured (before the per-pair gate, the only ones judged)",
+    )
     ap.add_argument("--shapes", default="", help="only these shapes, comma-separated (default: all)")
     ap.add_argument("--threshold", type=float, help="turn_cusum's threshold, m")
     ap.add_argument("--allowance-deg", type=float, help="detector.turn.allowance_deg")
+    ap.add_argument("--max-timing-share", type=float, help="detector.turn.max_timing_share (0: gate off)")
     ap.add_argument("--allowance-run", type=float, help="detector.turn.allowance_run_m")
     a = ap.parse_args()
     p = _params(None)
     changes = {
         k: v
-        for k, v in (("turn_allowance_deg", a.allowance_deg), ("turn_allowance_run_m", a.allowance_run))
+        for k, v in (
+            ("turn_allowance_deg", a.allowance_deg),
+            ("turn_allowance_run_m", a.allowance_run),
+            ("turn_max_timing_share", a.max_timing_share),
+        )
         if v is not None
     }
     if a.threshold is not None:
@@ -54,7 +66,8 @@ def main() -> None:
             dataclasses.replace(f, condition=dataclasses.replace(f.condition, latency_configured=True))
             for f in clean
         ]
-    clean = [f for f in clean if f.condition.latency_configured]
+    if a.configured_only:
+        clean = [f for f in clean if f.condition.latency_configured]
     peaks, by, hours = [], Counter[str](), 0.0
     for f in clean:
         kfs, start, end = _points(f, scenario(f))
@@ -71,7 +84,9 @@ def main() -> None:
             )
     delays: dict[str, list[float | None]] = {}
     for f in plan:
-        if f.video or f.attack is None or f.attack.family != "turn" or not f.condition.latency_configured:
+        if f.video or f.attack is None or f.attack.family != "turn":
+            continue
+        if a.configured_only and not f.condition.latency_configured:
             continue
         kfs, start, _ = _points(f, scenario(f))
         j = judge(detect_flight(kfs, p), p, start, start + f.attack.onset_s)

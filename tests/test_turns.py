@@ -80,11 +80,50 @@ def test_turn_grows_with_the_exaggeration(make, turn_deg):
 
 @pytest.mark.parametrize("timing_s", [None, 0.05])
 def test_turn_abstains_when_the_time_offset_is_not_known_to_30_ms(timing_s):
+    """The window's vote needs the flight-wide bound; so does the turn CUSUM, pair by pair, where the
+    bound is unknown (None never means "judge everything") or the per-pair gate is off."""
     kfs = keyframes(tr.orbit(1.2), 1, timing_s)
     ws = windows(kfs)
     assert all(w.turn_excess_deg is None and "turn" not in w.measures for w in ws)
-    assert all("turn_cusum" not in c.measures for c in declarations(kfs))
+    off = dataclasses.replace(P, turn_max_timing_share=0.0)
+    assert all("turn_cusum" not in c.measures for c in declarations(kfs, off))
+    if timing_s is None:
+        assert all(w.turn_pair_deg is None for w in ws)
+        assert all("turn_cusum" not in c.measures for c in declarations(kfs))
     assert declarations(keyframes(tr.orbit(1.2), 1), TURN_ONLY)  # the same flight, timing known
+
+
+ENTRY = 10  # the orbit below flies straight for this many steps, then turns 12 deg a step
+
+
+def entry_orbit(ratio=1.0, onset=None):
+    return tr.turning("entry", np.r_[np.zeros(ENTRY), np.full(70, 12.0)], ratio, onset)
+
+
+def test_steady_turn_pairs_are_judged_with_a_loose_timing_bound_and_the_entry_is_not():
+    """The per-pair timing gate (`window._timing_error_deg`): with the offset known only to 0.1 s, the
+    pairs of a steady turn are judged (the offset moves both chords alike), the pairs where the turn
+    rate changes are not (0.36 deg at the entry's first pair, over the 0.15 deg allowed)."""
+    kfs = keyframes(entry_orbit(), 1, 0.1)
+    judged = {w.newest.index - 1 for w in windows(kfs) if w.turn_pair_deg is not None}  # the news pair
+    turning = set(range(ENTRY, len(kfs) - 1))  # the pair into keyframe j turns from j = ENTRY on
+    assert ENTRY not in judged  # the entry: its chords' turn rates differ by 4 deg/s
+    assert judged <= turning and len(judged) > 0.8 * len(turning)
+    # at 0.03 s, the flight-wide rule: every turning pair, the entry's too
+    timed = {w.newest.index - 1 for w in windows(keyframes(entry_orbit(), 1, 0.03)) if w.turn_pair_deg}
+    assert ENTRY in timed and judged < timed
+
+
+def test_the_timing_gate_lets_the_turn_cusum_declare_an_orbit_exaggerated_with_the_offset_loose():
+    """Fails without the gate: an orbit whose GPS turns 1.2 x the camera's from keyframe 30, the offset
+    known only to 0.1 s (the latency's search range, say): declared by the turn CUSUM alone."""
+    kfs = keyframes(entry_orbit(1.2, onset=30), 1, 0.1)
+    decl = declarations(kfs, TURN_ONLY)
+    assert decl and "turn_cusum" in decl[0].measures
+    assert decl[0].center_index + P.window // 2 >= 30  # known at the window's last keyframe
+    assert declarations(keyframes(entry_orbit(), 1, 0.1)) == []  # the clean flight, same bound
+    off = dataclasses.replace(TURN_ONLY, turn_max_timing_share=0.0)
+    assert not declarations(kfs, off)
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -203,8 +242,14 @@ def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path
         plots=False,
     )
     off = [e.payload for e in est.events if isinstance(e.payload, TurnCheck)]
-    assert off and not any(c.on for c in off) and "GPS latency" in off[0].why
+    # bound by the latency's search range (0 .. 0.4 s about the shipped 0.1 s) from the start, and by
+    # it still after the estimate (the orbit cannot tell the latency): too loose for the window's vote
+    assert off and not any(c.on for c in off) and off[0].gps_latency_s == pytest.approx(0.3)
+    assert all(c.bound_s is not None and c.bound_s > 0.03 for c in off)
     assert not any("turn" in w.measures for w in est.windows)
+    # ... but the steady turn's pairs are judged by the turn CUSUM, and the clean orbit stays clean
+    assert sum(w.turn_pair_deg is not None for w in est.windows) > 10
+    assert est.declarations == []
 
 
 # -- the GPS latency from the GPS course against the yaw ------------------------------------------------

@@ -29,6 +29,7 @@ from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, Keyframe
+from vospoof_companion.pipeline.timing import search_range_known
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion
 from vospoof_companion.sim.scenario import load_scenario
 
@@ -310,14 +311,23 @@ def _points(
     flight: CampaignFlight, sc: dict[str, Any], noise: NoiseModel | None = None, lag: bool = True
 ) -> tuple[list[Keyframe], float, float]:
     """The flight as keyframes without images. The camera's clock is the autopilot's here; the GPS
-    latency the detector is not told is the part of it the config gets wrong (the shipped 0.1 s), and
-    turns are judged where the latency is configured (the timing then known: no error left)."""
+    latency the detector is not told is the part of it the config gets wrong (the shipped 0.1 s). Every
+    turn is judged where the latency is configured (the timing then known: no error left); elsewhere
+    the timing is bound by the latency estimator's search range, as the pipeline's is where the flight
+    cannot tell the latency (`pipeline/timing.py`, `search_range_known`), and steady turns are judged
+    pair by pair."""
     c = flight.condition
-    told = c.gps_latency_s if c.latency_configured else float(load_config()["gps"]["latency_s"])
+    config = load_config()
+    told = c.gps_latency_s if c.latency_configured else float(config["gps"]["latency_s"])
     lag_s = c.gps_latency_s - told if lag else 0.0
     kfs = keyframes_from_motion(sc, noise, seed=flight.seed, gps_lag_s=lag_s)
-    if c.latency_configured:
-        kfs = [dataclasses.replace(k, timing_s=0.0) for k in kfs]
+    search = config["gps"]["estimate_latency"]
+    bound = (
+        0.0
+        if c.latency_configured
+        else search_range_known(told, search["min_s"], search["max_s"]).uncertainty_s
+    )
+    kfs = [dataclasses.replace(k, timing_s=bound) for k in kfs]
     start = float(sc["start_unix_s"])
     return kfs, start, kfs[-1].time_s if kfs else start
 

@@ -101,6 +101,11 @@ detector:
     # step where the turn rate or the speed changes: turns are judged only where that offset (the camera
     # clock's plus the GPS latency's) is known to within max_timing_s; a configured one counts as known.
     max_timing_s: 0.03
+    # Where it is not, a pair of steps is still judged by the turn CUSUM where the bound times the change
+    # of the camera's turn rate across the pair (the chords either side: what the offset's error moves
+    # its excess by; a steady turn's is 0) is at most this share of allowance_deg: the timing error then
+    # eats at most that share of the pair's allowance. 0: off. (docs/beyond.md, When the timing is known)
+    max_timing_share: 0.5
     min_step_m: 10.0  # both GPS steps at least this long: a shorter step's heading is mostly GPS noise
     # The turn CUSUM (docs/beyond.md, Turns) is fed each pair of steps once, in metres: the shorter
     # GPS step times how much more the GPS turns there, measured between the two-step chords either

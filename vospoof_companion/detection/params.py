@@ -66,6 +66,9 @@ class DetectorParams:
     turn_allowance_run_m: float  # ... and once per run of consecutive pairs turning one way
     turn_min_step_m: float  # a pair of steps is judged for turn when both GPS steps are this long
     max_timing_s: float  # ... and the camera-to-GPS time offset is known to within this
+    # ... or, pair by pair, where that bound times the change of the turn rate across the pair is at
+    # most this share of turn_allowance_deg (0: only the flight-wide max_timing_s)
+    turn_max_timing_share: float
     learn_s: float  # the trusted period after the first judged window, for learned references
     learn_min_windows: int
     learn_course_m: float  # ... and, for the course reference, this much straight track
@@ -128,6 +131,7 @@ class DetectorParams:
             "turn_allowance_run_m",
             "turn_min_step_m",
             "max_timing_s",
+            "turn_max_timing_share",
         ):
             v = getattr(self, key)
             _check(math.isfinite(v) and v >= 0, _KEYS[key], v, "a number >= 0")
@@ -165,6 +169,11 @@ class DetectorParams:
     def paper_thresholds(self) -> tuple[tuple[str, float], ...]:
         """(measure, threshold) of the paper's measures in use: what each window flags itself."""
         return tuple((m, t) for m, t in self.thresholds.items() if m in PAPER_MEASURES)
+
+    @functools.cached_property
+    def turn_max_timing_deg(self) -> float:
+        """The per-pair timing gate's limit: how far the offset's error may move a pair's excess."""
+        return self.turn_max_timing_share * self.turn_allowance_deg
 
     @functools.cached_property
     def max_step_turn_rad(self) -> float:
@@ -223,6 +232,7 @@ class DetectorParams:
             turn_allowance_run_m=float(turn["allowance_run_m"]),
             turn_min_step_m=float(turn["min_step_m"]),
             max_timing_s=float(turn["max_timing_s"]),
+            turn_max_timing_share=float(turn["max_timing_share"]),
             learn_s=float(learn["trusted_s"]),
             learn_min_windows=int(learn["min_windows"]),
             learn_course_m=float(learn["course_m"]),
@@ -254,6 +264,7 @@ _KEYS = {
     "turn_allowance_run_m": "detector.turn.allowance_run_m",
     "turn_min_step_m": "detector.turn.min_step_m",
     "max_timing_s": "detector.turn.max_timing_s",
+    "turn_max_timing_share": "detector.turn.max_timing_share",
     "learn_s": "detector.learn.trusted_s",
     "learn_min_windows": "detector.learn.min_windows",
     "learn_course_m": "detector.learn.course_m",

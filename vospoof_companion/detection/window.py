@@ -59,6 +59,12 @@ class FlightArrays:
     # the turn check's weight of that pair (`turn_weight`): its GPS length in metres, signed as the
     # camera turns (+ clockwise), 0 where the pair is not judged for turn
     turn_w: FloatArray
+    # the same weight whatever the timing (steady, turning, both GPS steps long enough), the camera's
+    # turn there (radians, counter-clockwise; pi where undefined) and the keyframe's timing bound
+    # (seconds, inf where unknown): what the per-pair timing gate needs (`_timing_error_deg`)
+    turn_g: FloatArray
+    turn_rad: FloatArray
+    timing: FloatArray
     # running sums since the flight's first keyframe, so that a window's sum is a difference of two:
     # yaw_back, the keyframes with a yaw, turn and |turn_w|
     yaw_sum: ComplexArray
@@ -131,6 +137,9 @@ _ROW = np.dtype(
         ("straight", np.bool_),
         ("straight_both", np.bool_),
         ("turn_w", np.float64),
+        ("turn_g", np.float64),
+        ("turn_rad", np.float64),
+        ("timing", np.float64),
         ("yaw_sum", np.complex128),
         ("yaw_count", np.int64),
         ("turn_sum", np.float64),
@@ -201,7 +210,9 @@ def keyframe_row(
     # a pair of steps is steady at an even speed, and then straight, or turning (judged for turn)
     steady, turn_abs = speed_change <= p.max_speed_change, abs(turn)
     straight = steady and turn_abs <= p.max_step_turn_rad
-    turn_w = turn_weight(turn, steady, gps_step, prev, timed_run, p)
+    turn_g = turn_weight(turn, steady, gps_step, prev, p)
+    turn_w = turn_g if timed_run >= 3 else 0.0
+    timing = math.inf if kf.timing_s is None or not math.isfinite(kf.timing_s) else kf.timing_s
     sums = (
         (0j, 0, 0.0, 0.0)
         if prev is None
@@ -214,6 +225,9 @@ def keyframe_row(
         straight,
         straight and prev is not None and bool(prev[_STRAIGHT]),
         turn_w,
+        turn_g,
+        turn,
+        timing,
         sums[0] + yaw_back,
         sums[1] + (yaw_back != 0),
         sums[2] + turn_abs,
@@ -247,17 +261,18 @@ def turn_weight(
     steady: bool,
     gps_step_m: float,
     prev: tuple[Any, ...] | None,
-    timed_run: int,
     p: DetectorParams,
 ) -> float:
     """The turn check's weight of the pair of steps into this keyframe, once per keyframe: the shorter
     GPS step's length in metres (a step's heading noise is GPS noise over its length), signed as the
     camera turns (+ clockwise, so that a turn's excess has one sign whichever way it turns); 0 where the
     pair is not judged. Judged pairs turn (the course check's straight steps are the rest) at steady
-    speed, both GPS steps are at least `turn_min_step_m`, and the three keyframes' camera-to-GPS time
-    offset is known to within `max_timing_s` (an offset of dt turns the GPS course by the turn rate
-    times dt, and where the rate or the speed changes the heading change per step too)."""
-    if prev is None or timed_run < 3 or not (p.max_step_turn_rad < abs(turn) < math.pi):
+    speed and both GPS steps are at least `turn_min_step_m`. Timing is the caller's: `turn_w` keeps
+    the weight where the three keyframes' camera-to-GPS time offset is known to within `max_timing_s`
+    (an offset of dt turns the GPS course by the turn rate times dt, and where the rate or the speed
+    changes the heading change per step too); elsewhere the window's news pair may still be judged
+    pair by pair (`_timing_error_deg`)."""
+    if prev is None or not (p.max_step_turn_rad < abs(turn) < math.pi):
         return 0.0
     length = min(gps_step_m, prev[_GPS_STEP])
     if not steady or length < p.turn_min_step_m:
@@ -423,7 +438,11 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     turn_m = float(w.turn_w_sum[-1] - w.turn_w_sum[1])  # the window's pairs: into keyframes 2 .. k-1
     turn_excess = _turn_excess(w, azimuth, turn_m) if turn_m > 0 else None
     pair_m = float(w.turn_w[-2])  # the news pair's weight (into keyframe k-2), signed as the turn
-    pair_deg = _pair_excess(w, azimuth, pair_m) if pair_m else None
+    pair_deg = _pair_excess(w, azimuth, pair_m, w.turn_w) if pair_m else None
+    gate = params.turn_max_timing_deg
+    if not pair_m and gate and w.turn_g[-2] and _timing_error_deg(w) <= gate:
+        pair_m = float(w.turn_g[-2])  # the offset is loosely known, but the turn rate steady here
+        pair_deg = _pair_excess(w, azimuth, pair_m, w.turn_g)
     yaw0 = _first_yaw(w)
     # the newer half in metres: GPS against VO, scaled by the first keyframe's height (CT's unit)
     recent_gps, recent_vo = abs(gt_end - gt_half), abs(ct_end - ct_half) * agl0
@@ -529,19 +548,68 @@ def _turn_excess(w: FlightArrays, azimuth: FloatArray, turn_m: float) -> float:
     return math.degrees(float(np.sin(e[1:] - e[:-1]) @ w.turn_w[2:]) / turn_m)
 
 
-def _pair_excess(w: FlightArrays, azimuth: FloatArray, signed_m: float) -> float:
+def _pair_excess(w: FlightArrays, azimuth: FloatArray, signed_m: float, weights: FloatArray) -> float:
     """The turn excess of the window's news pair (into its second newest keyframe, the newest with a
     step after it), degrees, signed as the turn (`signed_m`: the pair's `turn_w`), measured between
     two-step chords: the change from the steps into keyframes k-4 and k-3 to those into k-2 and k-1
     of the angle from the camera's track to the GPS's, where each neighbouring pair is steady (straight
     or turning; else that side is the single step). A two-step chord's heading has half the GPS
     noise of a step's, which a turn's excess does not share: (x_before + 2 x + x_after) / 2 of the
-    three pairs' excesses, whose GPS noise telescopes to the chords' ends (`CourseSpeed._pair_across`)."""
+    three pairs' excesses, whose GPS noise telescopes to the chords' ends (`CourseSpeed._pair_across`).
+    `weights`: the pairs' turn weights that say which neighbours turn steadily (`turn_w`, or
+    `turn_g` where the pair is judged by the per-pair timing gate)."""
     e = azimuth[1] - azimuth[0]
     x = np.sin(e[-3:] - e[-4:-1])  # the pairs into keyframes k-3, k-2 and k-1
-    steady = (w.straight[-3] or w.turn_w[-3] != 0, w.straight[-1] or w.turn_w[-1] != 0)
+    steady = _chord_sides(w, weights)
     excess = float(x[1]) + 0.5 * (float(x[0]) * steady[0] + float(x[2]) * steady[1])
     return math.degrees(excess) * (1.0 if signed_m > 0 else -1.0)
+
+
+def _chord_sides(w: FlightArrays, weights: FloatArray) -> tuple[bool, bool]:
+    """Whether the news pair's excess is measured from a two-step chord before it and after it (the
+    neighbouring pair steady: straight, or turning with a weight), else from the single step."""
+    return (bool(w.straight[-3] or weights[-3] != 0), bool(w.straight[-1] or weights[-1] != 0))
+
+
+def _timing_error_deg(w: FlightArrays) -> float:
+    """How far the news pair's excess (`_pair_excess`, judged by the per-pair gate) may be moved by the
+    camera-to-GPS time offset's error, degrees: its bound (the largest of the keyframes' the chords
+    span) times the change of the camera's turn rate from the chord before the pair to the chord after.
+
+    Why. An offset error dt takes each GPS position dt along the track, so a chord's GPS heading is off
+    the camera's by dt times the mean turn rate across it (its tangent's heading change over its
+    duration; the speed enters only at second order), and the pair's excess, the change of that angle
+    from chord to chord, by dt times the change of that rate. In a steady turn both chords turn alike
+    and the offset cancels; entering or leaving a turn it does not. A chord's heading change is the
+    turns at its inner vertices plus half of those at its ends (the tangent there lies between the two
+    steps). The after-chord's last vertex is the newest keyframe, whose turn waits for the next step: it
+    is taken as the one before it (the rate carried on), so a turn that ends there adds up to a quarter
+    of dt x the rate to this pair, uncounted (about 0.3 deg at 0.3 s and 5 deg/s: 0.1 m at 20 m steps,
+    once a turn). inf where a bound is unknown, a turn undefined, or the window too short."""
+    if len(w.time_s) < 5:
+        return math.inf
+    dt = float(np.maximum.reduce(w.timing[-5:]))  # keyframes k-5 .. k-1
+    r = w.turn_rad[-4:].tolist()  # rows k-4 .. k-1: the turns at the vertices k-5 .. k-2
+    if not math.isfinite(dt) or max(abs(v) for v in r) >= math.pi:
+        return math.inf
+    t = w.time_s[-5:].tolist()  # keyframes k-5 .. k-1
+    if not t[0] < t[1] < t[2] < t[3] < t[4]:
+        return math.inf
+    before_chord, after_chord = _chord_sides(w, w.turn_g)
+    # each side's mean turn rate: a chord of two steps where its neighbouring pair is steady, else the
+    # single step (as `_pair_excess` measures it); the newest vertex's turn taken as the one before it
+    before = (
+        (r[0] / 2 + r[1] + r[2] / 2) / (t[2] - t[0])  # keyframes k-5 -> k-3
+        if before_chord
+        else (r[1] / 2 + r[2] / 2) / (t[2] - t[1])  # keyframes k-4 -> k-3
+    )
+    after = (
+        (r[2] / 2 + 1.5 * r[3]) / (t[4] - t[2])  # keyframes k-3 -> k-1
+        if after_chord
+        else (r[2] / 2 + r[3] / 2) / (t[3] - t[2])  # keyframes k-3 -> k-2
+    )
+    err = math.degrees(dt * abs(after - before))
+    return err if math.isfinite(err) else math.inf
 
 
 def _course_offset(course_dot: complex, yaw0_deg: float) -> float | None:

@@ -55,7 +55,7 @@ from vospoof_companion.pipeline.telemetry import (
     interpolate_attitude,
     interpolate_gps,
 )
-from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus
+from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus, search_range_known
 from vospoof_companion.vo.odometry import KeyframeStep, TrackedFrame, TrackResult, VisualOdometry, VoParams
 
 STILL_MOVE = 0.05  # a VO step shorter than this (in heights) and no turn: the camera did not move
@@ -130,7 +130,7 @@ class Pipeline:
         # how well the camera-to-GPS time offset is known, which decides whether turns are judged: the
         # camera clock's part is the caller's to say (`camera_clock`), the GPS latency's comes from `lag`
         latency = (
-            OffsetKnown.unknown(f"being estimated over the first {self.p.lag.trusted_s:.0f} s")
+            search_range_known(self.p.gps_latency_s, self.p.lag.min_s, self.p.lag.max_s)
             if self.p.lag.enabled
             else OffsetKnown(0.0, "configured")
         )
@@ -427,10 +427,8 @@ class Pipeline:
         self.gps_latency_s = e.latency_s
         latency = (
             OffsetKnown(e.uncertainty_s, "estimated")
-            if e.observable
-            else OffsetKnown.unknown(
-                f"the first {self.p.lag.trusted_s:.0f} s could not tell it (straight, steady flight)"
-            )
+            if e.observable and e.method == "course"
+            else search_range_known(e.latency_s, self.p.lag.min_s, self.p.lag.max_s)
         )
         self.timing = dataclasses.replace(self.timing, gps_latency=latency)
         payload = LatencyEstimated(

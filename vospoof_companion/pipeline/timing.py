@@ -32,7 +32,7 @@ class OffsetKnown:
     """One part of the camera-to-GPS time offset: how well it is known (None: not known), and how."""
 
     uncertainty_s: float | None
-    source: str  # configured | estimated | synthetic | recorded | unknown
+    source: str  # configured | estimated | search range | synthetic | recorded | unknown
     why: str = ""  # when not known: why
 
     @classmethod
@@ -89,6 +89,22 @@ def live_clock_known(configured_s: float | None) -> OffsetKnown:
     if configured_s is not None:
         return OffsetKnown(0.0, "configured")
     return OffsetKnown.unknown("the live camera's clock offset is not configured (camera.clock_offset_s)")
+
+
+def search_range_known(applied_s: float, min_s: float, max_s: float) -> OffsetKnown:
+    """The GPS latency's part where no estimate bounds it better: the latency estimator's search range
+    (`gps.estimate_latency.min_s` .. `max_s`) is where the user says the receiver's latency lies, so
+    the error of the one applied is at most its distance to the farther end (0.3 s for the default
+    0.1 s in 0 .. 0.4 s). Used while the latency is being estimated, where the flight could not tell
+    it, and where SEDCP chose it: its cost curve is GPS noise, and on the simulated orbit it chose
+    0.24 s against a true 0.10 s while its curve said 130 ms. Too loose for every turn
+    (`max_timing_s`), it is what the per-pair timing gate (`detection/window.py`,
+    `_timing_error_deg`) judges steady turns with. An applied latency outside the range: not known."""
+    if not min_s <= applied_s <= max_s:
+        return OffsetKnown.unknown(
+            f"the latency applied ({applied_s:.2f} s) is outside the search range {min_s:.2f}-{max_s:.2f} s"
+        )
+    return OffsetKnown(max(applied_s - min_s, max_s - applied_s), "search range")
 
 
 def valley_half_width(offsets: NDArray[np.float64], costs: NDArray[np.float64], best: int) -> float:
