@@ -10,7 +10,7 @@ keyframes are judged again with configs/paper.yaml for the paper's columns. A fa
 when the window centred on it votes for a declaration (flagged by a declaring measure).
 
 Run: python benchmarks/beyond.py [--markdown docs/beyond_tables.md] [--jobs 2]
-         [--only ROW,ROW] [--seeds 1,11] [--cache DIR]
+         [--only ROW,ROW] [--seeds 1,11] [--cache DIR] [--set KEY=VALUE ...]
 --only runs the named rows (scenarios, surveys, turning flights, clean flights, "logs", "jump"); --cache
 keeps each flight's keyframes (they do not depend on the detector's thresholds: a keyframe carries the
 time offset's bound, not whether turns are judged) to re-judge them quickly.
@@ -32,6 +32,8 @@ from concurrent.futures import ProcessPoolExecutor
 from functools import partial
 from pathlib import Path
 from typing import Any, TypeVar, cast
+
+import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -108,10 +110,14 @@ TARGETS = {
 }
 
 
-def sim_job(args: tuple[str, int | None, str]) -> tuple[str, list[Keyframe], float | None]:
-    """Simulate a row (a shipped scenario, or one of SURVEYS) and replay it through the pipeline."""
+def sim_job(
+    args: tuple[str, int | None, str], scenario_overrides: dict[str, Any] | None = None
+) -> tuple[str, list[Keyframe], float | None]:
+    """Simulate a row (a shipped scenario, or one of SURVEYS) and replay it through the pipeline;
+    `scenario_overrides` (`--set`) change every row's scenario."""
     row, seed, tmp = args
     name, overrides = {**SURVEYS, **TURNS}.get(row, (row, {}))
+    overrides = {**overrides, **(scenario_overrides or {})}
     if seed is not None:
         overrides = {**overrides, "seed": seed, "ground.seed": seed}
     out = Path(tmp) / f"{row}-{seed}"
@@ -201,7 +207,16 @@ def main() -> None:
     ap.add_argument("--only", help="comma-separated rows to run (scenarios, clean flights, logs, jump)")
     ap.add_argument("--seeds", help="comma-separated seeds for the surveys and clean simulated flights")
     ap.add_argument("--cache", type=Path, help="keep each flight's keyframes here, and reuse them")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scenario key for every simulated row (YAML value), e.g. gps.latency_configured=false "
+        "camera.width=320; keyframes cached with other settings are not valid: use another --cache",
+    )
     args = ap.parse_args()
+    scenario_overrides = {k: yaml.safe_load(v) for k, _, v in (x.partition("=") for x in args.set)}
     t0 = time.time()
     only = set(args.only.split(",")) if args.only else None
 
@@ -226,7 +241,11 @@ def main() -> None:
         sim_args += [(r, s, tmp) for r in turns for s in turn_seeds]
         sim_args += [(n, s, tmp) for n in clean_sim for s in clean_seeds]
         sims = {
-            key: (kfs, onset) for key, kfs, onset in pool.map(partial(cached, args.cache, sim_job), sim_args)
+            key: (kfs, onset)
+            for key, kfs, onset in pool.map(
+                partial(cached, args.cache, partial(sim_job, scenario_overrides=scenario_overrides)),
+                sim_args,
+            )
         }
         log_args = [(n, o, tmp) for n, o in CLEAN_LOGS.items()] if want("logs") else []
         logs = {name: kfs for name, kfs, _ in pool.map(partial(cached, args.cache, log_job), log_args)}

@@ -576,38 +576,35 @@ def _timing_error_deg(w: FlightArrays) -> float:
     camera-to-GPS time offset's error, degrees: its bound (the largest of the keyframes' the chords
     span) times the change of the camera's turn rate from the chord before the pair to the chord after.
 
-    Why. An offset error dt takes each GPS position dt along the track, so a chord's GPS heading is off
-    the camera's by dt times the mean turn rate across it (its tangent's heading change over its
-    duration; the speed enters only at second order), and the pair's excess, the change of that angle
-    from chord to chord, by dt times the change of that rate. In a steady turn both chords turn alike
-    and the offset cancels; entering or leaving a turn it does not. A chord's heading change is the
-    turns at its inner vertices plus half of those at its ends (the tangent there lies between the two
-    steps). The after-chord's last vertex is the newest keyframe, whose turn waits for the next step: it
-    is taken as the one before it (the rate carried on), so a turn that ends there adds up to a quarter
-    of dt x the rate to this pair, uncounted (about 0.3 deg at 0.3 s and 5 deg/s: 0.1 m at 20 m steps,
-    once a turn). inf where a bound is unknown, a turn undefined, or the window too short."""
-    if len(w.time_s) < 5:
+    Why. An offset error dt takes each GPS position dt along the track, so a step's GPS heading is off
+    the camera's by dt times the mean turn rate across it (the speed enters only at second order), a
+    chord's by the mean of its steps', and the pair's excess, the change of that angle from chord to
+    chord, by dt times the change of that rate. In a steady turn both chords turn alike and the offset
+    cancels; entering or leaving a turn it does not. The rate at a vertex is its turn over the time
+    between the middles of its two steps (keyframes are not evenly spaced in time: a turn per step
+    varies with them, a rate does not), and a step's mean rate that of its two end vertices. The last
+    step's end vertex is the newest keyframe, whose turn waits for the next step: its rate is taken as
+    the one before it (the rate carried on), so a turn that ends there adds up to a quarter of dt x
+    the rate to this pair, uncounted (about 0.3 deg at 0.3 s and 5 deg/s: 0.1 m at 20 m steps, once a
+    turn). inf where a bound is unknown, a turn undefined, or the window too short."""
+    if len(w.time_s) < 6:
         return math.inf
-    dt = float(np.maximum.reduce(w.timing[-5:]))  # keyframes k-5 .. k-1
-    r = w.turn_rad[-4:].tolist()  # rows k-4 .. k-1: the turns at the vertices k-5 .. k-2
-    if not math.isfinite(dt) or max(abs(v) for v in r) >= math.pi:
+    dt = float(np.maximum.reduce(w.timing[-5:]))  # keyframes k-5 .. k-1: the chords' ends
+    turn = w.turn_rad[-4:].tolist()  # rows k-4 .. k-1: the turns at the vertices k-5 .. k-2
+    if not math.isfinite(dt) or max(abs(v) for v in turn) >= math.pi:
         return math.inf
-    t = w.time_s[-5:].tolist()  # keyframes k-5 .. k-1
-    if not t[0] < t[1] < t[2] < t[3] < t[4]:
+    t = w.time_s[-6:].tolist()  # keyframes k-6 .. k-1
+    if not t[0] < t[1] < t[2] < t[3] < t[4] < t[5]:
         return math.inf
+    # the rate at each vertex: the turn over the time between its steps' middles, (t[i+2] - t[i]) / 2
+    rate = [2 * turn[i] / (t[i + 2] - t[i]) for i in range(4)]
     before_chord, after_chord = _chord_sides(w, w.turn_g)
-    # each side's mean turn rate: a chord of two steps where its neighbouring pair is steady, else the
-    # single step (as `_pair_excess` measures it); the newest vertex's turn taken as the one before it
-    before = (
-        (r[0] / 2 + r[1] + r[2] / 2) / (t[2] - t[0])  # keyframes k-5 -> k-3
-        if before_chord
-        else (r[1] / 2 + r[2] / 2) / (t[2] - t[1])  # keyframes k-4 -> k-3
-    )
-    after = (
-        (r[2] / 2 + 1.5 * r[3]) / (t[4] - t[2])  # keyframes k-3 -> k-1
-        if after_chord
-        else (r[2] / 2 + r[3] / 2) / (t[3] - t[2])  # keyframes k-3 -> k-2
-    )
+    # each side's mean rate: over a chord of two steps where its neighbouring pair is steady, else over
+    # the single step (as `_pair_excess` measures it)
+    # before: the steps into keyframes k-4 and k-3, or k-3 alone; after: those into k-2 and k-1 (the
+    # newest vertex's rate carried on), or k-2 alone
+    before = (rate[0] + 2 * rate[1] + rate[2]) / 4 if before_chord else (rate[1] + rate[2]) / 2
+    after = (rate[2] + 3 * rate[3]) / 4 if after_chord else (rate[2] + rate[3]) / 2
     err = math.degrees(dt * abs(after - before))
     return err if math.isfinite(err) else math.inf
 
