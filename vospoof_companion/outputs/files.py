@@ -299,10 +299,19 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
     TurnCheck.kind: (
         "at the first keyframe, and whenever turns start or stop being judged",
         (
-            ("on", "true: turns are judged from here on (the camera-to-GPS time offset is known)"),
+            (
+                "on",
+                "true: turns are judged from here on (the camera-to-GPS time offset is known to `max_s`); "
+                "false with a bound: the turn CUSUM judges the pairs of steady turns only "
+                "(`detector.turn.max_timing_share`)",
+            ),
             ("bound_s", "the offset's uncertainty, the camera clock's plus the GPS latency's; null: unknown"),
             ("camera_clock_s", "the camera clock's part; null: not known"),
-            ("gps_latency_s", "the GPS latency's part; null: not known (yet)"),
+            (
+                "gps_latency_s",
+                "the GPS latency's part: 0 configured, from the course's cost curve, or else the latency "
+                "estimator's search range (its farther end from the latency applied)",
+            ),
             ("max_s", "`detector.turn.max_timing_s`: the bound turns need"),
             ("why", "why turns are not judged; empty when on"),
         ),
