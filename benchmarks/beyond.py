@@ -10,7 +10,7 @@ keyframes are judged again with configs/paper.yaml for the paper's columns. A fa
 when the window centred on it votes for a declaration (flagged by a declaring measure).
 
 Run: python benchmarks/beyond.py [--markdown docs/beyond_tables.md] [--jobs 2]
-         [--only ROW,ROW] [--seeds 1,11] [--cache DIR] [--set KEY=VALUE ...]
+         [--only ROW,ROW] [--seeds 1,11] [--cache DIR] [--set KEY=VALUE ...] [--config KEY=VALUE ...]
 --only runs the named rows (scenarios, surveys, turning flights, clean flights, "logs", "jump"); --cache
 keeps each flight's keyframes (they do not depend on the detector's thresholds: a keyframe carries the
 time offset's bound, not whether turns are judged) to re-judge them quickly.
@@ -215,7 +215,16 @@ def main() -> None:
         help="a scenario key for every simulated row (YAML value), e.g. gps.latency_configured=false "
         "camera.width=320; keyframes cached with other settings are not valid: use another --cache",
     )
+    ap.add_argument(
+        "--config",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a config key for the shipped defaults' judging (YAML value), e.g. "
+        "detector.turn.max_timing_share=0; the keyframes (and --cache) do not depend on it",
+    )
     args = ap.parse_args()
+    config_overrides = {k: yaml.safe_load(v) for k, _, v in (x.partition("=") for x in args.config)}
     scenario_overrides = {k: yaml.safe_load(v) for k, _, v in (x.partition("=") for x in args.set)}
     t0 = time.time()
     only = set(args.only.split(",")) if args.only else None
@@ -227,7 +236,7 @@ def main() -> None:
     survey_seeds, clean_seeds, turn_seeds = seeds or SURVEY_SEEDS, seeds or CLEAN_SEEDS, seeds or TURN_SEEDS
     if args.cache:
         args.cache.mkdir(parents=True, exist_ok=True)
-    ours = detector_params(load_config(None), "defaults")
+    ours = detector_params(load_config(None, config_overrides), "defaults")
     paper = detector_params(load_config(ROOT / "configs/paper.yaml"), "configs/paper.yaml")
     families = {f: [n for n in names if want(n)] for f, names in FAMILIES.items()}
     surveys = [r for r in SURVEYS if want(r)]

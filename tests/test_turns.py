@@ -103,11 +103,12 @@ def entry_orbit(ratio=1.0, onset=None):
 def test_steady_turn_pairs_are_judged_with_a_loose_timing_bound_and_the_entry_is_not():
     """The per-pair timing gate (`window._timing_error_deg`): with the offset known only to 0.1 s, the
     pairs of a steady turn are judged (the offset moves both chords alike), the pairs where the turn
-    rate changes are not (0.36 deg at the entry's first pair, over the 0.15 deg allowed)."""
+    rate changes are not (the entry's first pair: its chords' rates differ by 3.6 deg/s, 0.36 deg at
+    0.1 s, over the 0.15 deg allowed)."""
     kfs = keyframes(entry_orbit(), 1, 0.1)
     judged = {w.newest.index - 1 for w in windows(kfs) if w.turn_pair_deg is not None}  # the news pair
     turning = set(range(ENTRY, len(kfs) - 1))  # the pair into keyframe j turns from j = ENTRY on
-    assert ENTRY not in judged  # the entry: its chords' turn rates differ by 4 deg/s
+    assert ENTRY not in judged  # the entry: its chords' turn rates differ by 3.6 deg/s
     assert judged <= turning and len(judged) > 0.8 * len(turning)
     # at 0.03 s, the flight-wide rule: every turning pair, the entry's too
     timed = {w.newest.index - 1 for w in windows(keyframes(entry_orbit(), 1, 0.03)) if w.turn_pair_deg}
