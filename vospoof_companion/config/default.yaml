@@ -173,6 +173,9 @@ gps:
     # Re-judge the first trusted_s seconds of keyframes with the GPS taken at each latency from min_s to
     # max_s, and keep the one that makes GPS and camera agree best (smallest SEDCP per point), if it
     # clearly beats latency_s; on a straight constant-speed line it cannot tell, and latency_s stays.
+    # The range is where the receiver's latency is taken to lie: while it is being estimated, where the
+    # flight cannot tell it, or where SEDCP chose it, the turn check's timing bound is the latency
+    # applied's distance to its farther end (detector.turn.max_timing_share judges steady turns with it).
     enabled: true
     min_s: 0.0
     max_s: 0.4
