@@ -53,7 +53,8 @@ MEASURE_TEXT = {
     "course is not judged",
     "speed": "|log_scale - its reference| x the span weight; empty where speed is not judged (no height, "
     "ground not level, a short span, too few windows yet)",
-    "speed_cusum": "the CUSUM of the signed speed departures; empty where speed is not judged",
+    "speed_cusum": "the CUSUM of how much longer the GPS track is than the camera's, metres; empty where "
+    "speed is not judged",
     "turn": "|turn_excess_deg| x the span weight, degrees; empty where turn is not judged (no turning "
     "pair, or the camera-to-GPS time offset not known to within `detector.turn.max_timing_s`)",
     "turn_cusum": "the CUSUM of how far the GPS track's turns depart sideways from the camera's, metres, "
@@ -262,11 +263,17 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ("offset_s", "seconds added to the frame times: the camera's clock onto the telemetry's"),
             (
                 "source",
-                "estimated (rotation against ATTITUDE yaw), configured, or recorded (a run directory)",
+                "estimated (rotation against ATTITUDE yaw), estimated from the sway (a strapdown camera's "
+                "image shifts against ATTITUDE roll and pitch: docs/beyond.md, Time), configured, or "
+                "recorded (a run directory)",
             ),
             ("observable", "false when it could not be estimated (then offset_s is 0): see why"),
-            ("turn_deg", "how much the camera turned over the frames it was estimated on"),
-            ("residual_deg", "RMS heading disagreement at offset_s, degrees"),
+            ("turn_deg", "how much the camera turned over the frames it was estimated on (0 from the sway)"),
+            (
+                "residual_deg",
+                "RMS heading disagreement at offset_s, degrees (from the sway: the image jitter the tilt "
+                "leaves unexplained, in degrees of tilt)",
+            ),
             ("why", "why it could not be estimated, or what overrides it; empty otherwise"),
             (
                 "uncertainty_s",

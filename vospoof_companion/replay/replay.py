@@ -57,6 +57,10 @@ from vospoof_companion.vo.odometry import TrackedFrame
 
 log = logging.getLogger(__name__)
 
+# a video's frames are read and decoded this many ahead of VO, in a thread of their own (`ReadAhead`):
+# the decode, a third of a replay, beside the tracking; the frames, so the results, are the same
+READ_AHEAD = 8
+
 
 @dataclass
 class ReplayResult:
@@ -225,7 +229,7 @@ def _frames(
     def read() -> Iterator[Frame]:
         v = VideoFileSource(video, frame_times, reduce=reduce, max_fps=s.vo.max_fps)  # as the daemon tracks
         sources.append(v)
-        return _checked_size(v.frames(), intr)
+        return _checked_size(v.frames(ahead=READ_AHEAD), intr)
 
     frames = read()
     result.camera = f"video {video}"
@@ -245,8 +249,9 @@ def _clock(
         return Event(first, None, None, payload), frames
     a = align(frames, (a for _, a in data.attitude), s.intrinsics, s.vo, s.pipeline.stabilized, reread)
     c = a.clock
+    source = "estimated from the sway" if c.method == "sway" else "estimated"
     payload = ClockAligned(
-        c.offset_s, "estimated", c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
+        c.offset_s, source, c.observable, c.turn_deg, c.residual_deg, c.why, c.uncertainty_s
     )
     return Event(first, None, None, payload), a.frames
 
@@ -415,6 +420,11 @@ def clock_line(c: ClockAligned) -> str:
         return "camera clock: the recording's own (frames and telemetry replayed on the companion's clock)"
     if not c.observable:
         return f"camera clock: not estimated, frames taken as on the telemetry's clock ({c.why})"
+    if c.source == "estimated from the sway":
+        return (
+            f"camera clock: {c.offset_s:+.3f} s added to the frame times, from the strapdown camera's "
+            f"image shifts against ATTITUDE roll and pitch ({c.residual_deg:.2f} deg RMS unexplained)"
+        )
     return (
         f"camera clock: {c.offset_s:+.3f} s added to the frame times, from the camera's rotation against "
         f"ATTITUDE yaw ({c.turn_deg:.0f} deg of turns, {c.residual_deg:.2f} deg RMS)"
