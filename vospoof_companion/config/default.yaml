@@ -124,6 +124,11 @@ detector:
     # step where the turn rate or the speed changes: turns are judged only where that offset (the camera
     # clock's plus the GPS latency's) is known to within max_timing_s; a configured one counts as known.
     max_timing_s: 0.03
+    # Where it is not, a pair of steps is still judged by the turn CUSUM where the bound times the change
+    # of the camera's turn rate across the pair (the chords either side: what the offset's error moves
+    # its excess by; a steady turn's is 0) is at most this share of allowance_deg: the timing error then
+    # eats at most that share of the pair's allowance. 0: off. (docs/beyond.md, When the timing is known)
+    max_timing_share: 0.5
     min_step_m: 10.0  # both GPS steps at least this long: a shorter step's heading is mostly GPS noise
     # The turn CUSUM (docs/beyond.md, Turns) is fed each pair of steps once, in metres: the shorter
     # GPS step times how much more the GPS turns there, measured between the two-step chords either
@@ -191,6 +196,9 @@ gps:
     # Re-judge the first trusted_s seconds of keyframes with the GPS taken at each latency from min_s to
     # max_s, and keep the one that makes GPS and camera agree best (smallest SEDCP per point), if it
     # clearly beats latency_s; on a straight constant-speed line it cannot tell, and latency_s stays.
+    # The range is where the receiver's latency is taken to lie: while it is being estimated, where the
+    # flight cannot tell it, or where SEDCP chose it, the turn check's timing bound is the latency
+    # applied's distance to its farther end (detector.turn.max_timing_share judges steady turns with it).
     enabled: true
     min_s: 0.0
     max_s: 0.4
