@@ -510,8 +510,9 @@ families' tables leave out.
 What the simulator does not have: terrain relief (its ground is flat: the point flights' and the
 rendered flights' height above ground is the baro's), wind sway on point flights (their VO steps are
 the true ones plus noise), camera clock offsets on point flights (their keyframes are on the
-autopilot's clock), and the turn check on point flights with the latency estimated (the estimate is
-the pipeline's, which point flights skip: their turns are judged only where the latency is configured).
+autopilot's clock), and the GPS latency's estimate on point flights (the estimate is the pipeline's,
+which point flights skip: where their latency is not configured, their turns are judged pair by pair
+with the timing bound by the estimator's search range, as the pipeline's where a flight cannot tell it).
 """
 
 
