@@ -83,11 +83,15 @@ class ClockOffsetEstimator:
         it cannot be computed): to choose between offsets another estimate cannot tell apart."""
         if len(self._att) < 10 or len(self._frames) < 10:
             return np.full(len(offsets), np.inf)
-        att = np.array(sorted(self._att))
-        t_att, yaw_att = att[:, 0], np.degrees(np.unwrap(np.radians(att[:, 1])))
-        fr = np.array(self._frames)
+        t_att, yaw_att, fr = self._arrays()
         chains = np.unique(fr[:, 2], return_inverse=True)[1]
         return _costs(offsets, fr[:, 0], fr[:, 1], chains, t_att, yaw_att)
+
+    def _arrays(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The attitude's times and unwrapped yaw (degrees), in time order, and the frames (time,
+        heading, chain) as an array."""
+        att = np.array(sorted(self._att))
+        return att[:, 0], np.degrees(np.unwrap(np.radians(att[:, 1]))), np.array(self._frames)
 
     def estimate(self) -> ClockOffset:
         p = self.p
@@ -95,9 +99,7 @@ class ClockOffsetEstimator:
             return ClockOffset(
                 0.0, False, self._turn, math.nan, len(self._frames), "too few frames or ATTITUDE"
             )
-        att = np.array(sorted(self._att))
-        t_att, yaw_att = att[:, 0], np.degrees(np.unwrap(np.radians(att[:, 1])))
-        fr = np.array(self._frames)
+        t_att, yaw_att, fr = self._arrays()
         same_chain = np.diff(fr[:, 2]) == 0
         turn = float(np.sum(np.abs(np.diff(fr[:, 1]))[same_chain]))
         if turn < p.min_turn_deg:

@@ -132,9 +132,15 @@ class SwayClockEstimator:
             return _refused(len(t), "ATTITUDE does not cover the frames at any offset searched")
         i_best = int(np.nanargmin(costs))
         best = float(coarse[i_best])
-        fine = np.arange(best - 2 * p.coarse_step_s, best + 2 * p.coarse_step_s + 1e-12, p.fine_step_s)
-        fine_costs = _costs(fine, t, frame, triples, a, t_att, shift)
-        i = int(np.nanargmin(fine_costs))
+
+        def finely(centre: float) -> tuple[FloatArray, FloatArray, int]:
+            """The valley about `centre` searched on the fine grid: its offsets, costs and best."""
+            half = 2 * p.coarse_step_s
+            grid = np.arange(centre - half, centre + half + 1e-12, p.fine_step_s)
+            grid_costs = _costs(grid, t, frame, triples, a, t_att, shift)
+            return grid, grid_costs, int(np.nanargmin(grid_costs))
+
+        fine, fine_costs, i = finely(best)
         offset, cost = float(fine[i]), float(fine_costs[i])
         median = float(np.nanmedian(costs))
         residual = math.degrees(math.sqrt(max(cost, 0.0) * float(np.mean(np.abs(a) ** 2))))
@@ -155,11 +161,7 @@ class SwayClockEstimator:
             )
         if chosen != best:  # the heading's choice among the sway's aliases: its valley searched finely
             i_best = int(np.argmin(np.abs(coarse - chosen)))
-            fine = np.arange(
-                chosen - 2 * p.coarse_step_s, chosen + 2 * p.coarse_step_s + 1e-12, p.fine_step_s
-            )
-            fine_costs = _costs(fine, t, frame, triples, a, t_att, shift)
-            i = int(np.nanargmin(fine_costs))
+            fine, fine_costs, i = finely(chosen)
             offset = float(fine[i])
         spread = valley_half_width(fine, fine_costs, i)
         if math.isinf(spread):
