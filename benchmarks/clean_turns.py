@@ -39,6 +39,7 @@ def main() -> None:
     ap.add_argument("--allowance-deg", type=float, help="detector.turn.allowance_deg")
     ap.add_argument("--max-timing-share", type=float, help="detector.turn.max_timing_share (0: gate off)")
     ap.add_argument("--allowance-run", type=float, help="detector.turn.allowance_run_m")
+    ap.add_argument("--allowance-pair", type=float, help="detector.turn.allowance_pair_m")
     a = ap.parse_args()
     p = _params(None)
     changes = {
@@ -46,6 +47,7 @@ def main() -> None:
         for k, v in (
             ("turn_allowance_deg", a.allowance_deg),
             ("turn_allowance_run_m", a.allowance_run),
+            ("turn_allowance_pair_m", a.allowance_pair),
             ("turn_max_timing_share", a.max_timing_share),
         )
         if v is not None

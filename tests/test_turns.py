@@ -170,6 +170,32 @@ def test_a_clean_fast_orbit_does_not_add_its_gps_noise_up_into_a_declaration(see
     assert not [o for o in outs if o.change and o.change.kind == "spoofing_declared"]
 
 
+def short_step_corridor(seed):
+    """The campaign's clean-point-00013: a 20 min corridor of 62 m legs at 12.3 m/s and 116 m, the GPS
+    latency configured. Its turning pairs' shorter steps are about 10.8 m (keyframes come closer in
+    the bends), where 0.3 deg of allowance is 0.057 m a pair against the same metres of GPS noise as
+    at 17-21 m steps."""
+    c = Condition(
+        "corridor", 115.9, 12.31, 124.3, 1200.0, 62.3, 0.0, 0.0, 882870, False, -2.152, 0.111, True, False
+    )
+    flight = CampaignFlight("short-steps", False, c, None, seed, "", ())
+    return bench_points(flight, bench_scenario(flight))[0]
+
+
+def test_short_turning_steps_are_charged_the_metres_their_gps_noise_is():
+    """Charged the angle alone (0.3 deg x 10.8 m), this clean flight declared (seed 39: 130 % of the
+    threshold; 4 of 40 seeds declared). The pair's GPS noise is its chords' end fixes' cross-track
+    error, metres whatever the steps' length: charged at least `allowance_pair_m` (0.09 m, the
+    angle's at 17 m), it stays under the threshold."""
+    kfs = short_step_corridor(39)
+    outs = detect_flight(kfs, P)
+    judged = [o.window for o in outs if o.window and o.window.judged]
+    pairs = [abs(w.turn_pair_m) for w in judged if w.turn_pair_m]
+    assert len(pairs) > 500 and float(np.median(pairs)) < 12.0  # its many short turning pairs are judged
+    assert max(w.measures.get("turn_cusum", 0.0) for w in judged) < 0.97 * P.thresholds["turn_cusum"]
+    assert not [o for o in outs if o.change and o.change.kind == "spoofing_declared"]
+
+
 def test_the_turn_cusum_is_fed_each_pair_once_between_two_step_chords():
     """A noise-free orbit exaggerated by 10 % from its onset: each window feeds one pair only (its
     second newest), its excess measured between the two-step chords either side, (x_before + 2 x +
@@ -185,7 +211,8 @@ def test_the_turn_cusum_is_fed_each_pair_once_between_two_step_chords():
     fed = [w for w in ws if w.turn_pair_time_s[0] >= onset_s + 3 * (kfs[1].time_s - kfs[0].time_s)]
     pair = [abs(w.turn_pair_m) * math.sin(math.radians(w.turn_pair_deg)) for w in fed[:4]]
     assert pair[1] == pytest.approx(2 * 0.1 * math.radians(12.0) * abs(fed[1].turn_pair_m), rel=0.1)
-    allowance = [math.radians(P.turn_allowance_deg) * abs(w.turn_pair_m) for w in fed[1:4]]
+    angle = math.radians(P.turn_allowance_deg)
+    allowance = [max(angle * abs(w.turn_pair_m), P.turn_allowance_pair_m) for w in fed[1:4]]
     grown = fed[3].measures["turn_cusum"] - fed[0].measures["turn_cusum"]
     clip = P.thresholds["turn_cusum"] * TURN_CLIP
     assert grown == pytest.approx(sum(min(x, clip) for x in pair[1:]) - sum(allowance), abs=0.01)

@@ -135,6 +135,11 @@ detector:
     # side. Its allowance is this angle times that step (inside a run of pairs the sum restarts from
     # the run's lowest GPS error; VO's rotation error) ...
     allowance_deg: 0.3
+    # ... but at least this a pair (metres): a pair's GPS noise is metres across (its chords' end
+    # fixes), whatever its steps' length, so the angle alone charged 10 m steps half of what it charges
+    # the 17-21 m steps it was set on, and a clean rendered corridor of 10.6 m steps reached 99.7 % of
+    # the threshold (0.3 deg x 17 m; docs/beyond.md, Turns)
+    allowance_pair_m: 0.09
     # ... plus this once per run of consecutive pairs turning the same way: along a run the GPS
     # errors telescope (a run adds its last chord's cross-track error less its first's), each run's
     # fresh (an isolated pair's: sqrt(6) / 2 x 0.2 m white a fix in the simulator, 0.24 m)

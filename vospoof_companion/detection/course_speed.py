@@ -286,17 +286,21 @@ class CourseSpeed:
         (0.3 deg) times L: inside a run the sum restarts from its lowest point (the CUSUM's
         max(0, ...)), so what it holds is the error now less the run's lowest so far, which that
         per-pair charge keeps from reaching back far; it also covers VO's rotation error, which grows
-        along a run. An isolated pair of 20 m steps is charged 0.3 m; the threshold is 2 m, and a
-        sample is clipped to half of it (`TURN_CLIP`). A turn exaggerated by the ratio r adds
-        (r - 1) x the camera's turn x L: a corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m
-        (20 m steps), an orbit's pair twice its own (its neighbours turn too: 0.9 m a pair at 21 m steps
-        on 100 m radius)."""
+        along a run. That per-pair charge is at least `turn_allowance_pair_m` (0.09 m, the angle's at
+        17 m steps): the error it holds back is the chords' end fixes', metres whatever L, so below 17 m
+        the angle alone charged less for the same noise, and more pairs a minute (a clean rendered
+        corridor of 10.6 m steps, the campaign's clean-video-00092, reached 99.7 % of the threshold,
+        and 10 % of 200 draws of its GPS noise declared, 4 % with this). An isolated pair of 20 m
+        steps is charged 0.3 m; the threshold is 2 m, and a sample is clipped to half of it
+        (`TURN_CLIP`). A turn exaggerated by the ratio r adds (r - 1) x the camera's turn x L: a
+        corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m (20 m steps), an orbit's pair twice
+        its own (its neighbours turn too: 0.9 m a pair at 21 m steps on 100 m radius)."""
         deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
         if deg is None or not signed_m or times is None:
             return
         length, sign = abs(signed_m), signed_m > 0
         span = Span(times[0], times[2], w.where, w.newest)
-        allowance = self._turn_cusum.allowance * length
+        allowance = max(self._turn_cusum.allowance * length, self.p.turn_allowance_pair_m)
         if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh
             allowance += self.p.turn_allowance_run_m
         self._turn_run = (times[2], sign)

@@ -67,6 +67,7 @@ class DetectorParams:
     max_speed_change: float  # a step is steady when its speed is within this (log) of its neighbours'
     reference_span_m: float  # windows whose judged steps span less weigh proportionally less
     turn_allowance_deg: float  # the turn CUSUM's drift allowance, per metre of a pair (an angle)
+    turn_allowance_pair_m: float  # ... but at least this a pair (its GPS noise is metres, whatever L)
     turn_allowance_run_m: float  # ... and once per run of consecutive pairs turning one way
     turn_min_step_m: float  # a pair of steps is judged for turn when both GPS steps are this long
     max_timing_s: float  # ... and the camera-to-GPS time offset is known to within this
@@ -135,6 +136,7 @@ class DetectorParams:
             "max_level_mismatch",
             "max_speed_change",
             "turn_allowance_deg",
+            "turn_allowance_pair_m",
             "turn_allowance_run_m",
             "turn_min_step_m",
             "max_timing_s",
@@ -240,6 +242,7 @@ class DetectorParams:
             max_speed_change=float(section["max_speed_change"]),
             reference_span_m=float(section["reference_span_m"]),
             turn_allowance_deg=float(turn["allowance_deg"]),
+            turn_allowance_pair_m=float(turn["allowance_pair_m"]),
             turn_allowance_run_m=float(turn["allowance_run_m"]),
             turn_min_step_m=float(turn["min_step_m"]),
             max_timing_s=float(turn["max_timing_s"]),
@@ -275,6 +278,7 @@ _KEYS = {
     "max_level_mismatch": "detector.speed.max_level_mismatch",
     "max_speed_change": "detector.max_speed_change",
     "turn_allowance_deg": "detector.turn.allowance_deg",
+    "turn_allowance_pair_m": "detector.turn.allowance_pair_m",
     "turn_allowance_run_m": "detector.turn.allowance_run_m",
     "turn_min_step_m": "detector.turn.min_step_m",
     "max_timing_s": "detector.turn.max_timing_s",
