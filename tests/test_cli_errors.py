@@ -79,6 +79,29 @@ def test_calibrate_out_in_a_missing_directory_fails_before_calibrating(tmp_path,
     assert "replay" not in r.stdout  # nothing was replayed first
 
 
+def test_a_bad_value_given_on_the_command_line_is_named_as_the_command_lines(tmp_path, flight):
+    """Not "defaults:" nor the config file: the file holds no such value."""
+    r = cli(*replay_args(flight, "--set", "detector.window=-3", "--out", str(tmp_path / "o")))
+    config = flight.out_dir / "replay.yaml"
+    assert_clean_error(r, 2, f"{config}, with detector.window from the command line: detector.window: got -3")
+
+
+def test_the_daemons_config_error_names_the_command_lines_keys_not_their_values(tmp_path):
+    """A passphrase given on the command line beside a bad value stays out of the error (and the log)."""
+    r = cli(
+        "--set",
+        "mavlink.signing_passphrase=hunter2-secret",
+        "--set",
+        "mavlink.component_id=255",
+        "--set",
+        "record.enabled=false",
+        timeout=30,
+    )
+    keys = "mavlink.signing_passphrase, mavlink.component_id, record.enabled"
+    assert_clean_error(r, 2, f"defaults, with {keys} from the command line")
+    assert "hunter2-secret" not in r.stderr + r.stdout
+
+
 def test_simulate_out_unwritable():
     assert_clean_error(
         cli("simulate", "clean", "--out", "/proc/vospoof-test"), 2, "cannot make this directory"

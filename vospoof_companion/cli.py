@@ -15,6 +15,7 @@ from vospoof_companion import __version__
 from vospoof_companion.camera.frames import FrameSourceError
 from vospoof_companion.config import ConfigError, load_config
 from vospoof_companion.config.build import detector_params
+from vospoof_companion.config.loader import describe_source
 from vospoof_companion.detection.params import DetectorParams, ParamError
 
 if TYPE_CHECKING:
@@ -199,10 +200,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
     config = args.config
     if config is None and recorded and (Path(args.tlog) / "config.yaml").is_file():
         config = str(Path(args.tlog) / "config.yaml")  # the configuration the run was recorded with
-    source = config or "defaults"
-    built = settings(
-        load_config(config, overrides(args, REPLAY_FLAGS)), source, link=False
-    )  # every part checked before anything runs (offline: no link)
+    given = overrides(args, REPLAY_FLAGS)
+    source = describe_source(config, given)
+    built = settings(load_config(config, given), source, link=False)  # all checked first (offline: no link)
     out = output_dir(args.out or f"replay-{Path(args.tlog).stem}", "--out")
     try:
         result = replay(
@@ -282,8 +282,9 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             f"({len(flights)} tlogs, {len(args.video or [])} videos), or --synthetic-camera"
         )
     paired = [None if is_run_dir(t) or args.synthetic_camera else next(videos) for t in args.tlogs]
-    source = args.config or "defaults"
-    cfg = load_config(args.config, overrides(args))
+    given = overrides(args)
+    source = describe_source(args.config, given)
+    cfg = load_config(args.config, given)
     settings(cfg, source, link=False)  # every part checked before anything runs (offline: no link)
     output_file(args.out, "--out")  # before the whole calibration has run, not after
     try:
@@ -334,9 +335,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from vospoof_companion.daemon.app import Daemon
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
-    source = str(path) if path else "defaults"
-    check_config_secrets(path, source)
-    cfg = load_config(path, overrides(args, RUN_FLAGS))
+    given = overrides(args, RUN_FLAGS)
+    check_config_secrets(path, str(path) if path else "defaults")
+    source = describe_source(path, given)
+    cfg = load_config(path, given)
     try:
         daemon = Daemon(cfg, source)  # builds and checks every setting first
     except (FrameSourceError, ConnectionError) as e:
@@ -361,9 +363,10 @@ def cmd_check(args: argparse.Namespace) -> int:
     from vospoof_companion.config.secrets import check_config_secrets
 
     path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
-    source = str(path) if path else "defaults"
-    check_config_secrets(path, source)
-    cfg = load_config(path, overrides(args, CHECK_FLAGS))
+    given = overrides(args, CHECK_FLAGS)
+    check_config_secrets(path, str(path) if path else "defaults")
+    source = describe_source(path, given)
+    cfg = load_config(path, given)
     try:
         report = run_check(cfg, source, args.seconds)  # builds and checks every setting first
     except FrameSourceError as e:

@@ -34,6 +34,17 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     return load_layers(defaults(), path, overrides)
 
 
+def describe_source(path: str | Path | None, overrides: Mapping[str, Any] | None = None) -> str:
+    """The configuration as a check's error names it: the file (or "defaults") and the keys the command
+    line set, whose values are neither the file's nor the defaults' (an error in `--set
+    detector.window=-3` once said "defaults: detector.window: got -3"). Keys only: the error says the
+    value, and a value given there may be a secret (`mavlink.signing_passphrase`)."""
+    base = str(path) if path is not None else "defaults"
+    if not overrides:
+        return base
+    return f"{base}, with {', '.join(overrides)} from the command line"
+
+
 def load_layers(
     schema: Config,
     path: str | Path | None = None,
