@@ -10,8 +10,8 @@ Each front end makes --repeats passes over the frames, round robin with the othe
 pass is kept: the machines this runs on are shared, and a burst of load should not decide a ratio.
 
 A 30 fps camera: ours on every frame against ours on the frames `vo.max_fps` takes (the daemon's cap,
-`FrameRateCap`), the same render (gimbal, and strapdown with sway), the keyframe steps' errors of both
-(the `fps30_` figures).
+`FrameRateCap`), the same render (gimbal, strapdown with sway, and a low fast gimbal flight at 20 m and
+15 m/s), the keyframe steps' errors of both (the `fps30_` figures).
 
 Run: python benchmarks/vo.py [--seconds-of-flight S] [--repeats N]
 Prints a table and the ratios, then, last, one JSON object with the figures.
@@ -50,10 +50,17 @@ Run = Callable[[], tuple[float, Keyframes]]  # one timed pass of a front end: ms
 
 
 def render_jpegs(
-    width: int, height: int, seconds: float, stabilized: bool, sway: float, fps: float = 10.0
+    width: int,
+    height: int,
+    seconds: float,
+    stabilized: bool,
+    sway: float,
+    fps: float = 10.0,
+    agl: float = 60.0,
+    speed: float = 10.0,
 ) -> tuple[Intrinsics, Motion, SyntheticSource, Jpegs]:
     intr = Intrinsics.nominal(width, height)
-    motion = simulate_motion([Leg(400, 150, 10.0)], agl=60.0, t0=T0, sway_deg=sway, seed=4)
+    motion = simulate_motion([Leg(400, 150, speed)], agl=agl, t0=T0, sway_deg=sway, seed=4)
     ground = make_ground((-80, 480), (-80, 230), seed=3)
     src = SyntheticSource(
         SyntheticCamera(ground, intr, stabilized=stabilized, noise_sigma=2.0, seed=3),
@@ -187,8 +194,13 @@ def capped_at_30fps(seconds: float, rows: list[Any]) -> dict[str, float]:
     errors (one pass each: accuracy, not speed)."""
     cap_fps = shipped_settings().vo.max_fps
     fig: dict[str, float] = {"fps30_max_fps": cap_fps}
-    for stabilized, sway, name in ((True, 0.0, "gimbal"), (False, 3.0, "strapdown")):
-        intr, motion, src, frames = render_jpegs(640, 480, seconds, stabilized, sway, fps=30.0)
+    # the 60 m, 10 m/s flight, and a low fast one (20 m, 15 m/s: a frame moves 4.5 times as far
+    # across the image), where fewer frames a second are hardest on LK
+    cases = ((True, 0.0, "gimbal", 60.0, 10.0), (False, 3.0, "strapdown", 60.0, 10.0))
+    for stabilized, sway, name, agl, speed in (*cases, (True, 0.0, "low_gimbal", 20.0, 15.0)):
+        intr, motion, src, frames = render_jpegs(
+            640, 480, seconds if agl == 60.0 else seconds / 2, stabilized, sway, 30.0, agl, speed
+        )
         cap = FrameRateCap(cap_fps)
         for label, jpegs in (("every", frames), ("capped", [f for f in frames if cap.take(f[0])])):
             ms, kfs = run_ours(intr, jpegs, src, stabilized)

@@ -182,10 +182,11 @@ vo:
   min_corners: 40
   keyframe_overlap: 0.8  # a new keyframe when the overlap with the last falls below this
   # at most this many of the camera's frames a second are decoded and tracked (by their capture times,
-  # the rest passed over before they are decoded, still recorded); keyframes go by overlap: at 15 of a
-  # 30 fps camera the daemon took 0.56-0.72 of the CPU of every frame (docs/daemon.md), the keyframe
-  # steps as accurate (docs/vo.md). 0: every frame
-  max_fps: 15.0
+  # the rest passed over before they are decoded, still recorded); keyframes go by overlap: at 10 of a
+  # 30 fps camera the daemon took 0.47-0.52 of the CPU of every frame (docs/daemon.md), the keyframe
+  # steps as accurate (docs/vo.md); the simulator's and the campaign's videos are 10 and 5 fps, so
+  # every detection figure is of VO at 10 frames a second or fewer. 0: every frame
+  max_fps: 10.0
 
 gps:
   # GPS_RAW_INT.time_usec is this long after the moment the fix describes (receiver latency)
