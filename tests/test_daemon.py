@@ -26,7 +26,7 @@ def failsafe_run(attack, tmp_path_factory):
     return run_daemon(
         attack,
         tmp_path_factory.mktemp("run"),
-        # every frame of the 10 fps camera tracked (vo.max_fps 15): VO at half of it here failed to
+        # every frame of the 10 fps camera tracked (vo.max_fps 10): VO at half of it here failed to
         # declare in one run of four (the cap's recording and replay: test_recording, test_camera_live)
         cfg={"failsafe.action": "mode", "failsafe.mode": "ALT_HOLD"},
         until=then_for(confirmed, 1.0),  # 4 s of flight more: no second command
