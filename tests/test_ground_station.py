@@ -123,6 +123,14 @@ VARIANTS: list[tuple[Payload, StatusLine | None]] = [
         TurnCheck(False, None, None, 0.02, 0.1, "no clock alignment given"),
         StatusLine(MAV_SEVERITY_INFO, "VOSPOOF turn check off: no clock alignment given"),
     ),
+    (
+        TurnCheck(False, 0.303, 0.003, 0.3, 0.03, "time offset known to 303 ms, 30 ms needed", True),
+        StatusLine(
+            MAV_SEVERITY_INFO,
+            "VOSPOOF turn check off: time offset known to 303 ms, 30 ms needed; steady turns judged "
+            "pair by pair",
+        ),
+    ),
 ]
 
 

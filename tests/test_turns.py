@@ -21,7 +21,7 @@ from vospoof_companion.pipeline.events import ClockAligned, TurnCheck
 from vospoof_companion.pipeline.lag import course_latency
 from vospoof_companion.pipeline.telemetry import AttitudeSample, GpsSample
 from vospoof_companion.pipeline.timing import OffsetKnown, TimingStatus, clock_known, valley_half_width
-from vospoof_companion.replay.replay import replay, summary
+from vospoof_companion.replay.replay import replay, summary, turn_check_line
 from vospoof_companion.sim import trajectories as tr
 from vospoof_companion.sim.gps_noise import gauss_markov_noise
 from vospoof_companion.sim.point_flight import NoiseModel, keyframes_from_motion, keyframes_from_scenario
@@ -273,7 +273,8 @@ def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path
     # bound by the latency's search range (0 .. 0.4 s about the shipped 0.1 s) from the start, and by
     # it still after the estimate (the orbit cannot tell the latency): too loose for the window's vote
     assert off and not any(c.on for c in off) and off[0].gps_latency_s == pytest.approx(0.3)
-    assert all(c.bound_s is not None and c.bound_s > 0.03 for c in off)
+    assert all(c.bound_s is not None and c.bound_s > 0.03 and c.steady_pairs for c in off)
+    assert "steady turns judged pair by pair" in turn_check_line(est)
     assert not any("turn" in w.measures for w in est.windows)
     # ... but the steady turn's pairs are judged by the turn CUSUM, and the clean orbit stays clean
     assert sum(w.turn_pair_deg is not None for w in est.windows) > 10

@@ -128,7 +128,7 @@ def event_text(e: Event) -> StatusLine | None:
             if p.on:
                 known = f"timing known to {1000 * (p.bound_s or 0):.0f} ms"
                 return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check on: {known}")
-            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check off: {p.why}")
+            return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF turn check off: {p.off_text}")
         case ReferencesLearned():
             learned = ", ".join(f"{k} {v:.3g}" for k, v in p.references.items())
             return StatusLine(MAV_SEVERITY_INFO, f"VOSPOOF learned {learned}")

@@ -312,8 +312,7 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             (
                 "on",
                 "true: turns are judged from here on (the camera-to-GPS time offset is known to `max_s`); "
-                "false with a bound: the turn CUSUM judges the pairs of steady turns only "
-                "(`detector.turn.max_timing_share`)",
+                "false: not every turn is (see `steady_pairs`)",
             ),
             ("bound_s", "the offset's uncertainty, the camera clock's plus the GPS latency's; null: unknown"),
             ("camera_clock_s", "the camera clock's part; null: not known"),
@@ -324,6 +323,11 @@ EVENT_FIELDS: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
             ),
             ("max_s", "`detector.turn.max_timing_s`: the bound turns need"),
             ("why", "why turns are not judged; empty when on"),
+            (
+                "steady_pairs",
+                "true (with `on` false): the turn CUSUM still judges the pairs of steady turns, whose "
+                "excess the bound cannot move (`detector.turn.max_timing_share`); false: no turn is judged",
+            ),
         ),
     ),
     CameraMirrored.kind: (
@@ -457,6 +461,7 @@ def _payload_json(p: Payload) -> dict[str, Any]:
                 "gps_latency_s": _finite(p.gps_latency_s, 4),
                 "max_s": p.max_s,
                 "why": p.why,
+                "steady_pairs": p.steady_pairs,
             }
         case CameraMirrored():
             return {"image_deg": round(p.image_deg, 1), "compass_deg": round(p.compass_deg, 1)}

@@ -137,6 +137,14 @@ class TurnCheck:
     gps_latency_s: float | None
     max_s: float  # detector.turn.max_timing_s
     why: str  # why not on; empty when on
+    # not on, but the offset bounded: the turn CUSUM still judges the pairs of steady turns, whose
+    # excess that bound cannot move (`detector.turn.max_timing_share`; `detection/window.py`)
+    steady_pairs: bool = False
+
+    @property
+    def off_text(self) -> str:
+        """What is (and is not) judged while off, as the STATUSTEXT and replay's summary say it."""
+        return f"{self.why}; steady turns judged pair by pair" if self.steady_pairs else self.why
 
 
 @dataclass(frozen=True)

@@ -371,11 +371,12 @@ class Pipeline:
     def _say_turn_check(self, t: float, out: PipelineOutput) -> None:
         """At the first keyframe, and whenever it changes: whether turns are judged, and why not."""
         s = self.timing
+        pairs = not s.on and s.bound_s is not None and self.detector.params.turn_max_timing_deg > 0
         check = TurnCheck(
-            s.on, s.bound_s, s.camera_clock.uncertainty_s, s.gps_latency.uncertainty_s, s.max_s, s.why
+            s.on, s.bound_s, s.camera_clock.uncertainty_s, s.gps_latency.uncertainty_s, s.max_s, s.why, pairs
         )
         last = self._turn_check
-        if last is None or (last.on, last.why) != (check.on, check.why):
+        if last is None or (last.on, last.why, last.steady_pairs) != (check.on, check.why, pairs):
             self._turn_check = check
             out.events.append(self._event(t, check))
 

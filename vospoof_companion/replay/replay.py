@@ -406,7 +406,7 @@ def turn_check_line(r: ReplayResult) -> str:
     parts = [
         f"on from {e.time_s:.1f} (time offset known to {1000 * (e.payload.bound_s or 0.0):.0f} ms)"
         if e.payload.on
-        else f"off from {e.time_s:.1f} ({e.payload.why})"
+        else f"off from {e.time_s:.1f} ({e.payload.off_text})"
         for e in checks
     ]
     judged = sum(1 for w in r.windows if "turn" in w.measures)
