@@ -47,24 +47,44 @@ class VoRun:
 def run_vo(
     motion: Motion, stabilized: bool, compensate: bool = True, water=(), duration_s=None, seed: int = 3
 ) -> VoRun:
+    return run_vos(motion, stabilized, (compensate,), water, duration_s, seed)[0]
+
+
+def run_vos(
+    motion: Motion, stabilized: bool, compensate: tuple[bool, ...], water=(), duration_s=None, seed: int = 3
+) -> tuple[VoRun, ...]:
+    """One VO run per entry of `compensate`, all tracking the same frames, each frame rendered once:
+    rendering is nine tenths of a run's time, and whether VO compensates roll and pitch changes nothing
+    the camera sees."""
     e0, e1 = motion.east.min() - 80, motion.east.max() + 80
     n0, n1 = motion.north.min() - 80, motion.north.max() + 80
     ground = make_ground((e0, e1), (n0, n1), seed=seed, water=water)
     cam = SyntheticCamera(ground, INTR, stabilized=stabilized, noise_sigma=2.0, seed=seed)
     src = SyntheticSource(cam, motion, fps=10.0, duration_s=duration_s)
-    vo = VisualOdometry(INTR, shipped_settings().vo, stabilized=stabilized or not compensate)
-    results = tuple(vo.track(f.image, f.time_s, src.attitude(f.time_s)) for f in src.frames())
-    return VoRun(motion, results)
+    vos = [VisualOdometry(INTR, shipped_settings().vo, stabilized=stabilized or not c) for c in compensate]
+    results: list[list[TrackResult]] = [[] for _ in vos]
+    for f in src.frames():
+        attitude = src.attitude(f.time_s)
+        for vo, out in zip(vos, results, strict=True):
+            out.append(vo.track(f.image, f.time_s, attitude))
+    return tuple(VoRun(motion, tuple(r)) for r in results)
 
 
 T0 = 1.8e9
 
 
-@cache
 def straight_flight(stabilized: bool, sway_deg: float, compensate: bool = True) -> VoRun:
     """60 m above ground, 10 m/s, 45 s: an east-north-east line."""
+    return _straight_flights(stabilized, sway_deg)[compensate or stabilized]
+
+
+@cache
+def _straight_flights(stabilized: bool, sway_deg: float) -> dict[bool, VoRun]:
+    """`straight_flight`'s runs by `compensate`: a strapdown camera's frames tracked with and without
+    roll/pitch compensation from one rendering (a gimbal's need none: one run)."""
     m = simulate_motion([Leg(400, 200, 10.0)], agl=60.0, t0=T0, sway_deg=sway_deg, seed=4)
-    return run_vo(m, stabilized, compensate, duration_s=45)
+    both = (True,) if stabilized else (True, False)
+    return dict(zip(both, run_vos(m, stabilized, both, duration_s=45), strict=True))
 
 
 WATER = ((120.0, -200.0), (220.0, -200.0), (220.0, 300.0), (120.0, 300.0))
