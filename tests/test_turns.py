@@ -220,7 +220,10 @@ def test_the_uncertainty_is_the_cost_valley_within_5_percent_of_the_best():
 def test_an_orbit_through_video_vo_and_clock_alignment_judges_its_turns(tmp_path):
     """A camera clock 0.7 s off, estimated from the video; the GPS latency configured: the time offset
     is known to a few ms, every window judges turns, the clean orbit stays silent."""
-    sc = load_scenario("orbit_clock", {"camera.width": 320, "camera.height": 240})
+    # one turn of the two (63 s): the clock is estimated, the latency's 45 s trusted period flown; the
+    # CUSUM's drift over a long clean orbit is the point flights' (`test_a_clean_fast_orbit_...`)
+    one_turn = load_scenario("orbit_clock")["flight"]["legs"][:24]
+    sc = load_scenario("orbit_clock", {"camera.width": 320, "camera.height": 240, "flight.legs": one_turn})
     flight = simulate(sc, tmp_path / "sim")
     cfg = load_config(flight.out_dir / "replay.yaml")
     r = replay(flight.tlog, cfg, tmp_path / "replay", video=flight.video, show_progress=False, plots=False)
