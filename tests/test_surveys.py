@@ -98,9 +98,10 @@ def test_the_onset_of_a_cusum_declaration_is_its_change_point():
 @pytest.fixture(scope="module")
 def video_survey(tmp_path_factory):
     """The 3 deg survey redirection through the whole pipeline (320x240 video to keep it short), flown
-    to the end of its eleventh waypoint: about 35 s past the onset, more than twice the 15 s deadline."""
+    to its tenth waypoint: 23 s past the onset (declared 7.8 s after it), beyond the 15 s deadline, so
+    that a late declaration is one seen late or none. (At 5 frames a second it is declared 24 s late.)"""
     out = tmp_path_factory.mktemp("survey")
-    legs = load_scenario("survey_redirection")["flight"]["legs"][:11]
+    legs = load_scenario("survey_redirection")["flight"]["legs"][:10]
     sc = load_scenario(
         "survey_redirection",
         {"spoof.rotation_deg": 3.0, "camera.width": 320, "camera.height": 240, "flight.legs": legs},
