@@ -103,8 +103,9 @@ def test_table_order_is_declared_then_not_judged_then_clean(audit_one):
 @pytest.mark.realtime
 def test_the_same_rows_from_one_worker_a_pool_and_a_dask_local_cluster(fleet, audit_one, tmp_path, caplog):
     """...and workers started with Dask's default MALLOC_TRIM_THRESHOLD_ are named, with the fix. One
-    worker and the cluster each judge a part of the fleet (each part every kind of flight: declared,
-    clean, broken), against the pool's rows for the same flights."""
+    worker and the cluster each judge a part of the fleet (each part one flight of each kind: declared,
+    clean, broken; the cluster's declared one a run directory), against the pool's rows for the same
+    flights."""
     distributed = pytest.importorskip("distributed")
     pooled = {r["flight"]: r for r in read_rows(audit_one[0] / "audit.csv")}
 
@@ -113,10 +114,13 @@ def test_the_same_rows_from_one_worker_a_pool_and_a_dask_local_cluster(fleet, au
             same = [r for f, r in pooled.items() if f.endswith("/" + row["flight"])]
             assert len(same) == 1 and {**same[0], "flight": row["flight"]} == row, row["flight"]
 
-    alone = run_audit(
-        [fleet / "drone1", fleet / "drone3" / "corrupt-video"], tmp_path / "w1", workers=1, plots=False
-    )
-    assert alone.replayed == 5
+    part = [
+        fleet / "drone1" / "clean-north",
+        fleet / "drone1" / "redirection",
+        fleet / "drone3" / "corrupt-video",
+    ]
+    alone = run_audit(part, tmp_path / "w1", workers=1, plots=False)
+    assert alone.replayed == 3 and [r.declared for r in alone.rows] == [True, False, False]
     same_rows(tmp_path / "w1")
     with (
         distributed.LocalCluster(
@@ -129,9 +133,9 @@ def test_the_same_rows_from_one_worker_a_pool_and_a_dask_local_cluster(fleet, au
         ) as cluster,
         caplog.at_level(logging.WARNING, logger="vospoof_companion.audit.runners"),
     ):
-        part = [fleet / "drone2", fleet / "drone3" / "no-gps", fleet / RUN]
+        part = [fleet / "drone2" / "clean-low", fleet / "drone3" / "no-gps", fleet / RUN]
         on_dask = run_audit(part, tmp_path / "dask", scheduler=cluster.scheduler_address, plots=False)
-    assert on_dask.replayed == 6
+    assert on_dask.replayed == 3 and [r.declared for r in on_dask.rows] == [True, False, False]
     same_rows(tmp_path / "dask")
     said = [r.getMessage() for r in caplog.records if r.name == "vospoof_companion.audit.runners"]
     assert len(said) == 1 and said[0].startswith("2 of 2 Dask workers run with MALLOC_TRIM_THRESHOLD_=")
