@@ -102,14 +102,20 @@ def survey(tmp_path_factory):
     return simulate(sc, tmp_path_factory.mktemp("survey"))
 
 
+def restamped(flight, into: Path, skew: float) -> Path:
+    """A copy of the flight's video with its frames stamped `skew` seconds late (a companion's clock)."""
+    video = into / "camera.avi"
+    shutil.copy(flight.video, video)
+    times = read_times_csv(default_times_path(flight.video))
+    write_times_csv(default_times_path(video), [t + skew for t in times])
+    return video
+
+
 @pytest.mark.realtime
 @pytest.mark.parametrize("skew", VIDEO_OFFSETS)
 def test_the_offset_is_found_on_a_simulated_flight_within_30_ms(survey, tmp_path, skew):
     """The video really goes through OpenCV and VO; its frames restamped `skew` seconds off."""
-    video = tmp_path / "camera.avi"
-    shutil.copy(survey.video, video)
-    times = read_times_csv(default_times_path(survey.video))
-    write_times_csv(default_times_path(video), [t + skew for t in times])
+    video = restamped(survey, tmp_path, skew)
     s = settings(load_config(survey.out_dir / "replay.yaml"))
     data = load_log(survey.tlog)
     src = VideoFileSource(video)
@@ -122,24 +128,14 @@ def test_the_offset_is_found_on_a_simulated_flight_within_30_ms(survey, tmp_path
 
 
 @pytest.mark.realtime
-def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
+def test_replay_aligns_a_skewed_camera_and_stays_silent(survey, tmp_path_factory):
     """Frames stamped 1.24 s late (a companion's clock): estimated, reported, applied; forcing 0
-    instead shows what the alignment is for."""
-    sc = load_scenario(
-        "survey",
-        {
-            "camera.width": 320,
-            "camera.height": 240,
-            "camera.clock_offset_s": 1.24,
-            "flight.legs": [[0.0, 150.0], [100.0, 150.0], [100.0, 0.0]],
-            "flight.hover_s": 2.0,
-        },
-    )
-    flight = simulate(sc, tmp_path_factory.mktemp("skewed"))
+    instead shows what the alignment is for. (The survey's frames restamped: the simulator's
+    camera.clock_offset_s stamps the same frames so.)"""
+    flight = survey
+    video = restamped(survey, tmp_path_factory.mktemp("skewed"), 1.24)
     cfg = load_config(flight.out_dir / "replay.yaml")
-    r = replay(
-        flight.tlog, cfg, tmp_path_factory.mktemp("r"), video=flight.video, show_progress=False, plots=False
-    )
+    r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("r"), video=video, show_progress=False, plots=False)
     assert r.clock is not None and r.clock.payload.observable
     assert r.clock.payload.offset_s == pytest.approx(-1.24, abs=0.03)
     assert r.declarations == []
@@ -150,7 +146,7 @@ def test_replay_aligns_a_skewed_camera_and_stays_silent(tmp_path_factory):
         flight.tlog,
         forced,
         tmp_path_factory.mktemp("r0"),
-        video=flight.video,
+        video=video,
         show_progress=False,
         plots=False,
     )
