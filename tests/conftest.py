@@ -53,6 +53,11 @@ FLIGHTS = {
         "clean", {"flight.legs": [[0.0, 380.0]], "autopilot": "px4", "gps.integrity": RECEIVER}
     ),
     "px4_short": Spec("clean", {"flight.legs": [[0.0, 200.0]], "autopilot": "px4"}),
+    # a short survey: 90 deg turns on the spot, a 2 s hover at each waypoint, frames stamped on the
+    # telemetry's clock (the clock alignment's flight, and a clean flight replay must stay silent on)
+    "survey": Spec(
+        "survey", {"flight.legs": [[0.0, 150.0], [100.0, 150.0], [100.0, 0.0]], "flight.hover_s": 2.0}
+    ),
 }
 
 
@@ -144,6 +149,11 @@ def px4_attack(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFli
 @pytest.fixture(scope="session")
 def px4_clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
     return shared_flights("px4_clean")
+
+
+@pytest.fixture(scope="session")
+def survey(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("survey")
 
 
 @pytest.fixture(scope="session")

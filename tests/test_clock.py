@@ -24,8 +24,6 @@ from vospoof_companion.replay.clock_align import align, estimate_clock_offset
 from vospoof_companion.replay.log_data import load_log
 from vospoof_companion.replay.render_video import render_camera
 from vospoof_companion.replay.replay import replay
-from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
 from vospoof_companion.vo.odometry import KeyframeStep, TrackedFrame, TrackResult, VisualOdometry
 
 from shared_logs import SHARED, first_seconds, needs_shared
@@ -85,21 +83,6 @@ def test_a_straight_flight_cannot_tell_and_says_why():
         est.add_frame(float(t), 0.0, 0)
     c = est.estimate()
     assert not c.observable and c.offset_s == 0.0 and "turned 0 deg" in c.why
-
-
-@pytest.fixture(scope="module")
-def survey(tmp_path_factory):
-    """A short survey with 90 degree turns, frames stamped on the telemetry's clock."""
-    sc = load_scenario(
-        "survey",
-        {
-            "camera.width": 320,
-            "camera.height": 240,
-            "flight.legs": [[0.0, 150.0], [100.0, 150.0], [100.0, 0.0]],
-            "flight.hover_s": 2.0,
-        },
-    )
-    return simulate(sc, tmp_path_factory.mktemp("survey"))
 
 
 def restamped(flight, into: Path, skew: float) -> Path:
