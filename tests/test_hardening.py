@@ -195,7 +195,8 @@ def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(t
         {
             "camera.width": 320,
             "camera.height": 240,
-            "flight.legs": [[0.0, 900.0]],
+            # 19 s past the step: without the check it declares 3.9 s after it
+            "flight.legs": [[0.0, 650.0]],
             "compass.step_at_s": 50.0,
             "compass.step_deg": 30.0,
         },
