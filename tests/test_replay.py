@@ -232,7 +232,9 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
         tmp_path_factory, "survey", **{"gps.latency_s": 0.3, "flight.legs": legs, "flight.hover_s": 0.0}
     )
     cfg = load_config(flight.out_dir / "replay.yaml", {"gps.latency_s": 0.1})
-    r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("lag"), video=flight.video, show_progress=False)
+    r = replay(
+        flight.tlog, cfg, tmp_path_factory.mktemp("lag"), video=flight.video, show_progress=False, plots=False
+    )
     est = [e.payload for e in r.events if isinstance(e.payload, LatencyEstimated)]
     assert len(est) == 1 and est[0].observable
     assert est[0].latency_s == pytest.approx(0.3, abs=0.04)
