@@ -30,8 +30,9 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
         return int(s.getsockname()[1])
 
 
-def small_flight(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
-    return simulate(load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides}), out)
+def small_flight(out: Path, name: str, video: bool = True, **overrides: Any) -> SimulatedFlight:
+    sc = load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides})
+    return simulate(sc, out, video=video)
 
 
 @dataclass(frozen=True)

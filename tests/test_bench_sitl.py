@@ -37,7 +37,8 @@ class TimedSitl(SitlSim):
 
 @pytest.mark.realtime
 def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
-    f = small_flight(tmp_path / "flight", "clean", **{"flight.legs": [[0.0, 1300.0]]})
+    # the camera is synthetic, rendered from SIMSTATE: the flight's telemetry without its video
+    f = small_flight(tmp_path / "flight", "clean", video=False, **{"flight.legs": [[0.0, 1300.0]]})
     truth = read_truth_csv(f.truth)[0]
     sitl = TimedSitl(truth)
     ap = SimAutopilot(

@@ -27,3 +27,17 @@ def test_a_100_m_jump_is_in_the_fix_and_not_in_the_ekf_velocity(tmp_path):
     assert np.hypot(np.diff(north_m), np.diff(east_m)).max() > 90.0  # the fix jumps
     speeds = [np.hypot(m.vx, m.vy) / 100 for m in records if m.get_type() == "GLOBAL_POSITION_INT"]
     assert max(speeds) < 2 * SPEED_MPS
+
+
+def test_without_its_video_a_flight_has_the_same_telemetry_and_no_camera_file(tmp_path):
+    """`video=False` (bench-sitl's camera renders from SIMSTATE): every other file as with the video."""
+    sc = load_scenario(
+        "clean", {"camera.width": 64, "camera.height": 48, "camera.fps": 2.0, "flight.legs": [[0.0, 60.0]]}
+    )
+    full, bare = simulate(sc, tmp_path / "full"), simulate(sc, tmp_path / "bare", video=False)
+    assert full.frames > 0 and full.video.is_file()
+    assert (
+        bare.frames == 0 and not bare.video.exists() and not (tmp_path / "bare" / "camera.times.csv").exists()
+    )
+    for name in ("flight.tlog", "truth.csv", "scenario.yaml", "replay.yaml"):
+        assert (tmp_path / "bare" / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name

@@ -81,8 +81,14 @@ def ground_for_motion(motion: Motion, seed: int = 1, water: Any = (), margin_m: 
 
 
 def simulate(
-    sc: dict[str, Any], out_dir: str | Path, progress: Callable[[float], None] | None = None
+    sc: dict[str, Any],
+    out_dir: str | Path,
+    progress: Callable[[float], None] | None = None,
+    video: bool = True,
 ) -> SimulatedFlight:
+    """The scenario's flight as files. `video=False` writes everything but the camera's video (then no
+    `camera.avi`, and `frames` is 0): for a camera rendered live from SIMSTATE, as `bench-sitl`'s, where
+    rendering and encoding the video would be nine tenths of the time spent for nothing."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     motion = true_motion(sc)
@@ -93,7 +99,7 @@ def simulate(
     (out / "replay.yaml").write_text(replay_config(sc))
     _write_truth(out / "truth.csv", motion, plane)
     _write_tlog(out / "flight.tlog", sc, motion, plane, gps_e, gps_n)
-    frames = _write_video(out / "camera.avi", sc, motion, progress)
+    frames = _write_video(out / "camera.avi", sc, motion, progress) if video else 0
     onset = sc["spoof"]["onset_s"]
     return SimulatedFlight(
         out,
