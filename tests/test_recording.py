@@ -187,14 +187,13 @@ def test_one_corrupt_frame_in_a_video_is_skipped_and_counted(tmp_path):
 
 
 @pytest.mark.realtime
-def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(tmp_path):
+def test_a_killed_daemon_loses_at_most_about_a_second_of_its_tlog(short_clean, tmp_path):
     """SIGKILL (a crash, a power cut as far as the process knows): the tlog on disk reaches to within
     about a second of the kill, because it is flushed every second."""
     import signal
     import time
 
-    flight = small_flight(tmp_path / "f", "clean", **{"flight.legs": [[0.0, 300.0]]})
-    p = daemon_process(flight, tmp_path / "runs", stderr=subprocess.PIPE, text=True)
+    p = daemon_process(short_clean, tmp_path / "runs", stderr=subprocess.PIPE, text=True)
     try:
         started(p)
         time.sleep(4.0)  # it beats its HEARTBEAT, sends to nobody, and records what it sends
