@@ -22,9 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from vospoof_companion.sim.simulate import SimulatedFlight
+from vospoof_companion.camera.files import default_times_path
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import SimulatedFlight, video_inputs
 
-from daemon_harness import small_flight
+from daemon_harness import SMALL, small_flight
 
 RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
 
@@ -79,6 +81,25 @@ def _load(text: str) -> SimulatedFlight:
     return SimulatedFlight(**{**d, **paths})
 
 
+def _video_source(name: str) -> str:
+    """The first row of FLIGHTS whose video is this row's (the same camera and motion; the telemetry may
+    differ: an attack and its clean flight, PX4's and ArduPilot's): rendering is most of a flight's
+    time, and the redirection, the clean flight and PX4's two are one video."""
+    inputs = _video_inputs(name)
+    return next(n for n in FLIGHTS if _video_inputs(n) == inputs)
+
+
+def _video_inputs(name: str) -> dict[str, Any]:
+    spec = FLIGHTS[name]
+    return video_inputs(load_scenario(spec.scenario, {**SMALL, **spec.overrides}))
+
+
+def _with_video_of(flight: SimulatedFlight, camera: SimulatedFlight) -> SimulatedFlight:
+    for f in (camera.video, default_times_path(camera.video)):
+        shutil.copy(f, flight.out_dir / f.name)
+    return dataclasses.replace(flight, frames=camera.frames)
+
+
 @pytest.fixture(scope="session")
 def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[[str], SimulatedFlight]]:
     """`shared_flights(name)`: the flight of FLIGHTS[name], built at most once per session."""
@@ -92,13 +113,18 @@ def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callabl
     def get(name: str) -> SimulatedFlight:
         if name not in built:
             spec = FLIGHTS[name]
+            source = _video_source(name)  # built first, outside this flight's lock
+            camera = None if source == name else get(source)
             out = root / name
             with open(root / f"{name}.lock", "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)
                 done = root / f"{name}.json"  # written last: a flight a worker died building is built again
                 if not done.exists():
                     shutil.rmtree(out, ignore_errors=True)
-                    done.write_text(_dump(small_flight(out, spec.scenario, **spec.overrides)))
+                    flight = small_flight(out, spec.scenario, video=camera is None, **spec.overrides)
+                    if camera is not None:
+                        flight = _with_video_of(flight, camera)
+                    done.write_text(_dump(flight))
             flight = _load(done.read_text())
             built[name] = (flight, _fingerprint(out))
         return built[name][0]

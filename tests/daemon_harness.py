@@ -30,8 +30,11 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
         return int(s.getsockname()[1])
 
 
+SMALL = {"camera.width": 320, "camera.height": 240}  # the daemon tests' frames
+
+
 def small_flight(out: Path, name: str, video: bool = True, **overrides: Any) -> SimulatedFlight:
-    sc = load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides})
+    sc = load_scenario(name, {**SMALL, **overrides})
     return simulate(sc, out, video=video)
 
 

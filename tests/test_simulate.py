@@ -3,7 +3,7 @@
 import numpy as np
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
+from vospoof_companion.sim.simulate import simulate, video_inputs
 
 SPEED_MPS = 10.0
 
@@ -41,3 +41,24 @@ def test_without_its_video_a_flight_has_the_same_telemetry_and_no_camera_file(tm
     )
     for name in ("flight.tlog", "truth.csv", "scenario.yaml", "replay.yaml"):
         assert (tmp_path / "bare" / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name
+
+
+def test_scenarios_alike_in_their_video_inputs_have_the_same_video(tmp_path):
+    """What tests/conftest.py's shared flights rely on to render one video for several: the telemetry's
+    settings (spoofing, autopilot, the receiver's flag, baro, rangefinder, compass) change no frame."""
+    base = {"camera.width": 64, "camera.height": 48, "camera.fps": 2.0, "flight.legs": [[0.0, 60.0]]}
+    telemetry = {
+        "spoof.onset_s": 2.0,
+        "autopilot": "px4",
+        "gps.integrity": [[0.0, "DETECTED"]],
+        "baro.bias_m": 30.0,
+        "rangefinder.rate_hz": 10.0,
+        "compass.step_at_s": 3.0,
+        "compass.step_deg": 30.0,
+    }
+    clean, other = load_scenario("clean", base), load_scenario("redirection", {**base, **telemetry})
+    assert video_inputs(clean) == video_inputs(other)
+    a, b = simulate(clean, tmp_path / "a"), simulate(other, tmp_path / "b")
+    assert a.tlog.read_bytes() != b.tlog.read_bytes()
+    assert a.video.read_bytes() == b.video.read_bytes() and a.frames == b.frames
+    assert video_inputs(load_scenario("clean", {**base, "seed": 9})) != video_inputs(clean)

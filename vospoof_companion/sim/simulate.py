@@ -55,6 +55,16 @@ class SimulatedFlight:
     onset_unix_s: float | None
 
 
+# the parts of a scenario its camera's video is made of (`true_motion` and `_write_video` read no
+# other): scenarios alike in these have the same video, whatever their telemetry (GPS, spoofing,
+# autopilot, baro, rangefinder, compass)
+VIDEO_INPUTS = ("camera", "ground", "seed", "flight", "start_unix_s")
+
+
+def video_inputs(sc: dict[str, Any]) -> dict[str, Any]:
+    return {k: sc[k] for k in VIDEO_INPUTS}
+
+
 def true_motion(sc: dict[str, Any]) -> Motion:
     f = sc["flight"]
     legs = [Leg(float(e), float(n), float(f["speed_mps"]), None, float(f["hover_s"])) for e, n in f["legs"]]
