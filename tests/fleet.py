@@ -20,7 +20,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from vospoof_companion.mavlink.tlog import TlogWriter, read_tlog
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import BOOT_BEFORE_START_S, simulate
+from vospoof_companion.sim.simulate import BOOT_BEFORE_START_S, simulate, video_inputs
 
 SMALL = {"camera.width": 320, "camera.height": 240, "camera.fps": 5.0, "flight.legs": [[0.0, 400.0]]}
 
@@ -47,18 +47,31 @@ BROKEN = {
 }
 
 
-def _simulate(args: tuple[str, str, dict[str, Any], Path]) -> Path:
-    rel, name, overrides, root = args
+def _simulate(args: tuple[str, str, dict[str, Any], Path, bool]) -> Path:
+    rel, name, overrides, root, video = args
     sc = load_scenario(name, {**SMALL, **overrides})
-    return simulate(sc, root / rel).out_dir
+    return simulate(sc, root / rel, video=video).out_dir
+
+
+def _video_sources() -> list[str]:
+    """Each flight's first flight of the same video (the same camera and motion; drone1's clean line,
+    its redirection and its velocity spoof are one): rendered once, copied to the others."""
+    inputs = [video_inputs(load_scenario(n, {**SMALL, **o})) for _, n, o in FLIGHTS]
+    return [FLIGHTS[inputs.index(k)][0] for k in inputs]
 
 
 def make_fleet(root: Path, workers: int = 2, broken: bool = True) -> Path:
     """The fleet under `root/fleet`: `FLIGHTS`, one more as a tlog + video pair by stem, one as a run
     directory (`RUN`), and `BROKEN`."""
     fleet = root / "fleet"
+    sources = _video_sources()
+    jobs = [(rel, n, o, fleet, src == rel) for (rel, n, o), src in zip(FLIGHTS, sources, strict=True)]
     with ProcessPoolExecutor(workers) as pool:
-        list(pool.map(_simulate, [(rel, n, o, fleet) for rel, n, o in FLIGHTS]))
+        list(pool.map(_simulate, jobs))
+    for (rel, _, _), src in zip(FLIGHTS, sources, strict=True):
+        if src != rel:
+            for name in ("camera.avi", "camera.times.csv"):
+                shutil.copy(fleet / src / name, fleet / rel / name)
     loose = fleet / "drone3" / "loose"
     loose.mkdir(parents=True)
     src = fleet / "drone1" / "clean-north"
