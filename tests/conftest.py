@@ -24,7 +24,7 @@ from typing import Any
 import pytest
 from vospoof_companion.camera.files import default_times_path
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import SimulatedFlight, video_inputs
+from vospoof_companion.sim.simulate import SimulatedFlight, simulate, video_inputs
 
 from daemon_harness import SMALL, small_flight
 
@@ -132,6 +132,24 @@ def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callabl
     yield get
     changed = [n for n, (f, fp) in built.items() if _fingerprint(f.out_dir) != fp]
     assert not changed, f"tests wrote into the shared flights {changed}: use writable_copy"
+
+
+@pytest.fixture
+def simulate_sharing_video(
+    shared_flights: Callable[[str], SimulatedFlight],
+) -> Callable[[dict[str, Any], Path], SimulatedFlight]:
+    """`simulate(sc, out)`, but where a row of FLIGHTS has the scenario's camera and motion (its telemetry
+    may differ: a compass step, a biased baro, more GPS latency), the video is that flight's, copied,
+    instead of rendered again."""
+
+    def make(sc: dict[str, Any], out: Path) -> SimulatedFlight:
+        inputs = video_inputs(sc)
+        alike = next((n for n in FLIGHTS if _video_inputs(n) == inputs), None)
+        if alike is None:
+            return simulate(sc, out)
+        return _with_video_of(simulate(sc, out, video=False), shared_flights(alike))
+
+    return make
 
 
 @pytest.fixture

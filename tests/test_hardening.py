@@ -16,7 +16,6 @@ from vospoof_companion.mavlink.messages import attitude_sample, autopilot_heartb
 from vospoof_companion.mavlink.tlog import read_tlog
 from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
 
 from daemon_harness import SPEED, confirmed, run_daemon, then_for
 
@@ -186,7 +185,9 @@ def test_the_stream_guard_s_sliding_minimum_is_the_scan_s(seed):
 
 
 @pytest.mark.realtime
-def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(tmp_path):
+def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(
+    simulate_sharing_video, tmp_path
+):
     """ATTITUDE yaw steps 30 degrees mid-flight (an EKF yaw reset) while the vehicle flies straight:
     reported as a heading fault, the heading corrected by the step, no declaration. Without the check
     the same flight declares spoofing on course."""
@@ -201,7 +202,7 @@ def test_a_compass_step_the_camera_did_not_see_is_a_heading_fault_not_spoofing(t
             "compass.step_deg": 30.0,
         },
     )
-    flight = simulate(sc, tmp_path / "sim")
+    flight = simulate_sharing_video(sc, tmp_path / "sim")  # long_attack's video: the camera saw no step
     cfg = load_config(flight.out_dir / "replay.yaml")
     r = replay(flight.tlog, cfg, tmp_path / "r", video=flight.video, show_progress=False, plots=False)
     faults = [e.payload for e in r.events if e.type == "heading_fault"]

@@ -1,18 +1,13 @@
 """A downward rangefinder (DISTANCE_SENSOR, PITCH_270) gives VO its metric scale while fresh and in range;
 otherwise the baro's height above home does."""
 
-import shutil
-from pathlib import Path
-
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
-from vospoof_companion.camera.files import default_times_path
 from vospoof_companion.config import load_config
 from vospoof_companion.mavlink.messages import rangefinder_sample
 from vospoof_companion.replay.replay import replay
 from vospoof_companion.sim.scenario import load_scenario
-from vospoof_companion.sim.simulate import simulate
 
 
 def distance_sensor(cm: int, orientation: int = mavlink.MAV_SENSOR_ROTATION_PITCH_270, max_cm: int = 4000):
@@ -29,24 +24,26 @@ def test_only_a_downward_rangefinder_in_range_is_read():
     assert rangefinder_sample(distance_sensor(5), 5.0) is None  # below its minimum
 
 
-COMMON = {"camera.width": 320, "camera.height": 240, "flight.legs": [[0.0, 300.0]]}
-
-
-@pytest.fixture(scope="module")
-def camera(tmp_path_factory) -> Path:
-    """The flight's video, rendered once: the baro and the rangefinder are in the telemetry only."""
-    return simulate(load_scenario("clean", COMMON), tmp_path_factory.mktemp("camera")).video
-
-
 @pytest.mark.realtime
 @pytest.mark.parametrize("max_m,expect_agl", [(130.0, 100.0), (50.0, 130.0)])
-def test_keyframes_take_the_rangefinder_over_a_biased_baro(camera, tmp_path, max_m, expect_agl):
+def test_keyframes_take_the_rangefinder_over_a_biased_baro(
+    simulate_sharing_video, tmp_path, max_m, expect_agl
+):
     """The baro reads 30 m high (height above home over lower ground); a rangefinder in range gives
-    the true 100 m (levelled by the attitude), one out of range (max 50 m) leaves the baro's 130 m."""
-    sensors = {"baro.bias_m": 30.0, "rangefinder.rate_hz": 10.0, "rangefinder.max_m": max_m}
-    flight = simulate(load_scenario("clean", {**COMMON, **sensors}), tmp_path / "sim", video=False)
-    for f in (camera, default_times_path(camera)):
-        shutil.copy(f, flight.out_dir / f.name)
+    the true 100 m (levelled by the attitude), one out of range (max 50 m) leaves the baro's 130 m.
+    The camera is the shared attack's (38 s north): baro and rangefinder are telemetry only."""
+    sc = load_scenario(
+        "clean",
+        {
+            "camera.width": 320,
+            "camera.height": 240,
+            "flight.legs": [[0.0, 380.0]],
+            "baro.bias_m": 30.0,
+            "rangefinder.rate_hz": 10.0,
+            "rangefinder.max_m": max_m,
+        },
+    )
+    flight = simulate_sharing_video(sc, tmp_path / "sim")
     cfg = load_config(flight.out_dir / "replay.yaml")
     r = replay(flight.tlog, cfg, tmp_path / "r", video=flight.video, show_progress=False, plots=False)
     agl = [k.agl_m for k in r.keyframes if k.agl_m is not None]

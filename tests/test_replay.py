@@ -124,12 +124,18 @@ def test_replay_is_exact(attack, attack_replay, tmp_path):
         ("survey", None),  # the shared survey (tests/conftest.py), test_clock's too
         ("strapdown", {"flight.legs": [[0.0, 300.0], [200.0, 300.0]]}),
         ("water", {"flight.legs": [[0.0, 700.0]]}),
-        ("clean", {"flight.legs": [[0.0, 500.0]], "gps.latency_s": 0.2}),
+        ("clean", {"flight.legs": [[0.0, 650.0]], "gps.latency_s": 0.2}),  # long_attack's video
     ],
 )
-def test_clean_flights_raise_no_alarm(shared_flights, tmp_path_factory, name, overrides):
+def test_clean_flights_raise_no_alarm(
+    shared_flights, simulate_sharing_video, tmp_path_factory, name, overrides
+):
     """Stops, hovers, turns on the spot, a swaying strapdown camera, blind water, 100 ms more GPS lag."""
-    flight = shared_flights(name) if overrides is None else sim(tmp_path_factory, name, **overrides)
+    if overrides is None:
+        flight = shared_flights(name)
+    else:
+        sc = load_scenario(name, {**SMALL, **overrides})
+        flight = simulate_sharing_video(sc, tmp_path_factory.mktemp(name))
     r = run(flight, tmp_path_factory.mktemp(name + "_replay"), plots=False)
     assert r.status == "ok" and sum(w.judged for w in r.windows) >= 10
     assert r.declarations == []
