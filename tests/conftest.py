@@ -26,7 +26,7 @@ from vospoof_companion.camera.files import default_times_path
 from vospoof_companion.sim.scenario import load_scenario
 from vospoof_companion.sim.simulate import SimulatedFlight, simulate, video_inputs
 
-from daemon_harness import SMALL, small_flight
+from daemon_harness import SMALL, small_flight, small_telemetry
 
 RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
 
@@ -121,9 +121,10 @@ def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callabl
                 done = root / f"{name}.json"  # written last: a flight a worker died building is built again
                 if not done.exists():
                     shutil.rmtree(out, ignore_errors=True)
-                    flight = small_flight(out, spec.scenario, video=camera is None, **spec.overrides)
-                    if camera is not None:
-                        flight = _with_video_of(flight, camera)
+                    if camera is None:
+                        flight = small_flight(out, spec.scenario, **spec.overrides)
+                    else:
+                        flight = _with_video_of(small_telemetry(out, spec.scenario, **spec.overrides), camera)
                     done.write_text(_dump(flight))
             flight = _load(done.read_text())
             built[name] = (flight, _fingerprint(out))

@@ -33,9 +33,13 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
 SMALL = {"camera.width": 320, "camera.height": 240}  # the daemon tests' frames
 
 
-def small_flight(out: Path, name: str, video: bool = True, **overrides: Any) -> SimulatedFlight:
-    sc = load_scenario(name, {**SMALL, **overrides})
-    return simulate(sc, out, video=video)
+def small_flight(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
+    return simulate(load_scenario(name, {**SMALL, **overrides}), out)
+
+
+def small_telemetry(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
+    """`small_flight` without its video (`simulate(..., video=False)`)."""
+    return simulate(load_scenario(name, {**SMALL, **overrides}), out, video=False)
 
 
 @dataclass(frozen=True)

@@ -68,10 +68,10 @@ def make_fleet(root: Path, workers: int = 2, broken: bool = True) -> Path:
     jobs = [(rel, n, o, fleet, src == rel) for (rel, n, o), src in zip(FLIGHTS, sources, strict=True)]
     with ProcessPoolExecutor(workers) as pool:
         list(pool.map(_simulate, jobs))
-    for (rel, _, _), src in zip(FLIGHTS, sources, strict=True):
-        if src != rel:
-            for name in ("camera.avi", "camera.times.csv"):
-                shutil.copy(fleet / src / name, fleet / rel / name)
+    for (rel, _, _), first in zip(FLIGHTS, sources, strict=True):
+        if first != rel:
+            for video_file in ("camera.avi", "camera.times.csv"):
+                shutil.copy(fleet / first / video_file, fleet / rel / video_file)
     loose = fleet / "drone3" / "loose"
     loose.mkdir(parents=True)
     src = fleet / "drone1" / "clean-north"

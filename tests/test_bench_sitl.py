@@ -18,7 +18,7 @@ from vospoof_companion.sim.autopilot import SimAutopilot
 from vospoof_companion.sim.sitl import GLITCH_Y, SitlSim
 from vospoof_companion.sim.strict import StrictArduPilot
 
-from daemon_harness import SPEED, small_flight
+from daemon_harness import SPEED, small_telemetry
 
 
 class TimedSitl(SitlSim):
@@ -38,7 +38,7 @@ class TimedSitl(SitlSim):
 @pytest.mark.realtime
 def test_bench_sitl_declares_the_drag_and_confirms_the_mode(tmp_path):
     # the camera is synthetic, rendered from SIMSTATE: the flight's telemetry without its video
-    f = small_flight(tmp_path / "flight", "clean", video=False, **{"flight.legs": [[0.0, 1300.0]]})
+    f = small_telemetry(tmp_path / "flight", "clean", **{"flight.legs": [[0.0, 1300.0]]})
     truth = read_truth_csv(f.truth)[0]
     sitl = TimedSitl(truth)
     ap = SimAutopilot(
