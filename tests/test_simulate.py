@@ -61,4 +61,12 @@ def test_scenarios_alike_in_their_video_inputs_have_the_same_video(tmp_path):
     a, b = simulate(clean, tmp_path / "a"), simulate(other, tmp_path / "b")
     assert a.tlog.read_bytes() != b.tlog.read_bytes()
     assert a.video.read_bytes() == b.video.read_bytes() and a.frames == b.frames
-    assert video_inputs(load_scenario("clean", {**base, "seed": 9})) != video_inputs(clean)
+    # and a change to what the video is made of is a video of its own
+    for change in (
+        {"seed": 9},
+        {"flight.legs": [[0.0, 70.0]]},
+        {"camera.fps": 3.0},
+        {"ground.seed": 5},
+        {"start_unix_s": 1780309000.0},
+    ):
+        assert video_inputs(load_scenario("clean", {**base, **change})) != video_inputs(clean), change
