@@ -135,6 +135,11 @@ detector:
     # side. Its allowance is this angle times that step (inside a run of pairs the sum restarts from
     # the run's lowest GPS error; VO's rotation error) ...
     allowance_deg: 0.3
+    # ... but at least this a pair (metres): a pair's GPS noise is metres across (its chords' end
+    # fixes), whatever its steps' length, so the angle alone charged 10 m steps half of what it charges
+    # the 17-21 m steps it was set on, and a clean rendered corridor of 10.6 m steps reached 99.7 % of
+    # the threshold (0.3 deg x 17 m; docs/beyond.md, Turns)
+    allowance_pair_m: 0.09
     # ... plus this once per run of consecutive pairs turning the same way: along a run the GPS
     # errors telescope (a run adds its last chord's cross-track error less its first's), each run's
     # fresh (an isolated pair's: sqrt(6) / 2 x 0.2 m white a fix in the simulator, 0.24 m)
@@ -182,10 +187,11 @@ vo:
   min_corners: 40
   keyframe_overlap: 0.8  # a new keyframe when the overlap with the last falls below this
   # at most this many of the camera's frames a second are decoded and tracked (by their capture times,
-  # the rest passed over before they are decoded, still recorded); keyframes go by overlap: at 15 of a
-  # 30 fps camera the daemon took 0.56-0.72 of the CPU of every frame (docs/daemon.md), the keyframe
-  # steps as accurate (docs/vo.md). 0: every frame
-  max_fps: 15.0
+  # the rest passed over before they are decoded, still recorded); keyframes go by overlap: at 10 of a
+  # 30 fps camera the daemon took 0.47-0.52 of the CPU of every frame (docs/daemon.md), the keyframe
+  # steps as accurate (docs/vo.md); the simulator's and the campaign's videos are 10 and 5 fps, so
+  # every detection figure is of VO at 10 frames a second or fewer. 0: every frame
+  max_fps: 10.0
 
 gps:
   # GPS_RAW_INT.time_usec is this long after the moment the fix describes (receiver latency)
