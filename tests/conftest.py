@@ -22,9 +22,11 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from vospoof_companion.sim.simulate import SimulatedFlight
+from vospoof_companion.camera.files import default_times_path
+from vospoof_companion.sim.scenario import load_scenario
+from vospoof_companion.sim.simulate import SimulatedFlight, simulate, video_inputs
 
-from daemon_harness import small_flight
+from daemon_harness import SMALL, small_flight, small_telemetry
 
 RECEIVER = [[0.0, "NOT_SPOOFED"], [20.0, "DETECTED"]]
 
@@ -53,6 +55,11 @@ FLIGHTS = {
         "clean", {"flight.legs": [[0.0, 380.0]], "autopilot": "px4", "gps.integrity": RECEIVER}
     ),
     "px4_short": Spec("clean", {"flight.legs": [[0.0, 200.0]], "autopilot": "px4"}),
+    # a short survey: 90 deg turns on the spot, a 2 s hover at each waypoint, frames stamped on the
+    # telemetry's clock (the clock alignment's flight, and a clean flight replay must stay silent on)
+    "survey": Spec(
+        "survey", {"flight.legs": [[0.0, 150.0], [100.0, 150.0], [100.0, 0.0]], "flight.hover_s": 2.0}
+    ),
 }
 
 
@@ -74,6 +81,25 @@ def _load(text: str) -> SimulatedFlight:
     return SimulatedFlight(**{**d, **paths})
 
 
+def _video_source(name: str) -> str:
+    """The first row of FLIGHTS whose video is this row's (the same camera and motion; the telemetry may
+    differ: an attack and its clean flight, PX4's and ArduPilot's): rendering is most of a flight's
+    time, and the redirection, the clean flight and PX4's two are one video."""
+    inputs = _video_inputs(name)
+    return next(n for n in FLIGHTS if _video_inputs(n) == inputs)
+
+
+def _video_inputs(name: str) -> dict[str, Any]:
+    spec = FLIGHTS[name]
+    return video_inputs(load_scenario(spec.scenario, {**SMALL, **spec.overrides}))
+
+
+def _with_video_of(flight: SimulatedFlight, camera: SimulatedFlight) -> SimulatedFlight:
+    for f in (camera.video, default_times_path(camera.video)):
+        shutil.copy(f, flight.out_dir / f.name)
+    return dataclasses.replace(flight, frames=camera.frames)
+
+
 @pytest.fixture(scope="session")
 def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callable[[str], SimulatedFlight]]:
     """`shared_flights(name)`: the flight of FLIGHTS[name], built at most once per session."""
@@ -87,13 +113,19 @@ def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callabl
     def get(name: str) -> SimulatedFlight:
         if name not in built:
             spec = FLIGHTS[name]
+            source = _video_source(name)  # built first, outside this flight's lock
+            camera = None if source == name else get(source)
             out = root / name
             with open(root / f"{name}.lock", "w") as lock:
                 fcntl.flock(lock, fcntl.LOCK_EX)
                 done = root / f"{name}.json"  # written last: a flight a worker died building is built again
                 if not done.exists():
                     shutil.rmtree(out, ignore_errors=True)
-                    done.write_text(_dump(small_flight(out, spec.scenario, **spec.overrides)))
+                    if camera is None:
+                        flight = small_flight(out, spec.scenario, **spec.overrides)
+                    else:
+                        flight = _with_video_of(small_telemetry(out, spec.scenario, **spec.overrides), camera)
+                    done.write_text(_dump(flight))
             flight = _load(done.read_text())
             built[name] = (flight, _fingerprint(out))
         return built[name][0]
@@ -101,6 +133,24 @@ def shared_flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Callabl
     yield get
     changed = [n for n, (f, fp) in built.items() if _fingerprint(f.out_dir) != fp]
     assert not changed, f"tests wrote into the shared flights {changed}: use writable_copy"
+
+
+@pytest.fixture
+def simulate_sharing_video(
+    shared_flights: Callable[[str], SimulatedFlight],
+) -> Callable[[dict[str, Any], Path], SimulatedFlight]:
+    """`simulate(sc, out)`, but where a row of FLIGHTS has the scenario's camera and motion (its telemetry
+    may differ: a compass step, a biased baro, more GPS latency), the video is that flight's, copied,
+    instead of rendered again."""
+
+    def make(sc: dict[str, Any], out: Path) -> SimulatedFlight:
+        inputs = video_inputs(sc)
+        alike = next((n for n in FLIGHTS if _video_inputs(n) == inputs), None)
+        if alike is None:
+            return simulate(sc, out)
+        return _with_video_of(simulate(sc, out, video=False), shared_flights(alike))
+
+    return make
 
 
 @pytest.fixture
@@ -144,6 +194,11 @@ def px4_attack(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFli
 @pytest.fixture(scope="session")
 def px4_clean(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
     return shared_flights("px4_clean")
+
+
+@pytest.fixture(scope="session")
+def survey(shared_flights: Callable[[str], SimulatedFlight]) -> SimulatedFlight:
+    return shared_flights("survey")
 
 
 @pytest.fixture(scope="session")

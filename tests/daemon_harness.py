@@ -30,8 +30,16 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
         return int(s.getsockname()[1])
 
 
+SMALL = {"camera.width": 320, "camera.height": 240}  # the daemon tests' frames
+
+
 def small_flight(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
-    return simulate(load_scenario(name, {"camera.width": 320, "camera.height": 240, **overrides}), out)
+    return simulate(load_scenario(name, {**SMALL, **overrides}), out)
+
+
+def small_telemetry(out: Path, name: str, **overrides: Any) -> SimulatedFlight:
+    """`small_flight` without its video (`simulate(..., video=False)`)."""
+    return simulate(load_scenario(name, {**SMALL, **overrides}), out, video=False)
 
 
 @dataclass(frozen=True)

@@ -121,15 +121,21 @@ def test_replay_is_exact(attack, attack_replay, tmp_path):
 @pytest.mark.parametrize(
     "name,overrides",
     [
-        ("survey", {"flight.legs": [[0.0, 250.0], [120.0, 250.0], [120.0, 0.0]], "flight.hover_s": 5.0}),
+        ("survey", None),  # the shared survey (tests/conftest.py), test_clock's too
         ("strapdown", {"flight.legs": [[0.0, 300.0], [200.0, 300.0]]}),
         ("water", {"flight.legs": [[0.0, 700.0]]}),
-        ("clean", {"flight.legs": [[0.0, 500.0]], "gps.latency_s": 0.2}),
+        ("clean", {"flight.legs": [[0.0, 650.0]], "gps.latency_s": 0.2}),  # long_attack's video
     ],
 )
-def test_clean_flights_raise_no_alarm(tmp_path_factory, name, overrides):
+def test_clean_flights_raise_no_alarm(
+    shared_flights, simulate_sharing_video, tmp_path_factory, name, overrides
+):
     """Stops, hovers, turns on the spot, a swaying strapdown camera, blind water, 100 ms more GPS lag."""
-    flight = sim(tmp_path_factory, name, **overrides)
+    if overrides is None:
+        flight = shared_flights(name)
+    else:
+        sc = load_scenario(name, {**SMALL, **overrides})
+        flight = simulate_sharing_video(sc, tmp_path_factory.mktemp(name))
     r = run(flight, tmp_path_factory.mktemp(name + "_replay"), plots=False)
     assert r.status == "ok" and sum(w.judged for w in r.windows) >= 10
     assert r.declarations == []
@@ -232,7 +238,9 @@ def test_gps_latency_is_estimated_from_the_turns_and_applied(tmp_path_factory):
         tmp_path_factory, "survey", **{"gps.latency_s": 0.3, "flight.legs": legs, "flight.hover_s": 0.0}
     )
     cfg = load_config(flight.out_dir / "replay.yaml", {"gps.latency_s": 0.1})
-    r = replay(flight.tlog, cfg, tmp_path_factory.mktemp("lag"), video=flight.video, show_progress=False)
+    r = replay(
+        flight.tlog, cfg, tmp_path_factory.mktemp("lag"), video=flight.video, show_progress=False, plots=False
+    )
     est = [e.payload for e in r.events if isinstance(e.payload, LatencyEstimated)]
     assert len(est) == 1 and est[0].observable
     assert est[0].latency_s == pytest.approx(0.3, abs=0.04)
