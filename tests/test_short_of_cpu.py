@@ -27,9 +27,11 @@ def test_at_five_percent_of_a_core_it_drops_frames_says_so_once_and_declares_the
         "redirection",
         **{"flight.legs": [[0.0, 380.0]], "spoof.onset_s": ONSET_S, "camera.fps": 30.0},
     )
-    r = fly_short_of_cpu(
-        flight, 0.05, ONSET_S, 1, {"record.enabled": True, "record.dir": str(tmp_path / "runs")}
-    )
+    # VO asked for 15 of the camera's 30 frames a second: at the shipped `vo.max_fps` (10) a 5 % quota
+    # nearly keeps up with this 320x240 flight, too few frames to track are dropped to say so, and
+    # this test is of a loop short of CPU
+    cfg = {"record.enabled": True, "record.dir": str(tmp_path / "runs"), "vo.max_fps": 15.0}
+    r = fly_short_of_cpu(flight, 0.05, ONSET_S, 1, cfg)
     assert r.frames_dropped > 0 and r.frames_used + r.frames_dropped + r.frames_capped == r.frames_grabbed
     assert sum("frames dropped" in s for s in r.statustexts) == 1
     # the goal is < 1.2 s; measured 1.10-1.26 s at 5 % (docs/daemon.md): held here to what it keeps, a
