@@ -190,7 +190,8 @@ vo:
   # the rest passed over before they are decoded, still recorded); keyframes go by overlap: at 10 of a
   # 30 fps camera the daemon took 0.47-0.52 of the CPU of every frame (docs/daemon.md), the keyframe
   # steps as accurate (docs/vo.md); the simulator's and the campaign's videos are 10 and 5 fps, so
-  # every detection figure is of VO at 10 frames a second or fewer. 0: every frame
+  # every detection figure is of VO at 10 frames a second or fewer. A yaw of 70 deg/s degrades
+  # a keyframe step at 10 (7 deg a frame), not at 15 (docs/vo.md). 0: every frame
   max_fps: 10.0
 
 gps:
