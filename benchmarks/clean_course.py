@@ -14,7 +14,7 @@ import json
 from collections import Counter
 
 import numpy as np
-from vospoof_companion.bench.campaign import Plan, _params, _points, scenario
+from vospoof_companion.bench.campaign import Plan, config_params, point_keyframes, scenario
 from vospoof_companion.detection.detector import detect_flight
 from vospoof_companion.sim.point_flight import NoiseModel
 
@@ -32,7 +32,7 @@ def main() -> None:
     ap.add_argument("--allowance-run", type=float, help="detector.course.allowance_run_m")
     ap.add_argument("--course-m", type=float, help="detector.learn.course_m")
     a = ap.parse_args()
-    p = _params(None)
+    p = config_params(None)
     changes = {
         k: v
         for k, v in (
@@ -56,7 +56,7 @@ def main() -> None:
     threshold = p.thresholds["course_cusum"]
     peaks, refs, by, hours = [], [], Counter[str](), 0.0
     for f in flights:
-        kfs, start, end = _points(f, scenario(f), noise)
+        kfs, start, end = point_keyframes(f, scenario(f), noise)
         hours += (end - start) / 3600.0
         outs = detect_flight(kfs, p)
         decl = [o.change for o in outs if o.change is not None and o.change.kind == "spoofing_declared"]

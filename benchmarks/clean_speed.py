@@ -16,7 +16,15 @@ import statistics
 from collections import Counter
 
 import numpy as np
-from vospoof_companion.bench.campaign import GOALS, Plan, _params, _points, _rendered, judge, scenario
+from vospoof_companion.bench.campaign import (
+    GOALS,
+    Plan,
+    config_params,
+    judge,
+    point_keyframes,
+    rendered_keyframes,
+    scenario,
+)
 from vospoof_companion.detection.detector import detect_flight
 from vospoof_companion.detection.params import DetectorParams
 
@@ -36,7 +44,7 @@ def main() -> None:
     ap.add_argument("--allowance-run", type=float, help="detector.speed.allowance_run_m")
     ap.add_argument("--allowance-latency", type=float, help="detector.speed.allowance_latency_s")
     a = ap.parse_args()
-    p = _params(None)
+    p = config_params(None)
     changes = {
         k: v
         for k, v in (
@@ -61,7 +69,7 @@ def clean(plan: Plan, p: DetectorParams, first: int) -> dict[str, object]:
     threshold = p.thresholds["speed_cusum"]
     peaks, refs, by, hours = [], [], Counter[str](), 0.0
     for f in flights:
-        kfs, start, end = _points(f, scenario(f))
+        kfs, start, end = point_keyframes(f, scenario(f))
         hours += (end - start) / 3600.0
         outs = detect_flight(kfs, p)
         decl = [o.change for o in outs if o.change is not None and o.change.kind == "spoofing_declared"]
@@ -106,7 +114,7 @@ def goals(plan: Plan, p: DetectorParams, video: bool, work: str) -> dict[str, ob
             if f.video and not video:
                 continue
             f = dataclasses.replace(f, work_dir=work)
-            kfs, start, _ = _rendered(f, scenario(f)) if f.video else _points(f, scenario(f))
+            kfs, start, _ = rendered_keyframes(f, scenario(f)) if f.video else point_keyframes(f, scenario(f))
             assert f.attack is not None
             j = judge(detect_flight(kfs, p), p, start, start + f.attack.onset_s)
             print(f"{f.flight_id}: delay {j.delay_s} s by {'/'.join(j.by)}, onset error {j.onset_error_s} s")

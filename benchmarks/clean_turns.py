@@ -19,7 +19,7 @@ import json
 from collections import Counter
 
 import numpy as np
-from vospoof_companion.bench.campaign import Plan, _params, _points, judge, scenario
+from vospoof_companion.bench.campaign import Plan, config_params, judge, point_keyframes, scenario
 from vospoof_companion.detection.detector import detect_flight
 
 
@@ -41,7 +41,7 @@ def main() -> None:
     ap.add_argument("--allowance-run", type=float, help="detector.turn.allowance_run_m")
     ap.add_argument("--allowance-pair", type=float, help="detector.turn.allowance_pair_m")
     a = ap.parse_args()
-    p = _params(None)
+    p = config_params(None)
     changes = {
         k: v
         for k, v in (
@@ -72,7 +72,7 @@ def main() -> None:
         clean = [f for f in clean if f.condition.latency_configured]
     peaks, by, hours = [], Counter[str](), 0.0
     for f in clean:
-        kfs, start, end = _points(f, scenario(f))
+        kfs, start, end = point_keyframes(f, scenario(f))
         hours += (end - start) / 3600.0
         outs = detect_flight(kfs, p)
         decl = [o.change for o in outs if o.change is not None and o.change.kind == "spoofing_declared"]
@@ -90,7 +90,7 @@ def main() -> None:
             continue
         if a.configured_only and not f.condition.latency_configured:
             continue
-        kfs, start, _ = _points(f, scenario(f))
+        kfs, start, _ = point_keyframes(f, scenario(f))
         j = judge(detect_flight(kfs, p), p, start, start + f.attack.onset_s)
         delays.setdefault(f"{f.attack.size:g}", []).append(j.delay_s)
         print(

@@ -20,7 +20,14 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from vospoof_companion.bench.campaign import CampaignFlight, Plan, _params, _points, judge, scenario
+from vospoof_companion.bench.campaign import (
+    CampaignFlight,
+    Plan,
+    config_params,
+    judge,
+    point_keyframes,
+    scenario,
+)
 from vospoof_companion.detection.detector import DetectorOutput, detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import WindowResult
@@ -36,7 +43,7 @@ def _clean(flights: Sequence[CampaignFlight], params: dict[bool, DetectorParams]
     factors: list[float] = []
     noise: list[tuple[float, float]] = []  # (lever, mean deviation per point, m) of each judged window
     for f in flights:
-        kfs, start, end = _points(f, scenario(f))
+        kfs, start, end = point_keyframes(f, scenario(f))
         fig["hours"] += (end - start) / 3600.0
         line = []
         for lever in SETTINGS:
@@ -105,7 +112,7 @@ def _attacked(flights: Sequence[CampaignFlight], params: dict[bool, DetectorPara
     fig: dict[str, Any] = {}
     for f in flights:
         assert f.attack is not None
-        kfs, start, _ = _points(f, scenario(f))
+        kfs, start, _ = point_keyframes(f, scenario(f))
         onset = start + f.attack.onset_s
         js = [judge(detect_flight(kfs, params[lever]), params[lever], start, onset) for lever in SETTINGS]
         fam = fig.setdefault(
@@ -136,7 +143,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--attacked", type=int, default=2, help="attacked point flights per family and size")
     a = ap.parse_args(argv)
     t0 = time.time()
-    base = _params(None)
+    base = config_params(None)
     params = {lever: dataclasses.replace(base, floor_by_lever=lever) for lever in SETTINGS}
     plan = Plan(a.hours, a.attacks, 0.2, a.seed).flights("", ())
     clean = [f for f in plan if not f.video and f.attack is None][: a.clean or None]

@@ -28,10 +28,10 @@ from typing import Any
 from vospoof_companion.bench.campaign import (
     FAMILIES,
     Plan,
-    _params,
-    _points,
+    config_params,
     first_departure,
     judge,
+    point_keyframes,
     scenario,
 )
 from vospoof_companion.detection.detector import detect_flight
@@ -43,13 +43,13 @@ def fly(plan: Plan, families: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     """Each attacked point flight of the plan in `families`: its family, its declarations and
     clears (window end time, kind, what declared, the reported onset) and its first declaration's
     judgement."""
-    p = _params(None)
+    p = config_params(None)
     out = {}
     for f in plan.flights("", ()):
         if f.video or f.attack is None or f.attack.family not in families:
             continue
         sc = scenario(f)
-        kfs, start, _ = _points(f, sc)
+        kfs, start, _ = point_keyframes(f, sc)
         outs = detect_flight(kfs, p)
         onset = start + f.attack.onset_s
         departed = first_departure(sc)

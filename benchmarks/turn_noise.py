@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from vospoof_companion.bench.campaign import Plan, _rendered, scenario
+from vospoof_companion.bench.campaign import Plan, rendered_keyframes, scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
 from vospoof_companion.detection import detect_flight
@@ -123,7 +123,7 @@ def flights(a: argparse.Namespace) -> list[tuple[str, dict[str, Any], list[Keyfr
         if not f.video:
             raise SystemExit(f"--campaign: {fid} is a point flight (its noise is its seed: clean_turns.py)")
         sc = scenario(f)
-        kfs, start, _ = _rendered(f, sc)
+        kfs, start, _ = rendered_keyframes(f, sc)
         out.append((fid, sc, kfs, None if f.attack is None else start + f.attack.onset_s))
     return out
 

@@ -10,8 +10,8 @@ from vospoof_companion.bench.campaign import (
     CampaignFlight,
     Condition,
     Plan,
-    _params,
-    _points,
+    config_params,
+    point_keyframes,
     scenario,
 )
 from vospoof_companion.config import load_config
@@ -381,12 +381,12 @@ def test_a_small_redirections_onset_is_fitted_where_it_began_not_where_the_sum_l
     put the onset 33.7 s late. One fit to both, over the kept history, every sample measured against
     the same reference, puts it within 2 s."""
     flight = next(f for f in Plan(45, 6, 0.2, 1).flights("", ()) if f.flight_id == "redirection-1-point-002")
-    kfs, start, _ = _points(flight, scenario(flight))
+    kfs, start, _ = point_keyframes(flight, scenario(flight))
     assert flight.attack is not None
     onset = start + flight.attack.onset_s
     declared = [
         o.change
-        for o in detect_flight(kfs, _params(None))
+        for o in detect_flight(kfs, config_params(None))
         if o.change is not None and o.change.kind == "spoofing_declared"
     ]
     assert declared and declared[0].measures == ("course_cusum",)

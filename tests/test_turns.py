@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 from vospoof_companion.bench.campaign import CampaignFlight, Condition
-from vospoof_companion.bench.campaign import _points as bench_points
+from vospoof_companion.bench.campaign import point_keyframes as bench_points
 from vospoof_companion.bench.campaign import scenario as bench_scenario
 from vospoof_companion.config import load_config
 from vospoof_companion.detection import detect_flight

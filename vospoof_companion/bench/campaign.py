@@ -286,9 +286,9 @@ def _lake(legs: Sequence[tuple[float, float]], start: tuple[float, float]) -> li
 def _fly(flight: CampaignFlight) -> FlightResult:
     sc = scenario(flight)
     if flight.video:
-        kfs, start, end = _rendered(flight, sc)
+        kfs, start, end = rendered_keyframes(flight, sc)
     else:
-        kfs, start, end = _points(flight, sc)
+        kfs, start, end = point_keyframes(flight, sc)
     onset = None if flight.attack is None else start + flight.attack.onset_s
     departed = None if onset is None else first_departure(sc)
     base = FlightResult(
@@ -301,18 +301,20 @@ def _fly(flight: CampaignFlight) -> FlightResult:
     judgements: dict[str, Judgement] = {}
     windows = judged = 0
     for name, path in flight.configs:
-        outs = detect_flight(kfs, _params(path))
+        outs = detect_flight(kfs, config_params(path))
         ws = [o.window for o in outs if o.window is not None]
         windows, judged = max(windows, len(ws)), max(judged, sum(w.judged for w in ws))
-        judgements[name] = judge(outs, _params(path), start, onset, departed)
+        judgements[name] = judge(outs, config_params(path), start, onset, departed)
     return dataclasses.replace(base, windows=windows, judged=judged, judgements=judgements)
 
 
-def _params(path: str | None) -> DetectorParams:
+def config_params(path: str | None) -> DetectorParams:
+    """The detector's parameters of the config at `path` (None: the shipped defaults), as each flight
+    is judged under them; the benchmarks beside the campaign judge with the same."""
     return detector_params(load_config(Path(path) if path else None), path or "defaults")
 
 
-def _points(
+def point_keyframes(
     flight: CampaignFlight, sc: dict[str, Any], noise: NoiseModel | None = None, lag: bool = True
 ) -> tuple[list[Keyframe], float, float]:
     """The flight as keyframes without images. The camera's clock is the autopilot's here; the GPS
@@ -337,7 +339,7 @@ def _points(
     return kfs, start, kfs[-1].time_s if kfs else start
 
 
-def _rendered(flight: CampaignFlight, sc: dict[str, Any]) -> tuple[list[Keyframe], float, float]:
+def rendered_keyframes(flight: CampaignFlight, sc: dict[str, Any]) -> tuple[list[Keyframe], float, float]:
     """Simulated (tlog and video) and replayed as `vospoof-companion replay` would, under the shipped
     defaults and the flight's replay.yaml (its camera; its latency where configured); its files are
     deleted after (hours of video would fill the disk)."""
@@ -377,8 +379,8 @@ def why(flight: CampaignFlight) -> dict[str, int]:
     }
     out = {}
     for name, (noise, lag) in variants.items():
-        kfs, _, _ = _points(flight, sc, noise, lag)
-        outs = detect_flight(kfs, _params(None))
+        kfs, _, _ = point_keyframes(flight, sc, noise, lag)
+        outs = detect_flight(kfs, config_params(None))
         out[name] = sum(1 for o in outs if o.change is not None and o.change.kind == "spoofing_declared")
     return out
 
