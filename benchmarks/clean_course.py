@@ -32,20 +32,16 @@ def main() -> None:
     ap.add_argument("--allowance-run", type=float, help="detector.course.allowance_run_m")
     ap.add_argument("--course-m", type=float, help="detector.learn.course_m")
     a = ap.parse_args()
-    p = config_params(None)
-    changes = {
-        k: v
-        for k, v in (
-            ("course_allowance_deg", a.allowance_deg),
-            ("course_allowance_mps", a.allowance_mps),
-            ("course_allowance_run_m", a.allowance_run),
-            ("learn_course_m", a.course_m),
-        )
-        if v is not None
-    }
-    if a.threshold is not None:
-        changes["thresholds"] = {**p.thresholds, "course_cusum": a.threshold}
-    p = dataclasses.replace(p, **changes)
+    p = config_params(
+        None,
+        {
+            "detector.thresholds.course_cusum": a.threshold,
+            "detector.course.allowance_deg": a.allowance_deg,
+            "detector.course.allowance_mps": a.allowance_mps,
+            "detector.course.allowance_run_m": a.allowance_run,
+            "detector.learn.course_m": a.course_m,
+        },
+    )
     noise = NoiseModel()
     if a.gps_sigma is not None:
         noise = dataclasses.replace(noise, gps_sigma_m=a.gps_sigma)

@@ -44,20 +44,16 @@ def main() -> None:
     ap.add_argument("--allowance-run", type=float, help="detector.speed.allowance_run_m")
     ap.add_argument("--allowance-latency", type=float, help="detector.speed.allowance_latency_s")
     a = ap.parse_args()
-    p = config_params(None)
-    changes = {
-        k: v
-        for k, v in (
-            ("speed_allowance", a.allowance),
-            ("speed_allowance_mps", a.allowance_mps),
-            ("speed_allowance_run_m", a.allowance_run),
-            ("speed_allowance_latency_s", a.allowance_latency),
-        )
-        if v is not None
-    }
-    if a.threshold is not None:
-        changes["thresholds"] = {**p.thresholds, "speed_cusum": a.threshold}
-    p = dataclasses.replace(p, **changes)
+    p = config_params(
+        None,
+        {
+            "detector.thresholds.speed_cusum": a.threshold,
+            "detector.speed.allowance": a.allowance,
+            "detector.speed.allowance_mps": a.allowance_mps,
+            "detector.speed.allowance_run_m": a.allowance_run,
+            "detector.speed.allowance_latency_s": a.allowance_latency,
+        },
+    )
     plan = Plan(a.hours, a.attacks, 0.2, a.seed)
     fig: dict[str, object] = {} if a.no_clean else clean(plan, p, a.flights)
     fig["goals"] = goals(plan, p, a.video, a.work)

@@ -41,20 +41,16 @@ def main() -> None:
     ap.add_argument("--allowance-run", type=float, help="detector.turn.allowance_run_m")
     ap.add_argument("--allowance-pair", type=float, help="detector.turn.allowance_pair_m")
     a = ap.parse_args()
-    p = config_params(None)
-    changes = {
-        k: v
-        for k, v in (
-            ("turn_allowance_deg", a.allowance_deg),
-            ("turn_allowance_run_m", a.allowance_run),
-            ("turn_allowance_pair_m", a.allowance_pair),
-            ("turn_max_timing_share", a.max_timing_share),
-        )
-        if v is not None
-    }
-    if a.threshold is not None:
-        changes["thresholds"] = {**p.thresholds, "turn_cusum": a.threshold}
-    p = dataclasses.replace(p, **changes)
+    p = config_params(
+        None,
+        {
+            "detector.thresholds.turn_cusum": a.threshold,
+            "detector.turn.allowance_deg": a.allowance_deg,
+            "detector.turn.allowance_run_m": a.allowance_run,
+            "detector.turn.allowance_pair_m": a.allowance_pair,
+            "detector.turn.max_timing_share": a.max_timing_share,
+        },
+    )
     threshold = p.thresholds["turn_cusum"]
     plan = Plan(a.hours, a.attacks, 0.2, a.seed).flights("", ())
     shapes = set(a.shapes.split(",")) if a.shapes else None

@@ -12,6 +12,7 @@ from __future__ import annotations
 import compileall
 import dataclasses
 import fcntl
+import functools
 import hashlib
 import json
 import os
@@ -89,6 +90,7 @@ def _video_source(name: str) -> str:
     return next(n for n in FLIGHTS if _video_inputs(n) == inputs)
 
 
+@functools.cache  # a scenario loaded per row once, not at every flight asked for
 def _video_inputs(name: str) -> dict[str, Any]:
     spec = FLIGHTS[name]
     return video_inputs(load_scenario(spec.scenario, {**SMALL, **spec.overrides}))

@@ -26,6 +26,7 @@ import numpy as np
 
 from vospoof_companion.config import load_config
 from vospoof_companion.config.build import detector_params
+from vospoof_companion.config.loader import describe_source
 from vospoof_companion.detection import detect_flight
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.types import DetectorOutput, Keyframe
@@ -308,10 +309,12 @@ def _fly(flight: CampaignFlight) -> FlightResult:
     return dataclasses.replace(base, windows=windows, judged=judged, judgements=judgements)
 
 
-def config_params(path: str | None) -> DetectorParams:
+def config_params(path: str | None, overrides: Mapping[str, Any] | None = None) -> DetectorParams:
     """The detector's parameters of the config at `path` (None: the shipped defaults), as each flight
-    is judged under them; the benchmarks beside the campaign judge with the same."""
-    return detector_params(load_config(Path(path) if path else None), path or "defaults")
+    is judged under them; the benchmarks beside the campaign judge with the same. `overrides`: dotted
+    config keys, as `--set` takes them (a None value, a benchmark's flag not given, is left out)."""
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    return detector_params(load_config(Path(path) if path else None, given), describe_source(path, given))
 
 
 def point_keyframes(
