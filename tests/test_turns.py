@@ -334,3 +334,38 @@ def test_a_steady_orbit_cannot_tell_the_latency_from_the_course(seed):
     gps, attitude = course_inputs("clean", 0.1, seed)
     line = course_latency(gps, attitude, 0.0, 0.4)
     assert line.latency_s is None and "the yaw turned 0 deg" in line.why
+
+
+def bend_run_growth(every, signs):
+    """The turn CUSUM's growth a bend on a noise-free flight of 20 m steps with a bend of 20 deg every
+    `every` steps (turning as `signs` say, in turn), shrunk to 0.9 from its onset, and whether the
+    straight pairs between the bends are offered as bridges."""
+    bends = np.zeros(60)
+    at = np.arange(every, 60, every)
+    bends[at] = 20.0 * np.resize(np.array(signs, dtype=np.float64), len(at))
+    sc = tr.turning("bends", bends, 0.9, onset=12)
+    kfs = keyframes_from_scenario(sc, NoiseModel.none(), agl_m=100.0)
+    kfs = [dataclasses.replace(k, timing_s=0.0) for k in kfs]
+    ws = [w for w in windows(kfs, TURN_ONLY) if w.judged and w.newest.index >= 24]
+    bends_fed = [w for w in ws if w.turn_pair_deg is not None]
+    grown = bends_fed[-1].measures["turn_cusum"] - bends_fed[0].measures["turn_cusum"]
+    return grown / (len(bends_fed) - 1), all(w.turn_bridge_deg is not None for w in ws if w not in bends_fed)
+
+
+@pytest.mark.parametrize(
+    "every,signs,bridged",
+    [(2, [1], True), (2, [-1], True), (2, [1, -1], False), (3, [1], False), (4, [1, -1], False)],
+)
+def test_bends_turning_one_way_a_straight_pair_apart_are_one_run(every, signs, bridged):
+    """Bends turning one way a straight pair apart are one run: the straight pair is fed too (its
+    excess half each bend's: every bend then counts twice, as inside a turn) and charged a pair's
+    allowance, not a run's. Bends turning the other way, or two straight pairs apart (charged 2 x
+    0.3 deg x 20 m, more than a fresh run's 0.2 m), each start a run of their own."""
+    grown, offered = bend_run_growth(every, signs)
+    assert offered  # every straight pair between the bends carries its excess
+    pair = max(math.radians(P.turn_allowance_deg) * 20.0, P.turn_allowance_pair_m)
+    bend = 20.0 * math.sin(math.radians(0.1 * 20.0))  # a bend's shrink, metres across at 20 m
+    if bridged:
+        assert grown == pytest.approx(2 * bend - 2 * pair, abs=0.005)
+    else:
+        assert grown == pytest.approx(bend - pair - P.turn_allowance_run_m, abs=0.005)

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import statistics
 from collections import deque
+from dataclasses import dataclass
 
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.sequential import Cusum, Series, Span, estimate_joint
@@ -52,6 +53,17 @@ CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
 TURN_CLIP = 0.5
 # course samples kept for its change point: a 1 deg redirection at 4 m/s took 98 steps to declare
 COURSE_HISTORY = 256
+
+
+@dataclass(frozen=True)
+class HeldPair:
+    """A straight pair held for the turn CUSUM until the next turning pair (`_hold_bridge`): its
+    excess (degrees, signed as a clockwise turn's), length, middle keyframe's time and stretch."""
+
+    excess_deg: float
+    length_m: float
+    vertex_s: float
+    span: Span
 
 
 class Reference:
@@ -160,6 +172,7 @@ class CourseSpeed:
             math.radians(p.turn_allowance_deg), t.get("turn_cusum", math.inf) * TURN_CLIP, p.window
         )
         self._turn_run: tuple[float, bool] | None = None  # the last pair fed: its newest time, its sign
+        self._bridge: list[HeldPair] = []  # straight pairs since, held (`_hold_bridge`)
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -295,16 +308,56 @@ class CourseSpeed:
         (`TURN_CLIP`). A turn exaggerated by the ratio r adds (r - 1) x the camera's turn x L: a
         corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m (20 m steps), an orbit's pair twice
         its own (its neighbours turn too: 0.9 m a pair at 21 m steps on 100 m radius)."""
+        if w.turn_bridge_deg is not None:
+            self._hold_bridge(w)
+            return
         deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
         if deg is None or not signed_m or times is None:
+            self._bridge = []
             return
         length, sign = abs(signed_m), signed_m > 0
-        span = Span(times[0], times[2], w.where, w.newest)
-        allowance = max(self._turn_cusum.allowance * length, self.p.turn_allowance_pair_m)
+        allowance = self._pair_allowance(length)
+        held, self._bridge = self._bridge, []
+        if held and held[-1].span.end_s == times[1] and self._turn_run == (held[0].vertex_s, sign):
+            for b in held:  # the run goes on through them, signed as it turns
+                x = b.length_m * math.sin(math.radians(b.excess_deg if sign else -b.excess_deg))
+                self._turn_cusum.update(x, b.span, self._pair_allowance(b.length_m))
+            self._turn_run = (times[1], sign)
         if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh
             allowance += self.p.turn_allowance_run_m
         self._turn_run = (times[2], sign)
+        span = Span(times[0], times[2], w.where, w.newest)
         extra["turn_cusum"] = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
+
+    def _pair_allowance(self, length: float) -> float:
+        return max(self._turn_cusum.allowance * length, self.p.turn_allowance_pair_m)
+
+    def _hold_bridge(self, w: WindowResult) -> None:
+        """Hold a straight pair that follows a run of turning pairs (or the straight pairs held after
+        it) until the next turning pair says whether the run goes on through it.
+
+        Why. A corridor's bends turning one way are runs a straight vertex or two apart; fed as runs
+        of their own, each starts from fresh chord errors (charged `turn_allowance_run_m`), and the
+        half of each end vertex's excess that the chord of the straight pair beside it would carry
+        is never fed (inside a run every vertex's excess counts twice: whole at its own pair, half at
+        each neighbour's). Fed the straight pairs between them too, the bends are one run: the GPS
+        errors telescope through it to its end chords, as inside a bend, and the bends' excess is
+        counted as a run's interior. So where the next turning pair turns the same way, the held
+        pairs are fed before it, signed as the run, each charged a pair's allowance and no run's;
+        where it turns the other way, or anything else comes first, they are dropped. A run goes on
+        through straight pairs only while their charges stay below a fresh run's: on a longer
+        straight the fresh run is the cheaper (and the GPS error's slow wander, which inside a bend
+        a pair's charge covers, would grow uncharged)."""
+        deg, length, times = w.turn_bridge_deg, w.turn_bridge_m, w.turn_bridge_time_s
+        if deg is None or not length or times is None:
+            return
+        last = self._bridge[-1].span.end_s if self._bridge else self._turn_run and self._turn_run[0]
+        held = HeldPair(deg, length, times[1], Span(times[0], times[2], w.where, w.newest))
+        charged = sum(self._pair_allowance(b.length_m) for b in (*self._bridge, held))
+        if last != times[1] or charged >= self.p.turn_allowance_run_m:  # no run, or dearer than a new one
+            self._bridge = []
+            return
+        self._bridge.append(held)
 
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)

@@ -129,6 +129,13 @@ class WindowResult:
     turn_pair_deg: float | None = None
     turn_pair_m: float | None = None
     turn_pair_time_s: tuple[float, float, float] | None = None
+    # the same where that pair goes straight (the camera turns by at most course.max_step_turn_deg
+    # there, at steady speed, both GPS steps long enough, the timing known): not judged for turn, but
+    # a run of pairs turning one way may go on through it (`CourseSpeed._pair_across`), its excess
+    # signed as a clockwise turn's
+    turn_bridge_deg: float | None = None
+    turn_bridge_m: float | None = None
+    turn_bridge_time_s: tuple[float, float, float] | None = None
     # log(GPS distance / VO distance in metres) between the window's ends: about 0 while GPS is genuine;
     # None without a height above ground to give VO its scale
     log_scale: float | None = None

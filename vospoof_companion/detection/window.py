@@ -442,6 +442,8 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
     if not pair_m and gate and w.turn_g[-2] and _timing_error_deg(w) <= gate:
         pair_m = float(w.turn_g[-2])  # the offset is loosely known, but the turn rate steady here
         pair_deg = _pair_excess(w, azimuth, pair_m, w.turn_g)
+    bridge_m = _bridge_m(w, params) if not pair_m else 0.0
+    bridge_deg = _pair_excess(w, azimuth, bridge_m, w.turn_w) if bridge_m else None
     yaw0 = _first_yaw(w)
     steps_vo = np.abs(w.step_t[1:]) * w.agl[:-1] if metric else None
     c = k // 2
@@ -475,6 +477,11 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         turn_pair_m=pair_m if pair_deg is not None else None,
         turn_pair_time_s=None
         if pair_deg is None
+        else (float(w.time_s[-4]), float(w.time_s[-3]), float(w.time_s[-2])),
+        turn_bridge_deg=bridge_deg,
+        turn_bridge_m=bridge_m if bridge_deg is not None else None,
+        turn_bridge_time_s=None
+        if bridge_deg is None
         else (float(w.time_s[-4]), float(w.time_s[-3]), float(w.time_s[-2])),
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
         speed_steps=None
@@ -592,6 +599,16 @@ def _pair_excess(w: FlightArrays, azimuth: FloatArray, signed_m: float, weights:
     steady = _chord_sides(w, weights)
     excess = float(x[1]) + 0.5 * (float(x[0]) * steady[0] + float(x[2]) * steady[1])
     return math.degrees(excess) * (1.0 if signed_m > 0 else -1.0)
+
+
+def _bridge_m(w: FlightArrays, p: DetectorParams) -> float:
+    """The news pair's length (its shorter GPS step, metres) where a run of turning pairs may go on
+    through it: it goes straight at steady speed (`straight`), both GPS steps are at least
+    `turn_min_step_m` and the timing is known as for `turn_w`; else 0."""
+    if len(w.time_s) < 4 or not (w.straight[-2] and w.timed_run[-2] >= 3):
+        return 0.0
+    length = float(min(w.gps_step_m[-2], w.gps_step_m[-3]))
+    return length if length >= p.turn_min_step_m else 0.0
 
 
 def _chord_sides(w: FlightArrays, weights: FloatArray) -> tuple[bool, bool]:
