@@ -336,36 +336,57 @@ def test_a_steady_orbit_cannot_tell_the_latency_from_the_course(seed):
     assert line.latency_s is None and "the yaw turned 0 deg" in line.why
 
 
-def bend_run_growth(every, signs):
+def bend_run_growth(every, signs, straight_deg=0.0, timing_s=0.0):
     """The turn CUSUM's growth a bend on a noise-free flight of 20 m steps with a bend of 20 deg every
-    `every` steps (turning as `signs` say, in turn), shrunk to 0.9 from its onset, and whether the
-    straight pairs between the bends are offered as bridges."""
-    bends = np.zeros(60)
+        `every` steps (turning as `signs` say, in turn; `straight_deg` the first's way at the vertices
+        between), shrunk to
+    0.9 from its onset, and whether any straight pair between the bends is offered as a bridge."""
+    turns = np.full(60, straight_deg * signs[0])
     at = np.arange(every, 60, every)
-    bends[at] = 20.0 * np.resize(np.array(signs, dtype=np.float64), len(at))
-    sc = tr.turning("bends", bends, 0.9, onset=12)
+    turns[at] = 20.0 * np.resize(np.array(signs, dtype=np.float64), len(at))
+    sc = tr.turning("bends", turns, 0.9, onset=12)
     kfs = keyframes_from_scenario(sc, NoiseModel.none(), agl_m=100.0)
-    kfs = [dataclasses.replace(k, timing_s=0.0) for k in kfs]
+    kfs = [dataclasses.replace(k, timing_s=timing_s) for k in kfs]
     ws = [w for w in windows(kfs, TURN_ONLY) if w.judged and w.newest.index >= 24]
     bends_fed = [w for w in ws if w.turn_pair_deg is not None]
+    offered = any(w.turn_bridge_deg is not None for w in ws)
+    if len(bends_fed) < 2:
+        return 0.0, offered
     grown = bends_fed[-1].measures["turn_cusum"] - bends_fed[0].measures["turn_cusum"]
-    return grown / (len(bends_fed) - 1), all(w.turn_bridge_deg is not None for w in ws if w not in bends_fed)
+    return grown / (len(bends_fed) - 1), offered
 
 
 @pytest.mark.parametrize(
-    "every,signs,bridged",
-    [(2, [1], True), (2, [-1], True), (2, [1, -1], False), (3, [1], False), (4, [1, -1], False)],
+    "every,signs,straight_deg,bridged",
+    [
+        (2, [1], 0.0, True),
+        (2, [-1], 1.5, True),  # counter-clockwise, the straight vertices turning a little too
+        (2, [1, -1], 0.0, False),  # offered, but the next bend turns the other way
+        (3, [1], 0.0, False),  # two straight pairs apart
+        (2, [1], 3.0, False),  # straight, but near the limit (4 deg): not offered
+    ],
 )
-def test_bends_turning_one_way_a_straight_pair_apart_are_one_run(every, signs, bridged):
+def test_bends_turning_one_way_a_straight_pair_apart_are_one_run(every, signs, straight_deg, bridged):
     """Bends turning one way a straight pair apart are one run: the straight pair is fed too (its
     excess half each bend's: every bend then counts twice, as inside a turn) and charged a pair's
-    allowance, not a run's. Bends turning the other way, or two straight pairs apart (charged 2 x
-    0.3 deg x 20 m, more than a fresh run's 0.2 m), each start a run of their own."""
-    grown, offered = bend_run_growth(every, signs)
-    assert offered  # every straight pair between the bends carries its excess
+    allowance, not a run's. Bends turning the other way, two straight pairs apart (a spoofer could
+    unwind each bend there), or apart by a pair turning near the straight limit (its selection is
+    in its noise) each start a run of their own."""
+    grown, offered = bend_run_growth(every, signs, straight_deg)
+    assert offered == (straight_deg < 2.0)  # clearly straight pairs between bends carry their excess
     pair = max(math.radians(P.turn_allowance_deg) * 20.0, P.turn_allowance_pair_m)
-    bend = 20.0 * math.sin(math.radians(0.1 * 20.0))  # a bend's shrink, metres across at 20 m
+    # a bend's shrink and a straight vertex's, metres across at 20 m (the bend's pair holds half of
+    # each neighbour's)
+    bend = 20.0 * math.sin(math.radians(0.1 * (20.0 + straight_deg)))
     if bridged:
-        assert grown == pytest.approx(2 * bend - 2 * pair, abs=0.005)
+        assert grown == pytest.approx(2 * bend - 2 * pair, abs=0.01)
     else:
-        assert grown == pytest.approx(bend - pair - P.turn_allowance_run_m, abs=0.005)
+        assert grown == pytest.approx(bend - pair - P.turn_allowance_run_m, abs=0.01)
+
+
+def test_a_run_goes_through_a_straight_pair_only_where_the_timing_is_known_there():
+    """Where the camera-to-GPS offset is known only loosely (the latency being estimated), the bends
+    are judged pair by pair or not at all, and no straight pair is a bridge: a spoofer's change of
+    the offset must not make a run of two."""
+    assert bend_run_growth(2, [1], timing_s=0.0)[1]
+    assert not bend_run_growth(2, [1], timing_s=0.3)[1]

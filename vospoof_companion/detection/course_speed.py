@@ -172,7 +172,7 @@ class CourseSpeed:
             math.radians(p.turn_allowance_deg), t.get("turn_cusum", math.inf) * TURN_CLIP, p.window
         )
         self._turn_run: tuple[float, bool] | None = None  # the last pair fed: its newest time, its sign
-        self._bridge: list[HeldPair] = []  # straight pairs since, held (`_hold_bridge`)
+        self._held: HeldPair | None = None  # a straight pair just after it (`_hold_bridge`)
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -312,52 +312,48 @@ class CourseSpeed:
             self._hold_bridge(w)
             return
         deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
+        held, self._held = self._held, None
         if deg is None or not signed_m or times is None:
-            self._bridge = []
             return
         length, sign = abs(signed_m), signed_m > 0
         allowance = self._pair_allowance(length)
-        held, self._bridge = self._bridge, []
-        if held and held[-1].span.end_s == times[1] and self._turn_run == (held[0].vertex_s, sign):
-            for b in held:  # the run goes on through them, signed as it turns
-                x = b.length_m * math.sin(math.radians(b.excess_deg if sign else -b.excess_deg))
-                self._turn_cusum.update(x, b.span, self._pair_allowance(b.length_m))
-            self._turn_run = (times[1], sign)
+        reached = 0.0  # the sum after the held pair: a crossing there counts, as in its own window
+        if held and held.span.end_s == times[1] and self._turn_run == (held.vertex_s, sign):
+            x = held.length_m * math.sin(math.radians(held.excess_deg if sign else -held.excess_deg))
+            reached = self._turn_cusum.update(x, held.span, self._pair_allowance(held.length_m))
+            self._turn_run = (times[1], sign)  # the run goes on through it
         if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh
             allowance += self.p.turn_allowance_run_m
         self._turn_run = (times[2], sign)
         span = Span(times[0], times[2], w.where, w.newest)
-        extra["turn_cusum"] = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
+        value = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
+        extra["turn_cusum"] = max(value, reached)
 
     def _pair_allowance(self, length: float) -> float:
         return max(self._turn_cusum.allowance * length, self.p.turn_allowance_pair_m)
 
     def _hold_bridge(self, w: WindowResult) -> None:
-        """Hold a straight pair that follows a run of turning pairs (or the straight pairs held after
-        it) until the next turning pair says whether the run goes on through it.
+        """Hold a straight pair that follows a run of turning pairs until the next turning pair says
+        whether the run goes on through it.
 
-        Why. A corridor's bends turning one way are runs a straight vertex or two apart; fed as runs
-        of their own, each starts from fresh chord errors (charged `turn_allowance_run_m`), and the
-        half of each end vertex's excess that the chord of the straight pair beside it would carry
-        is never fed (inside a run every vertex's excess counts twice: whole at its own pair, half at
-        each neighbour's). Fed the straight pairs between them too, the bends are one run: the GPS
-        errors telescope through it to its end chords, as inside a bend, and the bends' excess is
-        counted as a run's interior. So where the next turning pair turns the same way, the held
-        pairs are fed before it, signed as the run, each charged a pair's allowance and no run's;
-        where it turns the other way, or anything else comes first, they are dropped. A run goes on
-        through straight pairs only while their charges stay below a fresh run's: on a longer
-        straight the fresh run is the cheaper (and the GPS error's slow wander, which inside a bend
-        a pair's charge covers, would grow uncharged)."""
+        Why. A corridor's bends turning one way are runs a straight pair apart; fed as runs of their
+        own, each starts from fresh chord errors (charged `turn_allowance_run_m`), and the half of
+        each end vertex's excess that the straight pair's chords carry is never fed (inside a run
+        every vertex's excess counts twice: whole at its own pair, half at each neighbour's). Fed the
+        straight pair between them too, the bends are one run: the GPS errors telescope through it
+        to the run's end chords, as inside a bend, and every vertex counts twice. So where the next
+        turning pair turns the same way, the held pair is fed before it, signed as the run, charged a
+        pair's allowance and no run's; where it turns the other way, or anything else comes first,
+        it is dropped. One straight pair, not more: the bends either side of a single one count
+        twice whatever the spoofer does there, so a run through it gathers at least what the two
+        runs would; through two, a spoofer could turn each bend more and unwind it on the straight
+        vertices, the run's sum then 0 where two runs gather each bend's excess."""
         deg, length, times = w.turn_bridge_deg, w.turn_bridge_m, w.turn_bridge_time_s
-        if deg is None or not length or times is None:
+        self._held = None
+        if deg is None or not length or times is None or self._turn_run is None:
             return
-        last = self._bridge[-1].span.end_s if self._bridge else self._turn_run and self._turn_run[0]
-        held = HeldPair(deg, length, times[1], Span(times[0], times[2], w.where, w.newest))
-        charged = sum(self._pair_allowance(b.length_m) for b in (*self._bridge, held))
-        if last != times[1] or charged >= self.p.turn_allowance_run_m:  # no run, or dearer than a new one
-            self._bridge = []
-            return
-        self._bridge.append(held)
+        if self._turn_run[0] == times[1]:  # the run's last pair ends where this one starts
+            self._held = HeldPair(deg, length, times[1], Span(times[0], times[2], w.where, w.newest))
 
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)

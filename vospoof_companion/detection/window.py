@@ -443,7 +443,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         pair_m = float(w.turn_g[-2])  # the offset is loosely known, but the turn rate steady here
         pair_deg = _pair_excess(w, azimuth, pair_m, w.turn_g)
     bridge_m = _bridge_m(w, params) if not pair_m else 0.0
-    bridge_deg = _pair_excess(w, azimuth, bridge_m, w.turn_w) if bridge_m else None
+    bridge_deg = _pair_excess(w, azimuth, bridge_m, w.turn_g) if bridge_m else None
     yaw0 = _first_yaw(w)
     steps_vo = np.abs(w.step_t[1:]) * w.agl[:-1] if metric else None
     c = k // 2
@@ -603,9 +603,16 @@ def _pair_excess(w: FlightArrays, azimuth: FloatArray, signed_m: float, weights:
 
 def _bridge_m(w: FlightArrays, p: DetectorParams) -> float:
     """The news pair's length (its shorter GPS step, metres) where a run of turning pairs may go on
-    through it: it goes straight at steady speed (`straight`), both GPS steps are at least
-    `turn_min_step_m` and the timing is known as for `turn_w`; else 0."""
+    through it (`CourseSpeed._hold_bridge`): it goes straight at steady speed, the camera turning by
+    at most half `max_step_turn_deg` there, both GPS steps are at least `turn_min_step_m` and the
+    timing is known as for `turn_w`; else 0. Half: a pair near the straight limit is straight or
+    turning by the same noise that is in its excess (on a clean orbit of 4 deg a step, the straight
+    ones' excess is biased one way, the turning ones' the other), so only a pair clearly straight is
+    a bridge. Its excess is measured between chords chosen as its neighbours' are (`turn_g`: steady,
+    whatever the timing), so that the sum through it telescopes."""
     if len(w.time_s) < 4 or not (w.straight[-2] and w.timed_run[-2] >= 3):
+        return 0.0
+    if abs(w.turn_rad[-2]) > 0.5 * p.max_step_turn_rad:
         return 0.0
     length = float(min(w.gps_step_m[-2], w.gps_step_m[-3]))
     return length if length >= p.turn_min_step_m else 0.0
