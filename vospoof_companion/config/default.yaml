@@ -143,9 +143,9 @@ detector:
     # ... plus this once per run of consecutive pairs turning the same way: along a run the GPS
     # errors telescope (a run adds its last chord's cross-track error less its first's), each run's
     # fresh (an isolated pair's: sqrt(6) / 2 x 0.2 m white a fix in the simulator, 0.24 m). A run goes
-    # on through the straight pairs between two bends turning the same way (fed too, each charged a
-    # pair's allowance) while those charges are less than this (docs/beyond.md, Runs through
-    # straight pairs)
+    # on through one straight pair (turning at most half course.max_step_turn_deg) between two bends
+    # turning the same way, fed too and charged a pair's allowance, not this (docs/beyond.md, Runs
+    # through straight pairs)
     allowance_run_m: 0.2
   # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
   # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time
