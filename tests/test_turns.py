@@ -357,31 +357,35 @@ def bend_run_growth(every, signs, straight_deg=0.0, timing_s=0.0):
 
 
 @pytest.mark.parametrize(
-    "every,signs,straight_deg,bridged",
+    "every,signs,straight_deg,runs",
     [
-        (2, [1], 0.0, True),
-        (2, [-1], 1.5, True),  # counter-clockwise, the straight vertices turning a little too
-        (2, [1, -1], 0.0, False),  # offered, but the next bend turns the other way
-        (3, [1], 0.0, False),  # two straight pairs apart
-        (2, [1], 3.0, False),  # straight, but near the limit (4 deg): not offered
+        (2, [1], 0.0, 0),  # one run through the straight pairs
+        (2, [-1], 1.5, 0),  # counter-clockwise, the straight vertices turning a little too
+        (3, [1], 0.0, 1),  # two straight pairs apart: a run each
+        (2, [1], 3.0, 1),  # straight, but near the limit (4 deg): not a bridge
+        (2, [1, -1], 0.0, 2),  # turning the other way from the last run's end chord: its error again
+        (3, [1, -1], 0.0, 1),  # ... from a chord of fresh fixes
+        (4, [1, -1], 0.0, 1),  # ... from one sharing a fix with it, which cancels
     ],
 )
-def test_bends_turning_one_way_a_straight_pair_apart_are_one_run(every, signs, straight_deg, bridged):
+def test_a_bend_is_charged_the_run_errors_it_does_not_share(every, signs, straight_deg, runs):
     """Bends turning one way a straight pair apart are one run: the straight pair is fed too (its
     excess half each bend's: every bend then counts twice, as inside a turn) and charged a pair's
-    allowance, not a run's. Bends turning the other way, two straight pairs apart (a spoofer could
-    unwind each bend there), or apart by a pair turning near the straight limit (its selection is
-    in its noise) each start a run of their own."""
+    allowance, no run's. Bends two straight pairs apart (a spoofer could unwind each bend there), or
+    apart by a pair turning near the straight limit (its selection is in its noise) each start a run of
+    their own, charged a run's allowance. A bend turning the other way starts a run too, but where its
+    first chord is the last run's end chord, that chord's error enters both runs with the same sign: it
+    is charged twice."""
     grown, offered = bend_run_growth(every, signs, straight_deg)
     assert offered == (straight_deg < 2.0)  # clearly straight pairs between bends carry their excess
     pair = max(math.radians(P.turn_allowance_deg) * 20.0, P.turn_allowance_pair_m)
     # a bend's shrink and a straight vertex's, metres across at 20 m (the bend's pair holds half of
     # each neighbour's)
     bend = 20.0 * math.sin(math.radians(0.1 * (20.0 + straight_deg)))
-    if bridged:
+    if runs == 0:
         assert grown == pytest.approx(2 * bend - 2 * pair, abs=0.01)
     else:
-        assert grown == pytest.approx(bend - pair - P.turn_allowance_run_m, abs=0.01)
+        assert grown == pytest.approx(bend - pair - runs * P.turn_allowance_run_m, abs=0.01)
 
 
 def test_a_run_goes_through_a_straight_pair_only_where_the_timing_is_known_there():
