@@ -5,8 +5,8 @@ straight pairs (docs/beyond.md, Runs through straight pairs).
 
 Clean shapes (`sim/trajectories.py` `turning`, 120 steps): orbits of 4.0 deg a 20 m step (whose
 vertices are straight or turning by VO's noise), 4.6, 6 and 12 deg (one run already), and a polygon
-turning 20 deg one way every second 20 m step (runs a straight pair apart), and a zigzag turning 20 deg
-each way in turn every second step (runs whose chords the next run shares, its errors added twice).
+turning 20 deg one way every second 20 m step (runs a straight pair apart), and zigzags turning 20 deg
+each way in turn every 2-5 steps (every second, the next run starts from the last one's end chord).
 The spoof: 20 deg bends
 one way every third 15 m step, the GPS turning d more at each bend from the onset and d/2 less at
 each of the two straight vertices between (its heading unwound each period, its track drifting aside).
@@ -75,13 +75,14 @@ def campaign_draws(flight_id: str, draws: int) -> np.ndarray:
 
 def clean_shapes() -> dict[str, tr.PointScenario]:
     polygon = np.where(np.arange(120) % 2 == 0, 20.0, 0.0)
-    zigzag = polygon * np.where(np.arange(120) % 4 == 0, 1.0, -1.0)
     shapes = {f"orbit {d:g} deg": tr.turning("orbit", np.full(120, d)) for d in (4.0, 4.6, 6.0, 12.0)}
-    return {
-        **shapes,
-        "polygon 20 deg every 2nd step": tr.turning("polygon", polygon),
-        "zigzag 20 deg every 2nd step": tr.turning("zigzag", zigzag),
-    }
+    shapes["polygon 20 deg every 2nd step"] = tr.turning("polygon", polygon)
+    for every in (2, 3, 4, 5):
+        zigzag = np.zeros(120)
+        at = np.arange(every, 120, every)
+        zigzag[at] = 20.0 * np.resize([1.0, -1.0], len(at))
+        shapes[f"zigzag 20 deg every {every} steps"] = tr.turning("zigzag", zigzag)
+    return shapes
 
 
 def unwinding(d_deg: float, n: int = 90, every: int = 3, onset: int = 12) -> tr.PointScenario:

@@ -145,7 +145,8 @@ detector:
     # fresh (an isolated pair's: sqrt(6) / 2 x 0.2 m white a fix in the simulator, 0.24 m). A run goes
     # on through one straight pair (turning at most half course.max_step_turn_deg) between two bends
     # turning the same way, fed too and charged a pair's allowance, not this (docs/beyond.md, Runs
-    # through straight pairs)
+    # through straight pairs); a run turning back from the last run's end chord is charged this
+    # twice: that chord's error is in both (Back from the same chord)
     allowance_run_m: 0.2
   # Course and speed are judged on steady steps only: a step whose speed (VO distance over time) is
   # within this (log) of both neighbours'. Accelerations and stops are not: there a GPS-to-camera time
