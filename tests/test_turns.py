@@ -334,3 +334,63 @@ def test_a_steady_orbit_cannot_tell_the_latency_from_the_course(seed):
     gps, attitude = course_inputs("clean", 0.1, seed)
     line = course_latency(gps, attitude, 0.0, 0.4)
     assert line.latency_s is None and "the yaw turned 0 deg" in line.why
+
+
+def bend_run_growth(every, signs, straight_deg=0.0, timing_s=0.0):
+    """The turn CUSUM's growth a bend on a noise-free flight of 20 m steps with a bend of 20 deg every
+        `every` steps (turning as `signs` say, in turn; `straight_deg` the first's way at the vertices
+        between), shrunk to
+    0.9 from its onset, and whether any straight pair between the bends is offered as a bridge."""
+    turns = np.full(60, straight_deg * signs[0])
+    at = np.arange(every, 60, every)
+    turns[at] = 20.0 * np.resize(np.array(signs, dtype=np.float64), len(at))
+    sc = tr.turning("bends", turns, 0.9, onset=12)
+    kfs = keyframes_from_scenario(sc, NoiseModel.none(), agl_m=100.0)
+    kfs = [dataclasses.replace(k, timing_s=timing_s) for k in kfs]
+    ws = [w for w in windows(kfs, TURN_ONLY) if w.judged and w.newest.index >= 24]
+    bends_fed = [w for w in ws if w.turn_pair_deg is not None]
+    offered = any(w.turn_bridge_deg is not None for w in ws)
+    if len(bends_fed) < 2:
+        return 0.0, offered
+    grown = bends_fed[-1].measures["turn_cusum"] - bends_fed[0].measures["turn_cusum"]
+    return grown / (len(bends_fed) - 1), offered
+
+
+@pytest.mark.parametrize(
+    "every,signs,straight_deg,runs",
+    [
+        (2, [1], 0.0, 0),  # one run through the straight pairs
+        (2, [-1], 1.5, 0),  # counter-clockwise, the straight vertices turning a little too
+        (3, [1], 0.0, 1),  # two straight pairs apart: a run each
+        (2, [1], 3.0, 1),  # straight, but near the limit (4 deg): not a bridge
+        (2, [1, -1], 0.0, 2),  # turning the other way from the last run's end chord: its error again
+        (3, [1, -1], 0.0, 1),  # ... from a chord of fresh fixes
+        (4, [1, -1], 0.0, 1),  # ... from one sharing a fix with it, which cancels
+    ],
+)
+def test_a_bend_is_charged_the_run_errors_it_does_not_share(every, signs, straight_deg, runs):
+    """Bends turning one way a straight pair apart are one run: the straight pair is fed too (its
+    excess half each bend's: every bend then counts twice, as inside a turn) and charged a pair's
+    allowance, no run's. Bends two straight pairs apart (a spoofer could unwind each bend there), or
+    apart by a pair turning near the straight limit (its selection is in its noise) each start a run of
+    their own, charged a run's allowance. A bend turning the other way starts a run too, but where its
+    first chord is the last run's end chord, that chord's error enters both runs with the same sign: it
+    is charged twice."""
+    grown, offered = bend_run_growth(every, signs, straight_deg)
+    assert offered == (straight_deg < 2.0)  # clearly straight pairs between bends carry their excess
+    pair = max(math.radians(P.turn_allowance_deg) * 20.0, P.turn_allowance_pair_m)
+    # a bend's shrink and a straight vertex's, metres across at 20 m (the bend's pair holds half of
+    # each neighbour's)
+    bend = 20.0 * math.sin(math.radians(0.1 * (20.0 + straight_deg)))
+    if runs == 0:
+        assert grown == pytest.approx(2 * bend - 2 * pair, abs=0.01)
+    else:
+        assert grown == pytest.approx(bend - pair - runs * P.turn_allowance_run_m, abs=0.01)
+
+
+def test_a_run_goes_through_a_straight_pair_only_where_the_timing_is_known_there():
+    """Where the camera-to-GPS offset is known only loosely (the latency being estimated), the bends
+    are judged pair by pair or not at all, and no straight pair is a bridge: a spoofer's change of
+    the offset must not make a run of two."""
+    assert bend_run_growth(2, [1], timing_s=0.0)[1]
+    assert not bend_run_growth(2, [1], timing_s=0.3)[1]

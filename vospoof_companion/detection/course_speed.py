@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import statistics
 from collections import deque
+from dataclasses import dataclass
 
 from vospoof_companion.detection.params import DetectorParams
 from vospoof_companion.detection.sequential import Cusum, Series, Span, estimate_joint
@@ -52,6 +53,17 @@ CUSUMS = ("course_cusum", "speed_cusum", "turn_cusum")
 TURN_CLIP = 0.5
 # course samples kept for its change point: a 1 deg redirection at 4 m/s took 98 steps to declare
 COURSE_HISTORY = 256
+
+
+@dataclass(frozen=True)
+class HeldPair:
+    """A straight pair held for the turn CUSUM until the next turning pair (`_hold_bridge`): its
+    excess (degrees, signed as a clockwise turn's), length, middle keyframe's time and stretch."""
+
+    excess_deg: float
+    length_m: float
+    vertex_s: float
+    span: Span
 
 
 class Reference:
@@ -160,6 +172,8 @@ class CourseSpeed:
             math.radians(p.turn_allowance_deg), t.get("turn_cusum", math.inf) * TURN_CLIP, p.window
         )
         self._turn_run: tuple[float, bool] | None = None  # the last pair fed: its newest time, its sign
+        self._last_vertex: int | None = None  # the last pair's middle keyframe (its index)
+        self._held: HeldPair | None = None  # a straight pair just after it (`_hold_bridge`)
         self._t0: float | None = None
         self._trusted_over = False
         self._use_course = bool({"course", "course_cusum"} & set(t))
@@ -295,16 +309,59 @@ class CourseSpeed:
         (`TURN_CLIP`). A turn exaggerated by the ratio r adds (r - 1) x the camera's turn x L: a
         corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m (20 m steps), an orbit's pair twice
         its own (its neighbours turn too: 0.9 m a pair at 21 m steps on 100 m radius)."""
+        if w.turn_bridge_deg is not None:
+            self._hold_bridge(w)
+            return
         deg, signed_m, times = w.turn_pair_deg, w.turn_pair_m, w.turn_pair_time_s
+        held, self._held = self._held, None
         if deg is None or not signed_m or times is None:
             return
         length, sign = abs(signed_m), signed_m > 0
-        span = Span(times[0], times[2], w.where, w.newest)
-        allowance = max(self._turn_cusum.allowance * length, self.p.turn_allowance_pair_m)
-        if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh
+        allowance = self._pair_allowance(length)
+        reached = 0.0  # the sum after the held pair: a crossing there counts, as in its own window
+        if held and held.span.end_s == times[1] and self._turn_run == (held.vertex_s, sign):
+            x = held.length_m * math.sin(math.radians(held.excess_deg if sign else -held.excess_deg))
+            reached = self._turn_cusum.update(x, held.span, self._pair_allowance(held.length_m))
+            self._turn_run = (times[1], sign)  # the run goes on through it
+        vertex = w.newest.index - 2 if w.newest is not None else None  # the pair's middle keyframe
+        if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh ...
             allowance += self.p.turn_allowance_run_m
-        self._turn_run = (times[2], sign)
-        extra["turn_cusum"] = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
+            if (
+                self._turn_run is not None
+                and self._turn_run[1] != sign
+                and _same_chord(self._last_vertex, vertex)
+            ):
+                allowance += self.p.turn_allowance_run_m  # ... unless it is the last run's, turned
+        self._turn_run, self._last_vertex = (times[2], sign), vertex
+        span = Span(times[0], times[2], w.where, w.newest)
+        value = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
+        extra["turn_cusum"] = max(value, reached)
+
+    def _pair_allowance(self, length: float) -> float:
+        return max(self._turn_cusum.allowance * length, self.p.turn_allowance_pair_m)
+
+    def _hold_bridge(self, w: WindowResult) -> None:
+        """Hold a straight pair that follows a run of turning pairs until the next turning pair says
+        whether the run goes on through it.
+
+        Why. A corridor's bends turning one way are runs a straight pair apart; fed as runs of their
+        own, each starts from fresh chord errors (charged `turn_allowance_run_m`), and the half of
+        each end vertex's excess that the straight pair's chords carry is never fed (inside a run
+        every vertex's excess counts twice: whole at its own pair, half at each neighbour's). Fed the
+        straight pair between them too, the bends are one run: the GPS errors telescope through it
+        to the run's end chords, as inside a bend, and every vertex counts twice. So where the next
+        turning pair turns the same way, the held pair is fed before it, signed as the run, charged a
+        pair's allowance and no run's; where it turns the other way, or anything else comes first,
+        it is dropped. One straight pair, not more: the bends either side of a single one count
+        twice whatever the spoofer does there, so a run through it gathers at least what the two
+        runs would; through two, a spoofer could turn each bend more and unwind it on the straight
+        vertices, the run's sum then 0 where two runs gather each bend's excess."""
+        deg, length, times = w.turn_bridge_deg, w.turn_bridge_m, w.turn_bridge_time_s
+        self._held = None
+        if deg is None or not length or times is None or self._turn_run is None:
+            return
+        if self._turn_run[0] == times[1]:  # the run's last pair ends where this one starts
+            self._held = HeldPair(deg, length, times[1], Span(times[0], times[2], w.where, w.newest))
 
     def _weight(self, span_m: float | None) -> float:
         return min(1.0, (span_m or 0.0) / self.p.reference_span_m)
@@ -386,6 +443,21 @@ class CourseSpeed:
                         f"{self._course_m:.0f} of the {self.p.learn_course_m:.0f} m of straight, steady "
                         f"track needed in the first {self.p.learn_s:.0f} s"
                     )
+
+
+def _same_chord(last_vertex: int | None, vertex: int | None) -> bool:
+    """Whether a pair at keyframe `vertex` measures its excess from the chord the pair at
+    `last_vertex` measured its own to: a pair's chords span the two keyframes either side of it
+    (`window._pair_excess`), so the chord after the one is the chord before the other when they are
+    two keyframes apart.
+
+    Why. Along a run the pairs' GPS errors telescope to its end chords; where the next run turns the
+    other way from that same chord, its error enters the two runs with the same sign (the samples are
+    signed as each turns): added, not fresh, and a zigzag of 20 deg every second 20 m step, charged
+    as if fresh, went over the threshold on 13 of 200 clean seeds (`benchmarks/turn_runs.py`). Three
+    keyframes apart the chords share no fix (the next run's errors are fresh: 0 of 200, as five
+    apart); four apart they share one, which cancels (it enters the two runs with opposite signs)."""
+    return last_vertex is not None and vertex is not None and vertex - last_vertex == 2
 
 
 def _carry(extra: dict[str, float], name: str, cusum: Cusum) -> None:
