@@ -10,6 +10,9 @@ Clean hours are mostly point flights (the true motion as keyframes, no images: t
 second run into the same --out flies only the flights not there yet (so `--hours 100` after a run of
 `--hours 50` adds 50 hours). Then it prints, and writes to --doc with PNG plots beside it, the figures.
 
+The default size (6 clean hours, 6 flights per family and size: 222 flights) took 7 min 42 s on two
+quiet cores; `--hours 45`, 408 flights and 64 clean hours, 32 min (docs/operating_curve.md).
+
 Run: python benchmarks/campaign.py [--hours 6] [--attacks 6] [--video-share 0.2] [--seed 1]
          [--out out/campaign] [--workers 2 | --scheduler ADDRESS] [--doc docs/operating_curve.md]
 Last line: one JSON object with the headline figures. `--flights ID ...` flies only the named flights of
