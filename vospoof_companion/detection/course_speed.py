@@ -172,7 +172,6 @@ class CourseSpeed:
             math.radians(p.turn_allowance_deg), t.get("turn_cusum", math.inf) * TURN_CLIP, p.window
         )
         self._turn_run: tuple[float, bool] | None = None  # the last pair fed: its newest time, its sign
-        self._last_vertex: int | None = None  # the last pair's middle keyframe (its index)
         self._held: HeldPair | None = None  # a straight pair just after it (`_hold_bridge`)
         self._t0: float | None = None
         self._trusted_over = False
@@ -308,7 +307,16 @@ class CourseSpeed:
         steps is charged 0.3 m; the threshold is 2 m, and a sample is clipped to half of it
         (`TURN_CLIP`). A turn exaggerated by the ratio r adds (r - 1) x the camera's turn x L: a
         corridor's bend of 10-40 deg at x1.1 or x0.9 about 0.75 m (20 m steps), an orbit's pair twice
-        its own (its neighbours turn too: 0.9 m a pair at 21 m steps on 100 m radius)."""
+        its own (its neighbours turn too: 0.9 m a pair at 21 m steps on 100 m radius).
+
+        A run that turns the other way from the chord the last run ended on (its first pair starts at
+        the keyframe the last pair ended at: a chord spans the two keyframes either side of a pair) is
+        charged the run's allowance twice: that chord's error enters the two runs with the same sign
+        (each signed as it turns), added, not fresh. A zigzag of 20 deg every second 20 m step,
+        charged as if fresh, went over the threshold on 13 of 200 clean seeds
+        (`benchmarks/turn_runs.py`). With the two pairs' middles three keyframes apart (not two) the
+        chords share no fix (0 of 200, as five apart); four apart they share one, which cancels (it
+        enters the two with opposite signs)."""
         if w.turn_bridge_deg is not None:
             self._hold_bridge(w)
             return
@@ -323,16 +331,11 @@ class CourseSpeed:
             x = held.length_m * math.sin(math.radians(held.excess_deg if sign else -held.excess_deg))
             reached = self._turn_cusum.update(x, held.span, self._pair_allowance(held.length_m))
             self._turn_run = (times[1], sign)  # the run goes on through it
-        vertex = w.newest.index - 2 if w.newest is not None else None  # the pair's middle keyframe
         if self._turn_run != (times[1], sign):  # a new run: its first step's error is fresh ...
             allowance += self.p.turn_allowance_run_m
-            if (
-                self._turn_run is not None
-                and self._turn_run[1] != sign
-                and _same_chord(self._last_vertex, vertex)
-            ):
-                allowance += self.p.turn_allowance_run_m  # ... unless it is the last run's, turned
-        self._turn_run, self._last_vertex = (times[2], sign), vertex
+            if self._turn_run == (times[0], not sign):  # ... unless it turns back from the last run's
+                allowance += self.p.turn_allowance_run_m  # end chord, whose error is then in both
+        self._turn_run = (times[2], sign)
         span = Span(times[0], times[2], w.where, w.newest)
         value = self._turn_cusum.update(length * math.sin(math.radians(deg)), span, allowance)
         extra["turn_cusum"] = max(value, reached)
@@ -443,21 +446,6 @@ class CourseSpeed:
                         f"{self._course_m:.0f} of the {self.p.learn_course_m:.0f} m of straight, steady "
                         f"track needed in the first {self.p.learn_s:.0f} s"
                     )
-
-
-def _same_chord(last_vertex: int | None, vertex: int | None) -> bool:
-    """Whether a pair at keyframe `vertex` measures its excess from the chord the pair at
-    `last_vertex` measured its own to: a pair's chords span the two keyframes either side of it
-    (`window._pair_excess`), so the chord after the one is the chord before the other when they are
-    two keyframes apart.
-
-    Why. Along a run the pairs' GPS errors telescope to its end chords; where the next run turns the
-    other way from that same chord, its error enters the two runs with the same sign (the samples are
-    signed as each turns): added, not fresh, and a zigzag of 20 deg every second 20 m step, charged
-    as if fresh, went over the threshold on 13 of 200 clean seeds (`benchmarks/turn_runs.py`). Three
-    keyframes apart the chords share no fix (the next run's errors are fresh: 0 of 200, as five
-    apart); four apart they share one, which cancels (it enters the two runs with opposite signs)."""
-    return last_vertex is not None and vertex is not None and vertex - last_vertex == 2
 
 
 def _carry(extra: dict[str, float], name: str, cusum: Cusum) -> None:

@@ -444,6 +444,7 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         pair_deg = _pair_excess(w, azimuth, pair_m, w.turn_g)
     bridge_m = _bridge_m(w, params) if not pair_m else 0.0
     bridge_deg = _pair_excess(w, azimuth, bridge_m, w.turn_g) if bridge_m else None
+    news_pair_s = (float(w.time_s[-4]), float(w.time_s[-3]), float(w.time_s[-2]))  # its three keyframes
     yaw0 = _first_yaw(w)
     steps_vo = np.abs(w.step_t[1:]) * w.agl[:-1] if metric else None
     c = k // 2
@@ -475,14 +476,10 @@ def judge_window(w: FlightArrays, params: DetectorParams) -> WindowResult:
         turn_span_m=turn_m if turn_excess is not None else None,
         turn_pair_deg=pair_deg,
         turn_pair_m=pair_m if pair_deg is not None else None,
-        turn_pair_time_s=None
-        if pair_deg is None
-        else (float(w.time_s[-4]), float(w.time_s[-3]), float(w.time_s[-2])),
+        turn_pair_time_s=None if pair_deg is None else news_pair_s,
         turn_bridge_deg=bridge_deg,
         turn_bridge_m=bridge_m if bridge_deg is not None else None,
-        turn_bridge_time_s=None
-        if bridge_deg is None
-        else (float(w.time_s[-4]), float(w.time_s[-3]), float(w.time_s[-2])),
+        turn_bridge_time_s=None if bridge_deg is None else news_pair_s,
         log_scale=-math.log(fit_scale * unit_m) if metric else None,
         speed_steps=None
         if steps_vo is None
