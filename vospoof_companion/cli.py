@@ -15,7 +15,7 @@ from vospoof_companion import __version__
 from vospoof_companion.camera.frames import FrameSourceError
 from vospoof_companion.config import ConfigError, load_config
 from vospoof_companion.config.build import detector_params
-from vospoof_companion.config.loader import describe_source
+from vospoof_companion.config.loader import Config, describe_source
 from vospoof_companion.detection.params import DetectorParams, ParamError
 
 if TYPE_CHECKING:
@@ -327,18 +327,25 @@ def cmd_render_camera(args: argparse.Namespace) -> int:
 SYSTEM_CONFIG = Path("/etc/vospoof-companion/config.yaml")
 
 
+def companion_config(args: argparse.Namespace, flags: Sequence[Flag]) -> tuple[Config, str]:
+    """The companion's configuration, as `run` and `check` read it (--config, else the system file if
+    there, else the defaults; the flags' keys over it), its secrets' file checked first, and how an
+    error names it."""
+    from vospoof_companion.config.secrets import check_config_secrets
+
+    path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
+    given = overrides(args, flags)
+    check_config_secrets(path, str(path) if path else "defaults")
+    return load_config(path, given), describe_source(path, given)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     import asyncio
     import signal
 
-    from vospoof_companion.config.secrets import check_config_secrets
     from vospoof_companion.daemon.app import Daemon
 
-    path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
-    given = overrides(args, RUN_FLAGS)
-    check_config_secrets(path, str(path) if path else "defaults")
-    source = describe_source(path, given)
-    cfg = load_config(path, given)
+    cfg, source = companion_config(args, RUN_FLAGS)
     try:
         daemon = Daemon(cfg, source)  # builds and checks every setting first
     except (FrameSourceError, ConnectionError) as e:
@@ -360,13 +367,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_check(args: argparse.Namespace) -> int:
     from vospoof_companion.check.run import run_check
-    from vospoof_companion.config.secrets import check_config_secrets
 
-    path = args.config or (SYSTEM_CONFIG if SYSTEM_CONFIG.is_file() else None)
-    given = overrides(args, CHECK_FLAGS)
-    check_config_secrets(path, str(path) if path else "defaults")
-    source = describe_source(path, given)
-    cfg = load_config(path, given)
+    cfg, source = companion_config(args, CHECK_FLAGS)
     try:
         report = run_check(cfg, source, args.seconds)  # builds and checks every setting first
     except FrameSourceError as e:
