@@ -86,8 +86,14 @@ def _video_source(name: str) -> str:
     """The first row of FLIGHTS whose video is this row's (the same camera and motion; the telemetry may
     differ: an attack and its clean flight, PX4's and ArduPilot's): rendering is most of a flight's
     time, and the redirection, the clean flight and PX4's two are one video."""
-    inputs = _video_inputs(name)
-    return next(n for n in FLIGHTS if _video_inputs(n) == inputs)
+    source = _row_with_video(_video_inputs(name))
+    assert source is not None  # the row itself, at least
+    return source
+
+
+def _row_with_video(inputs: dict[str, Any]) -> str | None:
+    """The first row of FLIGHTS whose video is made of these `video_inputs`, if any."""
+    return next((n for n in FLIGHTS if _video_inputs(n) == inputs), None)
 
 
 @functools.cache  # a scenario loaded per row once, not at every flight asked for
@@ -146,8 +152,7 @@ def simulate_sharing_video(
     instead of rendered again."""
 
     def make(sc: dict[str, Any], out: Path) -> SimulatedFlight:
-        inputs = video_inputs(sc)
-        alike = next((n for n in FLIGHTS if _video_inputs(n) == inputs), None)
+        alike = _row_with_video(video_inputs(sc))
         if alike is None:
             return simulate(sc, out)
         return _with_video_of(simulate(sc, out, video=False), shared_flights(alike))
